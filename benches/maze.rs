@@ -1,0 +1,80 @@
+//! Hot paths of the maze and the path-planning task, single-threaded so the
+//! figures are per core. Run: `cargo bench --bench maze`.
+
+use std::sync::Arc;
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+use udqd::maze::multimodal::multimodal;
+use udqd::tasks::planner::PathPlanning;
+
+/// A small xorshift so the bench needs no extra crate.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (u, v) = (self.next().max(1e-300), self.next());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    udqd::parallel::set_num_threads(1).unwrap();
+    let maze = Arc::new(multimodal());
+    let task = PathPlanning::new(maze.clone(), 7).unwrap();
+
+    // Random valid genomes: N(0, 20^2) draws (the paper's initialisation)
+    // filtered to the valid ones, plus wider valid ones reaching outer rings.
+    let mut rng = Rng(0x9e3779b97f4a7c15);
+    let mut valid = Vec::new();
+    for sigma in [20.0, 60.0] {
+        let mut found = 0;
+        while found < 2048 {
+            let g: Vec<f64> = (0..14)
+                .map(|_| (rng.normal() * sigma).clamp(-200.0, 200.0))
+                .collect();
+            if task.evaluate(&g).unwrap().valid[0] {
+                valid.extend_from_slice(&g);
+                found += 1;
+            }
+        }
+    }
+    let n = valid.len() / 14;
+    let mut g = c.benchmark_group("planner");
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function("evaluate_valid_paths_1thread", |b| {
+        b.iter(|| task.evaluate(black_box(&valid)).unwrap())
+    });
+    g.finish();
+
+    let rays: Vec<([f64; 2], f64)> = (0..4096)
+        .map(|_| {
+            let r = 140.0 * rng.next().sqrt();
+            let a = std::f64::consts::TAU * rng.next();
+            (
+                [200.0 + r * a.cos(), 200.0 + r * a.sin()],
+                std::f64::consts::TAU * rng.next(),
+            )
+        })
+        .collect();
+    let mut g = c.benchmark_group("raycast");
+    g.throughput(Throughput::Elements(rays.len() as u64));
+    g.bench_function("range100", |b| {
+        b.iter(|| {
+            let mut s = 0.0;
+            for (o, a) in &rays {
+                let d = maze.raycast(*o, *a, 100.0);
+                s += if d.is_finite() { d } else { 0.0 };
+            }
+            black_box(s)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,15 @@
+"""udqd: user driven quality diversity.
+
+A MAP-Elites search fills an archive with many good, different solutions; a
+designer selects the ones they like; a model of that selection (the UDHM)
+keeps the next search close to it. After Hagg, Asteroth and Bäck, *Modeling
+User Selection in Quality Diversity*, GECCO 2019.
+"""
+
+from . import tasks
+from ._core import num_threads, set_num_threads
+from .maze import Maze, RingExits
+
+__version__ = "0.1.0"
+
+__all__ = ["Maze", "RingExits", "num_threads", "set_num_threads", "tasks"]

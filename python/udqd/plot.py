@@ -1,0 +1,66 @@
+"""Pictures with matplotlib: the maze with paths, archives, similarity maps."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Colours of ring-1 exits 0 (none), 1, 2, 3.
+EXIT_COLORS = ("#9e9e9e", "#d62728", "#2ca02c", "#1f77b4")
+
+
+def _axes(ax, figsize=(6, 6)):
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=figsize)
+    return ax
+
+
+def maze(maze, paths=None, color_by="exit", ax=None, *, linewidth=0.8, alpha=0.7, number_exits=True):
+    """Draw a maze's walls, its numbered exits and optionally paths.
+
+    ``paths``: an (N, T, 2) array (planned paths or robot trajectories) or a
+    list of (T, 2) arrays. ``color_by``: ``"exit"`` colours each path by its
+    ring-1 exit (grey = none), an (N,) array of numbers uses a colour map, and
+    any matplotlib colour paints them all alike. Returns the axes.
+    """
+    from matplotlib.collections import LineCollection
+
+    ax = _axes(ax)
+    w, h = maze.size
+    for wall in maze.walls:
+        closed = len(wall) > 2 and np.allclose(wall[0], wall[-1])
+        if closed:
+            ax.fill(wall[:, 0], wall[:, 1], color="0.15", lw=0)
+        else:
+            ax.plot(wall[:, 0], wall[:, 1], color="0.15", lw=1.5)
+    if number_exits:
+        for k, ring in enumerate(maze.rings):
+            for e, (a0, a1) in enumerate(ring.exits):
+                mid = np.deg2rad(a0 + ((a1 - a0) % 360) / 2)
+                x = ring.center[0] + ring.radius * np.cos(mid)
+                y = ring.center[1] + ring.radius * np.sin(mid)
+                ax.text(x, y, str(e + 1), ha="center", va="center", fontsize=8,
+                        color="k", bbox=dict(boxstyle="circle,pad=0.15", fc="w", ec="0.5", lw=0.5))
+    if paths is not None:
+        segs = [np.asarray(p, dtype=float) for p in paths]
+        lc = LineCollection(segs, linewidths=linewidth, alpha=alpha)
+        if isinstance(color_by, str) and color_by == "exit":
+            if maze.n_rings and len(segs):
+                ex = np.array([maze.exits(p).exits[0] for p in segs])
+            else:
+                ex = np.zeros(len(segs), int)
+            lc.set_color([EXIT_COLORS[min(int(e), 3)] for e in ex])
+        elif isinstance(color_by, str) or color_by is None:
+            lc.set_color(color_by or "C0")
+        else:
+            lc.set_array(np.asarray(color_by, dtype=float))
+            lc.set_cmap("viridis")
+        ax.add_collection(lc)
+    ax.plot(*maze.start, marker="o", color="k", ms=4)
+    ax.set_xlim(0, w)
+    ax.set_ylim(h, 0)  # y down, as in the maze frame
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    return ax

@@ -1,0 +1,57 @@
+"""Task 1 of the paper: path planning in a maze (DESIGN §3)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _core
+from ..maze import Maze
+from .base import Task, TaskResult
+
+
+def _result(d: dict) -> TaskResult:
+    return TaskResult(
+        d["objective"],
+        d["measures"],
+        d["valid"],
+        {"exits": d["exits"].astype(np.int64), "escaped": d["escaped"]},
+    )
+
+
+class PathPlanning(Task):
+    """Plan a path of ``n_nodes`` way points from the maze's start.
+
+    Genome: ``[x1..x7, y1..y7]`` in [-200, 200], offsets from the start.
+    A path is valid when none of its segments touches a wall; the objective
+    (minimised) is its length; the measures are its end point divided by the
+    world size, clipped to [0, 1]. Extras: ``exits`` (N, rings), ``escaped``.
+    Evaluation runs in Rust on all cores with the GIL released. Objective and
+    measures are computed for invalid paths too; they are just never inserted.
+    """
+
+    minimize = True
+
+    def __init__(self, maze: Maze | None = None, n_nodes: int = 7, bound: float = 200.0):
+        self.maze = maze if maze is not None else Maze.multimodal()
+        if not isinstance(self.maze, Maze):
+            raise TypeError(f"maze must be a udqd.Maze, got {type(maze).__name__}")
+        if int(n_nodes) < 1:
+            raise ValueError("n_nodes must be at least 1")
+        self.n_nodes = int(n_nodes)
+        self._task = _core.PathPlanning(self.maze._core, self.n_nodes)
+        super().__init__(2 * self.n_nodes, -float(bound), float(bound))
+
+    def evaluate(self, solutions) -> TaskResult:
+        """Evaluate an (N, 2 * n_nodes) batch."""
+        return _result(self._task.evaluate(self.check_solutions(solutions)))
+
+    def paths(self, solutions) -> np.ndarray:
+        """Path points (N, n_nodes + 1, 2): the start, then the nodes."""
+        return self._task.paths(self.check_solutions(solutions))
+
+    #: Common name for what plots draw.
+    def trajectories(self, solutions) -> np.ndarray:
+        return self.paths(solutions)
+
+    def __repr__(self) -> str:
+        return f"PathPlanning(n_nodes={self.n_nodes}, maze={self.maze!r})"

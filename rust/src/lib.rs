@@ -1,0 +1,14 @@
+//! udqd's Rust core: maze geometry, the two tasks' batched evaluation, the
+//! grid archive and drift scoring. This crate is a plain library with its own
+//! tests; the pyo3 layer (`python` feature) only converts types and errors.
+
+pub mod error;
+pub mod maze;
+pub mod parallel;
+pub mod tasks;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use error::{Error, Result};
+pub use maze::Maze;

@@ -1,0 +1,96 @@
+//! Batched evaluation on all cores. Each solution writes only its own slots,
+//! so results are identical for any number of threads.
+
+use rayon::prelude::*;
+
+use crate::error::{invalid, Result};
+
+/// Per-solution results of a batch, flat row-major arrays.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    pub n: usize,
+    pub n_rings: usize,
+    pub valid: Vec<bool>,
+    pub objective: Vec<f64>,
+    /// n × 2: final position / world size, clipped to [0, 1].
+    pub measures: Vec<f64>,
+    /// n × n_rings: exit per ring, 0 = ends inside.
+    pub exits: Vec<u8>,
+    pub escaped: Vec<bool>,
+}
+
+/// One solution's slots in an [`Evaluation`].
+pub struct Slot<'a> {
+    pub valid: &'a mut bool,
+    pub objective: &'a mut f64,
+    pub measures: &'a mut [f64],
+    pub exits: &'a mut [u8],
+    pub escaped: &'a mut bool,
+}
+
+/// Check a flat genome batch: a whole number of rows of `dim`, all finite.
+pub fn check_genomes(genomes: &[f64], dim: usize) -> Result<usize> {
+    if dim == 0 || genomes.len() % dim != 0 {
+        return invalid(format!(
+            "expected solutions of width {dim}, got {} numbers",
+            genomes.len()
+        ));
+    }
+    if let Some(i) = genomes.iter().position(|v| !v.is_finite()) {
+        return invalid(format!(
+            "solution {} has a non-finite value (NaN or inf) at column {}",
+            i / dim,
+            i % dim
+        ));
+    }
+    Ok(genomes.len() / dim)
+}
+
+/// Evaluate every row of `genomes` (width `dim`) with `f`, in parallel.
+pub fn evaluate<F>(genomes: &[f64], dim: usize, n_rings: usize, f: F) -> Result<Evaluation>
+where
+    F: Fn(&[f64], Slot<'_>) + Sync,
+{
+    let n = check_genomes(genomes, dim)?;
+    let mut ev = Evaluation {
+        n,
+        n_rings,
+        valid: vec![false; n],
+        objective: vec![0.0; n],
+        measures: vec![0.0; 2 * n],
+        exits: vec![0; n * n_rings],
+        escaped: vec![false; n],
+    };
+    let nr = n_rings.max(1);
+    crate::parallel::install(|| {
+        // Dummy one-byte rows keep the zip aligned when there are no rings.
+        let mut no_exits = vec![0u8; if n_rings == 0 { n } else { 0 }];
+        let exits: &mut [u8] = if n_rings == 0 {
+            &mut no_exits
+        } else {
+            &mut ev.exits
+        };
+        genomes
+            .par_chunks(dim)
+            .zip(ev.valid.par_iter_mut())
+            .zip(ev.objective.par_iter_mut())
+            .zip(ev.measures.par_chunks_mut(2))
+            .zip(exits.par_chunks_mut(nr))
+            .zip(ev.escaped.par_iter_mut())
+            .with_min_len(4)
+            .for_each(|(((((g, valid), objective), measures), exits), escaped)| {
+                let exits = &mut exits[..n_rings];
+                f(
+                    g,
+                    Slot {
+                        valid,
+                        objective,
+                        measures,
+                        exits,
+                        escaped,
+                    },
+                )
+            });
+    });
+    Ok(ev)
+}

@@ -1,0 +1,145 @@
+//! Task 1, path planning (DESIGN §3): a genome `[x1..x7, y1..y7]` of offsets
+//! from the start; the path start → node 1 → … → node 7 must not touch a wall;
+//! the objective is its length, the measures its end point / world size.
+
+use std::sync::Arc;
+
+use super::batch::{self, Evaluation, Slot};
+use crate::error::{invalid, Result};
+use crate::maze::Maze;
+
+#[derive(Debug, Clone)]
+pub struct PathPlanning {
+    pub maze: Arc<Maze>,
+    pub n_nodes: usize,
+}
+
+impl PathPlanning {
+    pub fn new(maze: Arc<Maze>, n_nodes: usize) -> Result<PathPlanning> {
+        if n_nodes == 0 {
+            return invalid("a path needs at least one node");
+        }
+        Ok(PathPlanning { maze, n_nodes })
+    }
+
+    pub fn solution_dim(&self) -> usize {
+        2 * self.n_nodes
+    }
+
+    /// The path's points: start, then the nodes (n_nodes + 1 points).
+    pub fn path(&self, genome: &[f64], out: &mut [[f64; 2]]) {
+        let s = self.maze.start();
+        out[0] = s;
+        for i in 0..self.n_nodes {
+            out[i + 1] = [s[0] + genome[i], s[1] + genome[self.n_nodes + i]];
+        }
+    }
+
+    fn evaluate_one(&self, genome: &[f64], slot: Slot<'_>) {
+        let mut pts = [[0.0; 2]; 64];
+        let mut heap;
+        let pts: &mut [[f64; 2]] = if self.n_nodes < 64 {
+            &mut pts[..self.n_nodes + 1]
+        } else {
+            heap = vec![[0.0; 2]; self.n_nodes + 1];
+            &mut heap
+        };
+        self.path(genome, pts);
+        let mut valid = true;
+        let mut length = 0.0;
+        for s in pts.windows(2) {
+            length += (s[1][0] - s[0][0]).hypot(s[1][1] - s[0][1]);
+            if valid && self.maze.segment_hits(s[0], s[1]) {
+                valid = false;
+            }
+        }
+        let size = self.maze.size();
+        let end = pts[pts.len() - 1];
+        *slot.valid = valid;
+        *slot.objective = length;
+        slot.measures[0] = (end[0] / size[0]).clamp(0.0, 1.0);
+        slot.measures[1] = (end[1] / size[1]).clamp(0.0, 1.0);
+        for (k, ring) in self.maze.rings().iter().enumerate() {
+            slot.exits[k] = ring.trajectory_exit(pts);
+        }
+        *slot.escaped = self
+            .maze
+            .rings()
+            .last()
+            .is_some_and(|r| (end[0] - r.center[0]).hypot(end[1] - r.center[1]) > r.radius);
+    }
+
+    /// Evaluate a flat batch of genomes (rows of `solution_dim`).
+    pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
+        batch::evaluate(
+            genomes,
+            self.solution_dim(),
+            self.maze.rings().len(),
+            |g, s| self.evaluate_one(g, s),
+        )
+    }
+
+    /// The paths of a batch: n × (n_nodes + 1) × 2, flat.
+    pub fn paths(&self, genomes: &[f64]) -> Result<Vec<f64>> {
+        let n = batch::check_genomes(genomes, self.solution_dim())?;
+        let k = self.n_nodes + 1;
+        let mut out = vec![0.0; n * k * 2];
+        let mut pts = vec![[0.0; 2]; k];
+        for (g, o) in genomes
+            .chunks(self.solution_dim())
+            .zip(out.chunks_mut(2 * k))
+        {
+            self.path(g, &mut pts);
+            for (p, q) in pts.iter().zip(o.chunks_mut(2)) {
+                q.copy_from_slice(p);
+            }
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maze::multimodal::multimodal;
+
+    fn task() -> PathPlanning {
+        PathPlanning::new(Arc::new(multimodal()), 7).unwrap()
+    }
+
+    /// Genome whose nodes lie evenly on the ray from the centre at `deg`.
+    fn radial(deg: f64, r: f64) -> Vec<f64> {
+        let a = deg.to_radians();
+        let mut g = vec![0.0; 14];
+        for i in 0..7 {
+            let t = r * (i + 1) as f64 / 7.0;
+            g[i] = t * a.cos();
+            g[7 + i] = t * a.sin();
+        }
+        g
+    }
+
+    #[test]
+    fn straight_path_through_ring_one_exit_one_is_valid_until_ring_two() {
+        let t = task();
+        let ev = t.evaluate(&radial(270.0, 80.0)).unwrap();
+        assert!(ev.valid[0]);
+        assert!((ev.objective[0] - 80.0).abs() < 1e-9);
+        assert_eq!(ev.exits, vec![1, 0, 0]);
+        assert!(!ev.escaped[0]);
+        // Into the ring-1 wall at 0 degrees.
+        let ev = t.evaluate(&radial(0.0, 80.0)).unwrap();
+        assert!(!ev.valid[0]);
+        assert!((ev.measures[0] - 280.0 / 400.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_batches_are_errors() {
+        let t = task();
+        assert!(t.evaluate(&[0.0; 13]).is_err());
+        let mut g = vec![0.0; 14];
+        g[3] = f64::NAN;
+        assert!(t.evaluate(&g).is_err());
+        assert_eq!(t.evaluate(&[]).unwrap().n, 0);
+    }
+}
