@@ -6,10 +6,10 @@ keeps the next search close to it. After Hagg, Asteroth and Bäck, *Modeling
 User Selection in Quality Diversity*, GECCO 2019.
 """
 
-from . import tasks
+from . import plot, tasks
 from ._core import num_threads, set_num_threads
 from .maze import Maze, RingExits
 
 __version__ = "0.1.0"
 
-__all__ = ["Maze", "RingExits", "num_threads", "set_num_threads", "tasks"]
+__all__ = ["Maze", "RingExits", "num_threads", "plot", "set_num_threads", "tasks"]

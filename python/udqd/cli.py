@@ -37,11 +37,16 @@ def _demo(args) -> int:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="udqd", description="User driven quality diversity.")
-    p.add_argument("--out", default="udqd-out", help="output folder (default: udqd-out)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--paths", type=int, default=200, help="number of random valid paths to draw")
+    sub = p.add_subparsers(dest="command")
+    demo = sub.add_parser("demo", help="draw random valid paths in the multimodal maze")
+    demo.add_argument("--out", default="udqd-out", help="output folder (default: udqd-out)")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--paths", type=int, default=200, help="number of random valid paths to draw")
+    demo.set_defaults(run=_demo)
     args = p.parse_args(argv)
-    return _demo(args)
+    if args.command is None:
+        args = p.parse_args(["demo", *(argv or [])])
+    return args.run(args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+
+import udqd
+
+
+def test_face():
+    t = udqd.tasks.PathPlanning()
+    assert t.solution_dim == 14
+    np.testing.assert_array_equal(t.lower_bounds, -200)
+    np.testing.assert_array_equal(t.upper_bounds, 200)
+    assert t.minimize
+
+
+def test_batch_matches_single_rows_and_threads():
+    t = udqd.tasks.PathPlanning()
+    x = np.random.default_rng(3).normal(0, 30, (500, 14))
+    full = t.evaluate(x)
+    assert full.valid.dtype == bool and full.exits.shape == (500, 3)
+    assert 0 < full.valid.sum() < 500
+    for i in [0, 17, 499]:
+        one = t.evaluate(x[i : i + 1])
+        assert one.valid[0] == full.valid[i]
+        assert one.objective[0] == full.objective[i]
+    before = udqd.num_threads()
+    try:
+        udqd.set_num_threads(1)
+        r1 = t.evaluate(x)
+        udqd.set_num_threads(2)
+        r2 = t.evaluate(x)
+    finally:
+        udqd.set_num_threads(0)
+    for a, b in [(r1, full), (r2, full)]:
+        np.testing.assert_array_equal(a.valid, b.valid)
+        np.testing.assert_array_equal(a.objective, b.objective)
+        np.testing.assert_array_equal(a.exits, b.exits)
+    assert before >= 1
+
+
+def test_measures_are_clipped_end_points():
+    t = udqd.tasks.PathPlanning()
+    g = np.zeros((1, 14))
+    g[0, 6], g[0, 13] = 200, -200
+    res = t.evaluate(g)
+    np.testing.assert_allclose(res.measures[0], [1.0, 0.0])
+    np.testing.assert_allclose(res.objective[0], np.hypot(200, 200))
+
+
+@pytest.mark.parametrize(
+    "bad, exc",
+    [
+        (np.zeros((2, 13)), ValueError),
+        (np.zeros(14), ValueError),
+        (np.full((1, 14), np.nan), ValueError),
+        (np.full((1, 14), np.inf), ValueError),
+        (np.array([["x"] * 14]), TypeError),
+    ],
+)
+def test_bad_solutions(bad, exc):
+    with pytest.raises(exc):
+        udqd.tasks.PathPlanning().evaluate(bad)
+
+
+def test_empty_batch():
+    res = udqd.tasks.PathPlanning().evaluate(np.zeros((0, 14)))
+    assert len(res) == 0 and res.exits.shape == (0, 3)
+
+
+def test_plot_draws(tmp_path, maze):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = udqd.tasks.PathPlanning(maze)
+    x = np.random.default_rng(0).normal(0, 20, (50, 14))
+    ax = udqd.plot.maze(maze, t.paths(x))
+    assert len(ax.collections) >= 1
+    ax.figure.savefig(tmp_path / "m.png")
+    plt.close("all")
+    assert (tmp_path / "m.png").stat().st_size > 1000
+
+
+def test_cli_demo(tmp_path):
+    from udqd.cli import main
+
+    assert main(["demo", "--out", str(tmp_path), "--paths", "20"]) == 0
+    assert (tmp_path / "maze.png").exists()
