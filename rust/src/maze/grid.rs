@@ -4,7 +4,7 @@
 //! (range-100 rays, a radius-4 disc): walking a few cells beats a tree descent.
 
 use parry2d_f64::math::Vector;
-use parry2d_f64::query::{PointQuery, Ray, RayCast};
+use parry2d_f64::query::PointQuery;
 use parry2d_f64::shape::Segment;
 
 #[derive(Debug, Clone)]
@@ -76,8 +76,9 @@ impl SegmentGrid {
 
     #[inline]
     fn cell_of(&self, p: Vector) -> (usize, usize) {
-        let i = ((p.x - self.lo.x) / self.cell).floor();
-        let j = ((p.y - self.lo.y) / self.cell).floor();
+        // Truncation equals floor once clamped at 0 (and avoids a libm call).
+        let i = (p.x - self.lo.x) / self.cell;
+        let j = (p.y - self.lo.y) / self.cell;
         (
             (i.max(0.0) as usize).min(self.nx - 1),
             (j.max(0.0) as usize).min(self.ny - 1),
@@ -130,13 +131,10 @@ impl SegmentGrid {
         let (mut tx, dtx) = next(0, i);
         let (mut ty, dty) = next(1, j);
         let (sx, sy) = (step(dir.x), step(dir.y));
-        let ray = Ray::new(origin, dir);
         let mut best = f64::INFINITY;
         loop {
             for &k in self.cell_items(i, j) {
-                if let Some(t) = self.segments[k as usize].cast_local_ray(&ray, max_range, true) {
-                    best = best.min(t);
-                }
+                best = best.min(ray_segment(origin, dir, &self.segments[k as usize]));
             }
             let t_exit = tx.min(ty);
             if best <= t_exit || t_exit > t1 {
@@ -185,5 +183,30 @@ impl SegmentGrid {
             }
         }
         false
+    }
+}
+
+/// Distance along the unit ray to the segment, or infinity. Written out
+/// rather than parry's `Segment::cast_local_ray`, which also solves for the
+/// closest points and the normal: this is the innermost loop of every ray
+/// cast and path check, and only the distance is needed. A ray parallel to
+/// the segment counts as missing it (closed outlines are hit at the
+/// neighbouring edge instead).
+#[inline(always)]
+fn ray_segment(o: Vector, dir: Vector, s: &Segment) -> f64 {
+    let d = s.b - s.a;
+    let w = s.a - o;
+    let denom = dir.perp_dot(d);
+    let t_num = w.perp_dot(d);
+    let u_num = w.perp_dot(dir);
+    let (t_num, u_num, denom) = if denom < 0.0 {
+        (-t_num, -u_num, -denom)
+    } else {
+        (t_num, u_num, denom)
+    };
+    if denom > 0.0 && t_num >= 0.0 && u_num >= 0.0 && u_num <= denom {
+        t_num / denom
+    } else {
+        f64::INFINITY
     }
 }

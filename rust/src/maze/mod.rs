@@ -66,7 +66,8 @@ impl Maze {
             .iter()
             .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
             .collect::<Vec<_>>();
-        let grid = SegmentGrid::new(&segments, 8.0);
+        // 10-unit cells: measured best between 6 and 24 for rays and paths.
+        let grid = SegmentGrid::new(&segments, 10.0);
         Ok(Maze {
             size,
             start,

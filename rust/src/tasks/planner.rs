@@ -35,7 +35,7 @@ impl PathPlanning {
         }
     }
 
-    fn evaluate_one(&self, genome: &[f64], slot: Slot<'_>) {
+    pub fn evaluate_one(&self, genome: &[f64], slot: Slot<'_>) {
         let mut pts = [[0.0; 2]; 64];
         let mut heap;
         let pts: &mut [[f64; 2]] = if self.n_nodes < 64 {
