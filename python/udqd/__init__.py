@@ -7,9 +7,10 @@ User Selection in Quality Diversity*, GECCO 2019.
 """
 
 from . import tasks
+from .archive import GridArchive
 from ._core import num_threads, set_num_threads
 from .maze import Maze, RingExits
 
 __version__ = "0.1.0"
 
-__all__ = ["Maze", "RingExits", "num_threads", "set_num_threads", "tasks"]
+__all__ = ["GridArchive", "Maze", "RingExits", "num_threads", "set_num_threads", "tasks"]

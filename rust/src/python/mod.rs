@@ -1,6 +1,7 @@
 //! The pyo3 layer (`udqd._core`): converts numpy arrays and errors, releases
 //! the GIL around Rust work. No logic of its own lives here.
 
+mod archive;
 mod convert;
 mod maze;
 mod tasks;
@@ -21,6 +22,7 @@ fn num_threads() -> usize {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(num_threads, m)?)?;
+    archive::register(m)?;
     maze::register(m)?;
     tasks::register(m)?;
     Ok(())
