@@ -232,7 +232,7 @@ impl GridArchive {
 
     fn check_measures(&self, measures: &[f64]) -> Result<usize> {
         let m = self.measure_dim();
-        if measures.len() % m != 0 {
+        if !measures.len().is_multiple_of(m) {
             return invalid(format!(
                 "measures must have {m} columns, got {} values",
                 measures.len()
@@ -263,7 +263,7 @@ impl GridArchive {
         let (d, m) = (self.solution_dim, self.measure_dim());
         let n = objective.len();
         if solutions.len() != n * d {
-            if solutions.len() % d == 0 {
+            if solutions.len().is_multiple_of(d) {
                 return invalid(format!(
                     "solution has {} rows but objective has {n}",
                     solutions.len() / d
@@ -275,7 +275,7 @@ impl GridArchive {
             ));
         }
         if measures.len() != n * m {
-            if measures.len() % m == 0 {
+            if measures.len().is_multiple_of(m) {
                 return invalid(format!(
                     "measures has {} rows but objective has {n}",
                     measures.len() / m

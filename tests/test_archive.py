@@ -1,0 +1,399 @@
+"""udqd.GridArchive: hand-worked insertion, agreement with pyribs, stats, I/O, errors."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+
+import udqd
+from udqd.archive import IMPROVED, NEW, NOT_ADDED, GridArchive
+
+ribs_archives = pytest.importorskip("ribs.archives")
+
+
+def small(minimize=False, **kw):
+    return GridArchive(2, (2, 2), ((0, 1), (0, 1)), minimize=minimize, **kw)
+
+
+def test_exported():
+    assert udqd.GridArchive is GridArchive
+    a = GridArchive(3)
+    assert (a.solution_dim, a.dims, a.ranges, a.minimize, a.cells) == (3, (30, 30), ((0.0, 1.0), (0.0, 1.0)), False, 900)
+    assert a.extra_fields == {} and len(a) == 0 and a.empty
+
+
+# -- hand-worked insertion ------------------------------------------------------
+
+
+def test_maximise_hand_worked():
+    a = small()
+    sol = np.arange(12, dtype=float).reshape(6, 2)
+    obj = np.array([1.0, 1.0, 2.0, 0.5, 3.0, 3.0])
+    meas = np.array([[0.1, 0.1], [0.2, 0.2], [0.3, 0.3], [0.4, 0.4], [0.9, 0.9], [0.6, 0.7]])
+    r = a.add(sol, obj, meas)
+    # row 1 ties row 0 (kept out), row 2 improves, row 3 is worse, row 5 ties row 4
+    assert r["status"].tolist() == [NEW, NOT_ADDED, IMPROVED, NOT_ADDED, NEW, NOT_ADDED]
+    assert r["index"].tolist() == [0, 0, 0, 0, 3, 3]
+    d = a.data()
+    assert d["index"].tolist() == [0, 3]
+    assert d["objective"].tolist() == [2.0, 3.0]
+    np.testing.assert_array_equal(d["solution"], sol[[2, 4]])
+    np.testing.assert_array_equal(d["measures"], meas[[2, 4]])
+    # a second batch against the filled archive: tie does not replace
+    r = a.add([[9.0, 9.0], [8.0, 8.0]], [2.0, 3.5], [[0.0, 0.0], [1.0, 1.0]])
+    assert r["status"].tolist() == [NOT_ADDED, IMPROVED]
+    assert a.data("dict", "objective").tolist() == [2.0, 3.5]
+    assert a.data("dict", "solution")[1].tolist() == [8.0, 8.0]
+
+
+def test_minimise_hand_worked():
+    a = small(minimize=True)
+    obj = np.array([5.0, 6.0, 4.0, 4.0, -1.0])
+    meas = np.array([[0.6, 0.1]] * 4 + [[0.0, 0.9]])
+    sol = np.arange(10, dtype=float).reshape(5, 2)
+    r = a.add(sol, obj, meas)
+    assert r["status"].tolist() == [NEW, NOT_ADDED, IMPROVED, NOT_ADDED, NEW]
+    assert r["index"].tolist() == [2, 2, 2, 2, 1]
+    d = a.data()
+    assert d["index"].tolist() == [1, 2]
+    assert d["objective"].tolist() == [-1.0, 4.0]
+    assert d["solution"].tolist() == [[8.0, 9.0], [4.0, 5.0]]
+
+
+def test_edges_and_index_of_like_pyribs():
+    rng = np.random.default_rng(3)
+    dims, ranges = (7, 5, 3), ((-1.0, 2.0), (0.0, 0.3), (10.0, 11.0))
+    ours = GridArchive(2, dims, ranges)
+    theirs = ribs_archives.GridArchive(solution_dim=2, dims=dims, ranges=ranges)
+    lo = np.array([r[0] for r in ranges])
+    hi = np.array([r[1] for r in ranges])
+    m = lo + (hi - lo) * rng.uniform(-0.3, 1.3, size=(5000, 3))
+    # exact cell boundaries, bounds and values just off them
+    bnd = [np.linspace(l, h, d + 1) for l, h, d in zip(lo, hi, dims)]
+    k = 50
+    m2 = np.stack([rng.choice(b, k) + rng.choice([0, 1e-7, -1e-7, 1e-12], k) for b in bnd], axis=1)
+    m = np.concatenate([m, m2, [lo, hi, lo - 1e3, hi + 1e3]])
+    np.testing.assert_array_equal(ours.index_of(m), theirs.index_of(m))
+    assert ours.index_of(np.array([hi + 5]))[0] == ours.cells - 1
+    assert ours.index_of(np.array([lo - 5]))[0] == 0
+
+
+# -- agreement with pyribs --------------------------------------------------------
+
+
+@pytest.mark.parametrize("minimize", [False, True])
+@pytest.mark.parametrize("batch", [1, 32, 1000])
+def test_same_stream_as_pyribs(minimize, batch):
+    rng = np.random.default_rng(42 + batch)
+    dims, D = (10, 12), 4
+    ours = GridArchive(D, dims, ((0, 1), (-1, 1)), minimize=minimize, qd_score_offset=-5.0)
+    theirs = ribs_archives.GridArchive(solution_dim=D, dims=dims, ranges=((0, 1), (-1, 1)), qd_score_offset=-5.0)
+    sign = -1.0 if minimize else 1.0
+    for _ in range(max(1, 4000 // batch)):
+        sol = rng.normal(size=(batch, D))
+        obj = rng.integers(-20, 20, size=batch).astype(float)  # many ties
+        meas = np.column_stack([rng.uniform(-0.1, 1.1, batch), rng.uniform(-1.2, 1.2, batch)])
+        r = ours.add(sol, obj, meas)
+        t = theirs.add(sol, sign * obj, meas)
+        # status agrees wherever a row's cell appears once in the batch
+        cells, counts = np.unique(r["index"], return_counts=True)
+        single = np.isin(r["index"], cells[counts == 1])
+        np.testing.assert_array_equal(r["status"][single], t["status"][single])
+        np.testing.assert_array_equal(r["index"], theirs.index_of(meas))
+    d, td = ours.data(), theirs.data()
+    order = np.argsort(td["index"])
+    np.testing.assert_array_equal(d["index"], td["index"][order])
+    np.testing.assert_array_equal(d["objective"], sign * td["objective"][order])
+    np.testing.assert_array_equal(d["measures"], td["measures"][order])
+    np.testing.assert_array_equal(d["solution"], td["solution"][order])
+    if not minimize:
+        s, ts = ours.stats, theirs.stats
+        assert s.num_elites == ts.num_elites
+        assert s.coverage == pytest.approx(float(ts.coverage))
+        assert s.qd_score == pytest.approx(float(ts.qd_score))
+        assert s.obj_max == float(ts.obj_max)
+        assert s.obj_mean == pytest.approx(float(ts.obj_mean))
+
+
+def test_pandas_columns_like_pyribs():
+    ours = GridArchive(3, (4, 4), ((0, 1), (0, 1)), extra_fields={"penalty": ((), np.float64)})
+    theirs = ribs_archives.GridArchive(
+        solution_dim=3, dims=(4, 4), ranges=((0, 1), (0, 1)), extra_fields={"penalty": ((), np.float64)}
+    )
+    rng = np.random.default_rng(0)
+    s, o, m, p = rng.normal(size=(50, 3)), rng.normal(size=50), rng.uniform(size=(50, 2)), rng.uniform(size=50)
+    ours.add(s, o, m, penalty=p)
+    theirs.add(s, o, m, penalty=p)
+    df = ours.data("pandas")
+    tdf = theirs.data(return_type="pandas")
+    assert list(df.columns) == ["index", "objective", "measures_0", "measures_1", "solution_0", "solution_1",
+                                "solution_2", "penalty"]
+    assert set(df.columns) <= set(tdf.columns)
+    tdf = tdf.sort_values("index").reset_index(drop=True)
+    for c in df.columns:
+        np.testing.assert_array_equal(df[c].to_numpy(), tdf[c].to_numpy())
+
+
+# -- stats ---------------------------------------------------------------------------
+
+
+def test_stats_values():
+    a = GridArchive(1, (2, 5), ((0, 1), (0, 1)), qd_score_offset=-1.0)
+    s = a.stats
+    assert (s.num_elites, s.coverage, s.qd_score, s.obj_max, s.obj_min, s.obj_mean) == (0, 0.0, 0.0, None, None, None)
+    a.add([[0], [0], [0]], [1.0, 4.0, -2.0], [[0.05, 0.05], [0.95, 0.95], [0.5, 0.5]])
+    s = a.stats
+    assert s.num_elites == 3 and s.coverage == pytest.approx(0.3)
+    assert s.qd_score == pytest.approx((1 + 1) + (4 + 1) + (-2 + 1))
+    assert s.norm_qd_score == pytest.approx(s.qd_score / 10)
+    assert (s.obj_max, s.obj_min) == (4.0, -2.0)
+    assert s.obj_mean == pytest.approx(1.0)
+
+    b = GridArchive(1, (2, 5), ((0, 1), (0, 1)), minimize=True, qd_score_offset=10.0)
+    b.add([[0], [0]], [1.0, 4.0], [[0.05, 0.05], [0.95, 0.95]])
+    assert b.stats.qd_score == pytest.approx((10 - 1) + (10 - 4))
+    b.clear()
+    assert len(b) == 0 and b.stats.obj_max is None and b.stats.qd_score == 0.0
+
+
+# -- thread count ------------------------------------------------------------------------
+
+
+def test_independent_of_thread_count():
+    rng = np.random.default_rng(7)
+    batches = [(rng.normal(size=(n, 5)), rng.normal(size=n), rng.uniform(size=(n, 2))) for n in (32, 20000, 32, 5000)]
+    out = []
+    before = udqd.num_threads()
+    try:
+        for threads in (1, 2):
+            udqd.set_num_threads(threads)
+            a = GridArchive(5, (30, 30))
+            res = [a.add(*b) for b in batches]
+            out.append((res, a.state()))
+    finally:
+        udqd.set_num_threads(0 if before == 0 else before)
+    (r1, s1), (r2, s2) = out
+    for x, y in zip(r1, r2):
+        np.testing.assert_array_equal(x["status"], y["status"])
+        np.testing.assert_array_equal(x["index"], y["index"])
+    for k in s1:
+        np.testing.assert_array_equal(s1[k], s2[k])
+
+
+# -- extras ---------------------------------------------------------------------------------
+
+
+FIELDS = {"exits": ((3,), np.int64), "escaped": ((), bool)}
+
+
+def test_extras_follow_their_elite():
+    a = small(minimize=True, extra_fields=FIELDS)
+    r = a.add(
+        np.zeros((4, 2)),
+        [3.0, 2.0, 1.0, 5.0],
+        [[0.1, 0.1], [0.1, 0.1], [0.9, 0.9], [0.1, 0.1]],
+        exits=[[1, 1, 1], [2, 2, 2], [3, 3, 3], [4, 4, 4]],
+        escaped=[False, True, False, True],
+    )
+    assert r["status"].tolist() == [NEW, IMPROVED, NEW, NOT_ADDED]
+    d = a.data()
+    assert d["exits"].dtype == np.int64 and d["exits"].shape == (2, 3)
+    assert d["escaped"].dtype == bool and d["escaped"].shape == (2,)
+    assert d["exits"].tolist() == [[2, 2, 2], [3, 3, 3]]
+    assert d["escaped"].tolist() == [True, False]
+    df = a.data("pandas")
+    assert list(df.columns)[-4:] == ["exits_0", "exits_1", "exits_2", "escaped"]
+    assert df["escaped"].dtype == bool and df["exits_0"].dtype == np.int64
+    sub = a.data(fields=["objective", "exits"])
+    assert list(sub) == ["objective", "exits"]
+    elites = list(a)
+    assert [e["index"] for e in elites] == [0, 3]
+    assert elites[0]["exits"].tolist() == [2, 2, 2] and bool(elites[0]["escaped"]) is True
+
+
+def test_bad_extras():
+    a = small(extra_fields=FIELDS)
+    ok = dict(exits=np.zeros((1, 3), int), escaped=[True])
+    args = (np.zeros((1, 2)), [1.0], [[0.5, 0.5]])
+    with pytest.raises(ValueError, match="missing"):
+        a.add(*args, exits=ok["exits"])
+    with pytest.raises(ValueError, match="unknown"):
+        a.add(*args, **ok, penalty=[1.0])
+    with pytest.raises(ValueError, match=r"exits must have shape \(1, 3\)"):
+        a.add(*args, exits=np.zeros((1, 2), int), escaped=[True])
+    with pytest.raises(TypeError, match="exits"):
+        a.add(*args, exits=np.full((1, 3), 0.5), escaped=[True])
+    with pytest.raises(ValueError, match="reserved"):
+        small(extra_fields={"objective": ((), float)})
+    with pytest.raises(TypeError, match="plain data"):
+        small(extra_fields={"x": ((), object)})
+    with pytest.raises(ValueError, match="no extra fields"):
+        small().add(*args, penalty=[1.0])
+    assert len(a) == 0
+
+
+# -- bad inputs ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "sol,obj,meas,match",
+    [
+        (np.zeros((2, 3)), [1.0, 2.0], np.zeros((2, 2)), r"solution must have 2 columns|solution must have shape \(N, 2\)"),
+        (np.zeros((2, 2)), [1.0, 2.0], np.zeros((2, 3)), r"measures must have 2 columns|measures must have shape \(N, 2\)"),
+        (np.zeros((2, 2)), np.array([1.0, np.nan]), np.zeros((2, 2)), "objective must be finite.*row 1"),
+        (np.zeros((2, 2)), [1.0, np.nan], np.zeros((2, 2)), "objective must be finite"),
+        (np.zeros((2, 2)), np.ones(2), np.array([[0.1, 0.2], [0.1, -np.inf]]), "measures must be finite.*row 1, column 1"),
+        (np.zeros((2, 2)), [1.0, 2.0], [[0.1, 0.2], [np.nan, 0.1]], "measures must be finite"),
+        (np.zeros((2, 2)), [1.0, 2.0], [[0.1, np.inf], [0.1, 0.1]], "measures must be finite"),
+        ([[0.0, 0.0], [np.inf, 0.0]], [1.0, 2.0], np.zeros((2, 2)), "solution must be finite"),
+        (np.zeros((3, 2)), [1.0, 2.0], np.zeros((2, 2)), "solution has 3 rows but objective has 2"),
+        (np.zeros((2, 2)), [1.0, 2.0], np.zeros((1, 2)), "measures has 1 rows but objective has 2"),
+        (np.zeros(2), [1.0], np.zeros((1, 2)), r"solution must have shape \(N, 2\)"),
+        (np.zeros((1, 2)), [[1.0]], np.zeros((1, 2)), r"objective must have shape \(N,\)"),
+    ],
+)
+def test_bad_inputs_raise_and_leave_archive_unchanged(sol, obj, meas, match):
+    a = small()
+    a.add([[7.0, 7.0]], [0.0], [[0.9, 0.9]])
+    before = a.state()
+    with pytest.raises(ValueError, match=match):
+        a.add(sol, obj, meas)
+    after = a.state()
+    for k in before:
+        np.testing.assert_array_equal(before[k], after[k])
+
+
+def test_bad_types_and_construction():
+    a = small()
+    with pytest.raises(TypeError):
+        a.add([["a", "b"]], [1.0], [[0.1, 0.1]])
+    with pytest.raises(ValueError, match="finite"):
+        a.index_of([[np.nan, 0.0]])
+    with pytest.raises(ValueError, match="same length"):
+        GridArchive(2, (3, 3), ((0, 1),))
+    with pytest.raises(ValueError, match="lower < upper"):
+        GridArchive(2, (3,), ((1, 0),))
+    with pytest.raises(ValueError, match="at least 1"):
+        GridArchive(2, (0, 3), ((0, 1), (0, 1)))
+    with pytest.raises(ValueError, match="solution_dim"):
+        GridArchive(0)
+    with pytest.raises(ValueError, match="return_type"):
+        a.data("tuple")
+    with pytest.raises(ValueError, match="unknown fields"):
+        a.data(fields=["nope"])
+
+
+def test_empty_batch_and_non_float_input():
+    a = small()
+    r = a.add(np.empty((0, 2)), np.empty(0), np.empty((0, 2)))
+    assert r["status"].shape == (0,) and r["index"].shape == (0,)
+    r = a.add([], [], [])
+    assert r["status"].shape == (0,)
+    # int and float32 inputs and non-contiguous views are fine
+    big = np.arange(20, dtype=float).reshape(2, 10)
+    r = a.add(big[:, ::5], np.array([1, 2], dtype=np.int32), np.array([[0.1, 0.1], [0.9, 0.9]], dtype=np.float32))
+    assert r["status"].tolist() == [NEW, NEW]
+    assert a.data()["solution"].tolist() == [[0.0, 5.0], [10.0, 15.0]]
+    assert len(a) == 2
+
+
+# -- sampling, rescoring, saving ---------------------------------------------------------------
+
+
+def test_sample_elites_deterministic():
+    a = GridArchive(2, (10, 10), extra_fields={"escaped": ((), bool)})
+    with pytest.raises(ValueError, match="empty"):
+        a.sample_elites(3, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    a.add(rng.normal(size=(200, 2)), rng.normal(size=200), rng.uniform(size=(200, 2)), escaped=rng.uniform(size=200) < 0.5)
+    s1 = a.sample_elites(64, np.random.default_rng(5))
+    s2 = a.sample_elites(64, np.random.default_rng(5))
+    for k in s1:
+        np.testing.assert_array_equal(s1[k], s2[k])
+    occ = a.occupied_indices()
+    np.testing.assert_array_equal(occ, a.data()["index"])
+    want = occ[np.random.default_rng(5).integers(0, len(occ), 64)]
+    np.testing.assert_array_equal(s1["index"], want)
+    d = a.data()
+    pos = np.searchsorted(d["index"], want)
+    for k in ("objective", "measures", "solution", "escaped"):
+        np.testing.assert_array_equal(s1[k], d[k][pos])
+
+
+def test_rescore():
+    a = small(extra_fields={"penalty": ((), float)})
+    a.add(np.array([[1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]), [1.0, 2.0, 3.0], [[0.1, 0.1], [0.9, 0.1], [0.9, 0.9]],
+          penalty=[0.1, 0.2, 0.3])
+    seen = {}
+
+    def fn(sol, data):
+        seen.update(data)
+        return sol[:, 0] * 10 - data["penalty"]
+
+    r = a.rescore(fn)
+    assert r["status"].tolist() == [NEW, NEW, NEW]
+    assert set(seen) == {"index", "objective", "measures", "solution", "penalty"}
+    d = a.data()
+    np.testing.assert_allclose(d["objective"], [9.9, 19.8, 29.7])
+    assert d["penalty"].tolist() == [0.1, 0.2, 0.3]
+    before = a.state()
+    with pytest.raises(ValueError, match="3 objectives"):
+        a.rescore(lambda s, d: np.zeros(2))
+    with pytest.raises(ValueError, match="finite"):
+        a.rescore(lambda s, d: np.full(3, np.nan))
+    with pytest.raises(RuntimeError):
+        a.rescore(lambda s, d: (_ for _ in ()).throw(RuntimeError("boom")))
+    after = a.state()
+    for k in before:
+        np.testing.assert_array_equal(before[k], after[k])
+
+
+def test_state_roundtrip_npz_bit_for_bit(tmp_path):
+    rng = np.random.default_rng(11)
+    a = GridArchive(3, (5, 6), ((0, 1), (-2, 2)), minimize=True, qd_score_offset=3.0, extra_fields=FIELDS)
+    n = 300
+    a.add(rng.normal(size=(n, 3)), rng.normal(size=n), rng.uniform(-2, 2, size=(n, 2)),
+          exits=rng.integers(0, 4, (n, 3)), escaped=rng.uniform(size=n) < 0.3)
+    buf = io.BytesIO()
+    np.savez(buf, **a.state())
+    buf.seek(0)
+    with np.load(buf, allow_pickle=False) as z:
+        b = GridArchive.from_state(z)
+    assert (b.solution_dim, b.dims, b.ranges, b.minimize, b.qd_score_offset) == (3, (5, 6), ((0.0, 1.0), (-2.0, 2.0)), True, 3.0)
+    assert b.extra_fields == a.extra_fields
+    da, db = a.data(), b.data()
+    for k in da:
+        assert da[k].dtype == db[k].dtype
+        np.testing.assert_array_equal(da[k], db[k])
+    assert a.stats == b.stats
+    # the restored archive keeps working the same way
+    s, o, m = rng.normal(size=(50, 3)), rng.normal(size=50), rng.uniform(-2, 2, size=(50, 2))
+    ex = dict(exits=rng.integers(0, 4, (50, 3)), escaped=rng.uniform(size=50) < 0.3)
+    ra, rb = a.add(s, o, m, **ex), b.add(s, o, m, **ex)
+    np.testing.assert_array_equal(ra["status"], rb["status"])
+    with pytest.raises(ValueError, match="not a GridArchive state"):
+        GridArchive.from_state({"format": np.array("something else")})
+
+
+def test_from_data_and_replace_contents():
+    rng = np.random.default_rng(2)
+    a = GridArchive(2, (4, 4), extra_fields={"penalty": ((), np.float32)})
+    a.add(rng.normal(size=(40, 2)), rng.normal(size=40), rng.uniform(size=(40, 2)), penalty=rng.uniform(size=40))
+    d = a.data()
+    b = GridArchive.from_data(2, (4, 4), ((0, 1), (0, 1)), d)
+    assert b.extra_fields == {"penalty": ((), np.dtype(np.float32))}
+    for k, v in b.data().items():
+        np.testing.assert_array_equal(v, d[k])
+    c = GridArchive(2, (4, 4), extra_fields={"penalty": ((), np.float32)})
+    c.add([[0.0, 0.0]], [100.0], [[0.0, 0.0]], penalty=[0.0])
+    c.replace_contents(d)
+    for k, v in c.data().items():
+        np.testing.assert_array_equal(v, d[k])
+    before = c.state()
+    with pytest.raises(ValueError):
+        c.replace_contents({"solution": d["solution"], "objective": d["objective"] * np.nan, "measures": d["measures"],
+                            "penalty": d["penalty"]})
+    for k, v in c.state().items():
+        np.testing.assert_array_equal(v, before[k])
