@@ -73,8 +73,11 @@ pub struct GridArchive {
     measures: Vec<f64>,
     /// `cells × solution_dim`, row-major.
     solutions: Vec<f64>,
-    /// Per-cell batch stamp, used to find each cell's last row in a batch.
+    /// Per-cell scratch for deciding a batch: the batch that last changed
+    /// the cell, the objective and the row it left there.
     stamp: Vec<u32>,
+    pending_obj: Vec<f64>,
+    pending_row: Vec<u32>,
     batch: u32,
 }
 
@@ -89,7 +92,27 @@ fn zeros<T: Clone>(n: usize, zero: T, what: &str) -> Result<Vec<T>> {
     Ok(v)
 }
 
+/// All values finite? `x · 0` is 0 for finite `x` and NaN otherwise, and NaN
+/// sticks in a sum: eight independent accumulators let this vectorise.
+fn all_finite(v: &[f64]) -> bool {
+    let mut acc = [0.0f64; 8];
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for i in 0..8 {
+            acc[i] += c[i] * 0.0;
+        }
+    }
+    for (i, x) in rest.iter().enumerate() {
+        acc[i] += x * 0.0;
+    }
+    acc.iter().sum::<f64>() == 0.0
+}
+
 fn check_finite(v: &[f64], width: usize, name: &str) -> Result<()> {
+    if all_finite(v) {
+        return Ok(());
+    }
     if let Some(k) = v.iter().position(|x| !x.is_finite()) {
         let w = width.max(1);
         let (row, col) = (k / w, k % w);
@@ -106,6 +129,34 @@ fn check_finite(v: &[f64], width: usize, name: &str) -> Result<()> {
         };
     }
     Ok(())
+}
+
+/// pyribs's bin of one measure value: `(d · (v − lo) + eps) / iv` truncated
+/// towards zero, then clipped to `0..d`; clipping the float first gives the
+/// same bin.
+#[inline(always)]
+fn bin(v: f64, d: usize, lo: f64, iv: f64, eps: f64) -> usize {
+    let df = d as f64;
+    let f = (df * (v - lo) + eps) / iv;
+    f.clamp(0.0, df - 1.0) as i64 as usize
+}
+
+/// [`bin`] for an interval that is a power of two, `recip = 1 / iv`: then
+/// `x · recip` and `x / iv` are the same rounding of the same real number,
+/// so the bins are identical, without the division.
+#[inline(always)]
+fn bin_pow2(v: f64, d: usize, lo: f64, recip: f64, eps: f64) -> usize {
+    let df = d as f64;
+    let f = (df * (v - lo) + eps) * recip;
+    f.clamp(0.0, df - 1.0) as i64 as usize
+}
+
+/// `1 / iv` when `iv` is a power of two and both are normal numbers.
+fn pow2_recip(iv: f64) -> Option<f64> {
+    const MANTISSA: u64 = (1 << 52) - 1;
+    let r = 1.0 / iv;
+    let exact = iv.to_bits() & MANTISSA == 0 && r.to_bits() & MANTISSA == 0;
+    (exact && iv.is_normal() && r.is_normal() && r * iv == 1.0).then_some(r)
 }
 
 impl GridArchive {
@@ -170,7 +221,9 @@ impl GridArchive {
             objective: zeros(cells, 0.0, "objectives")?,
             measures: zeros(n_meas, 0.0, "measures")?,
             solutions: zeros(n_sol, 0.0, "solutions")?,
-            stamp: zeros(cells, 0u32, "stamps")?,
+            stamp: zeros(cells, 0u32, "scratch")?,
+            pending_obj: zeros(cells, 0.0, "scratch")?,
+            pending_row: zeros(cells, 0u32, "scratch")?,
             batch: 0,
         })
     }
@@ -209,23 +262,32 @@ impl GridArchive {
         self.occupied.get(cell).copied().unwrap_or(false)
     }
 
-    /// The cell of one row of measures (`measure_dim` finite values; not
-    /// checked here).
-    #[inline]
+    /// The cell of one row of measures, the plain way (the reference for
+    /// [`cells_of`](Self::cells_of) in the tests).
+    #[cfg(test)]
     fn cell_of(&self, m: &[f64]) -> usize {
         let mut idx = 0usize;
-        for (i, &v) in m.iter().enumerate() {
-            let d = self.dims[i];
-            let f = (d as f64 * (v - self.lower[i]) + self.epsilon) / self.interval[i];
-            // pyribs truncates towards zero, then clips to 0..d.
-            let g = if f >= d as f64 {
-                d - 1
-            } else if f < 1.0 {
-                0
+        let per_dim = self.dims.iter().zip(self.lower.iter().zip(&self.interval));
+        for (&v, (&d, (&lo, &iv))) in m.iter().zip(per_dim) {
+            idx = idx * d + bin(v, d, lo, iv, self.epsilon);
+        }
+        idx
+    }
+
+    /// The cells of a batch of rows (finite; not checked here), computed one
+    /// measure dimension at a time.
+    fn cells_of(&self, measures: &[f64]) -> Vec<usize> {
+        let m = self.measure_dim();
+        let n = measures.len() / m;
+        let mut idx = vec![0usize; n];
+        for i in 0..m {
+            let (d, lo, iv, eps) = (self.dims[i], self.lower[i], self.interval[i], self.epsilon);
+            let rows = idx.iter_mut().zip(measures.chunks_exact(m));
+            if let Some(r) = pow2_recip(iv) {
+                rows.for_each(|(c, row)| *c = *c * d + bin_pow2(row[i], d, lo, r, eps));
             } else {
-                f as usize
-            };
-            idx = idx * d + g;
+                rows.for_each(|(c, row)| *c = *c * d + bin(row[i], d, lo, iv, eps));
+            }
         }
         idx
     }
@@ -245,9 +307,10 @@ impl GridArchive {
     /// Cells of a batch of measures (`N × measure_dim`, row-major).
     pub fn index_of(&self, measures: &[f64]) -> Result<Vec<i64>> {
         self.check_measures(measures)?;
-        Ok(measures
-            .chunks_exact(self.measure_dim())
-            .map(|r| self.cell_of(r) as i64)
+        Ok(self
+            .cells_of(measures)
+            .into_iter()
+            .map(|c| c as i64)
             .collect())
     }
 
@@ -260,8 +323,15 @@ impl GridArchive {
         objective: &[f64],
         measures: &[f64],
     ) -> Result<AddResult> {
-        let (d, m) = (self.solution_dim, self.measure_dim());
-        let n = objective.len();
+        let r = self.decide(objective, measures)?;
+        self.check_solutions(solutions, objective.len())?;
+        self.commit(&r, objective, measures, solutions);
+        Ok(r)
+    }
+
+    /// Shape and finiteness of a batch's solutions (`n` rows).
+    pub fn check_solutions(&self, solutions: &[f64], n: usize) -> Result<()> {
+        let d = self.solution_dim;
         if solutions.len() != n * d {
             if solutions.len().is_multiple_of(d) {
                 return invalid(format!(
@@ -274,6 +344,17 @@ impl GridArchive {
                 solutions.len()
             ));
         }
+        check_finite(solutions, d, "solution")
+    }
+
+    /// The first half of [`add`](Self::add): checks objective and measures
+    /// and decides every row as if the batch were inserted in order, without
+    /// changing the archive. [`commit`](Self::commit) with the same objective
+    /// and measures (and checked solutions) then applies the result; nothing
+    /// else may change the archive in between.
+    pub fn decide(&mut self, objective: &[f64], measures: &[f64]) -> Result<AddResult> {
+        let m = self.measure_dim();
+        let n = objective.len();
         if measures.len() != n * m {
             if measures.len().is_multiple_of(m) {
                 return invalid(format!(
@@ -288,60 +369,77 @@ impl GridArchive {
         }
         check_finite(objective, 0, "objective")?;
         check_finite(measures, m, "measures")?;
-        check_finite(solutions, d, "solution")?;
+        if n > u32::MAX as usize {
+            return invalid(format!("a batch holds at most {} rows", u32::MAX));
+        }
 
         self.batch = self.batch.wrapping_add(1);
         if self.batch == 0 {
             self.stamp.iter_mut().for_each(|s| *s = 0);
             self.batch = 1;
         }
+        let batch = self.batch;
         let mut status = Vec::with_capacity(n);
         let mut index = Vec::with_capacity(n);
         let mut added = 0usize;
-        for r in 0..n {
-            let cell = self.cell_of(&measures[r * m..(r + 1) * m]);
-            let obj = objective[r];
-            let st = if !self.occupied[cell] {
-                self.occupied[cell] = true;
-                self.num_elites += 1;
-                NEW
+        let cells = self.cells_of(measures);
+        for (r, (obj, cell)) in objective.iter().copied().zip(cells).enumerate() {
+            // The cell as this batch has left it so far.
+            let (occupied, cur) = if self.stamp[cell] == batch {
+                (true, self.pending_obj[cell])
             } else {
-                let cur = self.objective[cell];
-                let better = if self.minimize { obj < cur } else { obj > cur };
-                if better {
-                    IMPROVED
-                } else {
-                    NOT_ADDED
-                }
+                (self.occupied[cell], self.objective[cell])
+            };
+            let st = if !occupied {
+                NEW
+            } else if self.minimize && obj < cur || !self.minimize && obj > cur {
+                IMPROVED
+            } else {
+                NOT_ADDED
             };
             if st != NOT_ADDED {
-                self.objective[cell] = obj;
-                self.measures[cell * m..(cell + 1) * m]
-                    .copy_from_slice(&measures[r * m..(r + 1) * m]);
-                self.solutions[cell * d..(cell + 1) * d]
-                    .copy_from_slice(&solutions[r * d..(r + 1) * d]);
+                self.stamp[cell] = batch;
+                self.pending_obj[cell] = obj;
+                self.pending_row[cell] = r as u32;
                 added += 1;
             }
             status.push(st);
             index.push(cell as i64);
         }
-        // Each cell's last successful row, found from the end of the batch.
+        // Each cell's last successful row.
         let mut kept = Vec::with_capacity(added);
-        for r in (0..n).rev() {
-            if status[r] != NOT_ADDED {
-                let cell = index[r] as usize;
-                if self.stamp[cell] != self.batch {
-                    self.stamp[cell] = self.batch;
-                    kept.push(r);
-                }
-            }
-        }
-        kept.reverse();
+        kept.extend((0..n).filter(|&r| {
+            status[r] != NOT_ADDED && self.pending_row[index[r] as usize] as usize == r
+        }));
         Ok(AddResult {
             status,
             index,
             kept,
         })
+    }
+
+    /// The second half of [`add`](Self::add): stores the kept rows of a batch
+    /// that [`decide`](Self::decide) saw, with its checked solutions.
+    pub fn commit(
+        &mut self,
+        r: &AddResult,
+        objective: &[f64],
+        measures: &[f64],
+        solutions: &[f64],
+    ) {
+        let (d, m) = (self.solution_dim, self.measure_dim());
+        for &row in &r.kept {
+            let cell = r.index[row] as usize;
+            if !self.occupied[cell] {
+                self.occupied[cell] = true;
+                self.num_elites += 1;
+            }
+            self.objective[cell] = objective[row];
+            self.measures[cell * m..(cell + 1) * m]
+                .copy_from_slice(&measures[row * m..(row + 1) * m]);
+            self.solutions[cell * d..(cell + 1) * d]
+                .copy_from_slice(&solutions[row * d..(row + 1) * d]);
+        }
     }
 
     /// Removes every elite.
@@ -487,6 +585,42 @@ mod tests {
     }
 
     #[test]
+    fn power_of_two_intervals_bin_like_division() {
+        assert_eq!(pow2_recip(1.0), Some(1.0));
+        assert_eq!(pow2_recip(0.25), Some(4.0));
+        assert_eq!(pow2_recip(0.3), None);
+        assert_eq!(pow2_recip(3.0), None);
+        let mut state = 7u64;
+        for &(lo, hi) in &[
+            (0.0, 1.0),
+            (-2.0, 2.0),
+            (0.0, 0.125),
+            (-1.0, 1.0),
+            (10.0, 10.5),
+        ] {
+            let a = GridArchive::new(1, &[30, 7], &[(lo, hi); 2], false, 1e-6).unwrap();
+            let mut m = Vec::new();
+            for _ in 0..20000 {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+                // include exact cell boundaries
+                let k = (state >> 3) % 31;
+                m.push(if state & 1 == 0 {
+                    lo + (hi - lo) * (1.4 * u - 0.2)
+                } else {
+                    lo + (hi - lo) * k as f64 / 30.0
+                });
+            }
+            let fast = a.cells_of(&m);
+            for (j, row) in m.chunks_exact(2).enumerate() {
+                assert_eq!(fast[j], a.cell_of(row));
+            }
+        }
+    }
+
+    #[test]
     fn maximise_order_and_ties() {
         let mut a = unit(&[2, 2], false);
         let s = [1.0, 1.0, 2.0, 2.0, 3.0, 3.0, 4.0, 4.0, 5.0, 5.0];
@@ -588,5 +722,61 @@ mod tests {
         a.batch = u32::MAX;
         let r = a.add(&[0.0; 4], &[1.0, 0.0], &[0.3, 0.3]).unwrap();
         assert_eq!(r.kept, vec![1]);
+    }
+
+    #[test]
+    fn matches_naive_sequential_insertion() {
+        // A tiny LCG keeps the test free of dependencies.
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for minimize in [false, true] {
+            let mut a = unit(&[5, 4], minimize);
+            let mut best: Vec<Option<(f64, [f64; 2], [f64; 2])>> = vec![None; 20];
+            for batch in [1usize, 7, 64, 300] {
+                let mut s = Vec::new();
+                let mut o = Vec::new();
+                let mut m = Vec::new();
+                for _ in 0..batch {
+                    s.extend([next(), next()]);
+                    o.push((next() * 6.0).floor()); // ties
+                    m.extend([next() * 1.2 - 0.1, next() * 1.2 - 0.1]);
+                }
+                let r = a.add(&s, &o, &m).unwrap();
+                for k in 0..batch {
+                    let cell = a.cell_of(&m[2 * k..2 * k + 2]);
+                    assert_eq!(r.index[k], cell as i64);
+                    let want = match best[cell] {
+                        None => NEW,
+                        Some((c, _, _)) if (minimize && o[k] < c) || (!minimize && o[k] > c) => {
+                            IMPROVED
+                        }
+                        _ => NOT_ADDED,
+                    };
+                    assert_eq!(r.status[k], want);
+                    if want != NOT_ADDED {
+                        best[cell] =
+                            Some((o[k], [m[2 * k], m[2 * k + 1]], [s[2 * k], s[2 * k + 1]]));
+                    }
+                }
+            }
+            let occ = a.occupied_indices();
+            let want: Vec<i64> = (0..20)
+                .filter(|&c| best[c].is_some())
+                .map(|c| c as i64)
+                .collect();
+            assert_eq!(occ, want);
+            let (obj, meas, sol) = a.gather(&occ).unwrap();
+            for (j, &c) in occ.iter().enumerate() {
+                let (bo, bm, bs) = best[c as usize].unwrap();
+                assert_eq!(obj[j], bo);
+                assert_eq!(&meas[2 * j..2 * j + 2], &bm);
+                assert_eq!(&sol[2 * j..2 * j + 2], &bs);
+            }
+        }
     }
 }

@@ -1,6 +1,8 @@
 //! `udqd._core.GridArchiveCore`: the Rust grid archive for `udqd.archive`.
 //! Small batches work on the borrowed numpy data directly (per-call overhead
-//! dominates there); big ones are copied and run with the GIL released.
+//! dominates there); for big ones the cell decisions run with the GIL
+//! released on owned copies of objective and measures, and only the kept
+//! rows' solutions are copied in, with the GIL held.
 
 use std::borrow::Cow;
 
@@ -9,14 +11,18 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::convert::{array, to_py};
-use crate::archive::{GridArchive, Stats};
+use crate::archive::{AddResult, GridArchive, Stats};
 
-/// Batches with at least this many values are copied and inserted detached.
-const DETACH_VALUES: usize = 1 << 15;
+/// Batches with at least this many objective and measure values are
+/// decided detached, on owned copies.
+const DETACH_VALUES: usize = 1 << 13;
 
 #[pyclass(name = "GridArchiveCore", module = "udqd._core")]
 pub struct PyGridArchive {
     inner: GridArchive,
+    /// Owned copies of a big batch, kept between calls so that their pages
+    /// are not faulted in again for every batch.
+    scratch: [Vec<f64>; 2],
 }
 
 fn flat2<'a>(
@@ -46,6 +52,16 @@ fn flat1<'a, T: numpy::Element + Copy>(a: &'a PyReadonlyArray1<'_, T>) -> Cow<'a
 
 type Gathered<'py> = (Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>);
 
+fn add_result(py: Python<'_>, r: AddResult, n: usize) -> PyResult<Gathered<'_>> {
+    let k = r.kept.len();
+    let kept: Vec<i64> = r.kept.into_iter().map(|x| x as i64).collect();
+    Ok((
+        array(py, r.status, &[n])?,
+        array(py, r.index, &[n])?,
+        array(py, kept, &[k])?,
+    ))
+}
+
 impl PyGridArchive {
     fn gathered<'py>(&self, py: Python<'py>, cells: &[i64]) -> PyResult<Gathered<'py>> {
         let (o, m, s) = self.inner.gather(cells).map_err(to_py)?;
@@ -71,7 +87,10 @@ impl PyGridArchive {
     ) -> PyResult<Self> {
         let inner =
             GridArchive::new(solution_dim, &dims, &ranges, minimize, epsilon).map_err(to_py)?;
-        Ok(PyGridArchive { inner })
+        Ok(PyGridArchive {
+            inner,
+            scratch: Default::default(),
+        })
     }
 
     #[getter]
@@ -92,27 +111,33 @@ impl PyGridArchive {
         objective: PyReadonlyArray1<'py, f64>,
         measures: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Gathered<'py>> {
+        // For a big batch the decisions run detached on owned copies of
+        // objective and measures; solutions are checked and only the kept
+        // rows copied in afterwards, with the GIL held, so a big batch of
+        // solutions is never copied whole.
         let s = flat2(&solution, self.inner.solution_dim(), "solution")?;
         let m = flat2(&measures, self.inner.measure_dim(), "measures")?;
         let o = flat1(&objective);
         let n = o.len();
-        let r = if s.len() + m.len() + n >= DETACH_VALUES {
-            let (s, o, m) = (s.into_owned(), o.into_owned(), m.into_owned());
+        if m.len() + n >= DETACH_VALUES {
+            let [bo, bm] = &mut self.scratch;
+            for (buf, src) in [(&mut *bo, &*o), (&mut *bm, &*m)] {
+                buf.clear();
+                buf.shrink_to(2 * src.len()); // a one-off huge batch is not kept
+                buf.extend_from_slice(src);
+            }
             let inner = &mut self.inner;
-            py.detach(move || inner.add(&s, &o, &m))
-        } else {
-            self.inner.add(&s, &o, &m)
+            let (bo, bm) = (&*bo, &*bm);
+            let r = py.detach(|| inner.decide(bo, bm)).map_err(to_py)?;
+            inner.check_solutions(&s, n).map_err(to_py)?;
+            inner.commit(&r, bo, bm, &s);
+            return add_result(py, r, n);
         }
-        .map_err(to_py)?;
-        let k = r.kept.len();
-        let kept: Vec<i64> = r.kept.into_iter().map(|x| x as i64).collect();
-        Ok((
-            array(py, r.status, &[n])?,
-            array(py, r.index, &[n])?,
-            array(py, kept, &[k])?,
-        ))
+        let r = self.inner.decide(&o, &m).map_err(to_py)?;
+        self.inner.check_solutions(&s, n).map_err(to_py)?;
+        self.inner.commit(&r, &o, &m, &s);
+        add_result(py, r, n)
     }
-
     fn index_of<'py>(
         &self,
         py: Python<'py>,
