@@ -736,7 +736,8 @@ mod tests {
         };
         for minimize in [false, true] {
             let mut a = unit(&[5, 4], minimize);
-            let mut best: Vec<Option<(f64, [f64; 2], [f64; 2])>> = vec![None; 20];
+            type Elite = (f64, [f64; 2], [f64; 2]);
+            let mut best: Vec<Option<Elite>> = vec![None; 20];
             for batch in [1usize, 7, 64, 300] {
                 let mut s = Vec::new();
                 let mut o = Vec::new();
