@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import io
+import pickle
 
 import numpy as np
 import pytest
@@ -397,3 +399,14 @@ def test_from_data_and_replace_contents():
                             "penalty": d["penalty"]})
     for k, v in c.state().items():
         np.testing.assert_array_equal(v, before[k])
+
+
+def test_pickle_and_deepcopy_go_through_state():
+    a = GridArchive(2, (3, 3), minimize=True, extra_fields={"escaped": ((), bool)})
+    a.add([[1.0, 2.0], [3.0, 4.0]], [1.0, 2.0], [[0.1, 0.1], [0.9, 0.9]], escaped=[True, False])
+    for b in (pickle.loads(pickle.dumps(a)), copy.deepcopy(a)):
+        assert b is not a and b.minimize and b.extra_fields == a.extra_fields
+        for k, v in a.data().items():
+            np.testing.assert_array_equal(b.data()[k], v)
+        b.clear()
+        assert len(a) == 2

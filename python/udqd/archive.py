@@ -460,6 +460,10 @@ class GridArchive:
             st[f"extra__{name}"] = self._extras[name][index]
         return st
 
+    def __reduce__(self):
+        # pickle / copy.deepcopy / Dask transport go through the plain state
+        return (GridArchive.from_state, (self.state(),))
+
     @classmethod
     def from_state(cls, state: Mapping[str, Any]) -> "GridArchive":
         """The archive saved by :meth:`state` (a dict or an opened ``.npz``)."""
