@@ -410,3 +410,15 @@ def test_pickle_and_deepcopy_go_through_state():
             np.testing.assert_array_equal(b.data()[k], v)
         b.clear()
         assert len(a) == 2
+
+
+def test_empty_archive_reads():
+    a = GridArchive(3, extra_fields=FIELDS)
+    df = a.data("pandas")
+    assert len(df) == 0
+    assert list(df.columns) == ["index", "objective", "measures_0", "measures_1", "solution_0", "solution_1",
+                                "solution_2", "exits_0", "exits_1", "exits_2", "escaped"]
+    d = a.data()
+    assert d["solution"].shape == (0, 3) and d["exits"].shape == (0, 3) and d["escaped"].dtype == bool
+    assert list(a) == [] and a.occupied_indices().shape == (0,)
+    assert a.rescore(lambda s, d: s[:, 0])["status"].shape == (0,)

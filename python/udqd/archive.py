@@ -64,14 +64,13 @@ class ArchiveStats:
 
 
 def _float2(x, name: str, width: int) -> np.ndarray:
-    """Fast path for C-contiguous float64 2-D arrays; the full checks otherwise.
-
-    Width, row counts and finiteness are checked in Rust with clear messages.
+    """Fast path for 2-D float64 arrays (width, row counts and finiteness are
+    then checked in Rust, with clear messages); the full checks otherwise.
     """
     if type(x) is np.ndarray and x.dtype == _F64 and x.ndim == 2:
         return x
-    if np.size(x) == 0:  # an empty batch, whatever its nesting
-        return np.empty((0, width), dtype=np.float64)
+    if (isinstance(x, (list, tuple)) and len(x) == 0) or (type(x) is np.ndarray and x.shape == (0,)):
+        return np.empty((0, width), dtype=np.float64)  # an empty batch given as []
     return _checks.float_array(x, name, ndim=2, width=width)
 
 
@@ -389,7 +388,7 @@ class GridArchive:
             if a.ndim == 1:
                 cols[name] = a
             else:
-                flat = a.reshape(a.shape[0], -1)
+                flat = a.reshape(a.shape[0], int(np.prod(a.shape[1:])))
                 for i in range(flat.shape[1]):
                     cols[f"{name}_{i}"] = flat[:, i]
         return pd.DataFrame(cols)
