@@ -8,9 +8,10 @@ User Selection in Quality Diversity*, GECCO 2019.
 
 from . import plot, tasks
 from .archive import GridArchive
+from .map_elites import MapElites
 from ._core import num_threads, set_num_threads
 from .maze import Maze, RingExits
 
 __version__ = "0.1.0"
 
-__all__ = ["GridArchive", "Maze", "RingExits", "num_threads", "plot", "set_num_threads", "tasks"]
+__all__ = ["GridArchive", "MapElites", "Maze", "RingExits", "num_threads", "plot", "set_num_threads", "tasks"]

@@ -64,3 +64,59 @@ def maze(maze, paths=None, color_by="exit", ax=None, *, linewidth=0.8, alpha=0.7
     ax.set_xticks([])
     ax.set_yticks([])
     return ax
+
+
+def _grid(archive, values):
+    """Cell values of a 2-D archive as an image (rows = second measure)."""
+    if len(archive.dims) != 2:
+        raise ValueError("only 2-D archives can be drawn as a grid")
+    d = archive.data("dict")
+    img = np.full(int(np.prod(archive.dims)), np.nan)
+    img[d["index"]] = values(d) if callable(values) else np.asarray(values, dtype=float)
+    # pyribs's cell index is row-major over (measure_0, measure_1).
+    return img.reshape(archive.dims).T
+
+
+def archive(archive, color_by="objective", ax=None, *, cmap="viridis", colorbar=True, title=None):
+    """Draw a 2-D grid archive, each filled cell coloured.
+
+    ``color_by``: ``"objective"``, ``"exit"`` (ring-1 exit, the maze tasks'
+    ``exits`` extra), ``"drift"`` / any numeric extra field by name, or an
+    array with one value per elite in ``archive.data()`` order. The picture
+    is in the maze frame (measure 1 grows downwards), to sit beside
+    :func:`maze`.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    ax = _axes(ax, (5, 5))
+    (x0, x1), (y0, y1) = archive.ranges
+    extent = (x0, x1, y1, y0)
+    if isinstance(color_by, str) and color_by == "exit":
+        img = _grid(archive, lambda d: d["exits"][:, 0])
+        im = ax.imshow(img, extent=extent, cmap=ListedColormap(EXIT_COLORS), vmin=-0.5, vmax=3.5,
+                       interpolation="nearest")
+        if colorbar:
+            cb = plt.colorbar(im, ax=ax, ticks=[0, 1, 2, 3], fraction=0.046)
+            cb.ax.set_yticklabels(["none", "exit 1", "exit 2", "exit 3"])
+    else:
+        if isinstance(color_by, str):
+            name = color_by
+            img = _grid(archive, lambda d: d[name])
+        else:
+            name = "value"
+            img = _grid(archive, color_by)
+        im = ax.imshow(img, extent=extent, cmap=cmap, interpolation="nearest")
+        if colorbar:
+            plt.colorbar(im, ax=ax, fraction=0.046, label=name)
+    ax.set_xlabel("measure 0 (x / width)")
+    ax.set_ylabel("measure 1 (y / height)")
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def elite_paths(task, archive, every=5):
+    """Paths (or robot trajectories) of every ``every``-th elite."""
+    sol = archive.data("dict")["solution"][::every]
+    return task.trajectories(sol) if len(sol) else np.zeros((0, 2, 2))

@@ -67,6 +67,8 @@ class Task:
     minimize: bool = True
     #: Number of measures and their ranges (for the default archive).
     measure_ranges: tuple = ((0.0, 1.0), (0.0, 1.0))
+    #: Per-solution extras ``{name: (shape, dtype)}``; None = find out by a probe.
+    extra_fields = None
 
     def __init__(self, solution_dim: int, lower_bounds, upper_bounds):
         self.solution_dim = int(solution_dim)

@@ -41,6 +41,11 @@ class PathPlanning(Task):
         self._task = _core.PathPlanning(self.maze._core, self.n_nodes)
         super().__init__(2 * self.n_nodes, -float(bound), float(bound))
 
+    @property
+    def extra_fields(self) -> dict:
+        """Per-solution extras the archive keeps: ``{name: (shape, dtype)}``."""
+        return {"exits": ((self.maze.n_rings,), np.int64), "escaped": ((), np.bool_)}
+
     def evaluate(self, solutions) -> TaskResult:
         """Evaluate an (N, 2 * n_nodes) batch."""
         return _result(self._task.evaluate(self.check_solutions(solutions)))

@@ -1,0 +1,297 @@
+"""MAP-Elites (paper Alg. 1, DESIGN §5): uniform parent selection over the
+filled cells, Gaussian mutation clipped to the bounds, a grid archive.
+
+The loop is Python; evaluation and insertion are Rust, one call per batch.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ._io import atomic_savez
+from .archive import GridArchive
+from .tasks.base import TaskResult
+
+_FORMAT = "udqd.MapElites/1"
+
+
+def default_archive(task, dims=(30, 30), extra_fields=None) -> GridArchive:
+    """A grid archive fitted to ``task``: its measure ranges and direction,
+    and its extra fields (``task.extra_fields``, or found from one probe
+    evaluation of the midpoint solution) plus ``extra_fields``."""
+    fields = getattr(task, "extra_fields", None)
+    if fields is None:
+        mid = ((task.lower_bounds + task.upper_bounds) / 2)[None]
+        res = task.evaluate(mid)
+        fields = {k: (np.asarray(v).shape[1:], np.asarray(v).dtype) for k, v in res.extras.items()}
+    fields = dict(fields)
+    fields.update(extra_fields or {})
+    return GridArchive(
+        task.solution_dim,
+        dims=dims,
+        ranges=getattr(task, "measure_ranges", ((0.0, 1.0),) * 2),
+        minimize=bool(getattr(task, "minimize", True)),
+        extra_fields=fields,
+    )
+
+
+class MapElites:
+    """MAP-Elites on a task.
+
+    Args:
+        task: a udqd task or any object with ``solution_dim``,
+            ``lower_bounds``, ``upper_bounds``, ``minimize`` and
+            ``evaluate(solutions) -> TaskResult``.
+        archive: a :class:`GridArchive` (default: 30 x 30 over the task's
+            measure ranges).
+        batch_size: children per generation (all valid, see ``max_redraws``).
+        mutation_rate: sigma of the Gaussian mutation as a fraction of each
+            gene's range (upper - lower).
+        init: ``"normal"`` (genes ~ N(0, init_sigma^2), clipped), ``"sobol"``
+            (scrambled Sobol points in [-init_range, init_range]^n) or an
+            (N, n) array of initial solutions.
+        n_init: valid initial solutions to collect (default 2000 for
+            ``"normal"``, 200 for ``"sobol"``).
+        max_redraws: how many rounds of redrawing invalid children (each round
+            evaluates a batch sized from the valid rate seen so far) before the
+            generation goes on with fewer children.
+        objective_transform: optional ``fn(solutions, result) -> TaskResult``
+            applied after every evaluation, before insertion (the design
+            session uses it for the drift penalty).
+        seed: seed of the random stream; same seed, same run.
+    """
+
+    def __init__(self, task, archive=None, *, batch_size=32, mutation_rate=0.05, init="normal",
+                 n_init=None, init_sigma=20.0, init_range=0.3, max_redraws=100,
+                 objective_transform=None, seed=0):
+        for attr in ("solution_dim", "lower_bounds", "upper_bounds", "evaluate"):
+            if not hasattr(task, attr):
+                raise TypeError(f"task has no {attr!r}; see udqd.tasks.Task for the interface")
+        self.task = task
+        self.archive = archive if archive is not None else default_archive(task)
+        if self.archive.solution_dim != task.solution_dim:
+            raise ValueError(f"archive holds solutions of width {self.archive.solution_dim}, task has {task.solution_dim}")
+        if int(batch_size) < 1:
+            raise ValueError("batch_size must be at least 1")
+        if not (float(mutation_rate) >= 0 and np.isfinite(mutation_rate)):
+            raise ValueError("mutation_rate must be a finite number >= 0")
+        if isinstance(init, str) and init not in ("normal", "sobol"):
+            raise ValueError(f"init must be 'normal', 'sobol' or an array, got {init!r}")
+        self.batch_size = int(batch_size)
+        self.mutation_rate = float(mutation_rate)
+        self.init = init
+        self.n_init = int(n_init) if n_init is not None else (200 if init == "sobol" else 2000)
+        self.init_sigma = float(init_sigma)
+        self.init_range = float(init_range)
+        self.max_redraws = int(max_redraws)
+        self.objective_transform = objective_transform
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.generation = 0
+        self.evaluations = 0
+        self._lo = np.asarray(task.lower_bounds, dtype=np.float64)
+        self._hi = np.asarray(task.upper_bounds, dtype=np.float64)
+        self._pending = None
+        self._valid_rate = 1.0
+
+    # -- evaluation ------------------------------------------------------------
+
+    def evaluate(self, solutions) -> TaskResult:
+        """Evaluate a batch with the task, then the objective transform."""
+        res = self.task.evaluate(solutions)
+        self.evaluations += len(res)
+        if self.objective_transform is not None:
+            res = self.objective_transform(solutions, res)
+        return res
+
+    def _insert(self, solutions, res: TaskResult):
+        ok = res.valid
+        if not ok.all():
+            solutions, res = solutions[ok], res.subset(ok)
+        return self.archive.add(solutions, res.objective, res.measures, **res.extras)
+
+    # -- initialisation --------------------------------------------------------
+
+    def _draw_init(self, n, sobol):
+        if isinstance(self.init, str) and self.init == "sobol":
+            r = self.init_range
+            return np.clip(sobol.random(n) * 2 * r - r, self._lo, self._hi)
+        return np.clip(self.rng.normal(0.0, self.init_sigma, (n, self.task.solution_dim)), self._lo, self._hi)
+
+    def initialize(self):
+        """Fill the archive with the initial samples (done by the first
+        :meth:`ask` when the archive is empty)."""
+        if not isinstance(self.init, str):
+            x = np.asarray(self.init, dtype=np.float64)
+            res = self.evaluate(x)
+            self._insert(x, res)
+            return
+        sobol = None
+        if self.init == "sobol":
+            from scipy.stats import qmc
+
+            sobol = qmc.Sobol(self.task.solution_dim, scramble=True, seed=self.rng)
+        found, attempts = 0, 0
+        while found < self.n_init:
+            need = self.n_init - found
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # Sobol balance warning for n != 2^m
+                x = self._draw_init(need if sobol is not None else max(need, 2 * self.batch_size), sobol)
+            res = self.evaluate(x)
+            ok = np.flatnonzero(res.valid)[:need]
+            self._insert(x[ok], res.subset(ok))
+            found += len(ok)
+            attempts += len(x)
+            if attempts > 1000 * self.n_init:
+                raise RuntimeError(f"found only {found} valid initial solutions in {attempts} draws")
+
+    # -- ask / tell ------------------------------------------------------------
+
+    def _mutants(self, n):
+        parents = self.archive.sample_elites(n, self.rng)["solution"]
+        sigma = self.mutation_rate * (self._hi - self._lo)
+        return np.clip(parents + self.rng.normal(0.0, 1.0, parents.shape) * sigma, self._lo, self._hi)
+
+    def ask(self) -> np.ndarray:
+        """A generation of children: mutated copies of uniformly drawn elites."""
+        if len(self.archive) == 0:
+            self.initialize()
+            if len(self.archive) == 0:
+                raise RuntimeError("the archive is still empty after initialisation")
+        self._pending = self._mutants(self.batch_size)
+        return self._pending
+
+    def tell(self, result: TaskResult, solutions=None):
+        """Insert the evaluated children of the last :meth:`ask` (or
+        ``solutions``) and count the generation. Returns the add result."""
+        x = self._pending if solutions is None else np.asarray(solutions, dtype=np.float64)
+        if x is None:
+            raise RuntimeError("tell() without ask(): pass the solutions")
+        if len(x) != len(result):
+            raise ValueError(f"{len(result)} results for {len(x)} solutions")
+        out = self._insert(x, result)
+        self._pending = None
+        self.generation += 1
+        return out
+
+    def step(self):
+        """One generation: ask, evaluate, redraw invalid children, tell."""
+        x = self.ask()
+        res = self.evaluate(x)
+        redraws = 0
+        while not res.valid.all() and redraws < self.max_redraws:
+            bad = np.flatnonzero(~res.valid)
+            # Draw enough candidates for the missing slots in one batch (from
+            # the valid fraction seen so far): one Rust call instead of many.
+            rate = max(self._valid_rate, 0.01)
+            m = int(min(4096, np.ceil(1.5 * len(bad) / rate)))
+            cand = self._mutants(m)
+            sub = self.evaluate(cand)
+            self._valid_rate = 0.9 * self._valid_rate + 0.1 * float(sub.valid.mean())
+            ok = np.flatnonzero(sub.valid)[: len(bad)]
+            fill = bad[: len(ok)]
+            x = x.copy()
+            x[fill] = cand[ok]
+            res = _replace_rows(res, fill, sub.subset(ok))
+            redraws += 1
+        return self.tell(res, x)
+
+    def run(self, generations: int, callback=None, progress=True, checkpoint=None, checkpoint_every=1000):
+        """Run ``generations`` generations.
+
+        ``callback(map_elites)`` is called after each generation (return
+        ``False`` to stop early). With ``checkpoint`` (a path), the run is
+        saved every ``checkpoint_every`` generations and at the end.
+        Shows a tqdm bar with coverage and the best objective.
+        """
+        generations = int(generations)
+        if generations < 0:
+            raise ValueError("generations must be >= 0")
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=generations, desc="MAP-Elites", unit="gen", leave=False, mininterval=0.25)
+        try:
+            for g in range(generations):
+                self.step()
+                if bar is not None:
+                    bar.update(1)
+                    if g % 64 == 0 or g == generations - 1:
+                        st = self.archive.stats
+                        best = st.obj_min if self.archive.minimize else st.obj_max
+                        bar.set_postfix(coverage=f"{st.coverage:.1%}", best=f"{best:.4g}", refresh=False)
+                if checkpoint is not None and (g + 1) % int(checkpoint_every) == 0:
+                    self.save(checkpoint)
+                if callback is not None and callback(self) is False:
+                    break
+        finally:
+            if bar is not None:
+                bar.close()
+        if checkpoint is not None:
+            self.save(checkpoint)
+        return self.archive
+
+    # -- checkpoints -----------------------------------------------------------
+
+    def state(self) -> dict:
+        """Plain arrays: the archive, the RNG state, counters and settings."""
+        st = {f"archive__{k}": v for k, v in self.archive.state().items()}
+        config = dict(batch_size=self.batch_size, mutation_rate=self.mutation_rate,
+                      init=self.init if isinstance(self.init, str) else "array", n_init=self.n_init,
+                      init_sigma=self.init_sigma, init_range=self.init_range,
+                      max_redraws=self.max_redraws, seed=self.seed)
+        st.update(
+            format=np.array(_FORMAT),
+            config=np.array(json.dumps(config)),
+            rng_state=np.array(json.dumps(self.rng.bit_generator.state)),
+            generation=np.array(self.generation, dtype=np.int64),
+            valid_rate=np.array(self._valid_rate, dtype=np.float64),
+            evaluations=np.array(self.evaluations, dtype=np.int64),
+        )
+        return st
+
+    def save(self, path) -> Path:
+        """Write a checkpoint ``.npz`` (no pickle), atomically."""
+        return atomic_savez(path, **self.state())
+
+    @classmethod
+    def from_state(cls, state, task, objective_transform=None) -> "MapElites":
+        if str(state["format"]) != _FORMAT:
+            raise ValueError(f"not a udqd MapElites checkpoint (format {state['format']!s})")
+        config = json.loads(str(state["config"]))
+        if config["init"] == "array":
+            config["init"] = "normal"
+        archive = GridArchive.from_state({k[len("archive__"):]: state[k] for k in state if k.startswith("archive__")})
+        me = cls(task, archive, objective_transform=objective_transform, **config)
+        me.rng.bit_generator.state = json.loads(str(state["rng_state"]))
+        me.generation = int(state["generation"])
+        me.evaluations = int(state["evaluations"])
+        me._valid_rate = float(state["valid_rate"])
+        return me
+
+    @classmethod
+    def load(cls, path, task, objective_transform=None) -> "MapElites":
+        """Resume a run saved with :meth:`save`; ``task`` must be the same task."""
+        with np.load(path, allow_pickle=False) as f:
+            state = {k: f[k] for k in f.files}
+        return cls.from_state(state, task, objective_transform)
+
+    def __repr__(self) -> str:
+        return (f"MapElites(task={type(self.task).__name__}, generation={self.generation}, "
+                f"elites={len(self.archive)}/{self.archive.cells})")
+
+
+def _replace_rows(res: TaskResult, rows, sub: TaskResult) -> TaskResult:
+    out = TaskResult(res.objective.copy(), res.measures.copy(), res.valid.copy(),
+                     {k: v.copy() for k, v in res.extras.items()})
+    out.objective[rows] = sub.objective
+    out.measures[rows] = sub.measures
+    out.valid[rows] = sub.valid
+    for k in out.extras:
+        out.extras[k][rows] = sub.extras[k]
+    return out

@@ -1,0 +1,143 @@
+import numpy as np
+import pytest
+
+import udqd
+from udqd.tasks import FunctionTask
+
+
+def _same_archive(a, b):
+    da, db = a.data("dict"), b.data("dict")
+    assert da.keys() == db.keys()
+    for k in da:
+        np.testing.assert_array_equal(da[k], db[k])
+
+
+def test_planning_run_fills_archive_with_valid_elites():
+    task = udqd.tasks.PathPlanning()
+    me = udqd.MapElites(task, seed=1, n_init=200)
+    me.run(100, progress=False)
+    assert me.generation == 100
+    d = me.archive.data("dict")
+    assert len(d["index"]) > 50
+    res = task.evaluate(d["solution"])
+    assert res.valid.all()
+    np.testing.assert_array_equal(res.objective, d["objective"])
+    np.testing.assert_array_equal(res.exits, d["exits"])
+    np.testing.assert_array_equal(me.archive.index_of(res.measures), d["index"])
+    assert np.all(d["solution"] >= -200) and np.all(d["solution"] <= 200)
+
+
+def test_checkpoint_resume_equals_uninterrupted(tmp_path):
+    task = udqd.tasks.PathPlanning()
+    full = udqd.MapElites(task, seed=7, n_init=300)
+    full.run(100, progress=False)
+    half = udqd.MapElites(task, seed=7, n_init=300)
+    half.run(50, progress=False)
+    path = half.save(tmp_path / "ck.npz")
+    with np.load(path, allow_pickle=False) as f:
+        assert "rng_state" in f.files
+    resumed = udqd.MapElites.load(path, task)
+    assert resumed.generation == 50
+    resumed.run(50, progress=False)
+    assert resumed.generation == 100
+    _same_archive(full.archive, resumed.archive)
+    assert resumed.evaluations == full.evaluations
+
+
+def test_run_checkpoints_periodically(tmp_path):
+    task = udqd.tasks.PathPlanning()
+    me = udqd.MapElites(task, seed=0, n_init=100)
+    me.run(30, progress=False, checkpoint=tmp_path / "ck.npz", checkpoint_every=10)
+    back = udqd.MapElites.load(tmp_path / "ck.npz", task)
+    assert back.generation == 30
+    _same_archive(back.archive, me.archive)
+
+
+def test_independent_of_thread_count():
+    task = udqd.tasks.PathPlanning()
+    runs = []
+    try:
+        for n in (1, 2):
+            udqd.set_num_threads(n)
+            me = udqd.MapElites(task, seed=3, n_init=200)
+            me.run(40, progress=False)
+            runs.append(me.archive)
+    finally:
+        udqd.set_num_threads(0)
+    _same_archive(*runs)
+
+
+def test_function_task_maximise_and_sobol_init():
+    def sphere(x):
+        return -np.sum(x**2, axis=1), (x[:, :2] + 1) / 2
+
+    task = FunctionTask(sphere, 4, -1.0, 1.0, minimize=False)
+    me = udqd.MapElites(task, udqd.GridArchive(4, (10, 10), minimize=False), init="sobol", n_init=64,
+                        mutation_rate=0.1, seed=0)
+    me.run(200, progress=False)
+    st = me.archive.stats
+    assert st.num_elites > 60
+    assert st.obj_max <= 0 and st.obj_max > -0.05
+
+
+def test_callback_can_stop_and_ask_tell():
+    task = udqd.tasks.PathPlanning()
+    me = udqd.MapElites(task, seed=0, n_init=50)
+    me.run(100, progress=False, callback=lambda m: m.generation < 5)
+    assert me.generation == 5
+    x = me.ask()
+    assert x.shape == (32, 14)
+    out = me.tell(task.evaluate(x))
+    assert out["status"].shape[0] <= 32 and me.generation == 6
+    with pytest.raises(RuntimeError):
+        me.tell(task.evaluate(x))
+
+
+def test_invalid_children_are_redrawn_to_a_full_batch():
+    task = udqd.tasks.PathPlanning()
+    me = udqd.MapElites(task, seed=0, n_init=50, mutation_rate=0.05)
+    me.ask()  # initialise
+    seen = []
+    orig = me._insert
+
+    def spy(x, res):
+        seen.append(res.valid.all() and len(x))
+        return orig(x, res)
+
+    me._insert = spy
+    for _ in range(5):
+        me.step()
+    assert seen == [32] * 5
+
+
+def test_bad_arguments():
+    task = udqd.tasks.PathPlanning()
+    with pytest.raises(ValueError):
+        udqd.MapElites(task, init="uniform")
+    with pytest.raises(ValueError):
+        udqd.MapElites(task, batch_size=0)
+    with pytest.raises(ValueError):
+        udqd.MapElites(task, mutation_rate=np.nan)
+    with pytest.raises(ValueError):
+        udqd.MapElites(task, udqd.GridArchive(3))
+    with pytest.raises(TypeError):
+        udqd.MapElites(object())
+    me = udqd.MapElites(task, n_init=20)
+    with pytest.raises(ValueError):
+        me.run(-1)
+
+
+def test_cli_illuminate_writes_outputs(tmp_path, capsys):
+    from udqd.cli import main
+
+    assert main(["illuminate", "--generations", "20", "--out", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    for name in ["run.npz", "archive.csv", "archive_objective.png", "archive_exits.png", "paths.png"]:
+        assert (tmp_path / name).exists(), name
+        assert str(tmp_path / name) in out
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "archive.csv")
+    assert {"index", "objective", "measures_0", "solution_13", "exits_0", "escaped"} <= set(df.columns)
+    me = udqd.MapElites.load(tmp_path / "run.npz", udqd.tasks.PathPlanning())
+    assert me.generation == 20 and len(me.archive) == len(df)
