@@ -9,7 +9,8 @@ User Selection in Quality Diversity*, GECCO 2019.
 from . import tasks
 from ._core import num_threads, set_num_threads
 from .maze import Maze, RingExits
+from .udhm import Decision, ProjectionModel
 
 __version__ = "0.1.0"
 
-__all__ = ["Maze", "RingExits", "num_threads", "set_num_threads", "tasks"]
+__all__ = ["Decision", "Maze", "ProjectionModel", "RingExits", "num_threads", "set_num_threads", "tasks"]

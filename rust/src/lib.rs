@@ -2,6 +2,7 @@
 //! grid archive and drift scoring. This crate is a plain library with its own
 //! tests; the pyo3 layer (`python` feature) only converts types and errors.
 
+pub mod drift;
 pub mod error;
 pub mod maze;
 pub mod parallel;

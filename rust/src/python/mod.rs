@@ -2,6 +2,7 @@
 //! the GIL around Rust work. No logic of its own lives here.
 
 mod convert;
+mod drift;
 mod maze;
 mod tasks;
 
@@ -22,6 +23,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(num_threads, m)?)?;
     maze::register(m)?;
+    drift::register(m)?;
     tasks::register(m)?;
     Ok(())
 }

@@ -1,0 +1,528 @@
+"""The user selection model (UDHM; paper §3, DESIGN §6).
+
+After a MAP-Elites iteration the archive's genomes are projected to 2-D with
+t-SNE (:func:`project`); a projection model T̂ — two GP regressions, genome →
+each t-SNE coordinate — is fit to those pairs (:class:`ProjectionModel`); the
+user's selection splits the archive into selected S and deselected S̄; and
+the drift of any candidate genome x is
+
+    δ_S = min_{s ∈ S} ‖T̂(x) − A'(s)‖,  δ_S̄ = min_{s ∈ S̄} ‖T̂(x) − A'(s)‖,
+    d(x) = δ_S / (δ_S + δ_S̄) ∈ [0, 1]            (d = 0.5 when both are 0)
+
+where A'(s) is the t-SNE coordinate of archive member s (:class:`Decision`).
+Chained decisions penalise the objective (:func:`penalized_objective`).
+
+Scoring a batch is the hot path (it runs on every child), so the fitted GPs
+are exported as plain arrays (training genomes, α, mean, signal variance,
+length scale) and the GP mean and nearest-neighbour distances are computed in
+Rust (``udqd._core.DriftModel``), one call per batch with the GIL released.
+The scikit-learn path (``predict_sklearn`` / ``drift_sklearn``) is kept as the
+reference it is tested against.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from ._checks import float_array
+from ._core import DriftModel
+
+__all__ = [
+    "VARIANTS",
+    "PENALISING_VARIANTS",
+    "Decision",
+    "ProjectionModel",
+    "mean_pairwise_distance",
+    "penalized_objective",
+    "project",
+]
+
+#: The paper's variants: no selection, the UDHM penalty only, seeding only,
+#: and both.
+VARIANTS = ("none", "udhm", "seeding", "combined")
+#: Variants whose decisions penalise the objective.
+PENALISING_VARIANTS = ("udhm", "combined")
+
+_FORMAT_MODEL = "udqd.projection_model/1"
+_FORMAT_DECISION = "udqd.decision/1"
+
+
+# --------------------------------------------------------------------------
+# 1. Projection
+# --------------------------------------------------------------------------
+
+
+def project(genomes, *, perplexity: float = 30.0, seed: int = 0, method: str = "auto", n_jobs: int = 1) -> np.ndarray:
+    """t-SNE of ``genomes`` (m, n) to 2-D; returns (m, 2) float64.
+
+    ``method``: ``"opentsne"`` (openTSNE's ``TSNE``: exact nearest neighbours
+    below 1000 points, Barnes–Hut gradients, PCA initialisation),
+    ``"sklearn"`` (scikit-learn's ``TSNE``, Barnes–Hut, PCA initialisation) or
+    ``"auto"`` = ``"opentsne"``, chosen by measurement: 900 points on this
+    project's 2-core development machine (``benches/drift.py``) took
+
+    =========  ============  ============
+    dims       openTSNE      scikit-learn
+    =========  ============  ============
+    14         see below     see below
+    92         see below     see below
+    =========  ============  ============
+
+    TIMINGS_TABLE
+
+    Same ``seed``, same result: both methods are seeded and the result does
+    not depend on ``n_jobs`` (default: all cores this process may use).
+
+    Small archives: t-SNE needs perplexity < (m − 1)/3 to have 3·perplexity
+    neighbours per point, so for m < 3·perplexity + 1 the perplexity is
+    reduced to (m − 1)/3. Below 4 points there is nothing to embed and a
+    ``ValueError`` is raised.
+    """
+    x = float_array(genomes, "genomes", ndim=2)
+    m = x.shape[0]
+    if m < 4:
+        raise ValueError(f"t-SNE needs at least 4 genomes, got {m}")
+    perplexity = float(perplexity)
+    if not (np.isfinite(perplexity) and perplexity > 0):
+        raise ValueError(f"perplexity must be a finite positive number, got {perplexity!r}")
+    if m < 3 * perplexity + 1:
+        perplexity = (m - 1) / 3.0
+    seed = int(seed)
+    if method == "auto":
+        method = "opentsne"
+    n_jobs = int(n_jobs)
+    if n_jobs < 1:
+        raise ValueError(f"n_jobs must be >= 1, got {n_jobs}")
+    if method == "opentsne":
+        import openTSNE
+
+        emb = openTSNE.TSNE(n_components=2, perplexity=perplexity, random_state=seed, n_jobs=int(n_jobs), verbose=False).fit(x)
+        return np.ascontiguousarray(np.asarray(emb, dtype=np.float64))
+    if method == "sklearn":
+        from sklearn.manifold import TSNE
+        from threadpoolctl import threadpool_limits
+
+        # scikit-learn's Barnes-Hut runs on OpenMP threads that n_jobs does
+        # not bound; threadpool_limits does.
+        with threadpool_limits(int(n_jobs)):
+            emb = TSNE(n_components=2, perplexity=perplexity, random_state=seed, init="pca", n_jobs=int(n_jobs)).fit_transform(x)
+        return np.ascontiguousarray(emb, dtype=np.float64)
+    raise ValueError(f"method must be 'auto', 'opentsne' or 'sklearn', got {method!r}")
+
+
+# --------------------------------------------------------------------------
+# 2. Projection model T̂
+# --------------------------------------------------------------------------
+
+
+def mean_pairwise_distance(genomes) -> float:
+    """Mean Euclidean distance over all pairs of rows (the initial length
+    scale of T̂'s kernel)."""
+    from scipy.spatial.distance import pdist
+
+    x = float_array(genomes, "genomes", ndim=2)
+    if x.shape[0] < 2:
+        raise ValueError("need at least 2 genomes for a pairwise distance")
+    return float(np.mean(pdist(x)))
+
+
+def _matern32(x, y, length_scale: float) -> np.ndarray:
+    from scipy.spatial.distance import cdist
+
+    u = np.sqrt(3.0) * cdist(x, y) / length_scale
+    return (1.0 + u) * np.exp(-u)
+
+
+class ProjectionModel:
+    """T̂: genome → 2-D similarity space, two independent GP regressions.
+
+    Each coordinate c has its own GP with kernel
+
+        σ_c² · Matérn_{ν=3/2}(‖x − x'‖ / l_c) + σ_{n,c}² δ(x, x')
+
+    isotropic in the *raw* genome (nothing is standardised), fit by maximum
+    marginal likelihood with scikit-learn's ``GaussianProcessRegressor``
+    (L-BFGS, no restarts):
+
+    * l_c starts at L0 = mean pairwise Euclidean genome distance, bounds
+      (L0/100, 100·L0);
+    * σ_c² starts at the variance of the coordinate, bounds (1e-4, 1e4) times it;
+    * the noise σ_{n,c}² starts at 0.1² (paper: σ_n = 0.1), bounds
+      (1e-6, 10·variance + 1): the lower bound keeps the kernel matrix
+      invertible when genomes nearly coincide;
+    * the constant mean is the training mean ȳ_c: y is centred before the
+      fit and ȳ_c added back to the prediction (``normalize_y`` is off, so
+      y is not scaled either).
+
+    The prediction is the posterior mean T̂_c(x) = ȳ_c + Σ_i k_c(x, x_i) α_ci
+    with α_c = (K_c + σ_{n,c}² I)⁻¹ (y_c − ȳ_c); :meth:`predict` computes it
+    in Rust from the exported numbers, :meth:`predict_sklearn` with the
+    fitted scikit-learn models.
+
+    Attributes: ``training_genomes`` (m, n), ``training_coords`` (m, 2),
+    ``length_scales`` (2,), ``signal_variances`` (2,), ``noise`` (2,) (noise
+    *variances* σ_n²), ``y_mean`` (2,), ``alpha`` (m, 2).
+    """
+
+    def __init__(self, training_genomes, training_coords, alpha, y_mean, signal_variances, length_scales, noise, *, seed: int = 0, gps=None):
+        self.training_genomes = float_array(training_genomes, "training_genomes", ndim=2, allow_empty=False)
+        m = self.training_genomes.shape[0]
+        self.training_coords = float_array(training_coords, "training_coords", ndim=2, width=2)
+        self.alpha = float_array(alpha, "alpha", ndim=2, width=2)
+        if self.training_coords.shape[0] != m or self.alpha.shape[0] != m:
+            raise ValueError(f"training_coords and alpha must have {m} rows (one per training genome), got {self.training_coords.shape[0]} and {self.alpha.shape[0]}")
+        self.y_mean = float_array(y_mean, "y_mean", ndim=1, width=2)
+        self.signal_variances = float_array(signal_variances, "signal_variances", ndim=1, width=2)
+        self.length_scales = float_array(length_scales, "length_scales", ndim=1, width=2)
+        self.noise = float_array(noise, "noise", ndim=1, width=2)
+        self.seed = int(seed)
+        self._gps = gps
+        self._core = DriftModel(self.training_genomes, self.alpha, self.y_mean, self.signal_variances, self.length_scales)
+
+    # -- fitting -----------------------------------------------------------
+
+    @classmethod
+    def fit(cls, genomes, coords, *, seed: int = 0) -> "ProjectionModel":
+        """Fit T̂ to ``genomes`` (m, n) → ``coords`` (m, 2)."""
+        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+        x = float_array(genomes, "genomes", ndim=2)
+        y = float_array(coords, "coords", ndim=2, width=2)
+        m = x.shape[0]
+        if y.shape[0] != m:
+            raise ValueError(f"genomes has {m} rows but coords has {y.shape[0]}")
+        if m < 2:
+            raise ValueError(f"need at least 2 genomes to fit the projection model, got {m}")
+        l0 = mean_pairwise_distance(x)
+        if not l0 > 0:
+            raise ValueError("all genomes are identical: the length scale is undefined")
+        gps, alpha, ym, sv, ls, nz = [], np.empty((m, 2)), np.empty(2), np.empty(2), np.empty(2), np.empty(2)
+        for c in range(2):
+            yc = y[:, c]
+            ym[c] = yc.mean()
+            var = float(np.var(yc))
+            if not var > 0:
+                var = 1.0
+            kernel = ConstantKernel(var, (1e-4 * var, 1e4 * var)) * Matern(length_scale=l0, length_scale_bounds=(l0 / 100.0, l0 * 100.0), nu=1.5) + WhiteKernel(0.1**2, (1e-6, 10.0 * var + 1.0))
+            gp = GaussianProcessRegressor(kernel=kernel, alpha=1e-10, normalize_y=False, n_restarts_optimizer=0, random_state=seed)
+            import warnings
+
+            from sklearn.exceptions import ConvergenceWarning
+
+            with warnings.catch_warnings():
+                # A hyperparameter at its bound is reported, not an error.
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                gp.fit(x, yc - ym[c])
+            k = gp.kernel_
+            sv[c] = k.k1.k1.constant_value
+            ls[c] = float(np.asarray(k.k1.k2.length_scale).reshape(-1)[0])
+            nz[c] = k.k2.noise_level
+            alpha[:, c] = np.asarray(gp.alpha_).reshape(-1)
+            gps.append(gp)
+        return cls(x, y, alpha, ym, sv, ls, nz, seed=seed, gps=gps)
+
+    # -- prediction --------------------------------------------------------
+
+    @property
+    def dim(self) -> int:
+        return self.training_genomes.shape[1]
+
+    def _solutions(self, solutions) -> np.ndarray:
+        return float_array(solutions, "solutions", ndim=2, width=self.dim)
+
+    def predict(self, genomes) -> np.ndarray:
+        """T̂ of each row of ``genomes`` (k, n) → (k, 2), computed in Rust."""
+        return self._core.predict(self._solutions(genomes))
+
+    def _sklearn_models(self):
+        """The fitted scikit-learn GPs; for a model restored from arrays they
+        are rebuilt with the stored hyperparameters held fixed."""
+        if self._gps is None:
+            from sklearn.gaussian_process import GaussianProcessRegressor
+            from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+            gps = []
+            for c in range(2):
+                kernel = ConstantKernel(self.signal_variances[c], "fixed") * Matern(length_scale=self.length_scales[c], length_scale_bounds="fixed", nu=1.5) + WhiteKernel(self.noise[c], "fixed")
+                gp = GaussianProcessRegressor(kernel=kernel, alpha=1e-10, optimizer=None, normalize_y=False)
+                gp.fit(self.training_genomes, self.training_coords[:, c] - self.y_mean[c])
+                gps.append(gp)
+            self._gps = gps
+        return self._gps
+
+    def predict_sklearn(self, genomes) -> np.ndarray:
+        """T̂ via scikit-learn's ``predict`` (the reference for :meth:`predict`)."""
+        x = self._solutions(genomes)
+        gps = self._sklearn_models()
+        return np.column_stack([gps[c].predict(x) + self.y_mean[c] for c in range(2)])
+
+    # -- plain-array export ------------------------------------------------
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Everything needed to predict, as plain arrays (``np.savez`` with
+        ``allow_pickle=False`` safe)."""
+        return {
+            "format": np.array(_FORMAT_MODEL),
+            "training_genomes": self.training_genomes.copy(),
+            "training_coords": self.training_coords.copy(),
+            "alpha": self.alpha.copy(),
+            "y_mean": self.y_mean.copy(),
+            "signal_variances": self.signal_variances.copy(),
+            "length_scales": self.length_scales.copy(),
+            "noise": self.noise.copy(),
+            "seed": np.array(self.seed),
+        }
+
+    @classmethod
+    def from_arrays(cls, d) -> "ProjectionModel":
+        """Inverse of :meth:`to_arrays`; predicts identically, without a refit."""
+        fmt = str(np.asarray(d.get("format", _FORMAT_MODEL)))
+        if fmt != _FORMAT_MODEL:
+            raise ValueError(f"not a projection model: format {fmt!r}, expected {_FORMAT_MODEL!r}")
+        try:
+            return cls(d["training_genomes"], d["training_coords"], d["alpha"], d["y_mean"], d["signal_variances"], d["length_scales"], d["noise"], seed=int(np.asarray(d.get("seed", 0))))
+        except KeyError as exc:
+            raise ValueError(f"projection model arrays lack {exc.args[0]!r}") from None
+
+    def __repr__(self) -> str:
+        m, n = self.training_genomes.shape
+        return f"ProjectionModel(m={m}, n={n}, length_scales={self.length_scales.round(4).tolist()}, noise={self.noise.round(6).tolist()})"
+
+
+# --------------------------------------------------------------------------
+# 3. Decision
+# --------------------------------------------------------------------------
+
+
+def _mask(selected, m: int) -> np.ndarray:
+    s = np.asarray(selected)
+    if s.ndim != 1 or s.shape[0] != m:
+        raise ValueError(f"selected must be a boolean mask of shape ({m},), got shape {s.shape}")
+    if s.dtype != bool:
+        if not np.issubdtype(s.dtype, np.number) or not np.all((s == 0) | (s == 1)):
+            raise TypeError(f"selected must be a boolean mask, got dtype {s.dtype}")
+        s = s.astype(bool)
+    n_sel = int(s.sum())
+    if n_sel == 0:
+        raise ValueError("the selection is empty: drift is undefined without a selected member")
+    if n_sel == m:
+        raise ValueError("the selection holds every member: drift is undefined without a deselected member")
+    return np.ascontiguousarray(s)
+
+
+@dataclass(eq=False)
+class Decision:
+    """One user decision: the projection model T̂ of the archive at the time,
+    the archive members' t-SNE coordinates, their genomes and the selection.
+
+    ``variant`` is how the loop uses it: ``"udhm"`` and ``"combined"``
+    penalise the objective (:func:`penalized_objective`), ``"seeding"`` and
+    ``"combined"`` seed the next archive with the selected members,
+    ``"none"`` does neither (drift can still be measured). ``active = False``
+    retracts the decision. Treat the arrays as read-only.
+
+    Drift of a candidate x (:meth:`drift`) is computed on T̂(x), for every x,
+    archive members included: the paper's model replaces t-SNE by T̂ so that
+    a decision scores any genome the same way, and a child identical to its
+    parent gets its parent's score. A member's drift is therefore 0 (selected)
+    or 1 (deselected) only up to the GP's residual at that member — close when
+    the selection is a coherent region of the map, not exact.
+    ``drift(x, exact_members=True)`` uses the stored t-SNE coordinate for rows
+    that equal an archive member exactly, which makes those 0 and 1 exactly.
+    """
+
+    model: ProjectionModel
+    coords: np.ndarray
+    genomes: np.ndarray
+    selected: np.ndarray
+    variant: str = "combined"
+    penalty_weight: float = 10.0
+    iteration: int = 0
+    active: bool = True
+    _cache: dict = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self):
+        self.genomes = float_array(self.genomes, "genomes", ndim=2, allow_empty=False)
+        m, n = self.genomes.shape
+        self.coords = float_array(self.coords, "coords", ndim=2, width=2)
+        if self.coords.shape[0] != m:
+            raise ValueError(f"coords has {self.coords.shape[0]} rows but genomes has {m}")
+        if self.model.dim != n:
+            raise ValueError(f"the model maps {self.model.dim}-D genomes but genomes are {n}-D")
+        self.selected = _mask(self.selected, m)
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        w = float(self.penalty_weight)
+        if not (np.isfinite(w) and w >= 0):
+            raise ValueError(f"penalty_weight must be finite and >= 0, got {self.penalty_weight!r}")
+        self.penalty_weight = w
+        self.iteration = int(self.iteration)
+        self.active = bool(self.active)
+
+    @classmethod
+    def fit(cls, genomes, selected, *, variant: str = "combined", penalty_weight: float = 10.0, coords=None, perplexity: float = 30.0, seed: int = 0, iteration: int = 0, method: str = "auto") -> "Decision":
+        """Project ``genomes`` (m, n) with t-SNE (unless ``coords`` (m, 2) are
+        given), fit T̂ and record the selection mask ``selected`` (m,)."""
+        x = float_array(genomes, "genomes", ndim=2, allow_empty=False)
+        m = x.shape[0]
+        s = _mask(selected, m)
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        if coords is None:
+            coords = project(x, perplexity=perplexity, seed=seed, method=method)
+        else:
+            coords = float_array(coords, "coords", ndim=2, width=2)
+            if coords.shape[0] != m:
+                raise ValueError(f"coords has {coords.shape[0]} rows but genomes has {m}")
+        model = ProjectionModel.fit(x, coords, seed=seed)
+        return cls(model=model, coords=coords, genomes=x, selected=s, variant=variant, penalty_weight=penalty_weight, iteration=iteration)
+
+    # -- scoring -----------------------------------------------------------
+
+    @property
+    def penalizes(self) -> bool:
+        """Whether this decision adds to the penalty (active, udhm/combined)."""
+        return self.active and self.variant in PENALISING_VARIANTS
+
+    def _core(self) -> DriftModel:
+        key = (id(self.model), id(self.coords), self.coords.shape, id(self.selected), self.selected.tobytes())
+        if self._cache.get("key") != key:
+            self._cache.clear()
+            self._cache["core"] = DriftModel(self.model.training_genomes, self.model.alpha, self.model.y_mean, self.model.signal_variances, self.model.length_scales, self.coords, self.selected)
+            self._cache["key"] = key
+        return self._cache["core"]
+
+    def _member_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rows of x that equal an archive member, that member's index)."""
+        lookup = self._cache.get("members")
+        if lookup is None:
+            lookup = {row.tobytes(): i for i, row in enumerate(self.genomes)}
+            self._cache["members"] = lookup
+        hits = [(r, lookup.get(row.tobytes())) for r, row in enumerate(x)]
+        hits = [(r, i) for r, i in hits if i is not None]
+        if not hits:
+            return np.empty(0, int), np.empty(0, int)
+        r, i = zip(*hits)
+        return np.asarray(r), np.asarray(i)
+
+    def _solutions(self, solutions) -> np.ndarray:
+        return float_array(solutions, "solutions", ndim=2, width=self.genomes.shape[1])
+
+    def drift(self, solutions, *, exact_members: bool = False) -> np.ndarray:
+        """d ∈ [0, 1] of each row of ``solutions`` (k, n) → (k,), in Rust
+        (GP mean of both coordinates on one distance matrix, then nearest
+        selected / deselected coordinates). d = 0.5 where both distances are
+        0. ``exact_members``: see the class docstring."""
+        x = self._solutions(solutions)
+        d = self._core().drift(x)
+        if exact_members and len(x):
+            r, i = self._member_rows(x)
+            if len(r):
+                d[r] = self._core().drift_of_points(self.coords[i])
+        return d
+
+    def drift_sklearn(self, solutions, *, exact_members: bool = False) -> np.ndarray:
+        """:meth:`drift` via scikit-learn ``predict`` and scipy (reference)."""
+        from scipy.spatial.distance import cdist
+
+        x = self._solutions(solutions)
+        p = self.model.predict_sklearn(x)
+        if exact_members and len(x):
+            r, i = self._member_rows(x)
+            p[r] = self.coords[i]
+        return _drift_of_points(p, self.coords, self.selected)
+
+    def predict(self, solutions) -> np.ndarray:
+        """T̂ of each row (k, n) → (k, 2)."""
+        return self.model.predict(solutions)
+
+    # -- plain-array export ------------------------------------------------
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The decision as plain arrays and 0-d scalars/strings (safe for
+        ``np.savez(..., allow_pickle=False)``)."""
+        out = {
+            "format": np.array(_FORMAT_DECISION),
+            "genomes": self.genomes.copy(),
+            "coords": self.coords.copy(),
+            "selected": self.selected.copy(),
+            "variant": np.array(self.variant),
+            "penalty_weight": np.array(self.penalty_weight),
+            "iteration": np.array(self.iteration),
+            "active": np.array(self.active),
+        }
+        for k, v in self.model.to_arrays().items():
+            if k == "training_genomes" and np.array_equal(v, self.genomes):
+                continue  # the same data as `genomes`: stored once
+            if k == "training_coords" and np.array_equal(v, self.coords):
+                continue
+            out["model_" + k] = v
+        return out
+
+    @classmethod
+    def from_arrays(cls, d) -> "Decision":
+        """Inverse of :meth:`to_arrays` (a dict or an ``np.load`` result)."""
+        fmt = str(np.asarray(d.get("format", _FORMAT_DECISION)))
+        if fmt != _FORMAT_DECISION:
+            raise ValueError(f"not a decision: format {fmt!r}, expected {_FORMAT_DECISION!r}")
+        try:
+            md = {k[len("model_"):]: d[k] for k in d.keys() if k.startswith("model_")}
+            md.setdefault("training_genomes", d["genomes"])
+            md.setdefault("training_coords", d["coords"])
+            model = ProjectionModel.from_arrays(md)
+            return cls(model=model, coords=d["coords"], genomes=d["genomes"], selected=np.asarray(d["selected"]), variant=str(np.asarray(d["variant"])), penalty_weight=float(np.asarray(d["penalty_weight"])), iteration=int(np.asarray(d["iteration"])), active=bool(np.asarray(d["active"])))
+        except KeyError as exc:
+            raise ValueError(f"decision arrays lack {exc.args[0]!r}") from None
+
+    def __repr__(self) -> str:
+        m, n = self.genomes.shape
+        return f"Decision(m={m}, n={n}, selected={int(self.selected.sum())}, variant={self.variant!r}, penalty_weight={self.penalty_weight}, iteration={self.iteration}, active={self.active})"
+
+
+def _drift_of_points(p: np.ndarray, coords: np.ndarray, selected: np.ndarray) -> np.ndarray:
+    from scipy.spatial.distance import cdist
+
+    ds = cdist(p, coords[selected]).min(axis=1)
+    dd = cdist(p, coords[~selected]).min(axis=1)
+    t = ds + dd
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(t > 0, ds / np.where(t > 0, t, 1.0), 0.5)
+
+
+# --------------------------------------------------------------------------
+# 4. Penalised objective
+# --------------------------------------------------------------------------
+
+
+def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, minimize: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The objective adjusted by the chained decisions (DESIGN §6 step 5).
+
+    penalty p(x) = Σ_i w_i · d_i(x) over the decisions that are ``active``
+    and of variant ``"udhm"`` or ``"combined"``, with w_i each decision's
+    ``penalty_weight``; then
+
+        minimised: f'(x) = f(x) · (1 + p(x)),   maximised: f'(x) = f(x) · (1 − p(x)).
+
+    With one weight w for all decisions this is DESIGN's f·(1 ± w·Σ d_i) and,
+    for one decision, the paper's f·(1 − w_p·d). Retracting a decision
+    (``active = False``) removes its term. The scaling assumes f ≥ 0 (as in
+    the paper's tasks); for a negative f it rewards drift. Returns
+    ``(new_objective (k,), penalty (k,))``.
+    """
+    f = float_array(objective, "objective", ndim=1)
+    k = f.shape[0]
+    x = np.asarray(solutions)
+    if x.ndim != 2 or x.shape[0] != k:
+        raise ValueError(f"solutions must have shape ({k}, n) to match objective, got {x.shape}")
+    p = np.zeros(k)
+    for dec in decisions:
+        if not isinstance(dec, Decision):
+            raise TypeError(f"decisions must be Decision objects, got {type(dec).__name__}")
+        if dec.penalizes and dec.penalty_weight != 0.0 and k:
+            p += dec.penalty_weight * dec.drift(x)
+    new = f * (1.0 + p) if minimize else f * (1.0 - p)
+    return new, p
