@@ -61,20 +61,25 @@ def project(genomes, *, perplexity: float = 30.0, seed: int = 0, method: str = "
     ``method``: ``"opentsne"`` (openTSNE's ``TSNE``: exact nearest neighbours
     below 1000 points, Barnes–Hut gradients, PCA initialisation),
     ``"sklearn"`` (scikit-learn's ``TSNE``, Barnes–Hut, PCA initialisation) or
-    ``"auto"`` = ``"opentsne"``, chosen by measurement: 900 points on this
-    project's 2-core development machine (``benches/drift.py``) took
+    ``"auto"`` = ``"opentsne"``, chosen by measurement. 900 points (three
+    Gaussian blobs, ``benches/drift.py``) on the 2-core development machine,
+    shared and loaded (load average 4–5), seconds of wall / CPU time:
 
-    =========  ============  ============
-    dims       openTSNE      scikit-learn
-    =========  ============  ============
-    14         see below     see below
-    92         see below     see below
-    =========  ============  ============
+    ====  ===========================  ===========================
+    dims  openTSNE, n_jobs=1           scikit-learn, n_jobs=1
+    ====  ===========================  ===========================
+    14    1.8–3.3 wall, 1.8–2.6 CPU     2.5–3.6 wall, 2.5 CPU
+    92    2.1–3.5 wall, 2.0 CPU         2.6–3.0 wall, 2.6 CPU
+    ====  ===========================  ===========================
 
-    TIMINGS_TABLE
+    With ``n_jobs=2`` on that loaded machine both took 15–30 s (threads
+    waiting on each other), hence the default ``n_jobs=1``; raise it on an
+    idle multi-core machine. (DESIGN §6 measured 1.0–1.3 s for openTSNE with
+    n_jobs=2 and 2.4–2.6 s for scikit-learn on an idle one.)
 
-    Same ``seed``, same result: both methods are seeded and the result does
-    not depend on ``n_jobs`` (default: all cores this process may use).
+    Same ``seed``, same result: both methods are seeded and deterministic;
+    openTSNE gave bit-identical embeddings with n_jobs 1 and 2. BLAS and
+    OpenMP threads are bounded by ``n_jobs`` as well (threadpoolctl).
 
     Small archives: t-SNE needs perplexity < (m − 1)/3 to have 3·perplexity
     neighbours per point, so for m < 3·perplexity + 1 the perplexity is
@@ -96,21 +101,22 @@ def project(genomes, *, perplexity: float = 30.0, seed: int = 0, method: str = "
     n_jobs = int(n_jobs)
     if n_jobs < 1:
         raise ValueError(f"n_jobs must be >= 1, got {n_jobs}")
-    if method == "opentsne":
-        import openTSNE
+    if method not in ("opentsne", "sklearn"):
+        raise ValueError(f"method must be 'auto', 'opentsne' or 'sklearn', got {method!r}")
+    from threadpoolctl import threadpool_limits
 
-        emb = openTSNE.TSNE(n_components=2, perplexity=perplexity, random_state=seed, n_jobs=int(n_jobs), verbose=False).fit(x)
-        return np.ascontiguousarray(np.asarray(emb, dtype=np.float64))
-    if method == "sklearn":
-        from sklearn.manifold import TSNE
-        from threadpoolctl import threadpool_limits
+    # BLAS (PCA initialisation) and scikit-learn's OpenMP Barnes-Hut threads
+    # are not bounded by n_jobs; threadpool_limits bounds them.
+    with threadpool_limits(n_jobs):
+        if method == "opentsne":
+            import openTSNE
 
-        # scikit-learn's Barnes-Hut runs on OpenMP threads that n_jobs does
-        # not bound; threadpool_limits does.
-        with threadpool_limits(int(n_jobs)):
-            emb = TSNE(n_components=2, perplexity=perplexity, random_state=seed, init="pca", n_jobs=int(n_jobs)).fit_transform(x)
-        return np.ascontiguousarray(emb, dtype=np.float64)
-    raise ValueError(f"method must be 'auto', 'opentsne' or 'sklearn', got {method!r}")
+            emb = openTSNE.TSNE(n_components=2, perplexity=perplexity, random_state=seed, n_jobs=n_jobs, verbose=False).fit(x)
+        else:
+            from sklearn.manifold import TSNE
+
+            emb = TSNE(n_components=2, perplexity=perplexity, random_state=seed, init="pca", n_jobs=n_jobs).fit_transform(x)
+    return np.ascontiguousarray(np.asarray(emb, dtype=np.float64))
 
 
 # --------------------------------------------------------------------------
@@ -162,6 +168,12 @@ class ProjectionModel:
     in Rust from the exported numbers, :meth:`predict_sklearn` with the
     fitted scikit-learn models.
 
+    The fit runs with BLAS held to one thread (threadpoolctl): on the loaded
+    2-core development machine two OpenBLAS threads made it 6–7 times slower
+    and changed the fitted noise in the 8th digit, i.e. the result depended
+    on the thread count. Two GPs on 900 points took 3.8 s (14 dims) and
+    5.5–8 s (92 dims) there.
+
     Attributes: ``training_genomes`` (m, n), ``training_coords`` (m, 2),
     ``length_scales`` (2,), ``signal_variances`` (2,), ``noise`` (2,) (noise
     *variances* σ_n²), ``y_mean`` (2,), ``alpha`` (m, 2).
@@ -189,6 +201,7 @@ class ProjectionModel:
         """Fit T̂ to ``genomes`` (m, n) → ``coords`` (m, 2)."""
         from sklearn.gaussian_process import GaussianProcessRegressor
         from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+        from threadpoolctl import threadpool_limits
 
         x = float_array(genomes, "genomes", ndim=2)
         y = float_array(coords, "coords", ndim=2, width=2)
@@ -213,7 +226,7 @@ class ProjectionModel:
 
             from sklearn.exceptions import ConvergenceWarning
 
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), threadpool_limits(1):
                 # A hyperparameter at its bound is reported, not an error.
                 warnings.simplefilter("ignore", ConvergenceWarning)
                 gp.fit(x, yc - ym[c])

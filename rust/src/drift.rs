@@ -228,8 +228,8 @@ impl ProjectionGp {
 #[derive(Debug, Clone)]
 pub struct DriftModel {
     gp: ProjectionGp,
-    selected: Vec<[f64; 2]>,
-    deselected: Vec<[f64; 2]>,
+    selected: Points,
+    deselected: Points,
 }
 
 impl DriftModel {
@@ -246,18 +246,16 @@ impl DriftModel {
         }
         let flat: Vec<f64> = coords.iter().flatten().copied().collect();
         check_finite(&flat, "coords")?;
-        let s: Vec<[f64; 2]> = coords
-            .iter()
-            .zip(selected)
-            .filter(|(_, &m)| m)
-            .map(|(c, _)| *c)
-            .collect();
-        let d: Vec<[f64; 2]> = coords
-            .iter()
-            .zip(selected)
-            .filter(|(_, &m)| !m)
-            .map(|(c, _)| *c)
-            .collect();
+        let pick = |want: bool| {
+            Points::new(
+                coords
+                    .iter()
+                    .zip(selected)
+                    .filter(move |(_, &m)| m == want)
+                    .map(|(c, _)| *c),
+            )
+        };
+        let (s, d) = (pick(true), pick(false));
         if s.is_empty() {
             return invalid("the selection is empty: at least one member must be selected");
         }
@@ -291,8 +289,8 @@ impl DriftModel {
         points
             .iter()
             .map(|p| {
-                let ds = nearest(p, &self.selected);
-                let dd = nearest(p, &self.deselected);
+                let ds = self.selected.nearest(p);
+                let dd = self.deselected.nearest(p);
                 drift_value(ds, dd)
             })
             .collect()
@@ -309,18 +307,46 @@ pub fn drift_value(ds: f64, dd: f64) -> f64 {
     }
 }
 
-/// Distance from `p` to the nearest of `refs` (non-empty).
-fn nearest(p: &[f64; 2], refs: &[[f64; 2]]) -> f64 {
-    let mut best = f64::INFINITY;
-    for r in refs {
-        let dx = p[0] - r[0];
-        let dy = p[1] - r[1];
-        let d = dx * dx + dy * dy;
-        if d < best {
-            best = d;
-        }
+/// Points in similarity space, stored as two coordinate arrays.
+#[derive(Debug, Clone)]
+struct Points {
+    x: Vec<f64>,
+    y: Vec<f64>,
+}
+
+impl Points {
+    fn new(p: impl Iterator<Item = [f64; 2]>) -> Self {
+        let (x, y) = p.map(|q| (q[0], q[1])).unzip();
+        Points { x, y }
     }
-    best.sqrt()
+
+    fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Distance from `p` to the nearest point (the set is non-empty). Eight
+    /// independent running minima so the loop vectorises.
+    fn nearest(&self, p: &[f64; 2]) -> f64 {
+        let mut best = [f64::INFINITY; 8];
+        let cx = self.x.chunks_exact(8);
+        let cy = self.y.chunks_exact(8);
+        let (rx, ry) = (cx.remainder(), cy.remainder());
+        for (xs, ys) in cx.zip(cy) {
+            for l in 0..8 {
+                let dx = p[0] - xs[l];
+                let dy = p[1] - ys[l];
+                let d = dx * dx + dy * dy;
+                best[l] = if d < best[l] { d } else { best[l] };
+            }
+        }
+        let mut b = best.iter().copied().fold(f64::INFINITY, f64::min);
+        for (x, y) in rx.iter().zip(ry) {
+            let dx = p[0] - x;
+            let dy = p[1] - y;
+            b = b.min(dx * dx + dy * dy);
+        }
+        b.sqrt()
+    }
 }
 
 /// Dot product with eight independent accumulators (vectorises).
