@@ -22,7 +22,7 @@ import timeit
 
 import numpy as np
 
-from udqd.udhm import Decision, ProjectionModel, project
+from udqd.udhm import Decision, ProjectionModel, mean_pairwise_distance, project
 
 
 def blobs(m: int, n: int, k: int = 3, spread: float = 0.15, seed: int = 0):
@@ -32,10 +32,18 @@ def blobs(m: int, n: int, k: int = 3, spread: float = 0.15, seed: int = 0):
     return centers[labels] + spread * rng.standard_normal((m, n)), labels
 
 
-def per_call_us(f, number: int, repeat: int = 7) -> tuple[float, float]:
-    """(best, median) µs per call over `repeat` runs of `number` calls."""
-    t = np.array(timeit.repeat(f, number=number, repeat=repeat)) / number * 1e6
-    return float(t.min()), float(np.median(t))
+def per_call_us(f, number: int, repeat: int = 7) -> tuple[float, float, float]:
+    """(best wall, median wall, best CPU) µs per call over `repeat` runs of
+    `number` calls. CPU time (all threads of this process) is what the
+    call costs when the machine is shared."""
+    wall, cpu = [], []
+    for _ in range(repeat):
+        c0, t0 = time.process_time(), time.perf_counter()
+        for _ in range(number):
+            f()
+        wall.append((time.perf_counter() - t0) / number * 1e6)
+        cpu.append((time.process_time() - c0) / number * 1e6)
+    return float(min(wall)), float(np.median(wall)), float(min(cpu))
 
 
 def bench_tsne(m: int, dims, jobs) -> None:
@@ -81,7 +89,7 @@ def bench_fit_and_holdout(m: int, n: int, seed: int = 0) -> None:
     nn = cdist(p, c[train]).argmin(1)
     same = float(np.mean(lab[train][nn] == lab[test]))
     print(
-        f"GP fit m={m} n={n}: {fit_s:.2f} s (two GPs; 80 %: {fit80_s:.2f} s); length scales {model.length_scales.round(3)}, noise var {model.noise.round(4)}\n"
+        f"GP fit m={m} n={n}: {fit_s:.2f} s (two GPs; 80 %: {fit80_s:.2f} s); length scales {np.array2string(model.length_scales, precision=4)} (L0 {mean_pairwise_distance(x):.4g}), noise var {np.array2string(model.noise, precision=3)}\n"
         f"  training reproduction: mean |T̂(x) - A'(x)| = {train_err.mean():.3g} (max {train_err.max():.3g}), t-SNE spread (rms radius) {spread:.3g}\n"
         f"  held-out 20 %: mean error {err.mean():.3g} = {err.mean() / spread:.1%} of the spread (median {np.median(err):.3g}), R² per coordinate {r2.round(3)}, nearest training member in the same cluster {same:.1%}",
         flush=True,
@@ -91,7 +99,7 @@ def bench_fit_and_holdout(m: int, n: int, seed: int = 0) -> None:
 def bench_drift(m: int, n: int, k: int, number: int) -> None:
     x, lab = blobs(m, n)
     rng = np.random.default_rng(1)
-    c = rng.standard_normal((m, 2)) * 10 + np.array([[20.0, 0.0], [-20.0, 0.0], [0.0, 20.0]])[lab]
+    c = project(x, seed=0)
     t0 = time.perf_counter()
     dec = Decision.fit(x, lab == 0, coords=c, seed=0)
     fit_s = time.perf_counter() - t0
@@ -108,9 +116,9 @@ def bench_drift(m: int, n: int, k: int, number: int) -> None:
     pred = per_call_us(lambda: dec.model.predict_sklearn(q), max(1, number // 10))
     print(
         f"drift {k}x{n} vs {m} training points (fit {fit_s:.1f} s):\n"
-        f"  udqd Decision.drift   best {ours[0]:7.1f} µs, median {ours[1]:7.1f} µs\n"
-        f"  udqd _core.drift      best {raw[0]:7.1f} µs, median {raw[1]:7.1f} µs (without the Python checks)\n"
-        f"  sklearn predict + NN  best {ref[0]:7.1f} µs, median {ref[1]:7.1f} µs (predict alone best {pred[0]:.1f} µs)\n"
+        f"  udqd Decision.drift   wall best {ours[0]:7.1f} µs, median {ours[1]:7.1f} µs; CPU best {ours[2]:7.1f} µs\n"
+        f"  udqd _core.drift      wall best {raw[0]:7.1f} µs, median {raw[1]:7.1f} µs; CPU best {raw[2]:7.1f} µs (without the Python checks)\n"
+        f"  sklearn predict + NN  wall best {ref[0]:7.1f} µs, median {ref[1]:7.1f} µs; CPU best {ref[2]:7.1f} µs (predict alone: wall best {pred[0]:.1f} µs)\n"
         f"  max |Rust - sklearn| drift {max(np.abs(a - b).max(), dw):.3g} (T̂ coords {dp:.3g})",
         flush=True,
     )
@@ -122,7 +130,12 @@ def main() -> None:
     ap.add_argument("--skip-tsne", action="store_true")
     ap.add_argument("--skip-fit", action="store_true")
     ap.add_argument("--jobs", default="1,2", help="n_jobs values for t-SNE")
+    ap.add_argument("--blas-threads", type=int, default=1, help="BLAS threads for scikit-learn predict (0: library default)")
     args = ap.parse_args()
+    if args.blas_threads:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(args.blas_threads)
     print(f"cores: {len(os.sched_getaffinity(0))}, load average: {os.getloadavg()}", flush=True)
     bench_drift(900, 92, 32, 100 if args.quick else 500)
     bench_drift(900, 14, 32, 100 if args.quick else 500)

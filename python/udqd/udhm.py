@@ -63,22 +63,22 @@ def project(genomes, *, perplexity: float = 30.0, seed: int = 0, method: str = "
     ``"sklearn"`` (scikit-learn's ``TSNE``, Barnes–Hut, PCA initialisation) or
     ``"auto"`` = ``"opentsne"``, chosen by measurement. 900 points (three
     Gaussian blobs, ``benches/drift.py``) on the 2-core development machine,
-    shared and loaded (load average 4–5), seconds of wall / CPU time:
+    shared and loaded (load average 4–5), took:
 
-    ====  ===========================  ===========================
-    dims  openTSNE, n_jobs=1           scikit-learn, n_jobs=1
-    ====  ===========================  ===========================
-    14    1.8–3.3 wall, 1.8–2.6 CPU     2.5–3.6 wall, 2.5 CPU
-    92    2.1–3.5 wall, 2.0 CPU         2.6–3.0 wall, 2.6 CPU
-    ====  ===========================  ===========================
+    * 14 dims: openTSNE 1.8–3.3 s wall (1.8–2.6 s CPU), scikit-learn
+      2.5–3.9 s wall (2.5 s CPU);
+    * 92 dims: openTSNE 2.1–3.6 s wall (2.0 s CPU), scikit-learn
+      2.6–3.1 s wall (2.6 s CPU); all with n_jobs=1.
 
-    With ``n_jobs=2`` on that loaded machine both took 15–30 s (threads
-    waiting on each other), hence the default ``n_jobs=1``; raise it on an
-    idle multi-core machine. (DESIGN §6 measured 1.0–1.3 s for openTSNE with
-    n_jobs=2 and 2.4–2.6 s for scikit-learn on an idle one.)
+    With ``n_jobs=2`` on that loaded machine both mostly took 9–17 s
+    (threads waiting on each other; once 1.7 s), hence the default
+    ``n_jobs=1``; raise it on an idle multi-core machine. (DESIGN §6 measured
+    1.0–1.3 s for openTSNE with n_jobs=2 and 2.4–2.6 s for scikit-learn on an
+    idle one.)
 
-    Same ``seed``, same result: both methods are seeded and deterministic;
-    openTSNE gave bit-identical embeddings with n_jobs 1 and 2. BLAS and
+    Same ``seed``, same result: both methods are seeded and deterministic
+    (repeat runs bit-identical); openTSNE gave bit-identical embeddings with
+    n_jobs 1 and 2 (150 and 60 points tested). BLAS and
     OpenMP threads are bounded by ``n_jobs`` as well (threadpoolctl).
 
     Small archives: t-SNE needs perplexity < (m − 1)/3 to have 3·perplexity
@@ -133,13 +133,6 @@ def mean_pairwise_distance(genomes) -> float:
     if x.shape[0] < 2:
         raise ValueError("need at least 2 genomes for a pairwise distance")
     return float(np.mean(pdist(x)))
-
-
-def _matern32(x, y, length_scale: float) -> np.ndarray:
-    from scipy.spatial.distance import cdist
-
-    u = np.sqrt(3.0) * cdist(x, y) / length_scale
-    return (1.0 + u) * np.exp(-u)
 
 
 class ProjectionModel:
@@ -429,7 +422,12 @@ class Decision:
         """d ∈ [0, 1] of each row of ``solutions`` (k, n) → (k,), in Rust
         (GP mean of both coordinates on one distance matrix, then nearest
         selected / deselected coordinates). d = 0.5 where both distances are
-        0. ``exact_members``: see the class docstring."""
+        0. ``exact_members``: see the class docstring.
+
+        Cost (``benches/drift.py``, loaded 2-core development machine): a
+        batch of 32 genomes × 92 dims against 900 training points takes
+        ~0.18 ms (scikit-learn ``predict`` + scipy: ~2.2 ms), 32 × 14 dims
+        ~0.1 ms (0.8 ms); it agrees with :meth:`drift_sklearn` to ~1e-13."""
         x = self._solutions(solutions)
         d = self._core().drift(x)
         if exact_members and len(x):
@@ -440,8 +438,6 @@ class Decision:
 
     def drift_sklearn(self, solutions, *, exact_members: bool = False) -> np.ndarray:
         """:meth:`drift` via scikit-learn ``predict`` and scipy (reference)."""
-        from scipy.spatial.distance import cdist
-
         x = self._solutions(solutions)
         p = self.model.predict_sklearn(x)
         if exact_members and len(x):

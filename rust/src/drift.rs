@@ -74,7 +74,7 @@ impl ProjectionGp {
         if n == 0 {
             return invalid("genomes must have at least one dimension");
         }
-        if x.is_empty() || x.len() % n != 0 {
+        if x.is_empty() || !x.len().is_multiple_of(n) {
             return invalid(format!(
                 "training genomes: {} numbers do not form rows of {n}",
                 x.len()
@@ -148,7 +148,7 @@ impl ProjectionGp {
     }
 
     fn check_batch(&self, batch: &[f64]) -> Result<usize> {
-        if batch.len() % self.n != 0 {
+        if !batch.len().is_multiple_of(self.n) {
             return invalid(format!(
                 "solutions: {} numbers do not form rows of {}",
                 batch.len(),
@@ -384,8 +384,10 @@ fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
 #[inline(always)]
 fn exp_neg_impl<const FMA: bool>(u: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1; // low 32 bits zero
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    // fdlibm's split of ln 2: the high part has 32 trailing zero bits, so
+    // n·LN2_HI is exact.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
     const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
     const C: [f64; 14] = [
         1.0 / 6_227_020_800.0, // 1/13!
