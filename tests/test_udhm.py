@@ -254,3 +254,29 @@ def test_selected_members_are_not_penalised(decision, data):
 def test_exports():
     assert udqd.Decision is Decision and udqd.ProjectionModel is ProjectionModel
     assert "Decision" in udqd.__all__ and "ProjectionModel" in udqd.__all__
+
+
+def test_duplicate_genomes_fit(data):
+    """Near-duplicate genomes do not make the kernel matrix singular."""
+    x, lab, c = data
+    xd = np.vstack([x[:40], x[:40], x[:40] + 1e-12])
+    cd = np.vstack([c[:40], c[:40] + 0.01, c[:40]])
+    dec = Decision.fit(xd, np.concatenate([lab[:40] == 0] * 3), coords=cd)
+    assert np.all(np.isfinite(dec.model.alpha))
+    d = dec.drift(xd)
+    assert np.all((d >= 0) & (d <= 1))
+    np.testing.assert_allclose(d, dec.drift_sklearn(xd), atol=1e-8)
+
+
+def test_drift_independent_of_threads(decision, data):
+    x = data[0]
+    rng = np.random.default_rng(4)
+    q = x[rng.integers(0, len(x), 2000)] + 0.1 * rng.standard_normal((2000, x.shape[1]))  # parallel path
+    try:
+        udqd.set_num_threads(1)
+        one = decision.drift(q)
+        udqd.set_num_threads(2)
+        two = decision.drift(q)
+    finally:
+        udqd.set_num_threads(0)
+    np.testing.assert_array_equal(one, two)
