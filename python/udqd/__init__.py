@@ -11,7 +11,11 @@ from .archive import GridArchive
 from .map_elites import MapElites
 from ._core import num_threads, set_num_threads
 from .maze import Maze, RingExits
+from .udhm import Decision, ProjectionModel
 
 __version__ = "0.1.0"
 
-__all__ = ["GridArchive", "MapElites", "Maze", "RingExits", "num_threads", "plot", "set_num_threads", "tasks"]
+__all__ = [
+    "Decision", "GridArchive", "MapElites", "Maze", "ProjectionModel", "RingExits",
+    "num_threads", "plot", "set_num_threads", "tasks",
+]

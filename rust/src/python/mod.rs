@@ -3,6 +3,7 @@
 
 mod archive;
 mod convert;
+mod drift;
 mod maze;
 mod tasks;
 
@@ -24,6 +25,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(num_threads, m)?)?;
     archive::register(m)?;
     maze::register(m)?;
+    drift::register(m)?;
     tasks::register(m)?;
     Ok(())
 }
