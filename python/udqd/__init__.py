@@ -6,16 +6,17 @@ keeps the next search close to it. After Hagg, Asteroth and Bäck, *Modeling
 User Selection in Quality Diversity*, GECCO 2019.
 """
 
-from . import plot, tasks
+from . import metrics, plot, tasks, users
 from .archive import GridArchive
 from .map_elites import MapElites
 from ._core import num_threads, set_num_threads
 from .maze import Maze, RingExits
+from .session import DesignSession
 from .udhm import Decision, ProjectionModel
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Decision", "GridArchive", "MapElites", "Maze", "ProjectionModel", "RingExits",
-    "num_threads", "plot", "set_num_threads", "tasks",
+    "DesignSession", "Decision", "GridArchive", "MapElites", "Maze", "ProjectionModel", "RingExits",
+    "metrics", "num_threads", "plot", "set_num_threads", "tasks", "users",
 ]

@@ -30,6 +30,8 @@ class PathPlanning(Task):
     """
 
     minimize = True
+    #: The paper's penalty weight w_p for this task (Fig. 8).
+    default_penalty_weight = 10.0
 
     def __init__(self, maze: Maze | None = None, n_nodes: int = 7, bound: float = 200.0):
         self.maze = maze if maze is not None else Maze.multimodal()
