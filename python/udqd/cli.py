@@ -1,4 +1,4 @@
-"""The ``udqd`` command: ``udqd illuminate``, ``udqd select``, ``udqd demo``."""
+"""The ``udqd`` command: ``udqd loop`` (the default), ``illuminate``, ``select``, ``demo``."""
 
 from __future__ import annotations
 
@@ -102,6 +102,99 @@ def _illuminate(args) -> int:
     return 0
 
 
+def _fmt(m: dict) -> str:
+    drift = "-" if m["drift"] != m["drift"] else f"{m['drift']:.3f}"
+    return f"correct {m['correct']:.1f}%  incorrect {m['incorrect']:.1f}%  drift {drift}  ({m['elites']} elites)"
+
+
+def select_and_continue(session, exit, variant, generations, penalty_weight, out: Path, progress=True) -> dict:
+    """Simulated user selects ring-1 ``exit``; the session continues for
+    ``generations``; writes the after pictures, the Fig. 6-7 figure, the drift
+    map, metrics.json and the session. Returns the metrics."""
+    import json
+
+    plt = _agg()
+    from . import plot
+    from ._io import atomic_savefig, atomic_write_text
+    from .archive import GridArchive
+    from .metrics import selection_metrics
+    from .users import ExitSelector
+
+    task = session.task
+    before = selection_metrics(session.archive, exit)
+    before_archive = GridArchive.from_state(session.archive.state())
+    before_coords = session.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
+    mask = ExitSelector(exit)(session.archive)
+    print(f"selecting exit {exit}: {int(mask.sum())} of {len(mask)} elites, variant {variant}")
+    dec = session.select(mask, variant=variant, penalty_weight=penalty_weight)
+    before["drift"] = selection_metrics(before_archive, exit, dec)["drift"]
+    print(f"continuing for {generations} generations")
+    session.illuminate(generations, progress=progress)
+    after = selection_metrics(session.archive, exit, dec)
+    sol = session.archive.data("dict", fields=["solution"])["solution"]
+    after_coords = dec.predict(sol)
+    written = write_archive_outputs(task, session.archive, out, "after_", f"after selecting exit {exit} ({variant})")
+    fig = plot.selection_figure(task, [("before", before_archive, before_coords), ("after", session.archive, after_coords)], exit)
+    written.append(atomic_savefig(fig, out / "selection.png", dpi=110))
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    plot.similarity_map(after_coords, dec.drift(sol), ax=ax, label="drift", vmin=0, vmax=1,
+                        title="after: similarity map (T̂) coloured by drift")
+    written.append(atomic_savefig(fig, out / "drift_map.png", dpi=120, bbox_inches="tight"))
+    plt.close(fig)
+    metrics = {"exit": exit, "variant": variant, "penalty_weight": dec.penalty_weight,
+               "generations_after": generations, "before": before, "after": after}
+    written.append(atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2)))
+    written.append(session.save(out / "session"))
+    print(f"before: {_fmt(before)}")
+    print(f"after:  {_fmt(after)}")
+    for p in written:
+        print(f"wrote {p}")
+    return metrics
+
+
+def _select(args) -> int:
+    import json
+
+    from . import presets
+    from .map_elites import MapElites
+    from .session import DesignSession
+
+    run = Path(args.run)
+    meta_path = run / "run.json"
+    if not meta_path.exists():
+        raise FileNotFoundError(f"{run} holds no illuminate run (missing run.json); run `udqd illuminate --out {run}` first")
+    meta = json.loads(meta_path.read_text())
+    name = presets.check_name(meta["task"])
+    task = presets.make_task(name, **({"heading_deg": meta["heading_deg"]} if name == "control" else {}))
+    me = MapElites.load(run / "run.npz", task)
+    session = DesignSession.from_map_elites(me)
+    gens = args.generations if args.generations is not None else presets.PAPER[name]["generations_after"]
+    w = args.penalty_weight if args.penalty_weight is not None else presets.PAPER[name]["penalty_weight"]
+    out = Path(args.out) if args.out else run / f"select-exit{args.exit}-{args.variant}"
+    select_and_continue(session, args.exit, args.variant, gens, w, out, progress=not args.quiet)
+    return 0
+
+
+def _loop(args) -> int:
+    from . import presets
+    from .session import DesignSession
+
+    name = presets.check_name(args.task)
+    p = presets.PAPER[name]
+    task = presets.make_task(name, **({"heading_deg": args.heading} if name == "control" else {}))
+    session = DesignSession(task, seed=args.seed, penalty_weight=p["penalty_weight"], **presets.map_elites_options(name))
+    gens = args.generations if args.generations is not None else p["generations"]
+    after = args.generations_after if args.generations_after is not None else p["generations_after"]
+    out = Path(args.out)
+    print(f"{name}: first iteration, {gens} generations, seed {args.seed}")
+    session.illuminate(gens, progress=not args.quiet)
+    for path in write_archive_outputs(task, session.archive, out, "before_", f"{name}, first iteration"):
+        print(f"wrote {path}")
+    select_and_continue(session, args.exit, args.variant, after, p["penalty_weight"], out, progress=not args.quiet)
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="udqd", description="User driven quality diversity.")
     sub = p.add_subparsers(dest="command")
@@ -110,7 +203,7 @@ def main(argv=None) -> int:
     demo.add_argument("--out", default="udqd-out", help="output folder (default: udqd-out)")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--paths", type=int, default=200, help="number of random valid paths to draw")
-    demo.set_defaults(run=_demo)
+    demo.set_defaults(func=_demo)
 
     ill = sub.add_parser("illuminate", help="run MAP-Elites on a task and write the archive and pictures")
     ill.add_argument("--task", choices=["planning", "control"], default="planning")
@@ -122,13 +215,36 @@ def main(argv=None) -> int:
     ill.add_argument("--mutation-rate", type=float, default=None)
     ill.add_argument("--out", default="udqd-out/illuminate", help="output folder")
     ill.add_argument("--quiet", action="store_true", help="no progress bar")
-    ill.set_defaults(run=_illuminate)
+    ill.set_defaults(func=_illuminate)
 
+    sel = sub.add_parser("select", help="continue an illuminate run after a simulated user's selection")
+    sel.add_argument("--run", required=True, help="folder written by `udqd illuminate`")
+    sel.add_argument("--exit", type=int, choices=[1, 2, 3], required=True, help="ring-1 exit the user selects")
+    sel.add_argument("--variant", choices=["none", "udhm", "seeding", "combined"], default="combined")
+    sel.add_argument("--generations", type=int, default=None, help="generations after selection (default 4096)")
+    sel.add_argument("--penalty-weight", type=float, default=None, help="w_p (default: 10 planning, 200 control)")
+    sel.add_argument("--out", default=None, help="output folder (default: RUN/select-exitE-VARIANT)")
+    sel.add_argument("--quiet", action="store_true")
+    sel.set_defaults(func=_select)
+
+    loop = sub.add_parser("loop", help="the whole loop: illuminate, select an exit, continue (the default job)")
+    loop.add_argument("--task", choices=["planning", "control"], default="planning")
+    loop.add_argument("--exit", type=int, choices=[1, 2, 3], default=1)
+    loop.add_argument("--variant", choices=["none", "udhm", "seeding", "combined"], default="combined")
+    loop.add_argument("--generations", type=int, default=None, help="first iteration (default: paper's)")
+    loop.add_argument("--generations-after", type=int, default=None, help="after selection (default 4096)")
+    loop.add_argument("--seed", type=int, default=0)
+    loop.add_argument("--heading", type=float, default=30.0, help="robot start heading in degrees (control)")
+    loop.add_argument("--out", default="udqd-out", help="output folder (default: udqd-out)")
+    loop.add_argument("--quiet", action="store_true")
+    loop.set_defaults(func=_loop)
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+        argv = ["loop", *argv]  # plain `udqd [options]` runs the whole loop
     args = p.parse_args(argv)
-    if args.command is None:
-        args = p.parse_args(["illuminate", *(argv or [])])
     try:
-        return args.run(args)
+        return args.func(args)
     except (ValueError, FileNotFoundError) as exc:
         print(f"udqd: error: {exc}", file=sys.stderr)
         return 2

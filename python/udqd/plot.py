@@ -53,6 +53,8 @@ def maze(maze, paths=None, color_by="exit", ax=None, *, linewidth=0.8, alpha=0.7
             lc.set_color([EXIT_COLORS[min(int(e), 3)] for e in ex])
         elif isinstance(color_by, str) or color_by is None:
             lc.set_color(color_by or "C0")
+        elif len(color_by) and isinstance(color_by[0], str):
+            lc.set_color(list(color_by))
         else:
             lc.set_array(np.asarray(color_by, dtype=float))
             lc.set_cmap("viridis")
@@ -120,3 +122,85 @@ def elite_paths(task, archive, every=5):
     """Paths (or robot trajectories) of every ``every``-th elite."""
     sol = archive.data("dict")["solution"][::every]
     return task.trajectories(sol) if len(sol) else np.zeros((0, 2, 2))
+
+
+#: Colours of a selection: deselected, selected, no exit.
+SELECTION_COLORS = {"selected": "#2ca02c", "deselected": "#d62728", "none": "#9e9e9e"}
+
+
+def selection_classes(exits_ring1, exit):
+    """'selected' / 'deselected' / 'none' (no exit) per elite."""
+    e = np.asarray(exits_ring1)
+    return np.where(e == exit, "selected", np.where(e == 0, "none", "deselected"))
+
+
+def similarity_map(coords, color_by=None, ax=None, *, title=None, s=12, cmap="viridis", colorbar=True,
+                   label=None, vmin=None, vmax=None):
+    """Scatter the elites on the 2-D similarity map (t-SNE coordinates or
+    their T̂ prediction). ``color_by``: None, an array of numbers (e.g. drift,
+    with a colour bar) or an array of colours / selection classes."""
+    import matplotlib.pyplot as plt
+
+    ax = _axes(ax, (5, 5))
+    coords = np.asarray(coords, dtype=float)
+    if color_by is None:
+        ax.scatter(coords[:, 0], coords[:, 1], s=s, c="C0")
+    else:
+        c = np.asarray(color_by)
+        if c.dtype.kind in "US":
+            c = [SELECTION_COLORS.get(v, v) for v in c]
+            ax.scatter(coords[:, 0], coords[:, 1], s=s, c=c, linewidths=0)
+        else:
+            sc = ax.scatter(coords[:, 0], coords[:, 1], s=s, c=c.astype(float), cmap=cmap, linewidths=0,
+                            vmin=vmin, vmax=vmax)
+            if colorbar:
+                plt.colorbar(sc, ax=ax, fraction=0.046, label=label)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def _selection_grid(archive, exit):
+    from matplotlib.colors import ListedColormap
+
+    codes = {"none": 0, "deselected": 1, "selected": 2}
+    cls = selection_classes(archive.data("dict", fields=["exits"])["exits"][:, 0], exit)
+    vals = np.array([codes[c] for c in cls], dtype=float)
+    cmap = ListedColormap([SELECTION_COLORS["none"], SELECTION_COLORS["deselected"], SELECTION_COLORS["selected"]])
+    return vals, cmap
+
+
+def selection_figure(task, rows, exit, *, every=5):
+    """The paper's Figs. 6-7: one row per stage (e.g. before and after
+    selection), columns = every ``every``-th elite's path, the archive and
+    the similarity map, all coloured by selected (green) / deselected (red)
+    / no exit (grey) ring-1 exit.
+
+    ``rows``: list of ``(label, archive, coords)``, coords (elites, 2) in
+    ``archive.data()`` order. Returns the figure.
+    """
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(rows), 3, figsize=(13, 4.3 * len(rows)), squeeze=False)
+    for r, (label, arch, coords) in enumerate(rows):
+        d = arch.data("dict", fields=["solution", "exits"])
+        cls = selection_classes(d["exits"][:, 0], exit)
+        paths = task.trajectories(d["solution"][::every]) if len(d["solution"]) else []
+        maze(task.maze, paths, color_by=[SELECTION_COLORS[c] for c in cls[::every]], ax=axes[r, 0])
+        axes[r, 0].set_title(f"{label}: every {every}th path")
+        vals, cmap = _selection_grid(arch, exit)
+        (x0, x1), (y0, y1) = arch.ranges
+        axes[r, 1].imshow(_grid(arch, vals), extent=(x0, x1, y1, y0), cmap=cmap, vmin=-0.5, vmax=2.5,
+                          interpolation="nearest")
+        axes[r, 1].set_title(f"{label}: archive ({len(d['solution'])} elites)")
+        axes[r, 1].set_xticks([])
+        axes[r, 1].set_yticks([])
+        similarity_map(coords, cls, ax=axes[r, 2], title=f"{label}: similarity map")
+    from matplotlib.patches import Patch
+
+    fig.legend(handles=[Patch(color=SELECTION_COLORS[k], label=f"{k} (exit {exit})" if k == "selected" else k)
+                        for k in ("selected", "deselected", "none")], loc="lower center", ncol=3)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return fig

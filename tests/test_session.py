@@ -1,0 +1,168 @@
+import json
+
+import numpy as np
+import pytest
+
+import udqd
+from udqd.metrics import selection_metrics
+from udqd.users import ExitSelector
+
+
+def _archive_equal(a, b):
+    da, db = a.data("dict"), b.data("dict")
+    for k in da:
+        np.testing.assert_array_equal(da[k], db[k], err_msg=k)
+
+
+@pytest.fixture(scope="module")
+def first_iteration(tmp_path_factory):
+    """A small first iteration, saved, so tests start from the same state."""
+    task = udqd.tasks.PathPlanning()
+    s = udqd.DesignSession(task, seed=5, n_init=300)
+    s.illuminate(600, progress=False)
+    path = tmp_path_factory.mktemp("first") / "session"
+    s.save(path)
+    return task, path
+
+
+def _fresh(first_iteration):
+    task, path = first_iteration
+    return udqd.DesignSession.load(path, task)
+
+
+def test_no_decision_means_no_penalty(first_iteration):
+    s = _fresh(first_iteration)
+    d = s.archive.data("dict")
+    np.testing.assert_array_equal(d["objective"], d["raw_objective"])
+    assert np.all(d["penalty"] == 0)
+    assert s.iteration == 1 and len(d["index"]) > 200
+
+
+def test_similarity_map(first_iteration):
+    s = _fresh(first_iteration)
+    df = s.similarity_map()
+    assert len(df) == len(s.archive)
+    assert {"tsne_0", "tsne_1", "objective", "exits_0"} <= set(df.columns)
+    # Cached: the same coordinates again without recomputing.
+    np.testing.assert_array_equal(df["tsne_0"], s.similarity_map()["tsne_0"])
+
+
+def test_seeding_leaves_exactly_the_selection(first_iteration):
+    s = _fresh(first_iteration)
+    d = s.archive.data("dict")
+    mask = ExitSelector(1)(s.archive)
+    s.select(mask, variant="seeding")
+    after = s.archive.data("dict")
+    np.testing.assert_array_equal(after["index"], d["index"][mask])
+    np.testing.assert_array_equal(after["solution"], d["solution"][mask])
+    np.testing.assert_array_equal(after["objective"], d["objective"][mask])  # no penalty
+    assert np.all(after["exits"][:, 0] == 1)
+
+
+def test_udhm_penalises_and_retract_removes_it(first_iteration):
+    s = _fresh(first_iteration)
+    mask = ExitSelector(2)(s.archive)
+    dec = s.select(mask, variant="udhm", penalty_weight=10.0)
+    d = s.archive.data("dict")
+    assert len(d["index"]) == len(mask)  # udhm keeps the whole archive
+    drift = dec.drift(d["solution"])
+    np.testing.assert_allclose(d["penalty"], 10.0 * drift, rtol=1e-12)
+    np.testing.assert_allclose(d["objective"], d["raw_objective"] * (1 + 10.0 * drift), rtol=1e-12)
+    # Deselected elites pay more than selected ones.
+    sel = d["exits"][:, 0] == 2
+    assert np.median(d["penalty"][sel]) < 1.0 < np.median(d["penalty"][~sel])
+    # A second decision adds its term.
+    mask2 = ExitSelector(1, ring=2)(s.archive) if (ExitSelector(1, ring=2)(s.archive).any()) else ~mask
+    dec2 = s.select(mask2, variant="udhm", penalty_weight=5.0)
+    d2 = s.archive.data("dict")
+    np.testing.assert_allclose(d2["penalty"], 10.0 * dec.drift(d2["solution"]) + 5.0 * dec2.drift(d2["solution"]), rtol=1e-12)
+    s.retract(dec)
+    d3 = s.archive.data("dict")
+    np.testing.assert_allclose(d3["penalty"], 5.0 * dec2.drift(d3["solution"]), rtol=1e-12)
+    s.retract(dec2)
+    d4 = s.archive.data("dict")
+    np.testing.assert_array_equal(d4["objective"], d4["raw_objective"])
+    table = s.decision_table()
+    assert list(table["variant"]) == ["udhm", "udhm"] and not table["active"].any()
+
+
+def test_combined_beats_no_selection(first_iteration):
+    results = {}
+    for variant in ("none", "combined"):
+        s = _fresh(first_iteration)
+        dec = s.select(ExitSelector(1)(s.archive), variant=variant)
+        s.illuminate(600, progress=False)
+        results[variant] = selection_metrics(s.archive, 1, dec)
+    none, comb = results["none"], results["combined"]
+    assert comb["correct"] > none["correct"]
+    assert comb["incorrect"] < none["incorrect"]
+    assert comb["drift"] < none["drift"]
+
+
+def test_save_load_continues_identically(first_iteration, tmp_path):
+    s = _fresh(first_iteration)
+    s.select(ExitSelector(3)(s.archive), variant="combined")
+    s.illuminate(30, progress=False)
+    s.save(tmp_path / "s")
+    s.save(tmp_path / "s")  # overwriting an existing session is fine
+    back = udqd.DesignSession.load(tmp_path / "s", s.task)
+    assert back.iteration == s.iteration and len(back.decisions) == 1
+    x = s.archive.data("dict")["solution"][:40]
+    np.testing.assert_array_equal(back.decisions[0].drift(x), s.decisions[0].drift(x))
+    s.illuminate(40, progress=False)
+    back.illuminate(40, progress=False)
+    _archive_equal(s.archive, back.archive)
+    assert not any(p.name.startswith(".") for p in tmp_path.iterdir())
+
+
+def test_bad_selections(first_iteration):
+    s = _fresh(first_iteration)
+    n = len(s.archive)
+    with pytest.raises(ValueError, match="one entry per elite"):
+        s.select(np.ones(n - 1, bool))
+    with pytest.raises(ValueError, match="some but not all"):
+        s.select(np.zeros(n, bool))
+    with pytest.raises(ValueError, match="some but not all"):
+        s.select(np.ones(n, bool))
+    with pytest.raises(ValueError, match="variant"):
+        s.select(ExitSelector(1)(s.archive), variant="both")
+    with pytest.raises(ValueError, match="boolean"):
+        s.select(np.full(n, 2))
+    with pytest.raises(FileNotFoundError):
+        udqd.DesignSession.load("/nonexistent/session", s.task)
+
+
+def test_metrics_by_hand():
+    task = udqd.tasks.PathPlanning()
+    arch = udqd.map_elites.default_archive(task)
+    g = np.zeros((3, 14))
+    g[0, 7:] = -np.linspace(10, 70, 7)  # north, exit 1, ends at (200, 130)
+    g[1, :7] = np.linspace(5, 30, 7)  # east, ends inside ring 1
+    g[2, :7] = -np.linspace(5, 30, 7)  # west, inside, another cell
+    res = task.evaluate(g)
+    arch.add(g, res.objective, res.measures, **res.extras)
+    m = selection_metrics(arch, 1)
+    assert m["correct"] == pytest.approx(100 / 900)
+    assert m["incorrect"] == pytest.approx(200 / 900)
+    assert np.isnan(m["drift"]) and m["elites"] == 3
+    assert list(ExitSelector(1)(arch)) == [e == 1 for e in arch.data("dict")["exits"][:, 0]]
+
+
+def test_cli_select_and_loop(tmp_path, capsys):
+    from udqd.cli import main
+
+    run = tmp_path / "run"
+    assert main(["illuminate", "--generations", "200", "--out", str(run), "--quiet"]) == 0
+    out = tmp_path / "sel"
+    assert main(["select", "--run", str(run), "--exit", "2", "--variant", "combined",
+                 "--generations", "50", "--out", str(out), "--quiet"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit"] == 2 and m["variant"] == "combined" and m["penalty_weight"] == 10.0
+    assert set(m["before"]) == set(m["after"]) >= {"correct", "incorrect", "drift"}
+    for name in ["selection.png", "drift_map.png", "after_archive.csv", "after_paths.png"]:
+        assert (out / name).exists(), name
+    back = udqd.DesignSession.load(out / "session", udqd.tasks.PathPlanning())
+    assert back.decisions[0].variant == "combined"
+    assert main(["select", "--run", str(tmp_path / "nothing"), "--exit", "1"]) == 2
+    text = capsys.readouterr()
+    assert "after:" in text.out and "missing run.json" in text.err
