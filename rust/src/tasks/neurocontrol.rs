@@ -1,0 +1,199 @@
+//! Task 2, neurocontrol (DESIGN §4): a genome of 92 Elman weights drives the
+//! robot for `steps` steps from the start. Every solution is valid; the
+//! objective is the trajectory's length, the measures its final position /
+//! world size (clipped to [0, 1]), plus the ring exits of the trajectory.
+
+use std::cell::RefCell;
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use super::batch::{self, Evaluation, Slot};
+use super::elman::{N_IN, N_WEIGHTS};
+use super::robot::{Pose, Robot, RobotParams};
+use crate::error::{invalid, Result};
+use crate::maze::Maze;
+
+thread_local! {
+    /// Per-thread trajectory buffer for the exit test, reused across rollouts.
+    static TRAJ: RefCell<Vec<[f64; 2]>> = const { RefCell::new(Vec::new()) };
+}
+
+#[derive(Debug, Clone)]
+pub struct Neurocontrol {
+    pub maze: Arc<Maze>,
+    pub params: RobotParams,
+}
+
+impl Neurocontrol {
+    pub fn new(maze: Arc<Maze>, params: RobotParams) -> Result<Neurocontrol> {
+        params.check()?;
+        Ok(Neurocontrol { maze, params })
+    }
+
+    /// The paper's set-up (see [`RobotParams::paper`]) with start heading
+    /// `heading_deg` and `steps` steps.
+    pub fn paper(maze: Arc<Maze>, heading_deg: f64, steps: usize) -> Result<Neurocontrol> {
+        let mut p = RobotParams::paper(&maze);
+        p.heading = heading_deg.to_radians();
+        p.steps = steps;
+        Neurocontrol::new(maze, p)
+    }
+
+    pub fn solution_dim(&self) -> usize {
+        N_WEIGHTS
+    }
+
+    fn robot(&self) -> Robot<'_> {
+        Robot::new(&self.maze, &self.params)
+    }
+
+    fn evaluate_one(&self, genome: &[f64], slot: Slot<'_>) {
+        let robot = self.robot();
+        TRAJ.with(|buf| {
+            let mut traj = buf.borrow_mut();
+            traj.clear();
+            traj.reserve(self.params.steps + 1);
+            let out = robot.rollout(genome, |p| traj.push(p));
+            let size = self.maze.size();
+            let end = out.end.position();
+            *slot.valid = true;
+            *slot.objective = out.length;
+            slot.measures[0] = (end[0] / size[0]).clamp(0.0, 1.0);
+            slot.measures[1] = (end[1] / size[1]).clamp(0.0, 1.0);
+            for (k, ring) in self.maze.rings().iter().enumerate() {
+                slot.exits[k] = ring.trajectory_exit(&traj);
+            }
+            *slot.escaped = self
+                .maze
+                .rings()
+                .last()
+                .is_some_and(|r| (end[0] - r.center[0]).hypot(end[1] - r.center[1]) > r.radius);
+        })
+    }
+
+    /// Evaluate a flat batch of genomes (rows of 92), in parallel.
+    pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
+        batch::evaluate(genomes, N_WEIGHTS, self.maze.rings().len(), |g, s| {
+            self.evaluate_one(g, s)
+        })
+    }
+
+    /// The trajectories of a batch: n × (steps + 1) × 2, flat, in parallel.
+    pub fn trajectories(&self, genomes: &[f64]) -> Result<Vec<f64>> {
+        let n = batch::check_genomes(genomes, N_WEIGHTS)?;
+        let k = 2 * (self.params.steps + 1);
+        let total = n.checked_mul(k).filter(|t| *t <= 1 << 31).ok_or_else(|| {
+            crate::Error::Invalid(format!(
+                "{n} trajectories of {} points are too many to return at once",
+                self.params.steps + 1
+            ))
+        })?;
+        let mut out = vec![0.0; total];
+        let robot = self.robot();
+        crate::parallel::install(|| {
+            genomes
+                .par_chunks(N_WEIGHTS)
+                .zip(out.par_chunks_mut(k.max(1)))
+                .for_each(|(g, o)| {
+                    let mut i = 0;
+                    robot.rollout(g, |p| {
+                        o[i] = p[0];
+                        o[i + 1] = p[1];
+                        i += 2;
+                    });
+                })
+        });
+        Ok(out)
+    }
+
+    /// Sensor values at the given poses: `positions` flat (x, y) pairs,
+    /// `headings` in radians; n × 7 values, flat.
+    pub fn sensors(&self, positions: &[f64], headings: &[f64]) -> Result<Vec<f64>> {
+        if positions.len() != 2 * headings.len() {
+            return invalid(format!(
+                "expected one heading per position, got {} positions and {} headings",
+                positions.len() / 2,
+                headings.len()
+            ));
+        }
+        if positions.iter().chain(headings).any(|v| !v.is_finite()) {
+            return invalid("positions and headings must be finite");
+        }
+        let robot = self.robot();
+        let mut out = Vec::with_capacity(N_IN * headings.len());
+        for (p, &h) in positions.chunks_exact(2).zip(headings) {
+            out.extend_from_slice(&robot.sensors(&Pose::new(p[0], p[1], h)));
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maze::multimodal::multimodal;
+
+    fn task(steps: usize) -> Neurocontrol {
+        Neurocontrol::paper(Arc::new(multimodal()), 30.0, steps).unwrap()
+    }
+
+    fn genomes(n: usize, scale: f64, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        (0..n * N_WEIGHTS)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                scale * (2.0 * ((s >> 11) as f64 / (1u64 << 53) as f64) - 1.0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn zero_genome_and_bad_batches() {
+        let t = task(1000);
+        let ev = t.evaluate(&[0.0; 92]).unwrap();
+        assert_eq!(ev.objective, vec![0.0]);
+        assert_eq!(ev.measures, vec![0.5, 0.5]);
+        assert_eq!(ev.exits, vec![0, 0, 0]);
+        assert_eq!(ev.valid, vec![true]);
+        assert!(t.evaluate(&[0.0; 91]).is_err());
+        let mut g = vec![0.0; 92];
+        g[5] = f64::INFINITY;
+        assert!(t.evaluate(&g).is_err());
+        assert!(t.trajectories(&g).is_err());
+        assert_eq!(t.evaluate(&[]).unwrap().n, 0);
+        let mut p = RobotParams::paper(&multimodal());
+        p.radius = -1.0;
+        assert!(Neurocontrol::new(Arc::new(multimodal()), p).is_err());
+    }
+
+    #[test]
+    fn trajectories_match_evaluation_and_threads_do_not_matter() {
+        let t = task(300);
+        let g = genomes(24, 3.0, 7);
+        crate::parallel::set_num_threads(1).unwrap();
+        let ev1 = t.evaluate(&g).unwrap();
+        let tr1 = t.trajectories(&g).unwrap();
+        crate::parallel::set_num_threads(2).unwrap();
+        let ev2 = t.evaluate(&g).unwrap();
+        let tr2 = t.trajectories(&g).unwrap();
+        crate::parallel::set_num_threads(0).unwrap();
+        assert_eq!(ev1, ev2);
+        assert_eq!(tr1, tr2);
+        assert_eq!(tr1.len(), 24 * 301 * 2);
+        for (i, tr) in tr1.chunks(602).enumerate() {
+            let pts: Vec<[f64; 2]> = tr.chunks(2).map(|c| [c[0], c[1]]).collect();
+            let len: f64 = pts
+                .windows(2)
+                .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+                .sum();
+            assert!((len - ev1.objective[i]).abs() < 1e-9);
+            assert_eq!(ev1.measures[2 * i], pts[300][0] / 400.0);
+            let (ex, esc) = t.maze.exits(&pts);
+            assert_eq!(&ex[..], &ev1.exits[3 * i..3 * i + 3]);
+            assert_eq!(esc, ev1.escaped[i]);
+        }
+    }
+}
