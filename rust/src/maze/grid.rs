@@ -1,10 +1,12 @@
-//! Uniform-grid broad phase over wall segments; parry2d does the narrow phase
-//! (ray vs segment, point vs segment). A grid rather than parry's BVH because
+//! Uniform-grid broad phase over wall segments (parry2d `Segment`s), with an
+//! inlined narrow phase (ray vs segment, point vs segment) that the tests
+//! check against parry2d's own queries; the inlined one is what made the
+//! robot's range finders fast enough (a parry call per candidate segment was
+//! half of a robot step). A grid rather than parry's BVH because
 //! the walls are many short, evenly spread segments and every query is local
 //! (range-100 rays, a radius-4 disc): walking a few cells beats a tree descent.
 
 use parry2d_f64::math::Vector;
-use parry2d_f64::query::{PointQuery, Ray, RayCast};
 use parry2d_f64::shape::Segment;
 
 #[derive(Debug, Clone)]
@@ -76,12 +78,12 @@ impl SegmentGrid {
 
     #[inline]
     fn cell_of(&self, p: Vector) -> (usize, usize) {
-        let i = ((p.x - self.lo.x) / self.cell).floor();
-        let j = ((p.y - self.lo.y) / self.cell).floor();
-        (
-            (i.max(0.0) as usize).min(self.nx - 1),
-            (j.max(0.0) as usize).min(self.ny - 1),
-        )
+        // `as usize` saturates (negative and NaN give 0) and truncates, which
+        // is floor for the non-negative values that remain; it avoids a libm
+        // `floor` call on baseline x86-64.
+        let i = ((p.x - self.lo.x) / self.cell) as usize;
+        let j = ((p.y - self.lo.y) / self.cell) as usize;
+        (i.min(self.nx - 1), j.min(self.ny - 1))
     }
 
     #[inline]
@@ -130,11 +132,10 @@ impl SegmentGrid {
         let (mut tx, dtx) = next(0, i);
         let (mut ty, dty) = next(1, j);
         let (sx, sy) = (step(dir.x), step(dir.y));
-        let ray = Ray::new(origin, dir);
         let mut best = f64::INFINITY;
         loop {
             for &k in self.cell_items(i, j) {
-                if let Some(t) = self.segments[k as usize].cast_local_ray(&ray, max_range, true) {
+                if let Some(t) = ray_segment(origin, dir, &self.segments[k as usize], max_range) {
                     best = best.min(t);
                 }
             }
@@ -177,13 +178,129 @@ impl SegmentGrid {
         for j in j0..=j1 {
             for i in i0..=i1 {
                 for &k in self.cell_items(i, j) {
-                    let d = self.segments[k as usize].distance_to_local_point(center, true);
-                    if d < radius || (radius <= 0.0 && d <= 1e-12) {
+                    let d2 = point_segment_dist2(center, &self.segments[k as usize]);
+                    if d2 < radius * radius || (radius <= 0.0 && d2 <= 1e-24) {
                         return true;
                     }
                 }
             }
         }
         false
+    }
+}
+
+#[inline(always)]
+fn cross(a: Vector, b: Vector) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// First `t` in [0, max_range] with `origin + t·dir` on the segment (`dir` a
+/// unit vector), as parry's solid `cast_local_ray`: 0 when the origin lies on
+/// the segment, the nearer end point's distance for a collinear segment ahead.
+#[inline(always)]
+fn ray_segment(origin: Vector, dir: Vector, s: &Segment, max_range: f64) -> Option<f64> {
+    let e = s.b - s.a;
+    let w = s.a - origin;
+    let den = cross(dir, e);
+    let we = cross(w, e);
+    let wd = cross(w, dir);
+    let scale = e.x.abs() + e.y.abs();
+    if den.abs() > 1e-12 * scale {
+        // t·den = w×e and u·den = w×d; test the ranges without dividing.
+        let (t, u) = if den > 0.0 { (we, wd) } else { (-we, -wd) };
+        let dd = den.abs();
+        if t >= 0.0 && u >= 0.0 && u <= dd && t <= max_range * dd {
+            return Some((we / den).max(0.0));
+        }
+        return None;
+    }
+    // Parallel: a hit only when collinear.
+    if wd.abs() > 1e-12 * (w.x.abs() + w.y.abs()).max(1.0) {
+        return None;
+    }
+    let (t0, t1) = (w.dot(dir), (s.b - origin).dot(dir));
+    let (lo, hi) = if t0 <= t1 { (t0, t1) } else { (t1, t0) };
+    if hi < 0.0 {
+        return None;
+    }
+    let t = lo.max(0.0);
+    (t <= max_range).then_some(t)
+}
+
+/// Squared distance from `p` to the segment.
+#[inline(always)]
+fn point_segment_dist2(p: Vector, s: &Segment) -> f64 {
+    let e = s.b - s.a;
+    let w = p - s.a;
+    let ee = e.dot(e);
+    let t = if ee > 0.0 {
+        (w.dot(e) / ee).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let q = w - e * t;
+    q.dot(q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry2d_f64::query::{PointQuery, Ray, RayCast};
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    #[test]
+    fn narrow_phase_agrees_with_parry() {
+        let mut rng = Rng(12345);
+        let mut hits = 0;
+        for i in 0..200_000 {
+            let v = |r: &mut Rng| Vector::new(20.0 * r.next() - 10.0, 20.0 * r.next() - 10.0);
+            let (a, mut b, o) = (v(&mut rng), v(&mut rng), v(&mut rng));
+            if i % 10 == 0 {
+                b = a; // degenerate segments
+            }
+            let s = Segment::new(a, b);
+            let ang = std::f64::consts::TAU * rng.next();
+            let dir = Vector::new(ang.cos(), ang.sin());
+            let range = 15.0 * rng.next();
+            let ours = ray_segment(o, dir, &s, range);
+            let theirs = s.cast_local_ray(&Ray::new(o, dir), range, true);
+            match (ours, theirs) {
+                (Some(x), Some(y)) => {
+                    hits += 1;
+                    assert!((x - y).abs() < 1e-9, "{x} vs {y}");
+                }
+                (None, None) => {}
+                // Grazing rays may differ at the end points, within rounding.
+                (x, y) => {
+                    let t = x.or(y).unwrap();
+                    let p = o + dir * t;
+                    let d = s.distance_to_local_point(p, true);
+                    assert!(d < 1e-9 || (t - range).abs() < 1e-9, "{x:?} vs {y:?}");
+                }
+            }
+            let d2 = point_segment_dist2(o, &s);
+            let d = s.distance_to_local_point(o, true);
+            assert!((d2.sqrt() - d).abs() < 1e-9);
+        }
+        assert!(hits > 10_000);
+        // Collinear: a segment ahead on the ray, one behind, one around the origin.
+        let dir = Vector::new(1.0, 0.0);
+        let o = Vector::new(0.0, 0.0);
+        let ahead = Segment::new(Vector::new(5.0, 0.0), Vector::new(3.0, 0.0));
+        assert_eq!(ray_segment(o, dir, &ahead, 10.0), Some(3.0));
+        assert_eq!(ray_segment(o, dir, &ahead, 2.0), None);
+        let behind = Segment::new(Vector::new(-5.0, 0.0), Vector::new(-3.0, 0.0));
+        assert_eq!(ray_segment(o, dir, &behind, 10.0), None);
+        let around = Segment::new(Vector::new(-1.0, 0.0), Vector::new(1.0, 0.0));
+        assert_eq!(ray_segment(o, dir, &around, 10.0), Some(0.0));
     }
 }

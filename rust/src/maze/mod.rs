@@ -104,6 +104,18 @@ impl Maze {
         )
     }
 
+    /// Like [`Maze::raycast`] with the direction given as a unit vector
+    /// (saves the `sin_cos` when the caller has it, as the robot's range
+    /// finders do).
+    #[inline]
+    pub fn raycast_dir(&self, origin: [f64; 2], dir: [f64; 2], max_range: f64) -> f64 {
+        self.grid.raycast(
+            Vector::new(origin[0], origin[1]),
+            Vector::new(dir[0], dir[1]),
+            max_range,
+        )
+    }
+
     /// Whether the segment a–b touches any wall.
     #[inline]
     pub fn segment_hits(&self, a: [f64; 2], b: [f64; 2]) -> bool {

@@ -88,7 +88,7 @@ impl Elman {
 
     #[inline(always)]
     fn act(&self, a: f64) -> f64 {
-        (self.gain * a).tanh()
+        tanh(self.gain * a)
     }
 
     /// One step: inputs in, outputs (each in [-1, 1]) out; updates the context.
@@ -123,12 +123,94 @@ impl Elman {
     }
 }
 
+/// `tanh`, inlined and in plain IEEE arithmetic: within a few ulp of the
+/// libm one, several times faster in the rollout (libm's `tanh` + `expm1`
+/// calls were a quarter of a robot step), and the same bits on every
+/// platform. `m / (m + 2)` with `m = e^{2|x|} − 1` from an inlined `expm1`
+/// up to |x| = 19.1, ±1 beyond (where tanh rounds to 1). NaN stays NaN.
+#[inline(always)]
+pub fn tanh(x: f64) -> f64 {
+    let ax = x.abs();
+    let t = if ax < 19.1 {
+        let m = expm1_small(2.0 * ax);
+        m / (m + 2.0)
+    } else if ax >= 19.1 {
+        1.0
+    } else {
+        return x; // NaN
+    };
+    t.copysign(x)
+}
+
+/// `e^y − 1` for 0 <= y <= 40: y = k·ln2 + r with |r| <= ln2/2, `e^r − 1`
+/// by its Taylor polynomial to r^13 (truncation < 4e-18 relative), then
+/// `2^k (e^r − 1) + (2^k − 1)`, both terms exact or positive (no cancellation).
+#[inline(always)]
+fn expm1_small(y: f64) -> f64 {
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_0e-10;
+    let k = (y * std::f64::consts::LOG2_E + 0.5) as i64; // y >= 0: round half up
+    let kf = k as f64;
+    let r = if k == 0 {
+        y
+    } else {
+        (y - kf * LN2_HI) - kf * LN2_LO
+    };
+    let mut p = 1.0 / 6227020800.0; // 1/13!
+    for c in [
+        1.0 / 479001600.0,
+        1.0 / 39916800.0,
+        1.0 / 3628800.0,
+        1.0 / 362880.0,
+        1.0 / 40320.0,
+        1.0 / 5040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+    ] {
+        p = p * r + c;
+    }
+    let q = p * r; // e^r - 1
+    if k == 0 {
+        q
+    } else {
+        let s = f64::from_bits(((1023 + k) as u64) << 52);
+        s * q + (s - 1.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn t(a: f64) -> f64 {
-        (5.0 * a).tanh()
+        tanh(5.0 * a)
+    }
+
+    #[test]
+    fn tanh_matches_libm() {
+        let mut worst: f64 = 0.0;
+        let mut x = -25.0;
+        while x < 25.0 {
+            for y in [x, x * 1e-3, x * 1e-9] {
+                let (a, b) = (tanh(y), y.tanh());
+                if b != 0.0 {
+                    worst = worst.max(((a - b) / b).abs());
+                } else {
+                    assert_eq!(a, 0.0);
+                }
+            }
+            x += 0.000_37;
+        }
+        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:e}");
+        assert_eq!(tanh(0.0), 0.0);
+        assert_eq!(tanh(1e300), 1.0);
+        assert_eq!(tanh(-f64::INFINITY), -1.0);
+        assert!(tanh(f64::NAN).is_nan());
+        assert_eq!(tanh(-19.2), -1.0);
     }
 
     #[test]

@@ -153,6 +153,8 @@ fn normalize(a: f64) -> f64 {
 pub struct Robot<'a> {
     pub maze: &'a Maze,
     pub params: &'a RobotParams,
+    /// (cos, sin) of the laser angles.
+    lasers: [[f64; 2]; 3],
 }
 
 /// What a rollout leaves: the path length and the final pose.
@@ -164,7 +166,15 @@ pub struct Rollout {
 
 impl<'a> Robot<'a> {
     pub fn new(maze: &'a Maze, params: &'a RobotParams) -> Robot<'a> {
-        Robot { maze, params }
+        let lasers = params.laser_angles.map(|a| {
+            let (s, c) = a.sin_cos();
+            [c, s]
+        });
+        Robot {
+            maze,
+            params,
+            lasers,
+        }
     }
 
     /// The 7 sensor values at `pose`: 3 range finders (`1 − 2·d/range`, −1
@@ -175,8 +185,10 @@ impl<'a> Robot<'a> {
         let p = self.params;
         let mut s = [-1.0; N_IN];
         let origin = [pose.x, pose.y];
-        for (k, &phi) in p.laser_angles.iter().enumerate() {
-            let d = self.maze.raycast(origin, pose.theta + phi, p.laser_range);
+        for (k, [c, s_]) in self.lasers.iter().enumerate() {
+            // The heading's direction turned by the laser's angle.
+            let dir = [pose.cos * c - pose.sin * s_, pose.sin * c + pose.cos * s_];
+            let d = self.maze.raycast_dir(origin, dir, p.laser_range);
             if d.is_finite() {
                 s[k] = 1.0 - 2.0 * d / p.laser_range;
             }

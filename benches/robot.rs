@@ -1,0 +1,190 @@
+//! Robot steps per second (one step = sensors + network + move + collision)
+//! in the multimodal maze, on random genomes in [-3, 3] and on scrambled
+//! Sobol genomes in [-0.3, 0.3] (the paper's initial samples), on 1 and on 2
+//! threads. Run: `cargo bench --bench robot`. Criterion's "thrpt" line is
+//! steps per second; a summary with the 1 -> 2 thread scaling is printed last.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+use udqd::maze::multimodal::multimodal;
+use udqd::tasks::neurocontrol::Neurocontrol;
+
+const DIM: usize = 92;
+const N: usize = 64;
+const STEPS: usize = 1000;
+
+/// A small xorshift so the bench needs no extra crate.
+struct Rng(u64);
+impl Rng {
+    fn bits(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn next(&mut self) -> f64 {
+        (self.bits() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Whether the GF(2) polynomial `p` (bit i = coefficient of x^i) of degree
+/// `d` is primitive: x has order 2^d - 1 modulo p.
+fn primitive(p: u64, d: u32) -> bool {
+    let mulmod = |a: u64, b: u64| -> u64 {
+        let (mut a, mut b, mut r) = (a, b, 0u64);
+        while b != 0 {
+            if b & 1 == 1 {
+                r ^= a;
+            }
+            b >>= 1;
+            a <<= 1;
+            if a >> d & 1 == 1 {
+                a ^= p;
+            }
+        }
+        r
+    };
+    let powmod = |mut e: u64| -> u64 {
+        let (mut base, mut r) = (2u64, 1u64);
+        while e != 0 {
+            if e & 1 == 1 {
+                r = mulmod(r, base);
+            }
+            base = mulmod(base, base);
+            e >>= 1;
+        }
+        r
+    };
+    let order = (1u64 << d) - 1;
+    if powmod(order) != 1 {
+        return false;
+    }
+    let mut n = order;
+    let mut q = 2;
+    while q * q <= n {
+        if n % q == 0 {
+            if powmod(order / q) == 1 {
+                return false;
+            }
+            while n % q == 0 {
+                n /= q;
+            }
+        }
+        q += 1;
+    }
+    n == 1 || n == order || powmod(order / n) != 1
+}
+
+/// `n` points of a `dim`-dimensional Sobol sequence (primitive polynomials in
+/// order of degree, initial direction numbers 1), with a random digital
+/// shift (the scrambling), in [-scale, scale]^dim.
+fn sobol(n: usize, dim: usize, scale: f64, rng: &mut Rng) -> Vec<f64> {
+    const BITS: usize = 52;
+    let mut dirs: Vec<[u64; BITS]> = Vec::with_capacity(dim);
+    // Dimension 0: the van der Corput sequence.
+    let mut v0 = [0u64; BITS];
+    for (k, v) in v0.iter_mut().enumerate() {
+        *v = 1u64 << (BITS - 1 - k);
+    }
+    dirs.push(v0);
+    let mut d = 1u32;
+    'outer: while dirs.len() < dim {
+        for p in (1u64 << d)..(1u64 << (d + 1)) {
+            if p & 1 == 0 || !primitive(p, d) {
+                continue;
+            }
+            let s = d as usize;
+            let mut v = [0u64; BITS];
+            for (k, vk) in v.iter_mut().enumerate().take(s) {
+                *vk = 1u64 << (BITS - 1 - k); // m_k = 1
+            }
+            for k in s..BITS {
+                let mut x = v[k - s] ^ (v[k - s] >> s);
+                for j in 1..s {
+                    if p >> (s - j) & 1 == 1 {
+                        x ^= v[k - j];
+                    }
+                }
+                v[k] = x;
+            }
+            dirs.push(v);
+            if dirs.len() == dim {
+                break 'outer;
+            }
+        }
+        d += 1;
+    }
+    let shift: Vec<u64> = (0..dim)
+        .map(|_| rng.bits() & ((1u64 << BITS) - 1))
+        .collect();
+    let mut x = vec![0u64; dim];
+    let mut out = Vec::with_capacity(n * dim);
+    for i in 0..n {
+        if i > 0 {
+            let c = (i as u64).trailing_zeros() as usize;
+            for (xj, v) in x.iter_mut().zip(&dirs) {
+                *xj ^= v[c];
+            }
+        }
+        for (xj, s) in x.iter().zip(&shift) {
+            let u = ((xj ^ s) as f64 + 0.5) / (1u64 << BITS) as f64;
+            out.push(scale * (2.0 * u - 1.0));
+        }
+    }
+    out
+}
+
+fn genomes() -> (Vec<f64>, Vec<f64>) {
+    let mut rng = Rng(0x9e3779b97f4a7c15);
+    let random: Vec<f64> = (0..N * DIM)
+        .map(|_| 3.0 * (2.0 * rng.next() - 1.0))
+        .collect();
+    let sobol = sobol(N, DIM, 0.3, &mut rng);
+    (random, sobol)
+}
+
+fn bench(c: &mut Criterion) {
+    let task = Neurocontrol::paper(Arc::new(multimodal()), 30.0, STEPS).unwrap();
+    let (random, sobol) = genomes();
+    let mut g = c.benchmark_group("robot_steps");
+    g.throughput(Throughput::Elements((N * STEPS) as u64));
+    g.sample_size(20);
+    for threads in [1, 2] {
+        udqd::parallel::set_num_threads(threads).unwrap();
+        for (name, gs) in [("random_pm3", &random), ("sobol_pm0.3", &sobol)] {
+            g.bench_function(format!("{name}_{threads}thread"), |b| {
+                b.iter(|| task.evaluate(black_box(gs)).unwrap())
+            });
+        }
+    }
+    g.finish();
+
+    // Summary: best of a few timed batches, steps/s and the scaling.
+    let time = |gs: &[f64], threads: usize| -> f64 {
+        udqd::parallel::set_num_threads(threads).unwrap();
+        let mut best = f64::INFINITY;
+        for _ in 0..7 {
+            let t = Instant::now();
+            black_box(task.evaluate(black_box(gs)).unwrap());
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        best
+    };
+    println!("\nsummary ({N} genomes x {STEPS} steps, multimodal maze, best of 7):");
+    for (name, gs) in [("random [-3,3]", &random), ("sobol [-0.3,0.3]", &sobol)] {
+        let (t1, t2) = (time(gs, 1), time(gs, 2));
+        let steps = (N * STEPS) as f64;
+        println!(
+            "  {name:18} 1 thread {:6.2} M steps/s, 2 threads {:6.2} M steps/s, scaling x{:.2}",
+            steps / t1 / 1e6,
+            steps / t2 / 1e6,
+            t1 / t2
+        );
+    }
+    udqd::parallel::set_num_threads(0).unwrap();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
