@@ -2,13 +2,15 @@
 
 use std::sync::Arc;
 
-use numpy::PyReadonlyArray2;
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::convert::{array, rows, to_py};
+use super::convert::{array, rows, to_py, vec1};
 use super::maze::PyMaze;
+use crate::tasks::neurocontrol::Neurocontrol;
 use crate::tasks::planner::PathPlanning;
+use crate::tasks::robot::RobotParams;
 use crate::tasks::Evaluation;
 
 /// An evaluation as a dict of numpy arrays.
@@ -64,6 +66,104 @@ impl PyPathPlanning {
     }
 }
 
+#[pyclass(name = "Neurocontrol", module = "udqd._core", frozen)]
+pub struct PyNeurocontrol {
+    inner: Arc<Neurocontrol>,
+}
+
+#[pymethods]
+impl PyNeurocontrol {
+    /// Angles in degrees; `start` and `beacon` default to the maze's start.
+    #[new]
+    #[pyo3(signature = (
+        maze, heading_deg=30.0, steps=1000, *, start=None, beacon=None,
+        laser_angles_deg=[-45.0, 0.0, 45.0], laser_range=100.0, gain=5.0,
+        wheel_scale=2.0, radius=4.0, wheel_distance=8.0
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        maze: &PyMaze,
+        heading_deg: f64,
+        steps: usize,
+        start: Option<[f64; 2]>,
+        beacon: Option<[f64; 2]>,
+        laser_angles_deg: [f64; 3],
+        laser_range: f64,
+        gain: f64,
+        wheel_scale: f64,
+        radius: f64,
+        wheel_distance: f64,
+    ) -> PyResult<Self> {
+        let m = maze.inner.clone();
+        let mut p = RobotParams::paper(&m);
+        p.heading = heading_deg.to_radians();
+        p.steps = steps;
+        if let Some(s) = start {
+            p.start = s;
+        }
+        if let Some(b) = beacon {
+            p.beacon = b;
+        }
+        p.laser_angles = laser_angles_deg.map(f64::to_radians);
+        p.laser_range = laser_range;
+        p.gain = gain;
+        p.wheel_scale = wheel_scale;
+        p.radius = radius;
+        p.wheel_distance = wheel_distance;
+        let t = Neurocontrol::new(m, p).map_err(to_py)?;
+        Ok(PyNeurocontrol { inner: Arc::new(t) })
+    }
+
+    #[getter]
+    fn solution_dim(&self) -> usize {
+        self.inner.solution_dim()
+    }
+
+    #[getter]
+    fn steps(&self) -> usize {
+        self.inner.params.steps
+    }
+
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        solutions: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (_, g) = rows(&solutions, self.inner.solution_dim(), "solutions")?;
+        let task = self.inner.clone();
+        let ev = py.detach(move || task.evaluate(&g)).map_err(to_py)?;
+        evaluation_dict(py, ev)
+    }
+
+    fn trajectories<'py>(
+        &self,
+        py: Python<'py>,
+        solutions: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (n, g) = rows(&solutions, self.inner.solution_dim(), "solutions")?;
+        let task = self.inner.clone();
+        let t = py.detach(move || task.trajectories(&g)).map_err(to_py)?;
+        array(py, t, &[n, self.inner.params.steps + 1, 2])
+    }
+
+    /// Sensor values (N, 7) at positions (N, 2) with headings (N,) in degrees.
+    fn sensors<'py>(
+        &self,
+        py: Python<'py>,
+        positions: PyReadonlyArray2<'_, f64>,
+        headings_deg: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (n, p) = rows(&positions, 2, "positions")?;
+        let h: Vec<f64> = vec1(&headings_deg)
+            .into_iter()
+            .map(f64::to_radians)
+            .collect();
+        let s = self.inner.sensors(&p, &h).map_err(to_py)?;
+        array(py, s, &[n, crate::tasks::elman::N_IN])
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyPathPlanning>()
+    m.add_class::<PyPathPlanning>()?;
+    m.add_class::<PyNeurocontrol>()
 }

@@ -1,0 +1,136 @@
+"""Task 2 of the paper: neurocontrol of a robot in a maze (DESIGN §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _core
+from .._checks import float_array, positive
+from ..maze import Maze
+from .base import Task, TaskResult
+from .planning import _result
+
+
+def _finite(x, name: str) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, got {x!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {x!r}")
+    return v
+
+
+def _point(p, name: str):
+    if p is None:
+        return None
+    a = float_array(p, name, ndim=1, width=2)
+    return (float(a[0]), float(a[1]))
+
+
+class Neurocontrol(Task):
+    """A robot driven by an Elman network, run for ``steps`` steps in a maze.
+
+    The robot (fastsim's model, Mouret & Doncieux 2012) is a disc of
+    ``radius`` 4 on a differential drive with ``wheel_distance`` 8; it follows
+    exact arcs, and a step that would make the disc overlap a wall or leave
+    the world is undone (sticky walls). Before each step it reads three range
+    finders at ``laser_angles_deg`` (−45°, 0°, +45° from the heading, reach
+    ``laser_range`` 100; ``1 − 2·d/range`` for a hit at distance d, −1 for
+    none) and a home beacon at ``beacon`` (default: the maze's start), seen
+    through walls, as 4 slices of 90° (+1 for the active slice, −1 for the
+    others). The network (7 inputs + bias, 5 hidden, 5 context, 2 outputs,
+    activation ``tanh(gain·a)``) turns the wheels by ``wheel_scale`` × its
+    outputs.
+
+    Genome: the network's 92 weights in [−3, 3], in DESIGN §4's order
+    (input+bias → hidden 0..40, context → hidden 40..65, hidden → context
+    65..70, context → itself 70..75, bias → context 75..80, hidden → output
+    80..90, bias → output 90..92). Every solution is valid; the objective
+    (minimised) is the trajectory's length; the measures are the final
+    position divided by the world size, clipped to [0, 1]. Extras: ``exits``
+    (N, rings), ``escaped``. Rollouts run in Rust on all cores with the GIL
+    released; the results do not depend on the number of threads.
+
+    The paper's replicates start at the maze's start with
+    ``heading_deg`` ∈ {30, 90, 150, 210, 270, 330} (y down: 270° is up).
+    """
+
+    minimize = True
+
+    def __init__(
+        self,
+        maze: Maze | None = None,
+        heading_deg: float = 30.0,
+        steps: int = 1000,
+        *,
+        start=None,
+        beacon=None,
+        laser_angles_deg=(-45.0, 0.0, 45.0),
+        laser_range: float = 100.0,
+        gain: float = 5.0,
+        wheel_scale: float = 2.0,
+        radius: float = 4.0,
+        wheel_distance: float = 8.0,
+        bound: float = 3.0,
+    ):
+        self.maze = maze if maze is not None else Maze.multimodal()
+        if not isinstance(self.maze, Maze):
+            raise TypeError(f"maze must be a udqd.Maze, got {type(maze).__name__}")
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)):
+            raise TypeError(f"steps must be an integer, got {steps!r}")
+        if steps < 0:
+            raise ValueError(f"steps must be at least 0, got {steps}")
+        lasers = float_array(laser_angles_deg, "laser_angles_deg", ndim=1, width=3)
+        self.heading_deg = _finite(heading_deg, "heading_deg")
+        self.steps = int(steps)
+        self.start = _point(start, "start") or tuple(self.maze.start)
+        self.beacon = _point(beacon, "beacon") or tuple(self.maze.start)
+        self.laser_angles_deg = tuple(float(a) for a in lasers)
+        self.laser_range = positive(laser_range, "laser_range")
+        self.gain = _finite(gain, "gain")
+        self.wheel_scale = _finite(wheel_scale, "wheel_scale")
+        self.radius = positive(radius, "radius")
+        self.wheel_distance = positive(wheel_distance, "wheel_distance")
+        self._task = _core.Neurocontrol(
+            self.maze._core,
+            self.heading_deg,
+            self.steps,
+            start=self.start,
+            beacon=self.beacon,
+            laser_angles_deg=list(self.laser_angles_deg),
+            laser_range=self.laser_range,
+            gain=self.gain,
+            wheel_scale=self.wheel_scale,
+            radius=self.radius,
+            wheel_distance=self.wheel_distance,
+        )
+        bound = positive(bound, "bound")
+        super().__init__(self._task.solution_dim, -bound, bound)
+
+    def evaluate(self, solutions) -> TaskResult:
+        """Roll out an (N, 92) batch of genomes."""
+        return _result(self._task.evaluate(self.check_solutions(solutions)))
+
+    def trajectories(self, solutions) -> np.ndarray:
+        """Robot positions (N, steps + 1, 2): the start, then after each step."""
+        return self._task.trajectories(self.check_solutions(solutions))
+
+    def sensors(self, positions, headings_deg) -> np.ndarray:
+        """The network's 7 inputs (N, 7) at poses: ``positions`` (N, 2) or
+        (2,), ``headings_deg`` (N,) or a number. Columns: the lasers at
+        ``laser_angles_deg``, then beacon slices 0..3 (slice k covers
+        [k·90°, (k+1)·90°) from the heading, towards increasing angles)."""
+        single = np.ndim(positions) == 1
+        p = float_array(np.atleast_2d(positions) if single else positions, "positions", ndim=2, width=2)
+        h = headings_deg
+        if np.ndim(h) == 0:
+            h = np.full(len(p), _finite(h, "headings_deg"))
+        h = float_array(h, "headings_deg", ndim=1)
+        if len(h) != len(p):
+            raise ValueError(f"need one heading per position, got {len(h)} headings for {len(p)} positions")
+        out = self._task.sensors(p, h)
+        return out[0] if single else out
+
+    def __repr__(self) -> str:
+        return f"Neurocontrol(heading_deg={self.heading_deg:g}, steps={self.steps}, maze={self.maze!r})"
