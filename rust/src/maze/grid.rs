@@ -17,9 +17,15 @@ pub struct SegmentGrid {
     cell: f64,
     nx: usize,
     ny: usize,
+    inv_cell: f64,
     /// CSR layout: the segments of cell c are items[starts[c]..starts[c + 1]].
     starts: Vec<u32>,
     items: Vec<u32>,
+    /// Per cell, a lower bound on the distance from any of its points to any
+    /// segment: (k - 1)·cell for a cell k cells (Chebyshev) from the nearest
+    /// cell that holds a segment, 0 near walls. Rays jump across such empty
+    /// space and discs far from walls answer at once.
+    clear: Vec<f64>,
 }
 
 impl SegmentGrid {
@@ -50,8 +56,10 @@ impl SegmentGrid {
             cell,
             nx,
             ny,
+            inv_cell: 1.0 / cell,
             starts: vec![],
             items: vec![],
+            clear: vec![],
         };
         let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
         for (k, s) in grid.segments.iter().enumerate() {
@@ -65,10 +73,11 @@ impl SegmentGrid {
             }
         }
         grid.starts.push(0);
-        for c in per_cell {
+        for c in &per_cell {
             grid.items.extend(c);
             grid.starts.push(grid.items.len() as u32);
         }
+        grid.clear = clearance(&per_cell, nx, ny, cell, !grid.segments.is_empty());
         grid
     }
 
@@ -81,8 +90,8 @@ impl SegmentGrid {
         // `as usize` saturates (negative and NaN give 0) and truncates, which
         // is floor for the non-negative values that remain; it avoids a libm
         // `floor` call on baseline x86-64.
-        let i = ((p.x - self.lo.x) / self.cell) as usize;
-        let j = ((p.y - self.lo.y) / self.cell) as usize;
+        let i = ((p.x - self.lo.x) * self.inv_cell) as usize;
+        let j = ((p.y - self.lo.y) * self.inv_cell) as usize;
         (i.min(self.nx - 1), j.min(self.ny - 1))
     }
 
@@ -121,19 +130,45 @@ impl SegmentGrid {
         }
         let (mut i, mut j) = self.cell_of(origin + dir * t0);
         let step = |d: f64| if d > 0.0 { 1isize } else { -1isize };
-        let next = |ax: usize, idx: usize| -> (f64, f64) {
+        let (sx, sy) = (step(dir.x), step(dir.y));
+        // Ray parameter of the next vertical / horizontal cell edge and the
+        // parameter between two of them.
+        let inv = Vector::new(1.0 / dir.x, 1.0 / dir.y);
+        let edge = |ax: usize, idx: usize| -> f64 {
             let d = dir[ax];
             if d.abs() < 1e-300 {
-                return (f64::INFINITY, f64::INFINITY);
+                return f64::INFINITY;
             }
-            let edge = self.lo[ax] + (idx as f64 + if d > 0.0 { 1.0 } else { 0.0 }) * self.cell;
-            ((edge - origin[ax]) / d, self.cell / d.abs())
+            let e = self.lo[ax] + (idx as f64 + if d > 0.0 { 1.0 } else { 0.0 }) * self.cell;
+            (e - origin[ax]) * inv[ax]
         };
-        let (mut tx, dtx) = next(0, i);
-        let (mut ty, dty) = next(1, j);
-        let (sx, sy) = (step(dir.x), step(dir.y));
+        let dtx = if dir.x.abs() < 1e-300 {
+            f64::INFINITY
+        } else {
+            self.cell * inv.x.abs()
+        };
+        let dty = if dir.y.abs() < 1e-300 {
+            f64::INFINITY
+        } else {
+            self.cell * inv.y.abs()
+        };
+        let (mut tx, mut ty) = (edge(0, i), edge(1, j));
+        // Where the ray entered the current cell (or started in it).
+        let mut t_enter = t0;
         let mut best = f64::INFINITY;
         loop {
+            let c = j * self.nx + i;
+            let clear = self.clear[c];
+            if clear >= 4.0 * self.cell {
+                // No wall within `clear` of any point of this cell: jump.
+                t_enter += clear;
+                if t_enter > t1 {
+                    break;
+                }
+                (i, j) = self.cell_of(origin + dir * t_enter);
+                (tx, ty) = (edge(0, i), edge(1, j));
+                continue;
+            }
             for &k in self.cell_items(i, j) {
                 if let Some(t) = ray_segment(origin, dir, &self.segments[k as usize], max_range) {
                     best = best.min(t);
@@ -143,6 +178,7 @@ impl SegmentGrid {
             if best <= t_exit || t_exit > t1 {
                 break;
             }
+            t_enter = t_exit;
             if tx < ty {
                 let ni = i as isize + sx;
                 if ni < 0 || ni >= self.nx as isize {
@@ -172,6 +208,16 @@ impl SegmentGrid {
         if self.segments.is_empty() {
             return false;
         }
+        let inside = center.x >= self.lo.x
+            && center.x <= self.hi.x
+            && center.y >= self.lo.y
+            && center.y <= self.hi.y;
+        if inside {
+            let (i, j) = self.cell_of(center);
+            if self.clear[j * self.nx + i] > radius {
+                return false;
+            }
+        }
         let r = Vector::splat(radius.max(0.0) + 1e-9);
         let (i0, j0) = self.cell_of(center - r);
         let (i1, j1) = self.cell_of(center + r);
@@ -187,6 +233,53 @@ impl SegmentGrid {
         }
         false
     }
+}
+
+/// Per cell, (k - 1)·cell where k is the Chebyshev distance in cells to the
+/// nearest cell holding a segment (two-pass distance transform), 0 for
+/// k <= 1. Every segment lies in the cells its bounding box covers, so all
+/// cells within k - 1 of this one are empty and every point of it is at
+/// least (k - 1)·cell from any segment.
+fn clearance(per_cell: &[Vec<u32>], nx: usize, ny: usize, cell: f64, any: bool) -> Vec<f64> {
+    let far = u32::MAX / 2;
+    let mut k: Vec<u32> = per_cell
+        .iter()
+        .map(|c| if c.is_empty() { far } else { 0 })
+        .collect();
+    if !any {
+        return vec![f64::INFINITY; nx * ny];
+    }
+    for j in 0..ny {
+        for i in 0..nx {
+            let mut v = k[j * nx + i];
+            if i > 0 {
+                v = v.min(k[j * nx + i - 1] + 1);
+            }
+            if j > 0 {
+                for ii in i.saturating_sub(1)..(i + 2).min(nx) {
+                    v = v.min(k[(j - 1) * nx + ii] + 1);
+                }
+            }
+            k[j * nx + i] = v;
+        }
+    }
+    for j in (0..ny).rev() {
+        for i in (0..nx).rev() {
+            let mut v = k[j * nx + i];
+            if i + 1 < nx {
+                v = v.min(k[j * nx + i + 1] + 1);
+            }
+            if j + 1 < ny {
+                for ii in i.saturating_sub(1)..(i + 2).min(nx) {
+                    v = v.min(k[(j + 1) * nx + ii] + 1);
+                }
+            }
+            k[j * nx + i] = v;
+        }
+    }
+    k.iter()
+        .map(|&v| v.saturating_sub(1) as f64 * cell)
+        .collect()
 }
 
 #[inline(always)]
@@ -255,6 +348,84 @@ mod tests {
             self.0 ^= self.0 << 17;
             (self.0 >> 11) as f64 / (1u64 << 53) as f64
         }
+    }
+
+    /// Ray casts and disc tests of the grid (with its empty-space jumps)
+    /// against brute force over every segment.
+    fn check_against_brute_force(segs: &[([f64; 2], [f64; 2])], size: f64, seed: u64) {
+        let grid = SegmentGrid::new(segs, 8.0);
+        let all: Vec<Segment> = segs
+            .iter()
+            .map(|(a, b)| Segment::new(Vector::new(a[0], a[1]), Vector::new(b[0], b[1])))
+            .collect();
+        let mut rng = Rng(seed);
+        let mut hits = 0;
+        for _ in 0..20_000 {
+            let o = Vector::new(
+                size * (1.2 * rng.next() - 0.1),
+                size * (1.2 * rng.next() - 0.1),
+            );
+            let ang = std::f64::consts::TAU * rng.next();
+            let dir = Vector::new(ang.cos(), ang.sin());
+            let range = if rng.next() < 0.2 {
+                1e300
+            } else {
+                150.0 * rng.next()
+            };
+            let brute = all
+                .iter()
+                .filter_map(|s| ray_segment(o, dir, s, range))
+                .fold(f64::INFINITY, f64::min);
+            let got = grid.raycast(o, dir, range);
+            assert_eq!(got, brute, "ray from {o:?} along {dir:?}, range {range}");
+            let parry = all
+                .iter()
+                .filter_map(|s| s.cast_local_ray(&Ray::new(o, dir), range, true))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                got == parry || (got - parry).abs() < 1e-9,
+                "{got} vs parry {parry}"
+            );
+            hits += got.is_finite() as usize;
+            let r = 10.0 * rng.next();
+            let near = all.iter().any(|s| s.distance_to_local_point(o, true) < r);
+            let d_min = all
+                .iter()
+                .map(|s| s.distance_to_local_point(o, true))
+                .fold(f64::INFINITY, f64::min);
+            if (d_min - r).abs() > 1e-9 {
+                assert_eq!(grid.disc_hits(o, r), near, "disc at {o:?} radius {r}");
+            }
+        }
+        assert!(hits > 1000, "{hits}");
+    }
+
+    #[test]
+    fn grid_queries_match_brute_force() {
+        let m = crate::maze::multimodal::multimodal();
+        let segs: Vec<_> = m
+            .walls()
+            .iter()
+            .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
+            .collect();
+        check_against_brute_force(&segs, 400.0, 99);
+        // Random long and short segments, axis-parallel ones included.
+        let mut rng = Rng(7);
+        let mut segs = vec![];
+        for k in 0..60 {
+            let a = [400.0 * rng.next(), 400.0 * rng.next()];
+            let len = if k % 3 == 0 { 200.0 } else { 20.0 };
+            let b = match k % 5 {
+                0 => [a[0] + len * rng.next(), a[1]],
+                1 => [a[0], a[1] + len * rng.next()],
+                _ => [
+                    a[0] + len * (rng.next() - 0.5),
+                    a[1] + len * (rng.next() - 0.5),
+                ],
+            };
+            segs.push((a, b));
+        }
+        check_against_brute_force(&segs, 400.0, 5);
     }
 
     #[test]

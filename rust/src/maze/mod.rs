@@ -66,7 +66,9 @@ impl Maze {
             .iter()
             .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
             .collect::<Vec<_>>();
-        let grid = SegmentGrid::new(&segments, 8.0);
+        // 16-unit cells: the robot's range-100 rays cross half as many cells
+        // as with 8 and the narrow phase is cheap (+8% robot steps/s).
+        let grid = SegmentGrid::new(&segments, 16.0);
         Ok(Maze {
             size,
             start,

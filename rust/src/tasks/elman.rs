@@ -86,76 +86,88 @@ impl Elman {
         self.context = [0.0; N_HID];
     }
 
-    #[inline(always)]
-    fn act(&self, a: f64) -> f64 {
-        tanh(self.gain * a)
-    }
-
     /// One step: inputs in, outputs (each in [-1, 1]) out; updates the context.
+    ///
+    /// The activations are computed in two batches (the 5 hidden neurons;
+    /// then the 5 context and 2 output neurons, which both read only `h`),
+    /// padded to an even count so that the compiler runs the `tanh` two
+    /// lanes at a time.
     #[inline]
     pub fn step(&mut self, x: &[f64; N_IN]) -> [f64; N_OUT] {
-        let mut h = [0.0; N_HID];
-        for (j, hj) in h.iter_mut().enumerate() {
+        let mut a = [0.0; N_HID + 1];
+        for (j, aj) in a.iter_mut().take(N_HID).enumerate() {
             let w = &self.w_ih[j];
-            let mut a = w[N_IN];
+            let mut s = w[N_IN];
             for i in 0..N_IN {
-                a += w[i] * x[i];
+                s += w[i] * x[i];
             }
             let wc = &self.w_ch[j];
             for k in 0..N_HID {
-                a += wc[k] * self.context[k];
+                s += wc[k] * self.context[k];
             }
-            *hj = self.act(a);
+            *aj = self.gain * s;
         }
+        let h = tanh_lanes(a);
+        let mut b = [0.0; N_HID + N_OUT + 1];
         for j in 0..N_HID {
-            self.context[j] =
-                self.act(self.w_hc[j] * h[j] + self.w_cc[j] * self.context[j] + self.b_c[j]);
+            b[j] = self.gain * (self.w_hc[j] * h[j] + self.w_cc[j] * self.context[j] + self.b_c[j]);
         }
-        let mut y = [0.0; N_OUT];
-        for (o, yo) in y.iter_mut().enumerate() {
-            let mut a = self.b_o[o];
+        for o in 0..N_OUT {
+            let mut s = self.b_o[o];
             for j in 0..N_HID {
-                a += self.w_ho[o][j] * h[j];
+                s += self.w_ho[o][j] * h[j];
             }
-            *yo = self.act(a);
+            b[N_HID + o] = self.gain * s;
         }
-        y
+        let r = tanh_lanes(b);
+        self.context.copy_from_slice(&r[..N_HID]);
+        [r[N_HID], r[N_HID + 1]]
     }
+}
+
+/// [`tanh`] of every lane (a plain loop the compiler vectorises).
+#[inline(always)]
+fn tanh_lanes<const N: usize>(a: [f64; N]) -> [f64; N] {
+    let mut out = [0.0; N];
+    for i in 0..N {
+        out[i] = tanh(a[i]);
+    }
+    out
 }
 
 /// `tanh`, inlined and in plain IEEE arithmetic: within a few ulp of the
 /// libm one, several times faster in the rollout (libm's `tanh` + `expm1`
 /// calls were a quarter of a robot step), and the same bits on every
-/// platform. `m / (m + 2)` with `m = e^{2|x|} − 1` from an inlined `expm1`
-/// up to |x| = 19.1, ±1 beyond (where tanh rounds to 1). NaN stays NaN.
+/// platform. `m / (m + 2)` with `m = e^{2|x|} − 1` from an inlined,
+/// branch-free `expm1`; |x| is capped at 19.1, where tanh rounds to 1.
+/// NaN gives NaN.
 #[inline(always)]
 pub fn tanh(x: f64) -> f64 {
-    let ax = x.abs();
-    let t = if ax < 19.1 {
-        let m = expm1_small(2.0 * ax);
-        m / (m + 2.0)
-    } else if ax >= 19.1 {
-        1.0
+    let m = expm1_small(2.0 * x.abs().min(19.1));
+    let t = (m / (m + 2.0)).copysign(x);
+    if x.is_nan() {
+        x
     } else {
-        return x; // NaN
-    };
-    t.copysign(x)
+        t
+    }
 }
 
-/// `e^y − 1` for 0 <= y <= 40: y = k·ln2 + r with |r| <= ln2/2, `e^r − 1`
-/// by its Taylor polynomial to r^13 (truncation < 4e-18 relative), then
-/// `2^k (e^r − 1) + (2^k − 1)`, both terms exact or positive (no cancellation).
+/// `e^y − 1` for 0 <= y <= 40: y = k·ln2 + r with |r| <= ln2/2 (k rounded
+/// with the 1.5·2^52 trick, no float-int conversion), `e^r − 1` by its
+/// Taylor polynomial to r^13 (truncation < 4e-18 relative), then
+/// `2^k (e^r − 1) + (2^k − 1)`: for k = 0 that is exactly the polynomial, for
+/// k > 0 both terms are positive (no cancellation).
 #[inline(always)]
 fn expm1_small(y: f64) -> f64 {
     const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_700_0e-10;
-    let k = (y * std::f64::consts::LOG2_E + 0.5) as i64; // y >= 0: round half up
-    let kf = k as f64;
-    let r = if k == 0 {
-        y
-    } else {
-        (y - kf * LN2_HI) - kf * LN2_LO
-    };
+    const MAGIC: f64 = 6755399441055744.0; // 1.5 * 2^52
+    let kr = y * std::f64::consts::LOG2_E + MAGIC;
+    let kf = kr - MAGIC; // round(y / ln2), exact for the small k here
+    let r = (y - kf * LN2_HI) - kf * LN2_LO;
+    // 2^k from the low bits of kr (k = kr's mantissa minus 1.5 * 2^52).
+    let k = kr.to_bits().wrapping_sub(MAGIC.to_bits());
+    let s = f64::from_bits(k.wrapping_add(1023) << 52);
     let mut p = 1.0 / 6227020800.0; // 1/13!
     for c in [
         1.0 / 479001600.0,
@@ -174,12 +186,7 @@ fn expm1_small(y: f64) -> f64 {
         p = p * r + c;
     }
     let q = p * r; // e^r - 1
-    if k == 0 {
-        q
-    } else {
-        let s = f64::from_bits(((1023 + k) as u64) << 52);
-        s * q + (s - 1.0)
-    }
+    s * q + (s - 1.0)
 }
 
 #[cfg(test)]

@@ -249,7 +249,8 @@ impl<'a> Robot<'a> {
         if self.blocked(next.x, next.y) {
             return 0.0;
         }
-        let moved = (next.x - pose.x).hypot(next.y - pose.y);
+        let (dx, dy) = (next.x - pose.x, next.y - pose.y);
+        let moved = (dx * dx + dy * dy).sqrt();
         *pose = next;
         moved
     }
