@@ -199,11 +199,34 @@ impl<'a> Robot<'a> {
 
     /// Index (0..4) of the 90° slice, counted from the heading towards
     /// increasing angles, that holds the beacon.
+    ///
+    /// This is `floor(((atan2(hy − y, hx − x) − θ) mod 2π) / (π/2))`, computed
+    /// without the `atan2`: the beacon's offset turned into the robot's frame
+    /// (`u` along the heading, `v` towards increasing angles) falls in slice
+    /// 0 for u > 0, v ≥ 0; 1 for u ≤ 0, v > 0; 2 for u < 0, v ≤ 0; 3 for
+    /// u ≥ 0, v < 0.
     #[inline]
     pub fn beacon_slice(&self, pose: &Pose) -> usize {
         let b = self.params.beacon;
-        let rel = ((b[1] - pose.y).atan2(b[0] - pose.x) - pose.theta).rem_euclid(TAU);
-        ((rel / FRAC_PI_2) as usize).min(3)
+        let (dx, dy) = (b[0] - pose.x, b[1] - pose.y);
+        if dx == 0.0 && dy == 0.0 {
+            // On the beacon: atan2(0, 0) = 0.
+            let rel = (-pose.theta).rem_euclid(TAU);
+            return ((rel / FRAC_PI_2) as usize).min(3);
+        }
+        let u = dx * pose.cos + dy * pose.sin;
+        let v = dy * pose.cos - dx * pose.sin;
+        if v > 0.0 || (v == 0.0 && u > 0.0) {
+            if u > 0.0 {
+                0
+            } else {
+                1
+            }
+        } else if u < 0.0 {
+            2
+        } else {
+            3
+        }
     }
 
     /// Whether the disc at (x, y) is blocked: overlaps a wall or leaves the
@@ -368,6 +391,25 @@ mod tests {
             for i in 0..4 {
                 assert_eq!(s[3 + i], if i == k { 1.0 } else { -1.0 });
             }
+        }
+        // Against the atan2 formula, at poses around the beacon and on it.
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in 0..20_000 {
+            let (x, y) = if n % 100 == 0 {
+                (200.0, 200.0)
+            } else {
+                (400.0 * rnd(), 400.0 * rnd())
+            };
+            let pose = Pose::new(x, y, 20.0 * rnd() - 10.0);
+            let rel = ((200.0 - y).atan2(200.0 - x) - pose.theta).rem_euclid(TAU);
+            let want = ((rel / FRAC_PI_2) as usize).min(3);
+            assert_eq!(r.beacon_slice(&pose), want, "{pose:?}");
         }
     }
 
