@@ -78,8 +78,9 @@ fn primitive(p: u64, d: u32) -> bool {
 }
 
 /// `n` points of a `dim`-dimensional Sobol sequence (primitive polynomials in
-/// order of degree, initial direction numbers 1), with a random digital
-/// shift (the scrambling), in [-scale, scale]^dim.
+/// order of degree, initial direction numbers 1), scrambled with a random
+/// linear matrix scramble and digital shift (as scipy's `Sobol(scramble=True)`
+/// does), in [-scale, scale]^dim.
 fn sobol(n: usize, dim: usize, scale: f64, rng: &mut Rng) -> Vec<f64> {
     const BITS: usize = 52;
     let mut dirs: Vec<[u64; BITS]> = Vec::with_capacity(dim);
@@ -116,6 +117,22 @@ fn sobol(n: usize, dim: usize, scale: f64, rng: &mut Rng) -> Vec<f64> {
         }
         d += 1;
     }
+    // Linear matrix scrambling (Matoušek): each dimension's generator
+    // matrix times a random lower-triangular unit matrix, then the shift.
+    // Without it, initial direction numbers of 1 leave the dimensions
+    // visibly correlated (and the robots less typical).
+    let mask = (1u64 << BITS) - 1;
+    for v in dirs.iter_mut() {
+        let rows: Vec<u64> = (0..BITS)
+            .map(|p| (rng.bits() & (mask << (p + 1)) & mask) | (1u64 << p))
+            .collect();
+        for vk in v.iter_mut() {
+            let y = *vk;
+            *vk = (0..BITS).fold(0u64, |acc, p| {
+                acc | ((((rows[p] & y).count_ones() & 1) as u64) << p)
+            });
+        }
+    }
     let shift: Vec<u64> = (0..dim)
         .map(|_| rng.bits() & ((1u64 << BITS) - 1))
         .collect();
@@ -142,6 +159,16 @@ fn genomes() -> (Vec<f64>, Vec<f64>) {
         .map(|_| 3.0 * (2.0 * rng.next() - 1.0))
         .collect();
     let sobol = sobol(N, DIM, 0.3, &mut rng);
+    // A Sobol property as a check of the generator: in every dimension the
+    // N = 2^6 points fall one into each of N equal bins.
+    for d in 0..DIM {
+        let mut seen = [false; N];
+        for i in 0..N {
+            let b = ((sobol[i * DIM + d] + 0.3) / 0.6 * N as f64) as usize;
+            assert!(b < N && !seen[b], "Sobol check failed in dimension {d}");
+            seen[b] = true;
+        }
+    }
     (random, sobol)
 }
 

@@ -108,7 +108,9 @@ impl SegmentGrid {
         if self.segments.is_empty() || !(max_range >= 0.0) {
             return f64::INFINITY;
         }
-        // Clip the ray to the grid box.
+        // Clip the ray to the grid box (two divisions in all: they are on
+        // the critical path of every range finder).
+        let inv = Vector::new(1.0 / dir.x, 1.0 / dir.y);
         let (mut t0, mut t1) = (0.0f64, max_range);
         for ax in 0..2 {
             let (o, d, lo, hi) = (origin[ax], dir[ax], self.lo[ax], self.hi[ax]);
@@ -117,7 +119,7 @@ impl SegmentGrid {
                     return f64::INFINITY;
                 }
             } else {
-                let (mut ta, mut tb) = ((lo - o) / d, (hi - o) / d);
+                let (mut ta, mut tb) = ((lo - o) * inv[ax], (hi - o) * inv[ax]);
                 if ta > tb {
                     std::mem::swap(&mut ta, &mut tb);
                 }
@@ -133,7 +135,6 @@ impl SegmentGrid {
         let (sx, sy) = (step(dir.x), step(dir.y));
         // Ray parameter of the next vertical / horizontal cell edge and the
         // parameter between two of them.
-        let inv = Vector::new(1.0 / dir.x, 1.0 / dir.y);
         let edge = |ax: usize, idx: usize| -> f64 {
             let d = dir[ax];
             if d.abs() < 1e-300 {
