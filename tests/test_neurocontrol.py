@@ -44,6 +44,9 @@ def test_face(mm):
     assert t.trajectories(np.zeros((2, 92))).shape == (2, 1001, 2)
     assert Neurocontrol(mm, steps=10).trajectories(np.zeros((1, 92))).shape == (1, 11, 2)
     assert "Neurocontrol" in repr(t)
+    empty = t.evaluate(np.zeros((0, 92)))
+    assert len(empty) == 0 and empty.exits.shape == (0, 3)
+    assert t.trajectories(np.zeros((0, 92))).shape == (0, 1001, 2)
 
 
 def test_zero_genome_stands_still(mm):
@@ -269,6 +272,8 @@ def test_bad_inputs(mm):
         Neurocontrol(mm, laser_angles_deg=(0.0, 1.0))
     with pytest.raises(TypeError):
         Neurocontrol(maze="multimodal")
+    with pytest.raises(ValueError, match="smaller batches"):
+        Neurocontrol(mm, steps=10_000_000).trajectories(np.zeros((20, 92)))
     # The Rust layer checks too.
     with pytest.raises(ValueError, match="92"):
         t._task.evaluate(np.zeros((1, 91)))

@@ -83,9 +83,11 @@ impl Neurocontrol {
     pub fn trajectories(&self, genomes: &[f64]) -> Result<Vec<f64>> {
         let n = batch::check_genomes(genomes, N_WEIGHTS)?;
         let k = 2 * (self.params.steps + 1);
-        let total = n.checked_mul(k).filter(|t| *t <= 1 << 31).ok_or_else(|| {
+        // At most 2^28 numbers (2 GiB) in one answer.
+        let total = n.checked_mul(k).filter(|t| *t <= 1 << 28).ok_or_else(|| {
             crate::Error::Invalid(format!(
-                "{n} trajectories of {} points are too many to return at once",
+                "{n} trajectories of {} points are too many to return at once \
+                 (over 2 GiB); ask for them in smaller batches",
                 self.params.steps + 1
             ))
         })?;
