@@ -64,11 +64,11 @@ fn primitive(p: u64, d: u32) -> bool {
     let mut n = order;
     let mut q = 2;
     while q * q <= n {
-        if n % q == 0 {
+        if n.is_multiple_of(q) {
             if powmod(order / q) == 1 {
                 return false;
             }
-            while n % q == 0 {
+            while n.is_multiple_of(q) {
                 n /= q;
             }
         }

@@ -93,6 +93,7 @@ impl Elman {
     /// padded to an even count so that the compiler runs the `tanh` two
     /// lanes at a time.
     #[inline]
+    #[allow(clippy::needless_range_loop)]
     pub fn step(&mut self, x: &[f64; N_IN]) -> [f64; N_OUT] {
         let mut a = [0.0; N_HID + 1];
         for (j, aj) in a.iter_mut().take(N_HID).enumerate() {
@@ -159,8 +160,8 @@ pub fn tanh(x: f64) -> f64 {
 /// k > 0 both terms are positive (no cancellation).
 #[inline(always)]
 fn expm1_small(y: f64) -> f64 {
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_0e-10;
+    const LN2_HI: f64 = 0.693_147_180_369_123_8; // ln 2 to 32 bits (fdlibm)
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10; // ln 2 - LN2_HI
     const MAGIC: f64 = 6755399441055744.0; // 1.5 * 2^52
     let kr = y * std::f64::consts::LOG2_E + MAGIC;
     let kf = kr - MAGIC; // round(y / ln2), exact for the small k here
