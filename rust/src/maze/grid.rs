@@ -1,10 +1,12 @@
-//! Uniform-grid broad phase over wall segments; parry2d does the narrow phase
-//! (ray vs segment, point vs segment). A grid rather than parry's BVH because
+//! Uniform-grid broad phase over wall segments (parry2d `Segment`s), with an
+//! inlined narrow phase (ray vs segment, point vs segment) that the tests
+//! check against parry2d's own queries; the inlined one is what made the
+//! robot's range finders fast enough (a parry call per candidate segment was
+//! half of a robot step). A grid rather than parry's BVH because
 //! the walls are many short, evenly spread segments and every query is local
 //! (range-100 rays, a radius-4 disc): walking a few cells beats a tree descent.
 
 use parry2d_f64::math::Vector;
-use parry2d_f64::query::PointQuery;
 use parry2d_f64::shape::Segment;
 
 #[derive(Debug, Clone)]
@@ -15,9 +17,15 @@ pub struct SegmentGrid {
     cell: f64,
     nx: usize,
     ny: usize,
+    inv_cell: f64,
     /// CSR layout: the segments of cell c are items[starts[c]..starts[c + 1]].
     starts: Vec<u32>,
     items: Vec<u32>,
+    /// Per cell, a lower bound on the distance from any of its points to any
+    /// segment: (k - 1)·cell for a cell k cells (Chebyshev) from the nearest
+    /// cell that holds a segment, 0 near walls. Rays jump across such empty
+    /// space and discs far from walls answer at once.
+    clear: Vec<f64>,
 }
 
 impl SegmentGrid {
@@ -48,8 +56,10 @@ impl SegmentGrid {
             cell,
             nx,
             ny,
+            inv_cell: 1.0 / cell,
             starts: vec![],
             items: vec![],
+            clear: vec![],
         };
         let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
         for (k, s) in grid.segments.iter().enumerate() {
@@ -63,10 +73,11 @@ impl SegmentGrid {
             }
         }
         grid.starts.push(0);
-        for c in per_cell {
+        for c in &per_cell {
             grid.items.extend(c);
             grid.starts.push(grid.items.len() as u32);
         }
+        grid.clear = clearance(&per_cell, nx, ny, cell, !grid.segments.is_empty());
         grid
     }
 
@@ -76,13 +87,12 @@ impl SegmentGrid {
 
     #[inline]
     fn cell_of(&self, p: Vector) -> (usize, usize) {
-        // Truncation equals floor once clamped at 0 (and avoids a libm call).
-        let i = (p.x - self.lo.x) / self.cell;
-        let j = (p.y - self.lo.y) / self.cell;
-        (
-            (i.max(0.0) as usize).min(self.nx - 1),
-            (j.max(0.0) as usize).min(self.ny - 1),
-        )
+        // `as usize` saturates (negative and NaN give 0) and truncates, which
+        // is floor for the non-negative values that remain; it avoids a libm
+        // `floor` call on baseline x86-64.
+        let i = ((p.x - self.lo.x) * self.inv_cell) as usize;
+        let j = ((p.y - self.lo.y) * self.inv_cell) as usize;
+        (i.min(self.nx - 1), j.min(self.ny - 1))
     }
 
     #[inline]
@@ -98,7 +108,9 @@ impl SegmentGrid {
         if self.segments.is_empty() || !(max_range >= 0.0) {
             return f64::INFINITY;
         }
-        // Clip the ray to the grid box.
+        // Clip the ray to the grid box (two divisions in all: they are on
+        // the critical path of every range finder).
+        let inv = Vector::new(1.0 / dir.x, 1.0 / dir.y);
         let (mut t0, mut t1) = (0.0f64, max_range);
         for ax in 0..2 {
             let (o, d, lo, hi) = (origin[ax], dir[ax], self.lo[ax], self.hi[ax]);
@@ -107,7 +119,7 @@ impl SegmentGrid {
                     return f64::INFINITY;
                 }
             } else {
-                let (mut ta, mut tb) = ((lo - o) / d, (hi - o) / d);
+                let (mut ta, mut tb) = ((lo - o) * inv[ax], (hi - o) * inv[ax]);
                 if ta > tb {
                     std::mem::swap(&mut ta, &mut tb);
                 }
@@ -120,26 +132,54 @@ impl SegmentGrid {
         }
         let (mut i, mut j) = self.cell_of(origin + dir * t0);
         let step = |d: f64| if d > 0.0 { 1isize } else { -1isize };
-        let next = |ax: usize, idx: usize| -> (f64, f64) {
+        let (sx, sy) = (step(dir.x), step(dir.y));
+        // Ray parameter of the next vertical / horizontal cell edge and the
+        // parameter between two of them.
+        let edge = |ax: usize, idx: usize| -> f64 {
             let d = dir[ax];
             if d.abs() < 1e-300 {
-                return (f64::INFINITY, f64::INFINITY);
+                return f64::INFINITY;
             }
-            let edge = self.lo[ax] + (idx as f64 + if d > 0.0 { 1.0 } else { 0.0 }) * self.cell;
-            ((edge - origin[ax]) / d, self.cell / d.abs())
+            let e = self.lo[ax] + (idx as f64 + if d > 0.0 { 1.0 } else { 0.0 }) * self.cell;
+            (e - origin[ax]) * inv[ax]
         };
-        let (mut tx, dtx) = next(0, i);
-        let (mut ty, dty) = next(1, j);
-        let (sx, sy) = (step(dir.x), step(dir.y));
+        let dtx = if dir.x.abs() < 1e-300 {
+            f64::INFINITY
+        } else {
+            self.cell * inv.x.abs()
+        };
+        let dty = if dir.y.abs() < 1e-300 {
+            f64::INFINITY
+        } else {
+            self.cell * inv.y.abs()
+        };
+        let (mut tx, mut ty) = (edge(0, i), edge(1, j));
+        // Where the ray entered the current cell (or started in it).
+        let mut t_enter = t0;
         let mut best = f64::INFINITY;
         loop {
+            let c = j * self.nx + i;
+            let clear = self.clear[c];
+            if clear >= 4.0 * self.cell {
+                // No wall within `clear` of any point of this cell: jump.
+                t_enter += clear;
+                if t_enter > t1 {
+                    break;
+                }
+                (i, j) = self.cell_of(origin + dir * t_enter);
+                (tx, ty) = (edge(0, i), edge(1, j));
+                continue;
+            }
             for &k in self.cell_items(i, j) {
-                best = best.min(ray_segment(origin, dir, &self.segments[k as usize]));
+                if let Some(t) = ray_segment(origin, dir, &self.segments[k as usize], max_range) {
+                    best = best.min(t);
+                }
             }
             let t_exit = tx.min(ty);
             if best <= t_exit || t_exit > t1 {
                 break;
             }
+            t_enter = t_exit;
             if tx < ty {
                 let ni = i as isize + sx;
                 if ni < 0 || ni >= self.nx as isize {
@@ -169,14 +209,24 @@ impl SegmentGrid {
         if self.segments.is_empty() {
             return false;
         }
+        let inside = center.x >= self.lo.x
+            && center.x <= self.hi.x
+            && center.y >= self.lo.y
+            && center.y <= self.hi.y;
+        if inside {
+            let (i, j) = self.cell_of(center);
+            if self.clear[j * self.nx + i] > radius {
+                return false;
+            }
+        }
         let r = Vector::splat(radius.max(0.0) + 1e-9);
         let (i0, j0) = self.cell_of(center - r);
         let (i1, j1) = self.cell_of(center + r);
         for j in j0..=j1 {
             for i in i0..=i1 {
                 for &k in self.cell_items(i, j) {
-                    let d = self.segments[k as usize].distance_to_local_point(center, true);
-                    if d < radius || (radius <= 0.0 && d <= 1e-12) {
+                    let d2 = point_segment_dist2(center, &self.segments[k as usize]);
+                    if d2 < radius * radius || (radius <= 0.0 && d2 <= 1e-24) {
                         return true;
                     }
                 }
@@ -186,27 +236,243 @@ impl SegmentGrid {
     }
 }
 
-/// Distance along the unit ray to the segment, or infinity. Written out
-/// rather than parry's `Segment::cast_local_ray`, which also solves for the
-/// closest points and the normal: this is the innermost loop of every ray
-/// cast and path check, and only the distance is needed. A ray parallel to
-/// the segment counts as missing it (closed outlines are hit at the
-/// neighbouring edge instead).
+/// Per cell, (k - 1)·cell where k is the Chebyshev distance in cells to the
+/// nearest cell holding a segment (two-pass distance transform), 0 for
+/// k <= 1. Every segment lies in the cells its bounding box covers, so all
+/// cells within k - 1 of this one are empty and every point of it is at
+/// least (k - 1)·cell from any segment.
+fn clearance(per_cell: &[Vec<u32>], nx: usize, ny: usize, cell: f64, any: bool) -> Vec<f64> {
+    let far = u32::MAX / 2;
+    let mut k: Vec<u32> = per_cell
+        .iter()
+        .map(|c| if c.is_empty() { far } else { 0 })
+        .collect();
+    if !any {
+        return vec![f64::INFINITY; nx * ny];
+    }
+    for j in 0..ny {
+        for i in 0..nx {
+            let mut v = k[j * nx + i];
+            if i > 0 {
+                v = v.min(k[j * nx + i - 1] + 1);
+            }
+            if j > 0 {
+                for ii in i.saturating_sub(1)..(i + 2).min(nx) {
+                    v = v.min(k[(j - 1) * nx + ii] + 1);
+                }
+            }
+            k[j * nx + i] = v;
+        }
+    }
+    for j in (0..ny).rev() {
+        for i in (0..nx).rev() {
+            let mut v = k[j * nx + i];
+            if i + 1 < nx {
+                v = v.min(k[j * nx + i + 1] + 1);
+            }
+            if j + 1 < ny {
+                for ii in i.saturating_sub(1)..(i + 2).min(nx) {
+                    v = v.min(k[(j + 1) * nx + ii] + 1);
+                }
+            }
+            k[j * nx + i] = v;
+        }
+    }
+    k.iter()
+        .map(|&v| v.saturating_sub(1) as f64 * cell)
+        .collect()
+}
+
 #[inline(always)]
-fn ray_segment(o: Vector, dir: Vector, s: &Segment) -> f64 {
-    let d = s.b - s.a;
-    let w = s.a - o;
-    let denom = dir.perp_dot(d);
-    let t_num = w.perp_dot(d);
-    let u_num = w.perp_dot(dir);
-    let (t_num, u_num, denom) = if denom < 0.0 {
-        (-t_num, -u_num, -denom)
+fn cross(a: Vector, b: Vector) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// First `t` in [0, max_range] with `origin + t·dir` on the segment (`dir` a
+/// unit vector), as parry's solid `cast_local_ray`: 0 when the origin lies on
+/// the segment, the nearer end point's distance for a collinear segment ahead.
+#[inline(always)]
+fn ray_segment(origin: Vector, dir: Vector, s: &Segment, max_range: f64) -> Option<f64> {
+    let e = s.b - s.a;
+    let w = s.a - origin;
+    let den = cross(dir, e);
+    let we = cross(w, e);
+    let wd = cross(w, dir);
+    let scale = e.x.abs() + e.y.abs();
+    if den.abs() > 1e-12 * scale {
+        // t·den = w×e and u·den = w×d; test the ranges without dividing.
+        let (t, u) = if den > 0.0 { (we, wd) } else { (-we, -wd) };
+        let dd = den.abs();
+        if t >= 0.0 && u >= 0.0 && u <= dd && t <= max_range * dd {
+            return Some((we / den).max(0.0));
+        }
+        return None;
+    }
+    // Parallel: a hit only when collinear.
+    if wd.abs() > 1e-12 * (w.x.abs() + w.y.abs()).max(1.0) {
+        return None;
+    }
+    let (t0, t1) = (w.dot(dir), (s.b - origin).dot(dir));
+    let (lo, hi) = if t0 <= t1 { (t0, t1) } else { (t1, t0) };
+    if hi < 0.0 {
+        return None;
+    }
+    let t = lo.max(0.0);
+    (t <= max_range).then_some(t)
+}
+
+/// Squared distance from `p` to the segment.
+#[inline(always)]
+fn point_segment_dist2(p: Vector, s: &Segment) -> f64 {
+    let e = s.b - s.a;
+    let w = p - s.a;
+    let ee = e.dot(e);
+    let t = if ee > 0.0 {
+        (w.dot(e) / ee).clamp(0.0, 1.0)
     } else {
-        (t_num, u_num, denom)
+        0.0
     };
-    if denom > 0.0 && t_num >= 0.0 && u_num >= 0.0 && u_num <= denom {
-        t_num / denom
-    } else {
-        f64::INFINITY
+    let q = w - e * t;
+    q.dot(q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry2d_f64::query::{PointQuery, Ray, RayCast};
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// Ray casts and disc tests of the grid (with its empty-space jumps)
+    /// against brute force over every segment.
+    fn check_against_brute_force(segs: &[([f64; 2], [f64; 2])], size: f64, seed: u64) {
+        let grid = SegmentGrid::new(segs, 8.0);
+        let all: Vec<Segment> = segs
+            .iter()
+            .map(|(a, b)| Segment::new(Vector::new(a[0], a[1]), Vector::new(b[0], b[1])))
+            .collect();
+        let mut rng = Rng(seed);
+        let mut hits = 0;
+        for _ in 0..20_000 {
+            let o = Vector::new(
+                size * (1.2 * rng.next() - 0.1),
+                size * (1.2 * rng.next() - 0.1),
+            );
+            let ang = std::f64::consts::TAU * rng.next();
+            let dir = Vector::new(ang.cos(), ang.sin());
+            let range = if rng.next() < 0.2 {
+                1e300
+            } else {
+                150.0 * rng.next()
+            };
+            let brute = all
+                .iter()
+                .filter_map(|s| ray_segment(o, dir, s, range))
+                .fold(f64::INFINITY, f64::min);
+            let got = grid.raycast(o, dir, range);
+            assert_eq!(got, brute, "ray from {o:?} along {dir:?}, range {range}");
+            let parry = all
+                .iter()
+                .filter_map(|s| s.cast_local_ray(&Ray::new(o, dir), range, true))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                got == parry || (got - parry).abs() < 1e-9,
+                "{got} vs parry {parry}"
+            );
+            hits += got.is_finite() as usize;
+            let r = 10.0 * rng.next();
+            let near = all.iter().any(|s| s.distance_to_local_point(o, true) < r);
+            let d_min = all
+                .iter()
+                .map(|s| s.distance_to_local_point(o, true))
+                .fold(f64::INFINITY, f64::min);
+            if (d_min - r).abs() > 1e-9 {
+                assert_eq!(grid.disc_hits(o, r), near, "disc at {o:?} radius {r}");
+            }
+        }
+        assert!(hits > 1000, "{hits}");
+    }
+
+    #[test]
+    fn grid_queries_match_brute_force() {
+        let m = crate::maze::multimodal::multimodal();
+        let segs: Vec<_> = m
+            .walls()
+            .iter()
+            .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
+            .collect();
+        check_against_brute_force(&segs, 400.0, 99);
+        // Random long and short segments, axis-parallel ones included.
+        let mut rng = Rng(7);
+        let mut segs = vec![];
+        for k in 0..60 {
+            let a = [400.0 * rng.next(), 400.0 * rng.next()];
+            let len = if k % 3 == 0 { 200.0 } else { 20.0 };
+            let b = match k % 5 {
+                0 => [a[0] + len * rng.next(), a[1]],
+                1 => [a[0], a[1] + len * rng.next()],
+                _ => [
+                    a[0] + len * (rng.next() - 0.5),
+                    a[1] + len * (rng.next() - 0.5),
+                ],
+            };
+            segs.push((a, b));
+        }
+        check_against_brute_force(&segs, 400.0, 5);
+    }
+
+    #[test]
+    fn narrow_phase_agrees_with_parry() {
+        let mut rng = Rng(12345);
+        let mut hits = 0;
+        for i in 0..200_000 {
+            let v = |r: &mut Rng| Vector::new(20.0 * r.next() - 10.0, 20.0 * r.next() - 10.0);
+            let (a, mut b, o) = (v(&mut rng), v(&mut rng), v(&mut rng));
+            if i % 10 == 0 {
+                b = a; // degenerate segments
+            }
+            let s = Segment::new(a, b);
+            let ang = std::f64::consts::TAU * rng.next();
+            let dir = Vector::new(ang.cos(), ang.sin());
+            let range = 15.0 * rng.next();
+            let ours = ray_segment(o, dir, &s, range);
+            let theirs = s.cast_local_ray(&Ray::new(o, dir), range, true);
+            match (ours, theirs) {
+                (Some(x), Some(y)) => {
+                    hits += 1;
+                    assert!((x - y).abs() < 1e-9, "{x} vs {y}");
+                }
+                (None, None) => {}
+                // Grazing rays may differ at the end points, within rounding.
+                (x, y) => {
+                    let t = x.or(y).unwrap();
+                    let p = o + dir * t;
+                    let d = s.distance_to_local_point(p, true);
+                    assert!(d < 1e-9 || (t - range).abs() < 1e-9, "{x:?} vs {y:?}");
+                }
+            }
+            let d2 = point_segment_dist2(o, &s);
+            let d = s.distance_to_local_point(o, true);
+            assert!((d2.sqrt() - d).abs() < 1e-9);
+        }
+        assert!(hits > 10_000);
+        // Collinear: a segment ahead on the ray, one behind, one around the origin.
+        let dir = Vector::new(1.0, 0.0);
+        let o = Vector::new(0.0, 0.0);
+        let ahead = Segment::new(Vector::new(5.0, 0.0), Vector::new(3.0, 0.0));
+        assert_eq!(ray_segment(o, dir, &ahead, 10.0), Some(3.0));
+        assert_eq!(ray_segment(o, dir, &ahead, 2.0), None);
+        let behind = Segment::new(Vector::new(-5.0, 0.0), Vector::new(-3.0, 0.0));
+        assert_eq!(ray_segment(o, dir, &behind, 10.0), None);
+        let around = Segment::new(Vector::new(-1.0, 0.0), Vector::new(1.0, 0.0));
+        assert_eq!(ray_segment(o, dir, &around, 10.0), Some(0.0));
     }
 }

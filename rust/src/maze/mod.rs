@@ -66,8 +66,9 @@ impl Maze {
             .iter()
             .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
             .collect::<Vec<_>>();
-        // 10-unit cells: measured best between 6 and 24 for rays and paths.
-        let grid = SegmentGrid::new(&segments, 10.0);
+        // 16-unit cells: the robot's range-100 rays cross half as many cells
+        // as with 8 and the narrow phase is cheap (+8% robot steps/s).
+        let grid = SegmentGrid::new(&segments, 16.0);
         Ok(Maze {
             size,
             start,
@@ -101,6 +102,18 @@ impl Maze {
         self.grid.raycast(
             Vector::new(origin[0], origin[1]),
             Vector::new(c, s),
+            max_range,
+        )
+    }
+
+    /// Like [`Maze::raycast`] with the direction given as a unit vector
+    /// (saves the `sin_cos` when the caller has it, as the robot's range
+    /// finders do).
+    #[inline]
+    pub fn raycast_dir(&self, origin: [f64; 2], dir: [f64; 2], max_range: f64) -> f64 {
+        self.grid.raycast(
+            Vector::new(origin[0], origin[1]),
+            Vector::new(dir[0], dir[1]),
             max_range,
         )
     }
