@@ -27,28 +27,28 @@ fn bench(c: &mut Criterion) {
     let maze = Arc::new(multimodal());
     let task = PathPlanning::new(maze.clone(), 7).unwrap();
 
-    // Random valid genomes: N(0, 20^2) draws (the paper's initialisation)
-    // filtered to the valid ones, plus wider valid ones reaching outer rings.
+    // Random valid genomes: N(0, sigma^2) draws filtered to the valid ones.
+    // sigma = 20 is the paper's initialisation (paths near the centre);
+    // sigma = 60 gives long paths that reach the outer rings, like elites.
     let mut rng = Rng(0x9e3779b97f4a7c15);
-    let mut valid = Vec::new();
+    let mut g = c.benchmark_group("planner");
     for sigma in [20.0, 60.0] {
+        let mut valid = Vec::new();
         let mut found = 0;
-        while found < 2048 {
-            let g: Vec<f64> = (0..14)
+        while found < 4096 {
+            let x: Vec<f64> = (0..14)
                 .map(|_| (rng.normal() * sigma).clamp(-200.0, 200.0))
                 .collect();
-            if task.evaluate(&g).unwrap().valid[0] {
-                valid.extend_from_slice(&g);
+            if task.evaluate(&x).unwrap().valid[0] {
+                valid.extend_from_slice(&x);
                 found += 1;
             }
         }
+        g.throughput(Throughput::Elements(found as u64));
+        g.bench_function(format!("valid_paths_sigma{sigma}_1thread"), |b| {
+            b.iter(|| task.evaluate(black_box(&valid)).unwrap())
+        });
     }
-    let n = valid.len() / 14;
-    let mut g = c.benchmark_group("planner");
-    g.throughput(Throughput::Elements(n as u64));
-    g.bench_function("evaluate_valid_paths_1thread", |b| {
-        b.iter(|| task.evaluate(black_box(&valid)).unwrap())
-    });
     g.finish();
 
     let rays: Vec<([f64; 2], f64)> = (0..4096)

@@ -52,7 +52,8 @@ impl Ring {
     }
 
     fn dist(&self, p: [f64; 2]) -> f64 {
-        (p[0] - self.center[0]).hypot(p[1] - self.center[1])
+        let (dx, dy) = (p[0] - self.center[0], p[1] - self.center[1]);
+        (dx * dx + dy * dy).sqrt()
     }
 
     /// The exit of this ring a trajectory leaves through: the exit at its last
@@ -88,14 +89,16 @@ impl Ring {
     }
 }
 
+/// Whether a path ending at `end` has escaped: it ends outside the last ring
+/// (never, for a maze without rings).
+pub fn escaped(rings: &[Ring], end: [f64; 2]) -> bool {
+    rings.last().is_some_and(|r| r.dist(end) > r.radius)
+}
+
 /// Exits of every ring, and whether the trajectory ends outside the last ring.
 pub fn trajectory_exits(rings: &[Ring], traj: &[[f64; 2]]) -> (Vec<u8>, bool) {
     let exits: Vec<u8> = rings.iter().map(|r| r.trajectory_exit(traj)).collect();
-    let escaped = match (rings.last(), traj.last()) {
-        (Some(r), Some(&end)) => r.dist(end) > r.radius,
-        _ => false,
-    };
-    (exits, escaped)
+    (exits, traj.last().is_some_and(|&end| escaped(rings, end)))
 }
 
 #[cfg(test)]

@@ -18,9 +18,10 @@ pub struct SegmentGrid {
     nx: usize,
     ny: usize,
     inv_cell: f64,
-    /// CSR layout: the segments of cell c are items[starts[c]..starts[c + 1]].
+    /// CSR layout: the segments of cell c are items[starts[c]..starts[c + 1]],
+    /// stored by value so a cell's candidates are one contiguous read.
     starts: Vec<u32>,
-    items: Vec<u32>,
+    items: Vec<Segment>,
     /// Per cell, a lower bound on the distance from any of its points to any
     /// segment: (k - 1)·cell for a cell k cells (Chebyshev) from the nearest
     /// cell that holds a segment, 0 near walls. Rays jump across such empty
@@ -74,7 +75,8 @@ impl SegmentGrid {
         }
         grid.starts.push(0);
         for c in &per_cell {
-            grid.items.extend(c);
+            grid.items
+                .extend(c.iter().map(|&k| grid.segments[k as usize]));
             grid.starts.push(grid.items.len() as u32);
         }
         grid.clear = clearance(&per_cell, nx, ny, cell, !grid.segments.is_empty());
@@ -96,7 +98,7 @@ impl SegmentGrid {
     }
 
     #[inline]
-    fn cell_items(&self, i: usize, j: usize) -> &[u32] {
+    fn cell_items(&self, i: usize, j: usize) -> &[Segment] {
         let c = j * self.nx + i;
         &self.items[self.starts[c] as usize..self.starts[c + 1] as usize]
     }
@@ -105,6 +107,17 @@ impl SegmentGrid {
     /// `max_range`, or infinity. Walks the grid cells the ray crosses
     /// (Amanatides & Woo) and stops once the best hit is inside the cells seen.
     pub fn raycast(&self, origin: Vector, dir: Vector, max_range: f64) -> f64 {
+        self.cast::<false>(origin, dir, max_range)
+    }
+
+    /// Whether the ray hits any segment within `max_range` (stops at the
+    /// first hit found rather than looking for the nearest).
+    pub fn ray_hits(&self, origin: Vector, dir: Vector, max_range: f64) -> bool {
+        self.cast::<true>(origin, dir, max_range).is_finite()
+    }
+
+    #[inline(always)]
+    fn cast<const ANY: bool>(&self, origin: Vector, dir: Vector, max_range: f64) -> f64 {
         if self.segments.is_empty() || !(max_range >= 0.0) {
             return f64::INFINITY;
         }
@@ -170,8 +183,11 @@ impl SegmentGrid {
                 (tx, ty) = (edge(0, i), edge(1, j));
                 continue;
             }
-            for &k in self.cell_items(i, j) {
-                if let Some(t) = ray_segment(origin, dir, &self.segments[k as usize], max_range) {
+            for seg in self.cell_items(i, j) {
+                if let Some(t) = ray_segment(origin, dir, seg, max_range) {
+                    if ANY {
+                        return t;
+                    }
                     best = best.min(t);
                 }
             }
@@ -224,8 +240,8 @@ impl SegmentGrid {
         let (i1, j1) = self.cell_of(center + r);
         for j in j0..=j1 {
             for i in i0..=i1 {
-                for &k in self.cell_items(i, j) {
-                    let d2 = point_segment_dist2(center, &self.segments[k as usize]);
+                for seg in self.cell_items(i, j) {
+                    let d2 = point_segment_dist2(center, seg);
                     if d2 < radius * radius || (radius <= 0.0 && d2 <= 1e-24) {
                         return true;
                     }

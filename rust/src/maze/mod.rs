@@ -126,9 +126,7 @@ impl Maze {
         if len == 0.0 {
             return self.grid.disc_hits(Vector::new(a[0], a[1]), 0.0);
         }
-        self.grid
-            .raycast(Vector::new(a[0], a[1]), d / len, len)
-            .is_finite()
+        self.grid.ray_hits(Vector::new(a[0], a[1]), d / len, len)
     }
 
     /// Whether a disc of `radius` at `center` overlaps any wall (a wall at

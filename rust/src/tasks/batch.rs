@@ -4,6 +4,7 @@
 use rayon::prelude::*;
 
 use crate::error::{invalid, Result};
+use crate::maze::{exits, Maze};
 
 /// Per-solution results of a batch, flat row-major arrays.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,6 +27,24 @@ pub struct Slot<'a> {
     pub measures: &'a mut [f64],
     pub exits: &'a mut [u8],
     pub escaped: &'a mut bool,
+}
+
+impl Slot<'_> {
+    /// Fill the slot from a solution's path or trajectory: validity, the
+    /// objective, the end point / world size (clipped) as measures, the ring
+    /// exits and whether it escaped. Shared by the maze tasks.
+    pub fn write_outcome(self, maze: &Maze, valid: bool, objective: f64, traj: &[[f64; 2]]) {
+        let size = maze.size();
+        let end = traj.last().copied().unwrap_or(maze.start());
+        *self.valid = valid;
+        *self.objective = objective;
+        self.measures[0] = (end[0] / size[0]).clamp(0.0, 1.0);
+        self.measures[1] = (end[1] / size[1]).clamp(0.0, 1.0);
+        for (k, ring) in maze.rings().iter().enumerate() {
+            self.exits[k] = ring.trajectory_exit(traj);
+        }
+        *self.escaped = exits::escaped(maze.rings(), end);
+    }
 }
 
 /// Check a flat genome batch: a whole number of rows of `dim`, all finite.

@@ -55,20 +55,7 @@ impl Neurocontrol {
             traj.clear();
             traj.reserve(self.params.steps + 1);
             let out = robot.rollout(genome, |p| traj.push(p));
-            let size = self.maze.size();
-            let end = out.end.position();
-            *slot.valid = true;
-            *slot.objective = out.length;
-            slot.measures[0] = (end[0] / size[0]).clamp(0.0, 1.0);
-            slot.measures[1] = (end[1] / size[1]).clamp(0.0, 1.0);
-            for (k, ring) in self.maze.rings().iter().enumerate() {
-                slot.exits[k] = ring.trajectory_exit(&traj);
-            }
-            *slot.escaped = self
-                .maze
-                .rings()
-                .last()
-                .is_some_and(|r| (end[0] - r.center[0]).hypot(end[1] - r.center[1]) > r.radius);
+            slot.write_outcome(&self.maze, true, out.length, &traj);
         })
     }
 

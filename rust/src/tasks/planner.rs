@@ -35,10 +35,11 @@ impl PathPlanning {
         }
     }
 
-    pub fn evaluate_one(&self, genome: &[f64], slot: Slot<'_>) {
-        let mut pts = [[0.0; 2]; 64];
+    fn evaluate_one(&self, genome: &[f64], slot: Slot<'_>) {
+        // Paths of up to 15 nodes live on the stack (small: it is zeroed per call).
+        let mut pts = [[0.0; 2]; 16];
         let mut heap;
-        let pts: &mut [[f64; 2]] = if self.n_nodes < 64 {
+        let pts: &mut [[f64; 2]] = if self.n_nodes < 16 {
             &mut pts[..self.n_nodes + 1]
         } else {
             heap = vec![[0.0; 2]; self.n_nodes + 1];
@@ -48,25 +49,14 @@ impl PathPlanning {
         let mut valid = true;
         let mut length = 0.0;
         for s in pts.windows(2) {
-            length += (s[1][0] - s[0][0]).hypot(s[1][1] - s[0][1]);
+            // sqrt, not hypot: hypot's overflow care costs ~10% of a path evaluation.
+            let (dx, dy) = (s[1][0] - s[0][0], s[1][1] - s[0][1]);
+            length += (dx * dx + dy * dy).sqrt();
             if valid && self.maze.segment_hits(s[0], s[1]) {
                 valid = false;
             }
         }
-        let size = self.maze.size();
-        let end = pts[pts.len() - 1];
-        *slot.valid = valid;
-        *slot.objective = length;
-        slot.measures[0] = (end[0] / size[0]).clamp(0.0, 1.0);
-        slot.measures[1] = (end[1] / size[1]).clamp(0.0, 1.0);
-        for (k, ring) in self.maze.rings().iter().enumerate() {
-            slot.exits[k] = ring.trajectory_exit(pts);
-        }
-        *slot.escaped = self
-            .maze
-            .rings()
-            .last()
-            .is_some_and(|r| (end[0] - r.center[0]).hypot(end[1] - r.center[1]) > r.radius);
+        slot.write_outcome(&self.maze, valid, length, pts);
     }
 
     /// Evaluate a flat batch of genomes (rows of `solution_dim`).
