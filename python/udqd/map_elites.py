@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _core
 from ._io import atomic_savez
 from .archive import GridArchive
 from .tasks.base import TaskResult
@@ -153,8 +154,10 @@ class MapElites:
 
     def _mutants(self, n):
         parents = self.archive.sample_elites(n, self.rng)["solution"]
+        # The normal draws run in Rust, seeded from this run's generator.
+        seed = int(self.rng.integers(0, 2**63))
         sigma = self.mutation_rate * (self._hi - self._lo)
-        return np.clip(parents + self.rng.normal(0.0, 1.0, parents.shape) * sigma, self._lo, self._hi)
+        return _core.mutate(parents, sigma, self._lo, self._hi, seed)
 
     def ask(self) -> np.ndarray:
         """A generation of children: mutated copies of uniformly drawn elites."""
@@ -188,7 +191,7 @@ class MapElites:
             # Draw enough candidates for the missing slots in one batch (from
             # the valid fraction seen so far): one Rust call instead of many.
             rate = max(self._valid_rate, 0.01)
-            m = int(min(4096, np.ceil(1.5 * len(bad) / rate)))
+            m = int(min(4096, np.ceil(1.1 * len(bad) / rate)))
             cand = self._mutants(m)
             sub = self.evaluate(cand)
             self._valid_rate = 0.9 * self._valid_rate + 0.1 * float(sub.valid.mean())

@@ -6,6 +6,7 @@ pub mod archive;
 pub mod drift;
 pub mod error;
 pub mod maze;
+pub mod mutation;
 pub mod parallel;
 pub mod tasks;
 

@@ -14,6 +14,28 @@ fn set_num_threads(n: usize) -> PyResult<()> {
     crate::parallel::set_num_threads(n).map_err(convert::to_py)
 }
 
+/// Gaussian mutation of a batch: clip(parents + sigma * N(0, 1), lower, upper).
+#[pyfunction]
+fn mutate<'py>(
+    py: Python<'py>,
+    parents: numpy::PyReadonlyArray2<'_, f64>,
+    sigma: numpy::PyReadonlyArray1<'_, f64>,
+    lower: numpy::PyReadonlyArray1<'_, f64>,
+    upper: numpy::PyReadonlyArray1<'_, f64>,
+    seed: u64,
+) -> PyResult<Bound<'py, PyAny>> {
+    use numpy::PyUntypedArrayMethods;
+    let d = sigma.len();
+    let (n, mut x) = convert::rows(&parents, d, "parents")?;
+    let (s, l, u) = (
+        convert::vec1(&sigma),
+        convert::vec1(&lower),
+        convert::vec1(&upper),
+    );
+    crate::mutation::mutate(&mut x, &s, &l, &u, seed).map_err(convert::to_py)?;
+    convert::array(py, x, &[n, d])
+}
+
 #[pyfunction]
 fn num_threads() -> usize {
     crate::parallel::num_threads()
@@ -23,6 +45,7 @@ fn num_threads() -> usize {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(mutate, m)?)?;
     archive::register(m)?;
     maze::register(m)?;
     drift::register(m)?;
