@@ -7,8 +7,8 @@ import numpy as np
 from .. import _core
 from .._checks import float_array, positive
 from ..maze import Maze
-from .base import Task, TaskResult
-from .planning import _result
+from .base import TaskResult
+from .maze_task import MazeTask
 
 
 def _finite(x, name: str) -> float:
@@ -28,7 +28,7 @@ def _point(p, name: str):
     return (float(a[0]), float(a[1]))
 
 
-class Neurocontrol(Task):
+class Neurocontrol(MazeTask):
     """A robot driven by an Elman network, run for ``steps`` steps in a maze.
 
     The robot (fastsim's model, Mouret & Doncieux 2012) is a disc of
@@ -56,7 +56,8 @@ class Neurocontrol(Task):
     ``heading_deg`` ∈ {30, 90, 150, 210, 270, 330} (y down: 270° is up).
     """
 
-    minimize = True
+    #: The paper's penalty weight w_p for this task (Fig. 8).
+    default_penalty_weight = 200.0
 
     def __init__(
         self,
@@ -74,9 +75,7 @@ class Neurocontrol(Task):
         wheel_distance: float = 8.0,
         bound: float = 3.0,
     ):
-        self.maze = maze if maze is not None else Maze.multimodal()
-        if not isinstance(self.maze, Maze):
-            raise TypeError(f"maze must be a udqd.Maze, got {type(maze).__name__}")
+        self.maze = self._maze(maze)
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)):
             raise TypeError(f"steps must be an integer, got {steps!r}")
         if steps < 0:
@@ -110,7 +109,7 @@ class Neurocontrol(Task):
 
     def evaluate(self, solutions) -> TaskResult:
         """Roll out an (N, 92) batch of genomes."""
-        return _result(self._task.evaluate(self.check_solutions(solutions)))
+        return self._result(self._task.evaluate(self.check_solutions(solutions)))
 
     def trajectories(self, solutions) -> np.ndarray:
         """Robot positions (N, steps + 1, 2): the start, then after each step."""

@@ -6,19 +6,11 @@ import numpy as np
 
 from .. import _core
 from ..maze import Maze
-from .base import Task, TaskResult
+from .base import TaskResult
+from .maze_task import MazeTask
 
 
-def _result(d: dict) -> TaskResult:
-    return TaskResult(
-        d["objective"],
-        d["measures"],
-        d["valid"],
-        {"exits": d["exits"].astype(np.int64), "escaped": d["escaped"]},
-    )
-
-
-class PathPlanning(Task):
+class PathPlanning(MazeTask):
     """Plan a path of ``n_nodes`` way points from the maze's start.
 
     Genome: ``[x1..x7, y1..y7]`` in [-200, 200], offsets from the start.
@@ -29,28 +21,20 @@ class PathPlanning(Task):
     measures are computed for invalid paths too; they are just never inserted.
     """
 
-    minimize = True
     #: The paper's penalty weight w_p for this task (Fig. 8).
     default_penalty_weight = 10.0
 
     def __init__(self, maze: Maze | None = None, n_nodes: int = 7, bound: float = 200.0):
-        self.maze = maze if maze is not None else Maze.multimodal()
-        if not isinstance(self.maze, Maze):
-            raise TypeError(f"maze must be a udqd.Maze, got {type(maze).__name__}")
+        self.maze = self._maze(maze)
         if int(n_nodes) < 1:
             raise ValueError("n_nodes must be at least 1")
         self.n_nodes = int(n_nodes)
         self._task = _core.PathPlanning(self.maze._core, self.n_nodes)
         super().__init__(2 * self.n_nodes, -float(bound), float(bound))
 
-    @property
-    def extra_fields(self) -> dict:
-        """Per-solution extras the archive keeps: ``{name: (shape, dtype)}``."""
-        return {"exits": ((self.maze.n_rings,), np.int64), "escaped": ((), np.bool_)}
-
     def evaluate(self, solutions) -> TaskResult:
         """Evaluate an (N, 2 * n_nodes) batch."""
-        return _result(self._task.evaluate(self.check_solutions(solutions)))
+        return self._result(self._task.evaluate(self.check_solutions(solutions)))
 
     def paths(self, solutions) -> np.ndarray:
         """Path points (N, n_nodes + 1, 2): the start, then the nodes."""

@@ -1,0 +1,38 @@
+"""What the two maze tasks share: a maze, the exits/escaped extras and the
+conversion of the Rust results."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..maze import Maze
+from .base import Task, TaskResult
+
+
+class MazeTask(Task):
+    """Base of :class:`PathPlanning` and :class:`Neurocontrol`: minimised
+    objective, measures = end point / world size, extras ``exits`` (N, rings)
+    and ``escaped`` (N,)."""
+
+    minimize = True
+
+    @staticmethod
+    def _maze(maze) -> Maze:
+        maze = maze if maze is not None else Maze.multimodal()
+        if not isinstance(maze, Maze):
+            raise TypeError(f"maze must be a udqd.Maze, got {type(maze).__name__}")
+        return maze
+
+    @property
+    def extra_fields(self) -> dict:
+        """Per-solution extras the archive keeps: ``{name: (shape, dtype)}``."""
+        return {"exits": ((self.maze.n_rings,), np.int64), "escaped": ((), np.bool_)}
+
+    @staticmethod
+    def _result(d: dict) -> TaskResult:
+        return TaskResult(
+            d["objective"],
+            d["measures"],
+            d["valid"],
+            {"exits": d["exits"].astype(np.int64), "escaped": d["escaped"]},
+        )
