@@ -196,7 +196,12 @@ def _loop(args) -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="udqd", description="User driven quality diversity.")
+    p = argparse.ArgumentParser(
+        prog="udqd",
+        description="User driven quality diversity.",
+        epilog="With no command (or only options), udqd runs `udqd loop`: the paper's whole loop "
+        "on the path-planning task, writing to udqd-out/.",
+    )
     sub = p.add_subparsers(dest="command")
 
     demo = sub.add_parser("demo", help="draw random valid paths in the multimodal maze")
