@@ -141,3 +141,68 @@ def test_cli_illuminate_writes_outputs(tmp_path, capsys):
     assert {"index", "objective", "measures_0", "solution_13", "exits_0", "escaped"} <= set(df.columns)
     me = udqd.MapElites.load(tmp_path / "run.npz", udqd.tasks.PathPlanning())
     assert me.generation == 20 and len(me.archive) == len(df)
+
+
+def test_int_validity_is_a_mask_not_an_index():
+    def fn(x):
+        return {"objective": x[:, 0], "measures": (x[:, :2] + 1) / 2, "valid": (x[:, 0] > 0).astype(int)}
+
+    task = FunctionTask(fn, 2, -1.0, 1.0)
+    me = udqd.MapElites(task, udqd.GridArchive(2, (10, 10), minimize=True), init=np.array([[-0.5, 0.2], [0.5, 0.5], [-0.9, -0.9]]))
+    me.initialize()
+    np.testing.assert_array_equal(me.archive.data("dict")["solution"], [[0.5, 0.5]])
+
+
+def test_function_task_rejects_transposed_measures():
+    task = FunctionTask(lambda x: (x[:, 0], x[:, :2].T), 2, -1.0, 1.0)
+    with pytest.raises(ValueError, match=r"measures of shape \(3, 2\)"):
+        task.evaluate(np.zeros((3, 2)))
+    task = FunctionTask(lambda x: (x[:, :1], x[:, :2]), 2, -1.0, 1.0)
+    with pytest.raises(ValueError, match="objective of shape"):
+        task.evaluate(np.zeros((3, 2)))
+
+
+def test_tell_applies_the_objective_transform():
+    task = udqd.tasks.PathPlanning()
+
+    def double(x, res):
+        return udqd.tasks.TaskResult(2 * res.objective, res.measures, res.valid, res.extras)
+
+    me = udqd.MapElites(task, seed=0, n_init=50, objective_transform=double)
+    x = me.ask()
+    res = task.evaluate(x)
+    me.tell(res)
+    d = me.archive.data("dict")
+    np.testing.assert_allclose(d["objective"], 2 * task.evaluate(d["solution"]).objective)
+
+
+def test_resume_with_another_task_is_refused(tmp_path):
+    me = udqd.MapElites(udqd.tasks.PathPlanning(), seed=0, n_init=20)
+    me.run(2, progress=False)
+    me.save(tmp_path / "ck.npz")
+    with pytest.raises(ValueError, match="another task"):
+        udqd.MapElites.load(tmp_path / "ck.npz", udqd.tasks.PathPlanning(n_nodes=6))
+    with pytest.raises(ValueError, match="another task"):
+        udqd.MapElites.load(tmp_path / "ck.npz", udqd.tasks.PathPlanning(bound=100))
+
+
+def test_saved_files_are_readable_by_others(tmp_path):
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        me = udqd.MapElites(udqd.tasks.PathPlanning(), seed=0, n_init=20)
+        p = me.save(tmp_path / "ck.npz")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(os.stat(p).st_mode) == 0o644
+
+
+def test_task_defaults_are_the_papers():
+    me = udqd.MapElites(udqd.tasks.Neurocontrol())
+    assert (me.mutation_rate, me.init, me.n_init) == (0.01, "sobol", 200)
+    me = udqd.MapElites(udqd.tasks.PathPlanning())
+    assert (me.mutation_rate, me.init, me.n_init) == (0.05, "normal", 2000)
+    s = udqd.DesignSession(udqd.tasks.Neurocontrol())
+    assert s.penalty_weight == 200.0

@@ -226,3 +226,18 @@ def test_bad_query_inputs(maze):
         udqd.Maze((400, 400), (200, 200), [np.zeros((1, 2))])
     with pytest.raises(ValueError):
         udqd.Maze((400, -1), (200, 200), [])
+
+
+def test_far_flung_walls_and_tiny_pixels_are_refused_not_fatal(tmp_path):
+    # Huge but accepted coordinates: the grid coarsens instead of allocating gigabytes.
+    m = udqd.Maze((400, 400), (200, 200), [np.array([[0.0, 0.0], [5e6, 5e6]])])
+    assert m.raycast([[100.0, 0.0]], [np.pi / 2], 1000)[0] == pytest.approx(100.0)
+    with pytest.raises(ValueError, match="beyond"):
+        udqd.Maze((400, 400), (200, 200), [np.array([[0.0, 0.0], [1e300, 1.0]])])
+    with pytest.raises(ValueError, match="pixels"):
+        m.rasterize(1e-5)
+    _write_pbm(tmp_path / "m.pbm", ["#.......", "........"])
+    with pytest.raises(ValueError):
+        udqd.Maze.from_pbm(tmp_path / "m.pbm", size=(1e9, 1e9))
+    big = udqd.Maze.from_pbm(tmp_path / "m.pbm", size=(1e6, 1e6))
+    assert len(big.walls) == 4

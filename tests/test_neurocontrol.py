@@ -272,8 +272,10 @@ def test_bad_inputs(mm):
         Neurocontrol(mm, laser_angles_deg=(0.0, 1.0))
     with pytest.raises(TypeError):
         Neurocontrol(maze="multimodal")
+    with pytest.raises(ValueError, match="steps"):
+        Neurocontrol(mm, steps=10_000_000)
     with pytest.raises(ValueError, match="smaller batches"):
-        Neurocontrol(mm, steps=10_000_000).trajectories(np.zeros((20, 92)))
+        Neurocontrol(mm, steps=1_000_000).trajectories(np.zeros((200, 92)))
     # The Rust layer checks too.
     with pytest.raises(ValueError, match="92"):
         t._task.evaluate(np.zeros((1, 91)))

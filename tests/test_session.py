@@ -166,3 +166,17 @@ def test_cli_select_and_loop(tmp_path, capsys):
     assert main(["select", "--run", str(tmp_path / "nothing"), "--exit", "1"]) == 2
     text = capsys.readouterr()
     assert "after:" in text.out and "missing run.json" in text.err
+
+
+def test_load_with_another_task_is_refused(first_iteration):
+    _, path = first_iteration
+    with pytest.raises(ValueError, match="another task"):
+        udqd.DesignSession.load(path, udqd.tasks.PathPlanning(n_nodes=5))
+
+
+def test_metrics_ring_is_checked(first_iteration):
+    s = _fresh(first_iteration)
+    with pytest.raises(ValueError, match="ring"):
+        selection_metrics(s.archive, 1, ring=0)
+    with pytest.raises(ValueError, match="ring"):
+        selection_metrics(s.archive, 1, ring=4)

@@ -80,7 +80,7 @@ def _illuminate(args) -> int:
 
     name = presets.check_name(args.task)
     opts = presets.map_elites_options(name)
-    if args.batch_size:
+    if args.batch_size is not None:
         opts["batch_size"] = args.batch_size
     if args.mutation_rate is not None:
         opts["mutation_rate"] = args.mutation_rate
@@ -144,7 +144,9 @@ def select_and_continue(session, exit, variant, generations, penalty_weight, out
     plt.close(fig)
     metrics = {"exit": exit, "variant": variant, "penalty_weight": dec.penalty_weight,
                "generations_after": generations, "before": before, "after": after}
-    written.append(atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2)))
+    # NaN (no drift without a model) is not JSON: write null.
+    clean = json.loads(json.dumps(metrics), parse_constant=lambda c: None)
+    written.append(atomic_write_text(out / "metrics.json", json.dumps(clean, indent=2)))
     written.append(session.save(out / "session"))
     print(f"before: {_fmt(before)}")
     print(f"after:  {_fmt(after)}")
@@ -250,7 +252,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"udqd: error: {exc}", file=sys.stderr)
         return 2
 

@@ -40,6 +40,21 @@ def default_archive(task, dims=(30, 30), extra_fields=None) -> GridArchive:
     )
 
 
+def task_spec(task) -> dict:
+    """A task's description: ``task.spec()`` where it has one, else its type."""
+    spec = getattr(task, "spec", None)
+    return spec() if callable(spec) else {"type": type(task).__name__}
+
+
+def check_task(saved: dict, task) -> None:
+    """Raise when ``task`` is not the task a run was saved with."""
+    now = json.loads(json.dumps(task_spec(task)))
+    if saved != now:
+        diff = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
+        raise ValueError("the run was saved with another task: " + ", ".join(
+            f"{k} {saved.get(k)!r} (saved) vs {now.get(k)!r}" for k in diff))
+
+
 class MapElites:
     """MAP-Elites on a task.
 
@@ -51,7 +66,9 @@ class MapElites:
             measure ranges).
         batch_size: children per generation (all valid, see ``max_redraws``).
         mutation_rate: sigma of the Gaussian mutation as a fraction of each
-            gene's range (upper - lower).
+            gene's range (upper - lower). Unset options (``mutation_rate``,
+            ``init``, ``n_init``) come from ``task.map_elites_defaults``, the
+            paper's settings for the maze tasks (else 0.05, ``"normal"``).
         init: ``"normal"`` (genes ~ N(0, init_sigma^2), clipped), ``"sobol"``
             (scrambled Sobol points in [-init_range, init_range]^n) or an
             (N, n) array of initial solutions.
@@ -61,12 +78,12 @@ class MapElites:
             evaluates a batch sized from the valid rate seen so far) before the
             generation goes on with fewer children.
         objective_transform: optional ``fn(solutions, result) -> TaskResult``
-            applied after every evaluation, before insertion (the design
-            session uses it for the drift penalty).
+            applied to the valid solutions just before they are inserted (the
+            design session uses it for the drift penalty).
         seed: seed of the random stream; same seed, same run.
     """
 
-    def __init__(self, task, archive=None, *, batch_size=32, mutation_rate=0.05, init="normal",
+    def __init__(self, task, archive=None, *, batch_size=32, mutation_rate=None, init=None,
                  n_init=None, init_sigma=20.0, init_range=0.3, max_redraws=100,
                  objective_transform=None, seed=0):
         for attr in ("solution_dim", "lower_bounds", "upper_bounds", "evaluate"):
@@ -78,6 +95,12 @@ class MapElites:
             raise ValueError(f"archive holds solutions of width {self.archive.solution_dim}, task has {task.solution_dim}")
         if int(batch_size) < 1:
             raise ValueError("batch_size must be at least 1")
+        # Unset options take the task's own defaults (the paper's settings for
+        # the maze tasks), then the path-planning ones.
+        defaults = dict(getattr(task, "map_elites_defaults", {}))
+        mutation_rate = defaults.get("mutation_rate", 0.05) if mutation_rate is None else mutation_rate
+        init = defaults.get("init", "normal") if init is None else init
+        n_init = defaults.get("n_init") if n_init is None else n_init
         if not (float(mutation_rate) >= 0 and np.isfinite(mutation_rate)):
             raise ValueError("mutation_rate must be a finite number >= 0")
         if isinstance(init, str) and init not in ("normal", "sobol"):
@@ -85,7 +108,7 @@ class MapElites:
         self.batch_size = int(batch_size)
         self.mutation_rate = float(mutation_rate)
         self.init = init
-        self.n_init = int(n_init) if n_init is not None else (200 if init == "sobol" else 2000)
+        self.n_init = int(n_init) if n_init is not None else (200 if isinstance(init, str) and init == "sobol" else 2000)
         self.init_sigma = float(init_sigma)
         self.init_range = float(init_range)
         self.max_redraws = int(max_redraws)
@@ -102,17 +125,17 @@ class MapElites:
     # -- evaluation ------------------------------------------------------------
 
     def evaluate(self, solutions) -> TaskResult:
-        """Evaluate a batch with the task, then the objective transform."""
+        """Evaluate a batch with the task (counted in ``evaluations``)."""
         res = self.task.evaluate(solutions)
         self.evaluations += len(res)
-        if self.objective_transform is not None:
-            res = self.objective_transform(solutions, res)
         return res
 
     def _insert(self, solutions, res: TaskResult):
         ok = res.valid
         if not ok.all():
             solutions, res = solutions[ok], res.subset(ok)
+        if self.objective_transform is not None:
+            res = self.objective_transform(solutions, res)
         return self.archive.add(solutions, res.objective, res.measures, **res.extras)
 
     # -- initialisation --------------------------------------------------------
@@ -170,7 +193,9 @@ class MapElites:
 
     def tell(self, result: TaskResult, solutions=None):
         """Insert the evaluated children of the last :meth:`ask` (or
-        ``solutions``) and count the generation. Returns the add result."""
+        ``solutions``): ``result`` is the task's own result (``task.evaluate``);
+        invalid rows are dropped and the objective transform applied here.
+        Counts the generation; returns the add result."""
         x = self._pending if solutions is None else np.asarray(solutions, dtype=np.float64)
         if x is None:
             raise RuntimeError("tell() without ask(): pass the solutions")
@@ -214,6 +239,8 @@ class MapElites:
         generations = int(generations)
         if generations < 0:
             raise ValueError("generations must be >= 0")
+        if int(checkpoint_every) < 1:
+            raise ValueError("checkpoint_every must be at least 1")
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -252,6 +279,7 @@ class MapElites:
             format=np.array(_FORMAT),
             config=np.array(json.dumps(config)),
             rng_state=np.array(json.dumps(self.rng.bit_generator.state)),
+            task_spec=np.array(json.dumps(task_spec(self.task))),
             generation=np.array(self.generation, dtype=np.int64),
             valid_rate=np.array(self._valid_rate, dtype=np.float64),
             evaluations=np.array(self.evaluations, dtype=np.int64),
@@ -266,6 +294,8 @@ class MapElites:
     def from_state(cls, state, task, objective_transform=None) -> "MapElites":
         if str(state["format"]) != _FORMAT:
             raise ValueError(f"not a udqd MapElites checkpoint (format {state['format']!s})")
+        if "task_spec" in state:
+            check_task(json.loads(str(state["task_spec"])), task)
         config = json.loads(str(state["config"]))
         if config["init"] == "array":
             config["init"] = "normal"

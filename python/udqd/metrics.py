@@ -20,6 +20,9 @@ def selection_metrics(archive, exit: int, decision=None, *, ring: int = 1) -> di
     n = int(len(d["index"]))
     if "exits" not in d:
         raise ValueError("the archive has no 'exits' field")
+    rings = d["exits"].shape[1] if d["exits"].ndim == 2 else 0
+    if not 1 <= int(ring) <= rings:
+        raise ValueError(f"ring must be between 1 and {rings} (the archive's rings), got {ring!r}")
     hit = d["exits"][:, ring - 1] == int(exit) if n else np.zeros(0, bool)
     drift = float("nan")
     if decision is not None and n:

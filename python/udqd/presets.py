@@ -34,3 +34,10 @@ def map_elites_options(name: str) -> dict:
     """The :class:`~udqd.MapElites` keyword arguments of the paper for a task."""
     p = PAPER[check_name(name)]
     return {k: p[k] for k in ("init", "n_init", "batch_size", "mutation_rate")}
+
+
+def task_defaults(name: str) -> dict:
+    """What the task classes take as their defaults from :data:`PAPER`."""
+    p = PAPER[check_name(name)]
+    return {"map_elites_defaults": {k: p[k] for k in ("init", "n_init", "mutation_rate")},
+            "default_penalty_weight": p["penalty_weight"]}

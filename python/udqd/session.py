@@ -5,16 +5,13 @@ and/or from the selection."""
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write_text
+from ._io import atomic_savez, atomic_write_text
 from .archive import GridArchive
-from .map_elites import MapElites, default_archive
+from .map_elites import MapElites, default_archive, task_spec
 from .tasks.base import TaskResult
 from .udhm import VARIANTS, Decision, penalized_objective, project
 
@@ -95,11 +92,11 @@ class DesignSession:
         return penalized_objective(objective, solutions, self.decisions, minimize=self.archive.minimize)
 
     def _transform(self, solutions, res: TaskResult) -> TaskResult:
+        """The penalised objective of the (valid) solutions about to be inserted."""
         raw = res.objective
-        obj, pen = raw.copy(), np.zeros(len(raw))
-        ok = np.flatnonzero(res.valid)
-        if len(ok) and any(d.penalizes for d in self.decisions):
-            obj[ok], pen[ok] = self._penalize(raw[ok], np.asarray(solutions)[ok])
+        obj, pen = raw, np.zeros(len(raw))
+        if len(raw) and any(d.penalizes for d in self.decisions):
+            obj, pen = self._penalize(raw, solutions)
         extras = dict(res.extras, raw_objective=raw, penalty=pen)
         return TaskResult(obj, res.measures, res.valid, extras)
 
@@ -202,48 +199,43 @@ class DesignSession:
     # -- saving ----------------------------------------------------------------
 
     def save(self, directory) -> Path:
-        """Write the whole session to a folder (plain ``.npz`` and JSON, no
-        pickle). The folder is written beside the target and swapped in, so
-        an interrupted save never leaves a half-written session."""
+        """Write the whole session to ``directory``: ``session.npz`` holds
+        everything (MapElites state with the RNG, archive, decisions and their
+        models as plain arrays; no pickle) and is replaced atomically, so an
+        interrupted save leaves the previous session intact;
+        ``session.json`` is a readable summary beside it."""
         directory = Path(directory)
-        directory.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=directory.parent, prefix=f".{directory.name}."))
-        try:
-            self.map_elites.save(tmp / "map_elites.npz")
-            for i, dec in enumerate(self.decisions):
-                np.savez_compressed(tmp / f"decision_{i:03d}.npz", **dec.to_arrays())
-            meta = {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
-                    "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
-                    "decisions": len(self.decisions), "task": type(self.task).__name__}
-            atomic_write_text(tmp / "session.json", json.dumps(meta, indent=2))
-            old = None
-            if directory.exists():
-                old = directory.with_name(f".{directory.name}.old-{os.getpid()}")
-                os.replace(directory, old)
-            os.replace(tmp, directory)
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+        arrays = {f"me__{k}": v for k, v in self.map_elites.state().items()}
+        for i, dec in enumerate(self.decisions):
+            arrays.update({f"decision{i:03d}__{k}": v for k, v in dec.to_arrays().items()})
+        meta = {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
+                "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
+                "decisions": len(self.decisions), "task": task_spec(self.task)}
+        arrays["meta"] = np.array(json.dumps(meta))
+        atomic_savez(directory / "session.npz", **arrays)
+        summary = dict(meta, elites=len(self.archive), generation=self.map_elites.generation,
+                       decision_table=self.decision_table().to_dict("records") if self.decisions else [])
+        atomic_write_text(directory / "session.json", json.dumps(summary, indent=2))
         return directory
 
     @classmethod
     def load(cls, directory, task) -> "DesignSession":
-        """Open a session saved with :meth:`save`; ``task`` must be the same task."""
-        directory = Path(directory)
-        meta_path = directory / "session.json"
-        if not meta_path.exists():
-            raise FileNotFoundError(f"no session at {directory} (missing session.json)")
-        meta = json.loads(meta_path.read_text())
+        """Open a session saved with :meth:`save`; ``task`` must be the task
+        it was saved with (checked)."""
+        path = Path(directory) / "session.npz"
+        if not path.exists():
+            raise FileNotFoundError(f"no session at {directory} (missing session.npz)")
+        with np.load(path, allow_pickle=False) as f:
+            arrays = {k: f[k] for k in f.files}
+        meta = json.loads(str(arrays.get("meta", "{}")))
         if meta.get("format") != _FORMAT:
-            raise ValueError(f"{meta_path} is not a udqd design session")
-        me = MapElites.load(directory / "map_elites.npz", task)
+            raise ValueError(f"{path} is not a udqd design session")
+        me = MapElites.from_state({k[4:]: v for k, v in arrays.items() if k.startswith("me__")}, task)
         s = cls(task, map_elites=me, seed=meta["seed"], penalty_weight=meta["penalty_weight"],
                 perplexity=meta["perplexity"])
         for i in range(meta["decisions"]):
-            with np.load(directory / f"decision_{i:03d}.npz", allow_pickle=False) as f:
-                s.decisions.append(Decision.from_arrays({k: f[k] for k in f.files}))
+            pre = f"decision{i:03d}__"
+            s.decisions.append(Decision.from_arrays({k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}))
         s.iteration = meta["iteration"]
         return s
 

@@ -31,6 +31,26 @@ class TaskResult:
     valid: np.ndarray
     extras: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        self.objective = np.asarray(self.objective, dtype=np.float64)
+        n = self.objective.shape[0] if self.objective.ndim == 1 else -1
+        if n < 0:
+            raise ValueError(f"objective must have shape (N,), got {self.objective.shape}")
+        self.measures = np.asarray(self.measures, dtype=np.float64)
+        if self.measures.ndim != 2 or self.measures.shape[0] != n:
+            raise ValueError(f"measures must have shape ({n}, M), got {self.measures.shape}")
+        valid = np.asarray(self.valid)
+        if valid.shape != (n,):
+            raise ValueError(f"valid must have shape ({n},), got {valid.shape}")
+        if valid.dtype != bool:
+            if not np.all(np.isin(valid, (0, 1))):
+                raise ValueError("valid must be boolean (or 0/1)")
+            valid = valid.astype(bool)
+        self.valid = valid
+        for k, v in self.extras.items():
+            if np.shape(v)[:1] != (n,):
+                raise ValueError(f"extra field {k!r} must have {n} rows, got shape {np.shape(v)}")
+
     def __getattr__(self, name):
         extras = self.__dict__.get("extras", {})
         if name in extras:
@@ -118,11 +138,15 @@ class FunctionTask(Task):
         else:
             obj, meas = out
             valid, extras = None, {}
-        n = len(x)
-        obj = np.asarray(obj, dtype=np.float64).reshape(n)
-        meas = np.asarray(meas, dtype=np.float64).reshape(n, self.measure_dim)
-        valid = np.ones(n, bool) if valid is None else np.asarray(valid, bool).reshape(n)
-        for k, v in extras.items():
-            if len(v) != n:
-                raise ValueError(f"extra field {k!r} has {len(v)} rows for {n} solutions")
+        n, m = len(x), self.measure_dim
+        obj = np.asarray(obj, dtype=np.float64)
+        meas = np.asarray(meas, dtype=np.float64)
+        if m == 1 and meas.shape == (n,):
+            meas = meas[:, None]
+        # Exact shapes: a reshape would silently scramble transposed measures.
+        if obj.shape != (n,):
+            raise ValueError(f"fn must return an objective of shape ({n},), got {obj.shape}")
+        if meas.shape != (n, m):
+            raise ValueError(f"fn must return measures of shape ({n}, {m}), got {meas.shape}")
+        valid = np.ones(n, bool) if valid is None else valid
         return TaskResult(obj, meas, valid, extras)

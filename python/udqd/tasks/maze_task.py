@@ -28,6 +28,18 @@ class MazeTask(Task):
         """Per-solution extras the archive keeps: ``{name: (shape, dtype)}``."""
         return {"exits": ((self.maze.n_rings,), np.int64), "escaped": ((), np.bool_)}
 
+    def spec(self) -> dict:
+        """What defines this task (saved with runs and checked on resume)."""
+        import hashlib
+
+        maze = hashlib.sha256(self.maze._core.to_json_str().encode()).hexdigest()[:16]
+        out = {"type": type(self).__name__, "maze": maze}
+        out.update({k: v for k, v in self._spec_fields().items()})
+        return out
+
+    def _spec_fields(self) -> dict:
+        return {}
+
     @staticmethod
     def _result(d: dict) -> TaskResult:
         return TaskResult(

@@ -7,6 +7,7 @@ import numpy as np
 from .. import _core
 from .._checks import float_array, positive
 from ..maze import Maze
+from ..presets import task_defaults
 from .base import TaskResult
 from .maze_task import MazeTask
 
@@ -56,8 +57,9 @@ class Neurocontrol(MazeTask):
     ``heading_deg`` ∈ {30, 90, 150, 210, 270, 330} (y down: 270° is up).
     """
 
-    #: The paper's penalty weight w_p for this task (Fig. 8).
-    default_penalty_weight = 200.0
+    #: The paper's settings (DESIGN §5): MapElites options and w_p (Fig. 8).
+    map_elites_defaults = task_defaults("control")["map_elites_defaults"]
+    default_penalty_weight = task_defaults("control")["default_penalty_weight"]
 
     def __init__(
         self,
@@ -78,8 +80,8 @@ class Neurocontrol(MazeTask):
         self.maze = self._maze(maze)
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)):
             raise TypeError(f"steps must be an integer, got {steps!r}")
-        if steps < 0:
-            raise ValueError(f"steps must be at least 0, got {steps}")
+        if not 0 <= steps <= 10**6:
+            raise ValueError(f"steps must be between 0 and 1e6, got {steps}")
         lasers = float_array(laser_angles_deg, "laser_angles_deg", ndim=1, width=3)
         self.heading_deg = _finite(heading_deg, "heading_deg")
         self.steps = int(steps)
@@ -106,6 +108,13 @@ class Neurocontrol(MazeTask):
         )
         bound = positive(bound, "bound")
         super().__init__(self._task.solution_dim, -bound, bound)
+
+    def _spec_fields(self) -> dict:
+        return {"heading_deg": self.heading_deg, "steps": self.steps, "start": list(self.start),
+                "beacon": list(self.beacon), "laser_angles_deg": list(self.laser_angles_deg),
+                "laser_range": self.laser_range, "gain": self.gain, "wheel_scale": self.wheel_scale,
+                "radius": self.radius, "wheel_distance": self.wheel_distance,
+                "bound": float(self.upper_bounds[0])}
 
     def evaluate(self, solutions) -> TaskResult:
         """Roll out an (N, 92) batch of genomes."""

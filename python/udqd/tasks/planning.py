@@ -6,6 +6,7 @@ import numpy as np
 
 from .. import _core
 from ..maze import Maze
+from ..presets import task_defaults
 from .base import TaskResult
 from .maze_task import MazeTask
 
@@ -21,8 +22,9 @@ class PathPlanning(MazeTask):
     measures are computed for invalid paths too; they are just never inserted.
     """
 
-    #: The paper's penalty weight w_p for this task (Fig. 8).
-    default_penalty_weight = 10.0
+    #: The paper's settings (DESIGN §5): MapElites options and w_p (Fig. 8).
+    map_elites_defaults = task_defaults("planning")["map_elites_defaults"]
+    default_penalty_weight = task_defaults("planning")["default_penalty_weight"]
 
     def __init__(self, maze: Maze | None = None, n_nodes: int = 7, bound: float = 200.0):
         self.maze = self._maze(maze)
@@ -31,6 +33,9 @@ class PathPlanning(MazeTask):
         self.n_nodes = int(n_nodes)
         self._task = _core.PathPlanning(self.maze._core, self.n_nodes)
         super().__init__(2 * self.n_nodes, -float(bound), float(bound))
+
+    def _spec_fields(self) -> dict:
+        return {"n_nodes": self.n_nodes, "bound": float(self.upper_bounds[0])}
 
     def evaluate(self, solutions) -> TaskResult:
         """Evaluate an (N, 2 * n_nodes) batch."""

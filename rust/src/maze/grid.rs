@@ -29,6 +29,10 @@ pub struct SegmentGrid {
     clear: Vec<f64>,
 }
 
+/// Most cells, and most per-cell segment copies, a grid may hold.
+const MAX_CELLS: f64 = (1 << 20) as f64;
+const MAX_COPIES: f64 = (1 << 23) as f64;
+
 impl SegmentGrid {
     pub fn new(segments: &[([f64; 2], [f64; 2])], cell: f64) -> SegmentGrid {
         let segs: Vec<Segment> = segments
@@ -48,8 +52,25 @@ impl SegmentGrid {
         // Pad so that points on the outline fall strictly inside the grid.
         lo -= Vector::splat(1.0);
         hi += Vector::splat(1.0);
-        let nx = (((hi.x - lo.x) / cell).ceil() as usize).max(1);
-        let ny = (((hi.y - lo.y) / cell).ceil() as usize).max(1);
+        // Grow the cell until the grid and its per-cell copies stay small:
+        // walls spread far apart (or long diagonal ones) must not allocate
+        // gigabytes. Coordinates are bounded by `Maze::new`, so this ends.
+        let mut cell = cell;
+        let (nx, ny) = loop {
+            let nx = (((hi.x - lo.x) / cell).ceil() as usize).max(1);
+            let ny = (((hi.y - lo.y) / cell).ceil() as usize).max(1);
+            let copies: f64 = segs
+                .iter()
+                .map(|s| {
+                    let e = (s.a - s.b).abs() / cell;
+                    (e.x.floor() + 2.0) * (e.y.floor() + 2.0)
+                })
+                .sum();
+            if (nx as f64) * (ny as f64) <= MAX_CELLS && copies <= MAX_COPIES {
+                break (nx, ny);
+            }
+            cell *= 2.0;
+        };
         let mut grid = SegmentGrid {
             segments: segs,
             lo,

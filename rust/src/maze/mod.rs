@@ -26,6 +26,11 @@ pub struct Maze {
     grid: SegmentGrid,
 }
 
+/// Largest coordinate or world size accepted (keeps the grid arithmetic sane).
+pub const MAX_COORD: f64 = 1e7;
+/// Most pixels `rasterize` makes.
+pub const MAX_PIXELS: f64 = 1e8;
+
 fn finite2(p: [f64; 2]) -> bool {
     p[0].is_finite() && p[1].is_finite()
 }
@@ -39,9 +44,9 @@ impl Maze {
         walls: Vec<Vec<[f64; 2]>>,
         rings: Vec<Ring>,
     ) -> Result<Maze> {
-        if !(finite2(size) && size[0] > 0.0 && size[1] > 0.0) {
+        if !(finite2(size) && size[0] > 0.0 && size[1] > 0.0 && size[0].max(size[1]) <= MAX_COORD) {
             return invalid(format!(
-                "maze size must be two finite positive numbers, got {size:?}"
+                "maze size must be two positive numbers up to {MAX_COORD:e}, got {size:?}"
             ));
         }
         if !finite2(start) {
@@ -56,6 +61,14 @@ impl Maze {
             }
             if let Some(p) = w.iter().find(|p| !finite2(**p)) {
                 return invalid(format!("wall {i} has a non-finite point {p:?}"));
+            }
+            if let Some(p) = w
+                .iter()
+                .find(|p| p[0].abs() > MAX_COORD || p[1].abs() > MAX_COORD)
+            {
+                return invalid(format!(
+                    "wall {i} has a point {p:?} beyond ±{MAX_COORD:e}; rescale the maze"
+                ));
             }
         }
         for (i, r) in rings.iter().enumerate() {
@@ -165,9 +178,22 @@ impl Maze {
     }
 
     /// Rasterise: `true` where a pixel centre lies inside a wall, rows = y.
-    pub fn rasterize(&self, resolution: f64) -> (usize, usize, Vec<bool>) {
-        let w = (self.size[0] / resolution).round().max(1.0) as usize;
-        let h = (self.size[1] / resolution).round().max(1.0) as usize;
+    pub fn rasterize(&self, resolution: f64) -> Result<(usize, usize, Vec<bool>)> {
+        if !(resolution.is_finite() && resolution > 0.0) {
+            return invalid(format!(
+                "resolution must be a positive number, got {resolution}"
+            ));
+        }
+        let (wf, hf) = (
+            (self.size[0] / resolution).round().max(1.0),
+            (self.size[1] / resolution).round().max(1.0),
+        );
+        if wf * hf > MAX_PIXELS {
+            return invalid(format!(
+                "resolution {resolution} gives {wf} x {hf} pixels, more than {MAX_PIXELS:e}"
+            ));
+        }
+        let (w, h) = (wf as usize, hf as usize);
         let mut img = vec![false; w * h];
         for i in 0..h {
             for j in 0..w {
@@ -175,7 +201,7 @@ impl Maze {
                 img[i * w + j] = self.inside_wall(p);
             }
         }
-        (h, w, img)
+        Ok((h, w, img))
     }
 }
 
@@ -218,6 +244,23 @@ mod tests {
         assert!(!m.disc_hits([25.0, 16.0], 3.5));
         assert!(m.inside_wall([25.0, 25.0]));
         assert!(!m.inside_wall([35.0, 25.0]));
+    }
+
+    #[test]
+    fn far_apart_walls_stay_small() {
+        // A long diagonal wall and a far corner: the grid grows its cells.
+        let walls = vec![vec![[0.0, 0.0], [9e6, 9e6]], vec![[-9e6, 5.0], [-9e6, 6.0]]];
+        let m = Maze::new([400.0, 400.0], [200.0, 100.0], walls, vec![]).unwrap();
+        assert!((m.raycast([100.0, 0.0], std::f64::consts::FRAC_PI_2, 1e3) - 100.0).abs() < 1e-6);
+        assert!(Maze::new(
+            [1.0, 1.0],
+            [0.0, 0.0],
+            vec![vec![[0.0, 0.0], [1e300, 1.0]]],
+            vec![]
+        )
+        .is_err());
+        assert!(m.rasterize(1e-6).is_err());
+        assert!(m.rasterize(0.0).is_err());
     }
 
     #[test]

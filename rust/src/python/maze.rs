@@ -212,7 +212,9 @@ impl PyMaze {
             ));
         }
         let maze = self.inner.clone();
-        let (h, w, img) = py.detach(move || maze.rasterize(resolution));
+        let (h, w, img) = py
+            .detach(move || maze.rasterize(resolution))
+            .map_err(to_py)?;
         array(py, img, &[h, w])
     }
 }
