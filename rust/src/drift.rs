@@ -24,6 +24,9 @@
 use rayon::prelude::*;
 
 use crate::error::invalid;
+/// e^(−u) for u ≥ 0: the hand-written one in [`crate::fastmath`].
+pub use crate::fastmath::exp_neg;
+use crate::fastmath::{exp_neg_with, madd};
 use crate::Result;
 
 /// Rows per block: one dgemm per block, blocks run in parallel.
@@ -367,65 +370,6 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
-/// a·b + c, fused when `FMA` (only used where the CPU has it).
-#[inline(always)]
-fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
-    if FMA {
-        a.mul_add(b, c)
-    } else {
-        a * b + c
-    }
-}
-
-/// e^(−u) for u ≥ 0, to about 1 ulp, branch-free so a loop over it
-/// vectorises (libm's `exp` is a call per element). Cody–Waite reduction
-/// u = n ln2 + r, |r| ≤ ln2/2, and a degree-13 Taylor polynomial for e^r
-/// (truncation < 5e-18). Arguments beyond 700 return e^(−700) ≈ 1e-304.
-#[inline(always)]
-fn exp_neg_impl<const FMA: bool>(u: f64) -> f64 {
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    // fdlibm's split of ln 2: the high part has 32 trailing zero bits, so
-    // n·LN2_HI is exact.
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
-    const C: [f64; 14] = [
-        1.0 / 6_227_020_800.0, // 1/13!
-        1.0 / 479_001_600.0,
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ];
-    let x = (-u).max(-700.0);
-    // Round x·log2(e) to the nearest integer n; n sits in the low mantissa
-    // bits of `t`.
-    let t = madd::<FMA>(x, LOG2E, SHIFT);
-    let nf = t - SHIFT;
-    let r = madd::<FMA>(-nf, LN2_LO, madd::<FMA>(-nf, LN2_HI, x));
-    let mut p = C[0];
-    for &c in &C[1..] {
-        p = madd::<FMA>(p, r, c);
-    }
-    // 2^n from the integer in t's low bits (n ∈ [−1010, 0]).
-    let n_bits = t.to_bits().wrapping_sub(SHIFT.to_bits());
-    let scale = f64::from_bits((n_bits.wrapping_add(1023)) << 52);
-    p * scale
-}
-
-/// e^(−u) for u ≥ 0 (see [`exp_neg_impl`]); the portable, unfused version.
-pub fn exp_neg(u: f64) -> f64 {
-    exp_neg_impl::<false>(u)
-}
-
 /// Matérn 3/2 kernels of one batch row against every training row, both
 /// coordinates: `k_c[j] = (1 + u)e^(−u)`, u = s_c ‖x − x_j‖, from the cross
 /// products `g` and squared norms.
@@ -443,8 +387,8 @@ fn kernel_row_impl<const FMA: bool>(
         let r = r2.sqrt();
         let u0 = r * s[0];
         let u1 = r * s[1];
-        let e0 = exp_neg_impl::<FMA>(u0);
-        let e1 = exp_neg_impl::<FMA>(u1);
+        let e0 = exp_neg_with::<FMA>(u0);
+        let e1 = exp_neg_with::<FMA>(u1);
         *k0j = madd::<FMA>(u0, e0, e0);
         *k1j = madd::<FMA>(u1, e1, e1);
     }
@@ -552,32 +496,6 @@ mod tests {
         let gp =
             ProjectionGp::new(&x, n, alpha.clone(), [0.5, -1.0], [30.0, 20.0], [1.7, 2.3]).unwrap();
         (x, alpha, gp)
-    }
-
-    #[test]
-    fn exp_neg_matches_std() {
-        let mut worst: f64 = 0.0;
-        for i in 0..200_000 {
-            let u = i as f64 * 3.5e-3;
-            let e = (-u).exp();
-            let got = exp_neg(u);
-            worst = worst.max(((got - e) / e).abs());
-        }
-        assert!(worst < 4e-16, "worst relative error {worst}");
-        assert_eq!(exp_neg(0.0), 1.0);
-        // The fused variant (only run where the CPU has FMA).
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("fma") {
-            let mut worst: f64 = 0.0;
-            for i in 0..200_000 {
-                let u = i as f64 * 3.5e-3;
-                let e = (-u).exp();
-                worst = worst.max(((exp_neg_impl::<true>(u) - e) / e).abs());
-            }
-            assert!(worst < 4e-16, "worst relative error (fma) {worst}");
-        }
-        assert!(exp_neg(1e6) < 1e-300);
-        assert!(exp_neg(f64::INFINITY) < 1e-300);
     }
 
     #[test]

@@ -5,6 +5,7 @@
 pub mod archive;
 pub mod drift;
 pub mod error;
+pub mod fastmath;
 pub mod maze;
 pub mod mutation;
 pub mod parallel;

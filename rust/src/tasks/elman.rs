@@ -17,6 +17,9 @@
 //! `y = act(W_ho·h + b_o)`. The context starts at 0. Everything lives in fixed
 //! arrays: a step allocates nothing.
 
+/// The activation's `tanh`: the hand-written one in [`crate::fastmath`].
+pub use crate::fastmath::tanh;
+
 /// Number of sensor inputs (3 lasers, 4 beacon slices).
 pub const N_IN: usize = 7;
 /// Hidden (and context) neurons.
@@ -136,89 +139,12 @@ fn tanh_lanes<const N: usize>(a: [f64; N]) -> [f64; N] {
     out
 }
 
-/// `tanh`, inlined and in plain IEEE arithmetic: within a few ulp of the
-/// libm one, several times faster in the rollout (libm's `tanh` + `expm1`
-/// calls were a quarter of a robot step), and the same bits on every
-/// platform. `m / (m + 2)` with `m = e^{2|x|} − 1` from an inlined,
-/// branch-free `expm1`; |x| is capped at 19.1, where tanh rounds to 1.
-/// NaN gives NaN.
-#[inline(always)]
-pub fn tanh(x: f64) -> f64 {
-    let m = expm1_small(2.0 * x.abs().min(19.1));
-    let t = (m / (m + 2.0)).copysign(x);
-    if x.is_nan() {
-        x
-    } else {
-        t
-    }
-}
-
-/// `e^y − 1` for 0 <= y <= 40: y = k·ln2 + r with |r| <= ln2/2 (k rounded
-/// with the 1.5·2^52 trick, no float-int conversion), `e^r − 1` by its
-/// Taylor polynomial to r^13 (truncation < 4e-18 relative), then
-/// `2^k (e^r − 1) + (2^k − 1)`: for k = 0 that is exactly the polynomial, for
-/// k > 0 both terms are positive (no cancellation).
-#[inline(always)]
-fn expm1_small(y: f64) -> f64 {
-    const LN2_HI: f64 = 0.693_147_180_369_123_8; // ln 2 to 32 bits (fdlibm)
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10; // ln 2 - LN2_HI
-    const MAGIC: f64 = 6755399441055744.0; // 1.5 * 2^52
-    let kr = y * std::f64::consts::LOG2_E + MAGIC;
-    let kf = kr - MAGIC; // round(y / ln2), exact for the small k here
-    let r = (y - kf * LN2_HI) - kf * LN2_LO;
-    // 2^k from the low bits of kr (k = kr's mantissa minus 1.5 * 2^52).
-    let k = kr.to_bits().wrapping_sub(MAGIC.to_bits());
-    let s = f64::from_bits(k.wrapping_add(1023) << 52);
-    let mut p = 1.0 / 6227020800.0; // 1/13!
-    for c in [
-        1.0 / 479001600.0,
-        1.0 / 39916800.0,
-        1.0 / 3628800.0,
-        1.0 / 362880.0,
-        1.0 / 40320.0,
-        1.0 / 5040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-    ] {
-        p = p * r + c;
-    }
-    let q = p * r; // e^r - 1
-    s * q + (s - 1.0)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn t(a: f64) -> f64 {
         tanh(5.0 * a)
-    }
-
-    #[test]
-    fn tanh_matches_libm() {
-        let mut worst: f64 = 0.0;
-        let mut x = -25.0;
-        while x < 25.0 {
-            for y in [x, x * 1e-3, x * 1e-9] {
-                let (a, b) = (tanh(y), y.tanh());
-                if b != 0.0 {
-                    worst = worst.max(((a - b) / b).abs());
-                } else {
-                    assert_eq!(a, 0.0);
-                }
-            }
-            x += 0.000_37;
-        }
-        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:e}");
-        assert_eq!(tanh(0.0), 0.0);
-        assert_eq!(tanh(1e300), 1.0);
-        assert_eq!(tanh(-f64::INFINITY), -1.0);
-        assert!(tanh(f64::NAN).is_nan());
-        assert_eq!(tanh(-19.2), -1.0);
     }
 
     #[test]

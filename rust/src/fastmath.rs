@@ -1,0 +1,211 @@
+//! Hand-written `exp`, `expm1` and `tanh` for the two hot loops that need
+//! them: the Matérn kernels of a drift batch ([`crate::drift`], e^(−u)) and
+//! the robot's activation tanh(5·a) ([`crate::tasks::elman`]).
+//!
+//! Why not libm: its `exp` / `expm1` / `tanh` are a call per element, which
+//! blocks vectorisation of the loops around them; they were most of a drift
+//! batch and a quarter of a robot step. Everything here is `#[inline(always)]`
+//! and branch-free, so those loops vectorise, and accurate to a few ulp.
+//!
+//! All three share one core: a Cody–Waite range reduction
+//! x = n·ln2 + r, |r| ≤ ln2/2 (n rounded with the 1.5·2^52 trick, no
+//! float-int conversion; fdlibm's two-part ln 2), and the degree-13 Taylor
+//! polynomial of e^r − 1 (truncation < 5e-18 relative). The `FMA` const
+//! generic fuses the multiply-adds; callers only set it inside a
+//! `#[target_feature(enable = "fma")]` function. The plain functions
+//! ([`exp_neg`], [`expm1`], [`tanh`]) are unfused: the same bits on every
+//! platform.
+
+/// a·b + c, fused when `FMA` (only used where the CPU has it).
+#[inline(always)]
+pub(crate) fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// Cody–Waite reduction: `(r, 2^n)` with x = n·ln2 + r, |r| ≤ ln2/2. Needs
+/// n ∈ [−1022, 1023] (x in about [−708, 709]); callers clamp or bound x.
+#[inline(always)]
+fn reduce<const FMA: bool>(x: f64) -> (f64, f64) {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    // fdlibm's split of ln 2: the high part has 32 trailing zero bits, so
+    // n·LN2_HI is exact.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+                                                // Round x·log2(e) to the nearest integer n; n sits in the low mantissa
+                                                // bits of `t`.
+    let t = madd::<FMA>(x, LOG2E, SHIFT);
+    let nf = t - SHIFT;
+    let r = madd::<FMA>(-nf, LN2_LO, madd::<FMA>(-nf, LN2_HI, x));
+    // 2^n from the integer in t's low bits.
+    let n_bits = t.to_bits().wrapping_sub(SHIFT.to_bits());
+    let scale = f64::from_bits(n_bits.wrapping_add(1023) << 52);
+    (r, scale)
+}
+
+/// P(r) = Σ_{k=0}^{12} r^k / (k+1)!, so that e^r − 1 ≈ r·P(r) (Horner).
+#[inline(always)]
+fn expm1_poly<const FMA: bool>(r: f64) -> f64 {
+    const C: [f64; 13] = [
+        1.0 / 6_227_020_800.0, // 1/13!
+        1.0 / 479_001_600.0,
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+    ];
+    let mut p = C[0];
+    for &c in &C[1..] {
+        p = madd::<FMA>(p, r, c);
+    }
+    p
+}
+
+/// e^(−u) for u ≥ 0, to about 1 ulp; fused when `FMA` (see [`exp_neg`]).
+#[inline(always)]
+pub fn exp_neg_with<const FMA: bool>(u: f64) -> f64 {
+    let (r, scale) = reduce::<FMA>((-u).max(-700.0));
+    madd::<FMA>(expm1_poly::<FMA>(r), r, 1.0) * scale
+}
+
+/// e^(−u) for u ≥ 0, to about 1 ulp, inlined and branch-free: hand-written
+/// because libm's `exp` is a call per element, which kept the drift kernels
+/// (most of a drift batch) from vectorising. Arguments beyond 700 return
+/// e^(−700) ≈ 1e-304; +∞ too.
+#[inline(always)]
+pub fn exp_neg(u: f64) -> f64 {
+    exp_neg_with::<false>(u)
+}
+
+/// e^y − 1 for 0 ≤ y ≤ 700; fused when `FMA` (see [`expm1`]).
+#[inline(always)]
+pub fn expm1_with<const FMA: bool>(y: f64) -> f64 {
+    let (r, s) = reduce::<FMA>(y);
+    let q = expm1_poly::<FMA>(r) * r; // e^r − 1
+                                      // 2^n (e^r − 1) + (2^n − 1): for n = 0 exactly the polynomial, for n > 0
+                                      // both terms are positive (no cancellation).
+    madd::<FMA>(s, q, s - 1.0)
+}
+
+/// e^y − 1 for 0 ≤ y ≤ 700 (what [`tanh`] needs), to a few ulp, inlined and
+/// branch-free: hand-written because libm's `expm1` is a call per element
+/// (with `tanh`, a quarter of a robot step). Negative y is not covered (it
+/// loses relative accuracy below −ln2/2).
+#[inline(always)]
+pub fn expm1(y: f64) -> f64 {
+    expm1_with::<false>(y)
+}
+
+/// tanh(x); fused when `FMA` (see [`tanh`]).
+#[inline(always)]
+pub fn tanh_with<const FMA: bool>(x: f64) -> f64 {
+    let m = expm1_with::<FMA>(2.0 * x.abs().min(19.1));
+    let t = (m / (m + 2.0)).copysign(x);
+    if x.is_nan() {
+        x
+    } else {
+        t
+    }
+}
+
+/// `tanh`, inlined and in plain IEEE arithmetic: within 4 ulp of the libm
+/// one and the same bits on every platform. Hand-written because libm's
+/// `tanh` + `expm1` calls were a quarter of a robot step (the Elman network's
+/// activation) and kept its lanes from vectorising. `m / (m + 2)` with
+/// `m = e^{2|x|} − 1` from [`expm1`]; |x| is capped at 19.1, where tanh
+/// rounds to 1. NaN gives NaN.
+#[inline(always)]
+pub fn tanh(x: f64) -> f64 {
+    tanh_with::<false>(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Whether the fused variants can be checked here (they run anywhere,
+    /// but through a slow software fma without the instruction).
+    fn has_fma() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::arch::is_x86_feature_detected!("fma")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
+    fn worst_rel(f: impl Fn(f64) -> f64, want: impl Fn(f64) -> f64, xs: &[f64]) -> f64 {
+        let mut worst: f64 = 0.0;
+        for &x in xs {
+            let (a, b) = (f(x), want(x));
+            if b != 0.0 {
+                worst = worst.max(((a - b) / b).abs());
+            } else {
+                assert_eq!(a, 0.0, "at {x}");
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn exp_neg_matches_std() {
+        let us: Vec<f64> = (0..200_000).map(|i| i as f64 * 3.5e-3).collect();
+        let worst = worst_rel(exp_neg, |u| (-u).exp(), &us);
+        assert!(worst < 4e-16, "worst relative error {worst}");
+        if has_fma() {
+            let worst = worst_rel(exp_neg_with::<true>, |u| (-u).exp(), &us);
+            assert!(worst < 4e-16, "worst relative error (fma) {worst}");
+        }
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert!(exp_neg(1e6) < 1e-300);
+        assert!(exp_neg(f64::INFINITY) < 1e-300);
+    }
+
+    #[test]
+    fn expm1_matches_std() {
+        let mut ys: Vec<f64> = (0..200_000).map(|i| i as f64 * 2e-4).collect();
+        ys.extend((1..20_000).map(|i| i as f64 * 1e-9));
+        ys.extend((0..7_000).map(|i| i as f64 * 0.1));
+        let worst = worst_rel(expm1, f64::exp_m1, &ys);
+        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:e}");
+        if has_fma() {
+            let worst = worst_rel(expm1_with::<true>, f64::exp_m1, &ys);
+            assert!(worst < 4.0 * f64::EPSILON, "worst (fma) {worst:e}");
+        }
+        assert_eq!(expm1(0.0), 0.0);
+    }
+
+    #[test]
+    fn tanh_matches_libm() {
+        let mut xs = Vec::new();
+        let mut x = -25.0;
+        while x < 25.0 {
+            xs.extend([x, x * 1e-3, x * 1e-9]);
+            x += 0.000_37;
+        }
+        let worst = worst_rel(tanh, f64::tanh, &xs);
+        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:e}");
+        if has_fma() {
+            let worst = worst_rel(tanh_with::<true>, f64::tanh, &xs);
+            assert!(worst < 4.0 * f64::EPSILON, "worst (fma) {worst:e}");
+        }
+        assert_eq!(tanh(0.0), 0.0);
+        assert_eq!(tanh(1e300), 1.0);
+        assert_eq!(tanh(-f64::INFINITY), -1.0);
+        assert!(tanh(f64::NAN).is_nan());
+        assert_eq!(tanh(-19.2), -1.0);
+    }
+}
