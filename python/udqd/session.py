@@ -169,14 +169,26 @@ class DesignSession:
         w = self.penalty_weight if penalty_weight is None else float(penalty_weight)
         dec = Decision.fit(d["solution"], mask, variant=variant, penalty_weight=w, coords=coords,
                            seed=self.seed + self.iteration, iteration=self.iteration)
-        self.decisions.append(dec)
-        if variant in ("seeding", "combined"):
+        return self.apply(dec)
+
+    def apply(self, decision: Decision) -> Decision:
+        """Act on a decision made on the current archive (its ``genomes`` are
+        the archive's elites in ``archive.data()`` order): record it, seed the
+        archive with its selection (``"seeding"``, ``"combined"``) and
+        re-score. :meth:`select` fits the decision and calls this; experiments
+        use it to try several variants with one fitted model."""
+        d = self.archive.data("dict")
+        if decision.genomes.shape != d["solution"].shape or not np.array_equal(decision.genomes, d["solution"]):
+            raise ValueError("the decision was made on another archive (its genomes differ from the elites)")
+        self.decisions.append(decision)
+        if decision.variant in ("seeding", "combined"):
+            mask = decision.selected
             keep = {k: v[mask] for k, v in d.items() if k not in ("index",)}
             self.archive.clear()
             extras = {k: keep[k] for k in self.archive.extra_fields}
             self.archive.add(keep["solution"], keep["objective"], keep["measures"], **extras)
         self._rescore()
-        return dec
+        return decision
 
     def retract(self, decision: Decision):
         """Take a decision back: its penalty term goes and the archive is
