@@ -106,11 +106,8 @@ class DesignSession:
         d = a.data("dict")
         if not len(d["index"]):
             return
-        obj, pen = self._penalize(d["raw_objective"], d["solution"])
-        extras = {k: d[k] for k in a.extra_fields}
-        extras["penalty"] = pen
-        a.clear()
-        a.add(d["solution"], obj, d["measures"], **extras)
+        d["objective"], d["penalty"] = self._penalize(d["raw_objective"], d["solution"])
+        a.replace_contents(d)
         self._map_cache = None
 
     # -- the loop --------------------------------------------------------------
@@ -182,11 +179,7 @@ class DesignSession:
             raise ValueError("the decision was made on another archive (its genomes differ from the elites)")
         self.decisions.append(decision)
         if decision.variant in ("seeding", "combined"):
-            mask = decision.selected
-            keep = {k: v[mask] for k, v in d.items() if k not in ("index",)}
-            self.archive.clear()
-            extras = {k: keep[k] for k in self.archive.extra_fields}
-            self.archive.add(keep["solution"], keep["objective"], keep["measures"], **extras)
+            self.archive.replace_contents({k: v[decision.selected] for k, v in d.items()})
         self._rescore()
         return decision
 
