@@ -159,7 +159,7 @@ def test_cli_select_and_loop(tmp_path, capsys):
     m = json.loads((out / "metrics.json").read_text())
     assert m["exit"] == 2 and m["variant"] == "combined" and m["penalty_weight"] == 10.0
     assert set(m["before"]) == set(m["after"]) >= {"correct", "incorrect", "drift"}
-    for name in ["selection.png", "drift_map.png", "after_archive.csv", "after_paths.png"]:
+    for name in ["selection.png", "drift_map.png", "after_archive_drift.png", "after_archive.csv", "after_paths.png"]:
         assert (out / name).exists(), name
     back = udqd.DesignSession.load(out / "session", udqd.tasks.PathPlanning())
     assert back.decisions[0].variant == "combined"

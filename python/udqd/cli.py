@@ -142,6 +142,10 @@ def select_and_continue(session, exit, variant, generations, penalty_weight, out
                         title="after: similarity map (T̂) coloured by drift")
     written.append(atomic_savefig(fig, out / "drift_map.png", dpi=120, bbox_inches="tight"))
     plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    plot.archive(session.archive, dec.drift(sol), ax=ax, title="after: drift per niche")
+    written.append(atomic_savefig(fig, out / "after_archive_drift.png", dpi=120, bbox_inches="tight"))
+    plt.close(fig)
     metrics = {"exit": exit, "variant": variant, "penalty_weight": dec.penalty_weight,
                "generations_after": generations, "before": before, "after": after}
     # NaN (no drift without a model) is not JSON: write null.
