@@ -25,6 +25,18 @@ pub fn evaluation_dict<'py>(py: Python<'py>, ev: Evaluation) -> PyResult<Bound<'
     Ok(d)
 }
 
+/// Copy a solution batch, evaluate it with the GIL released, return the dict.
+fn evaluate_batch<'py>(
+    py: Python<'py>,
+    solutions: &PyReadonlyArray2<'_, f64>,
+    dim: usize,
+    evaluate: impl FnOnce(&[f64]) -> crate::Result<Evaluation> + Send,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (_, g) = rows(solutions, dim, "solutions")?;
+    let ev = py.detach(move || evaluate(&g)).map_err(to_py)?;
+    evaluation_dict(py, ev)
+}
+
 #[pyclass(name = "PathPlanning", module = "udqd._core", frozen)]
 pub struct PyPathPlanning {
     inner: Arc<PathPlanning>,
@@ -49,10 +61,10 @@ impl PyPathPlanning {
         py: Python<'py>,
         solutions: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (_, g) = rows(&solutions, self.inner.solution_dim(), "solutions")?;
         let task = self.inner.clone();
-        let ev = py.detach(move || task.evaluate(&g)).map_err(to_py)?;
-        evaluation_dict(py, ev)
+        evaluate_batch(py, &solutions, task.solution_dim(), move |g| {
+            task.evaluate(g)
+        })
     }
 
     fn paths<'py>(
@@ -129,10 +141,10 @@ impl PyNeurocontrol {
         py: Python<'py>,
         solutions: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (_, g) = rows(&solutions, self.inner.solution_dim(), "solutions")?;
         let task = self.inner.clone();
-        let ev = py.detach(move || task.evaluate(&g)).map_err(to_py)?;
-        evaluation_dict(py, ev)
+        evaluate_batch(py, &solutions, task.solution_dim(), move |g| {
+            task.evaluate(g)
+        })
     }
 
     fn trajectories<'py>(
