@@ -204,13 +204,9 @@ impl SegmentGrid {
                 (tx, ty) = (edge(0, i), edge(1, j));
                 continue;
             }
-            for seg in self.cell_items(i, j) {
-                if let Some(t) = ray_segment(origin, dir, seg, max_range) {
-                    if ANY {
-                        return t;
-                    }
-                    best = best.min(t);
-                }
+            best = best.min(cell_hit(origin, dir, self.cell_items(i, j), max_range));
+            if ANY && best.is_finite() {
+                return best;
             }
             let t_exit = tx.min(ty);
             if best <= t_exit || t_exit > t1 {
@@ -325,6 +321,40 @@ fn cross(a: Vector, b: Vector) -> f64 {
     a.x * b.y - a.y * b.x
 }
 
+/// Ray parameter t = (w×e)/den of a non-parallel crossing when it lies in
+/// [0, max_range] and within the segment (u = (w×d)/den in [0, 1]), else
+/// infinity; one reciprocal and a select, no data-dependent branch.
+#[inline(always)]
+fn crossing(den: f64, we: f64, wd: f64, max_range: f64) -> f64 {
+    let inv = 1.0 / den;
+    let (t, u) = (we * inv, wd * inv);
+    let ok = t >= 0.0 && t <= max_range && u >= 0.0 && u <= 1.0;
+    if ok {
+        t
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Nearest hit among a cell's segments. The common, non-parallel case is
+/// written without data-dependent branches (a select per segment) so the
+/// loop pipelines; near-parallel segments take [`ray_segment`].
+#[inline(always)]
+fn cell_hit(origin: Vector, dir: Vector, segs: &[Segment], max_range: f64) -> f64 {
+    let mut best = f64::INFINITY;
+    for s in segs {
+        let e = s.b - s.a;
+        let w = s.a - origin;
+        let den = cross(dir, e);
+        if den.abs() > 1e-12 * (e.x.abs() + e.y.abs()) {
+            best = best.min(crossing(den, cross(w, e), cross(w, dir), max_range));
+        } else if let Some(t) = ray_segment(origin, dir, s, max_range) {
+            best = best.min(t);
+        }
+    }
+    best
+}
+
 /// First `t` in [0, max_range] with `origin + t·dir` on the segment (`dir` a
 /// unit vector), as parry's solid `cast_local_ray`: 0 when the origin lies on
 /// the segment, the nearer end point's distance for a collinear segment ahead.
@@ -337,13 +367,8 @@ fn ray_segment(origin: Vector, dir: Vector, s: &Segment, max_range: f64) -> Opti
     let wd = cross(w, dir);
     let scale = e.x.abs() + e.y.abs();
     if den.abs() > 1e-12 * scale {
-        // t·den = w×e and u·den = w×d; test the ranges without dividing.
-        let (t, u) = if den > 0.0 { (we, wd) } else { (-we, -wd) };
-        let dd = den.abs();
-        if t >= 0.0 && u >= 0.0 && u <= dd && t <= max_range * dd {
-            return Some((we / den).max(0.0));
-        }
-        return None;
+        let t = crossing(den, we, wd, max_range);
+        return t.is_finite().then_some(t);
     }
     // Parallel: a hit only when collinear.
     if wd.abs() > 1e-12 * (w.x.abs() + w.y.abs()).max(1.0) {
