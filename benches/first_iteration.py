@@ -23,7 +23,7 @@ from udqd import presets
 
 def once(name: str, seed: int):
     task = presets.make_task(name)
-    me = udqd.MapElites(task, seed=seed, **presets.map_elites_options(name))
+    me = udqd.MapElites(task, seed=seed)  # the task's paper settings
     gens = presets.PAPER[name]["generations"]
     t0 = time.perf_counter()
     me.run(gens, progress=False)

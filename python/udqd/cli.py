@@ -79,7 +79,7 @@ def _illuminate(args) -> int:
     from .map_elites import MapElites
 
     name = presets.check_name(args.task)
-    opts = presets.map_elites_options(name)
+    opts = {}  # unset options: the task's paper settings
     if args.batch_size is not None:
         opts["batch_size"] = args.batch_size
     if args.mutation_rate is not None:
@@ -92,7 +92,9 @@ def _illuminate(args) -> int:
     me.run(generations, progress=not args.quiet)
     run = me.save(out / "run.npz")
     atomic_write_text(out / "run.json", json.dumps({"task": name, "seed": args.seed, "generations": generations,
-                                                   "heading_deg": getattr(args, "heading", None), **opts}, indent=2))
+                                                   "heading_deg": getattr(args, "heading", None),
+                                                   "batch_size": me.batch_size, "mutation_rate": me.mutation_rate,
+                                                   "init": me.init, "n_init": me.n_init}, indent=2))
     written = [run, out / "run.json"] + write_archive_outputs(task, me.archive, out, "", f"{name}, {generations} generations")
     st = me.archive.stats
     print(f"archive: {st.num_elites} elites ({st.coverage:.1%} of {me.archive.cells} cells), "
@@ -176,7 +178,7 @@ def _select(args) -> int:
     me = MapElites.load(run / "run.npz", task)
     session = DesignSession.from_map_elites(me)
     gens = args.generations if args.generations is not None else presets.PAPER[name]["generations_after"]
-    w = args.penalty_weight if args.penalty_weight is not None else presets.PAPER[name]["penalty_weight"]
+    w = args.penalty_weight if args.penalty_weight is not None else session.penalty_weight
     out = Path(args.out) if args.out else run / f"select-exit{args.exit}-{args.variant}"
     select_and_continue(session, args.exit, args.variant, gens, w, out, progress=not args.quiet)
     return 0
@@ -189,7 +191,7 @@ def _loop(args) -> int:
     name = presets.check_name(args.task)
     p = presets.PAPER[name]
     task = presets.make_task(name, **({"heading_deg": args.heading} if name == "control" else {}))
-    session = DesignSession(task, seed=args.seed, penalty_weight=p["penalty_weight"], **presets.map_elites_options(name))
+    session = DesignSession(task, seed=args.seed)  # the task's paper settings and w_p
     gens = args.generations if args.generations is not None else p["generations"]
     after = args.generations_after if args.generations_after is not None else p["generations_after"]
     out = Path(args.out)
@@ -197,7 +199,7 @@ def _loop(args) -> int:
     session.illuminate(gens, progress=not args.quiet)
     for path in write_archive_outputs(task, session.archive, out, "before_", f"{name}, first iteration"):
         print(f"wrote {path}")
-    select_and_continue(session, args.exit, args.variant, after, p["penalty_weight"], out, progress=not args.quiet)
+    select_and_continue(session, args.exit, args.variant, after, session.penalty_weight, out, progress=not args.quiet)
     return 0
 
 

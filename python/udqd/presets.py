@@ -30,12 +30,6 @@ def make_task(name: str, **kwargs):
     return tasks.Neurocontrol(**kwargs)
 
 
-def map_elites_options(name: str) -> dict:
-    """The :class:`~udqd.MapElites` keyword arguments of the paper for a task."""
-    p = PAPER[check_name(name)]
-    return {k: p[k] for k in ("init", "n_init", "batch_size", "mutation_rate")}
-
-
 def task_defaults(name: str) -> dict:
     """What the task classes take as their defaults from :data:`PAPER`."""
     p = PAPER[check_name(name)]

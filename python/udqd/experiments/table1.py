@@ -76,7 +76,7 @@ def run_table1(task: str = "planning", *, replicates=6, exits=(1, 2, 3), variant
         if not any(t[0] == r for t in todo):
             continue
         t = _task(name, r)
-        first = MapElites(t, seed=seed + r, **presets.map_elites_options(name))
+        first = MapElites(t, seed=seed + r)  # the task's paper settings
         first.run(gens, progress=False)
         state = first.state()
         for e in exits:
