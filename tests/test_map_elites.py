@@ -44,13 +44,26 @@ def test_checkpoint_resume_equals_uninterrupted(tmp_path):
     assert resumed.evaluations == full.evaluations
 
 
-def test_run_checkpoints_periodically(tmp_path):
+def test_run_checkpoints_periodically(tmp_path, monkeypatch):
     task = udqd.tasks.PathPlanning()
     me = udqd.MapElites(task, seed=0, n_init=100)
-    me.run(30, progress=False, checkpoint=tmp_path / "ck.npz", checkpoint_every=10)
+    saved = []
+    orig = udqd.MapElites.save
+
+    def spy(self, path):
+        saved.append(self.generation)
+        return orig(self, path)
+
+    monkeypatch.setattr(udqd.MapElites, "save", spy)
+    me.run(25, progress=False, checkpoint=tmp_path / "ck.npz", checkpoint_every=10)
+    # Every 10 generations, and once more at the end.
+    assert saved == [10, 20, 25]
     back = udqd.MapElites.load(tmp_path / "ck.npz", task)
-    assert back.generation == 30
+    assert back.generation == 25
     _same_archive(back.archive, me.archive)
+    saved.clear()
+    me.run(5, progress=False)  # no checkpoint path: no saves
+    assert saved == []
 
 
 def test_independent_of_thread_count():
@@ -68,16 +81,64 @@ def test_independent_of_thread_count():
 
 
 def test_function_task_maximise_and_sobol_init():
+    from scipy.stats import qmc
+
+    seen = []
+
     def sphere(x):
+        seen.append(x.copy())
         return -np.sum(x**2, axis=1), (x[:, :2] + 1) / 2
 
     task = FunctionTask(sphere, 4, -1.0, 1.0, minimize=False)
     me = udqd.MapElites(task, udqd.GridArchive(4, (10, 10), minimize=False), init="sobol", n_init=64,
                         mutation_rate=0.1, seed=0)
+    me.initialize()
+    # The initial genomes are scipy's scrambled Sobol points, seeded from the
+    # run's generator, scaled to [-init_range, init_range] = [-0.3, 0.3].
+    assert len(seen) == 1
+    want = qmc.Sobol(4, scramble=True, seed=np.random.default_rng(0)).random(64) * 0.6 - 0.3
+    np.testing.assert_allclose(seen[0], want, rtol=0, atol=1e-15)
+    # A property of the points themselves: 2^6 Sobol points put one point in
+    # each of 64 equal bins of every coordinate.
+    for j in range(4):
+        bins = np.floor((seen[0][:, j] + 0.3) / 0.6 * 64).astype(int)
+        assert sorted(bins) == list(range(64)), j
     me.run(200, progress=False)
     st = me.archive.stats
     assert st.num_elites > 60
     assert st.obj_max <= 0 and st.obj_max > -0.05
+
+
+def test_mutation_spread_and_uniform_parents():
+    """Children are parent + N(0, (mutation_rate * (hi - lo))^2) per gene, and
+    parents are drawn uniformly from the elites."""
+    from scipy import stats
+
+    lo, hi = np.array([-1.0, 0.0, -10.0]), np.array([1.0, 5.0, 10.0])
+    span = hi - lo
+
+    def fn(x):
+        return x[:, 0], (x[:, :2] - lo[:2]) / span[:2]
+
+    task = FunctionTask(fn, 3, lo, hi, minimize=True)
+    # k elites in k different cells, far apart (>= 20 sigma) and far from the
+    # bounds, so a child's nearest elite is its parent and nothing is clipped.
+    k = 5
+    t = (np.arange(k) + 1) / (k + 1)
+    elites = lo + span * np.column_stack([t, t[::-1], np.full(k, 0.5)])
+    me = udqd.MapElites(task, udqd.GridArchive(3, (10, 10)), init=elites, batch_size=20_000,
+                        mutation_rate=0.01, seed=4)
+    x = me.ask()
+    assert x.shape == (20_000, 3)
+    assert len(me.archive) == k
+    dist = np.linalg.norm(((x[:, None, :] - elites[None]) / span), axis=2)
+    parent = dist.argmin(1)
+    assert np.all(np.sort(dist, 1)[:, 1] > 10 * 0.01)  # unambiguous parents
+    delta = x - elites[parent]
+    np.testing.assert_allclose(delta.std(axis=0), 0.01 * span, rtol=0.03)
+    assert np.all(np.abs(delta.mean(axis=0)) < 4 * 0.01 * span / np.sqrt(len(x)))
+    counts = np.bincount(parent, minlength=k)
+    assert stats.chisquare(counts).pvalue > 1e-3, counts
 
 
 def test_callback_can_stop_and_ask_tell():

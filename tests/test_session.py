@@ -38,13 +38,31 @@ def test_no_decision_means_no_penalty(first_iteration):
     assert s.iteration == 1 and len(d["index"]) > 200
 
 
-def test_similarity_map(first_iteration):
+def test_similarity_map(first_iteration, monkeypatch):
+    import udqd.session
+
     s = _fresh(first_iteration)
+    calls = []
+    real = udqd.session.project
+
+    def counting(x, **kw):
+        calls.append(len(x))
+        return real(x, **kw)
+
+    monkeypatch.setattr(udqd.session, "project", counting)
     df = s.similarity_map()
     assert len(df) == len(s.archive)
     assert {"tsne_0", "tsne_1", "objective", "exits_0"} <= set(df.columns)
-    # Cached: the same coordinates again without recomputing.
-    np.testing.assert_array_equal(df["tsne_0"], s.similarity_map()["tsne_0"])
+    # Rows in archive.data() order, the coordinates a t-SNE of the elites.
+    np.testing.assert_array_equal(df["index"], s.archive.data("dict")["index"])
+    # Cached: a second call projects nothing and gives the same map.
+    again = s.similarity_map()
+    assert calls == [len(s.archive)]
+    np.testing.assert_array_equal(df[["tsne_0", "tsne_1"]], again[["tsne_0", "tsne_1"]])
+    # A changed archive is projected again.
+    s.illuminate(5, progress=False)
+    s.similarity_map()
+    assert calls == [len(df), len(s.archive)]
 
 
 def test_seeding_leaves_exactly_the_selection(first_iteration):
@@ -148,6 +166,27 @@ def test_metrics_by_hand():
     assert list(ExitSelector(1)(arch)) == [e == 1 for e in arch.data("dict")["exits"][:, 0]]
 
 
+def test_metrics_drift_is_the_median_over_elites():
+    task = udqd.tasks.PathPlanning()
+    arch = udqd.map_elites.default_archive(task)
+    g = np.zeros((3, 14))
+    g[0, 7:] = -np.linspace(10, 70, 7)
+    g[1, :7] = np.linspace(5, 30, 7)
+    g[2, :7] = -np.linspace(5, 30, 7)
+    res = task.evaluate(g)
+    arch.add(g, res.objective, res.measures, **res.extras)
+    sol = arch.data("dict")["solution"]
+
+    class Fixed:
+        """A stand-in decision with known drifts per elite."""
+
+        def drift(self, x):
+            np.testing.assert_array_equal(x, sol)
+            return np.array([0.0, 0.0, 0.9])
+
+    assert selection_metrics(arch, 1, Fixed())["drift"] == 0.0  # the median, not the mean 0.3
+
+
 def test_cli_select_and_loop(tmp_path, capsys):
     from udqd.cli import main
 
@@ -163,6 +202,16 @@ def test_cli_select_and_loop(tmp_path, capsys):
         assert (out / name).exists(), name
     back = udqd.DesignSession.load(out / "session", udqd.tasks.PathPlanning())
     assert back.decisions[0].variant == "combined"
+    # The numbers in metrics.json are the metrics of the saved archives:
+    # before = the illuminate run, after = the continued session.
+    first = udqd.MapElites.load(run / "run.npz", udqd.tasks.PathPlanning())
+    assert first.generation == 200 and back.map_elites.generation == 250
+    want_before = selection_metrics(first.archive, 2, back.decisions[0])
+    want_after = selection_metrics(back.archive, 2, back.decisions[0])
+    for got, want in [(m["before"], want_before), (m["after"], want_after)]:
+        for k in ("correct", "incorrect", "elites"):
+            assert got[k] == pytest.approx(want[k]), k
+        assert got["drift"] == pytest.approx(want["drift"], abs=1e-12)
     assert main(["select", "--run", str(tmp_path / "nothing"), "--exit", "1"]) == 2
     text = capsys.readouterr()
     assert "after:" in text.out and "missing run.json" in text.err
