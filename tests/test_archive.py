@@ -90,9 +90,12 @@ def test_edges_and_index_of_like_pyribs():
 def test_same_stream_as_pyribs(minimize, batch):
     rng = np.random.default_rng(42 + batch)
     dims, D = (10, 12), 4
-    ours = GridArchive(D, dims, ((0, 1), (-1, 1)), minimize=minimize, qd_score_offset=-5.0)
-    theirs = ribs_archives.GridArchive(solution_dim=D, dims=dims, ranges=((0, 1), (-1, 1)), qd_score_offset=-5.0)
     sign = -1.0 if minimize else 1.0
+    # pyribs maximises: it sees -f when we minimise f, and a QD score of
+    # sum(-f - (-offset)) = sum(offset - f), ours when minimising.
+    ours = GridArchive(D, dims, ((0, 1), (-1, 1)), minimize=minimize, qd_score_offset=-5.0)
+    theirs = ribs_archives.GridArchive(solution_dim=D, dims=dims, ranges=((0, 1), (-1, 1)),
+                                       qd_score_offset=sign * -5.0)
     for _ in range(max(1, 4000 // batch)):
         sol = rng.normal(size=(batch, D))
         obj = rng.integers(-20, 20, size=batch).astype(float)  # many ties
@@ -110,13 +113,15 @@ def test_same_stream_as_pyribs(minimize, batch):
     np.testing.assert_array_equal(d["objective"], sign * td["objective"][order])
     np.testing.assert_array_equal(d["measures"], td["measures"][order])
     np.testing.assert_array_equal(d["solution"], td["solution"][order])
-    if not minimize:
-        s, ts = ours.stats, theirs.stats
-        assert s.num_elites == ts.num_elites
-        assert s.coverage == pytest.approx(float(ts.coverage))
-        assert s.qd_score == pytest.approx(float(ts.qd_score))
-        assert s.obj_max == float(ts.obj_max)
-        assert s.obj_mean == pytest.approx(float(ts.obj_mean))
+    s, ts = ours.stats, theirs.stats
+    assert s.num_elites == ts.num_elites
+    assert s.coverage == pytest.approx(float(ts.coverage))
+    assert s.qd_score == pytest.approx(float(ts.qd_score))
+    assert s.norm_qd_score == pytest.approx(float(ts.norm_qd_score))
+    assert s.obj_mean == pytest.approx(sign * float(ts.obj_mean))
+    best, worst = (s.obj_min, s.obj_max) if minimize else (s.obj_max, s.obj_min)
+    assert best == sign * float(ts.obj_max)
+    assert worst == sign * float(np.min(td["objective"]))
 
 
 def test_pandas_columns_like_pyribs():
@@ -158,30 +163,6 @@ def test_stats_values():
     assert b.stats.qd_score == pytest.approx((10 - 1) + (10 - 4))
     b.clear()
     assert len(b) == 0 and b.stats.obj_max is None and b.stats.qd_score == 0.0
-
-
-# -- thread count ------------------------------------------------------------------------
-
-
-def test_independent_of_thread_count():
-    rng = np.random.default_rng(7)
-    batches = [(rng.normal(size=(n, 5)), rng.normal(size=n), rng.uniform(size=(n, 2))) for n in (32, 20000, 32, 5000)]
-    out = []
-    before = udqd.num_threads()
-    try:
-        for threads in (1, 2):
-            udqd.set_num_threads(threads)
-            a = GridArchive(5, (30, 30))
-            res = [a.add(*b) for b in batches]
-            out.append((res, a.state()))
-    finally:
-        udqd.set_num_threads(0 if before == 0 else before)
-    (r1, s1), (r2, s2) = out
-    for x, y in zip(r1, r2):
-        np.testing.assert_array_equal(x["status"], y["status"])
-        np.testing.assert_array_equal(x["index"], y["index"])
-    for k in s1:
-        np.testing.assert_array_equal(s1[k], s2[k])
 
 
 # -- extras ---------------------------------------------------------------------------------

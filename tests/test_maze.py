@@ -16,7 +16,10 @@ def test_multimodal_basics(maze):
     assert len(maze.walls) == 9
     for w in maze.walls:
         assert w.ndim == 2 and w.shape[1] == 2
+    # The maze's ring data is DESIGN's table (conftest.RINGS).
     assert [r.radius for r in maze.rings] == [r for r, _ in RINGS]
+    assert [r.exits for r in maze.rings] == [e for _, e in RINGS]
+    assert all(r.center == (200.0, 200.0) for r in maze.rings)
 
 
 def test_rays_from_centre_hit_ring_one_inner_face(maze):
@@ -121,10 +124,19 @@ def test_rasterized_maze_matches_design_table(maze):
             assert px(radius, deg) == (not any(in_gap)), (radius, deg)
             # Free floor just beside the 4-unit wall.
             assert not px(radius - 3.5, deg) and not px(radius + 3.5, deg)
-    # Gaps about 42 units wide at the centre line.
-    for radius, exits in RINGS:
-        for a, b in exits:
-            width = np.deg2rad((b - a) % 360) * radius
+    # The wall geometry: walking the centre line of each ring in 0.05° steps,
+    # a tiny disc touches a wall outline only at the gaps' end caps, at the
+    # table's angles; the gaps are about 42 units wide there.
+    deg = np.arange(0.0, 360.0, 0.05)
+    for ring, (radius, exits) in zip(maze.rings, RINGS):
+        a = np.deg2rad(deg)
+        hit = maze.discs_hit(np.column_stack([200 + ring.radius * np.cos(a), 200 + ring.radius * np.sin(a)]), 1e-3)
+        ends = np.array(sorted(v for e in exits for v in e))
+        off = np.abs((deg[hit][:, None] - ends[None] + 180) % 360 - 180)
+        assert off.min(axis=1).max() <= 0.05 + 1e-9  # every touch is at an end cap
+        assert off.min(axis=0).max() <= 0.05 + 1e-9  # every end cap is touched
+        for a0, b0 in exits:
+            width = np.deg2rad((b0 - a0) % 360) * ring.radius
             assert 38 < width < 48
 
 
