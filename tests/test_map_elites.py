@@ -189,6 +189,9 @@ def test_bad_arguments():
 
 
 def test_cli_illuminate_writes_outputs(tmp_path, capsys):
+    import matplotlib.image
+    import pandas as pd
+
     from udqd.cli import main
 
     assert main(["illuminate", "--generations", "20", "--out", str(tmp_path), "--quiet"]) == 0
@@ -196,12 +199,23 @@ def test_cli_illuminate_writes_outputs(tmp_path, capsys):
     for name in ["run.npz", "archive.csv", "archive_objective.png", "archive_exits.png", "paths.png"]:
         assert (tmp_path / name).exists(), name
         assert str(tmp_path / name) in out
-    import pandas as pd
-
+    for name in ["archive_objective.png", "archive_exits.png", "paths.png"]:
+        assert matplotlib.image.imread(tmp_path / name).ndim == 3, name
+    # The run is the library's run with the task's paper settings and seed 0,
+    # and the CSV is its archive.
+    task = udqd.tasks.PathPlanning()
+    me = udqd.MapElites.load(tmp_path / "run.npz", task)
+    want = udqd.MapElites(task, seed=0)
+    want.run(20, progress=False)
+    assert me.generation == 20 and me.evaluations == want.evaluations
+    _same_archive(me.archive, want.archive)
     df = pd.read_csv(tmp_path / "archive.csv")
-    assert {"index", "objective", "measures_0", "solution_13", "exits_0", "escaped"} <= set(df.columns)
-    me = udqd.MapElites.load(tmp_path / "run.npz", udqd.tasks.PathPlanning())
-    assert me.generation == 20 and len(me.archive) == len(df)
+    d = want.archive.data("dict")
+    np.testing.assert_array_equal(df["index"], d["index"])
+    np.testing.assert_allclose(df["objective"], d["objective"], rtol=1e-15)
+    np.testing.assert_allclose(df[[f"solution_{j}" for j in range(14)]], d["solution"], rtol=1e-15)
+    np.testing.assert_array_equal(df[["exits_0", "exits_1", "exits_2"]], d["exits"])
+    np.testing.assert_array_equal(df["escaped"], d["escaped"])
 
 
 def test_int_validity_is_a_mask_not_an_index():

@@ -36,13 +36,19 @@ def test_face(mm):
     assert t.solution_dim == 92
     assert np.all(t.lower_bounds == -3) and np.all(t.upper_bounds == 3)
     assert t.minimize
-    r = t.evaluate(np.zeros((3, 92)))
-    assert r.objective.shape == (3,) and r.measures.shape == (3, 2)
-    assert r.valid.dtype == bool and r.valid.all()
-    assert r.exits.shape == (3, 3) and r.exits.dtype == np.int64
-    assert r.escaped.shape == (3,)
-    assert t.trajectories(np.zeros((2, 92))).shape == (2, 1001, 2)
-    assert Neurocontrol(mm, steps=10).trajectories(np.zeros((1, 92))).shape == (1, 11, 2)
+    # `steps` sets the rollout: 10 straight steps at the paper's heading 30°.
+    tr = Neurocontrol(mm, steps=10).trajectories(bias_genome(3.0, 3.0)[None])[0]
+    u = np.array([np.cos(np.deg2rad(30.0)), np.sin(np.deg2rad(30.0))])
+    np.testing.assert_allclose(tr, 200.0 + np.outer(np.arange(11) * STEP, u), atol=1e-9)
+    # A batch is its rows: each row alone gives the same results.
+    g = np.random.default_rng(8).uniform(-3, 3, (3, 92))
+    r = t.evaluate(g)
+    assert r.valid.dtype == bool and r.valid.all() and r.exits.dtype == np.int64
+    for i in range(3):
+        one = t.evaluate(g[i : i + 1])
+        for k in ("objective", "measures", "exits", "escaped"):
+            np.testing.assert_array_equal(getattr(one, k)[0], getattr(r, k)[i], err_msg=k)
+    np.testing.assert_array_equal(t.trajectories(g)[1], t.trajectories(g[1:2])[0])
     assert "Neurocontrol" in repr(t)
     empty = t.evaluate(np.zeros((0, 92)))
     assert len(empty) == 0 and empty.exits.shape == (0, 3)
@@ -202,6 +208,79 @@ def test_weight_order_one_hidden_neuron(mm):
         assert not np.array_equal(t.trajectories(g3[None])[0], tr), i
 
 
+def by_hand_rollout(maze, heading_deg, dl, dr, steps, radius=4.0):
+    """Constant wheel displacements, arc by arc; a move whose disc overlaps a
+    wall or leaves the world box [radius, size - radius] restores the whole
+    pose (position and heading). Returns the positions and the blocked steps."""
+    x, y = maze.start
+    th = np.deg2rad(heading_deg)
+    w, h = maze.size
+    pts, blocked = [(x, y)], 0
+    for _ in range(steps):
+        nx, ny, nth = arc(x, y, th, dl, dr)
+        if (nx, ny) == (x, y):  # turning in place
+            th = nth
+        elif not (radius <= nx <= w - radius and radius <= ny <= h - radius) or maze.discs_hit([[nx, ny]], radius)[0]:
+            blocked += 1
+        else:
+            x, y, th = nx, ny, nth
+        pts.append((x, y))
+    return np.array(pts), blocked
+
+
+@pytest.mark.parametrize("heading", [30.0, 150.0, 270.0])
+def test_bias_only_trajectories_by_hand(mm, heading):
+    """Bias-only genomes: the hidden layer stays at 0, so the wheels turn by
+    2·tanh(5·b) every step; 300 steps against the arc-by-arc computation."""
+    biases = [(3.0, 3.0), (0.3, 0.2), (-0.1, 0.25), (1.0, -0.05), (0.06, 0.05), (-0.2, -0.3), (0.4, -0.4)]
+    g = np.array([bias_genome(bl, br) for bl, br in biases])
+    open_box = udqd.Maze((120.0, 90.0), (60.0, 45.0), [])
+    total_blocked = 0
+    for maze in (mm, open_box):
+        t = Neurocontrol(maze, heading_deg=heading, steps=300)
+        tr = t.trajectories(g)
+        r = t.evaluate(g)
+        for i, (bl, br) in enumerate(biases):
+            want, blocked = by_hand_rollout(maze, heading, 2 * np.tanh(5 * bl), 2 * np.tanh(5 * br), 300)
+            total_blocked += blocked
+            np.testing.assert_allclose(tr[i], want, rtol=0, atol=1e-9, err_msg=f"{biases[i]} in {maze!r}")
+            np.testing.assert_allclose(r.objective[i], np.linalg.norm(np.diff(want, axis=0), axis=1).sum(), atol=1e-8)
+    assert total_blocked > 300  # walls and the box do stop the robots
+
+
+def test_elman_context_hidden_output_by_hand(mm):
+    """bias -> hidden 0 -> context 0 (with its self loop and bias) -> hidden 1
+    -> both outputs: equal wheels, so the robot drives straight and each
+    step's displacement is 2·y."""
+    b_h, w_hc, w_cc, b_c, w_ch, w_ho, b_o = 0.3, 0.8, 0.5, -0.1, 0.6, 0.4, 0.1
+    g = np.zeros(92)
+    g[0 * 8 + 7] = b_h  # bias -> hidden 0
+    g[65 + 0] = w_hc  # hidden 0 -> context 0
+    g[70 + 0] = w_cc  # context 0 -> itself
+    g[75 + 0] = b_c  # bias -> context 0
+    g[40 + 1 * 5 + 0] = w_ch  # context 0 -> hidden 1
+    g[80 + 0 * 5 + 1] = g[80 + 1 * 5 + 1] = w_ho  # hidden 1 -> outputs 0, 1
+    g[90] = g[91] = b_o
+    t = Neurocontrol(mm, heading_deg=30.0, steps=6)
+    tr = t.trajectories(g[None])[0]
+    step = np.linalg.norm(np.diff(tr, axis=0), axis=1)
+    act = lambda a: np.tanh(5.0 * a)  # noqa: E731
+    # Step 1: the context is 0, so hidden 1 is 0 and y = act(b_o).
+    assert step[0] == pytest.approx(2 * act(b_o), abs=1e-12)
+    # Step 2 by hand: the context after step 1 is built from step 1's hidden
+    # state, c = act(w_hc·act(b_h) + w_cc·0 + b_c) = tanh(5·(0.8·tanh(1.5) - 0.1));
+    # hidden 1 = act(w_ch·c); y = act(w_ho·hidden 1 + b_o).
+    c = np.tanh(5 * (0.8 * np.tanh(1.5) - 0.1))
+    y2 = np.tanh(5 * (0.4 * np.tanh(5 * 0.6 * c) + 0.1))
+    assert step[1] == pytest.approx(2 * y2, abs=1e-12)
+    # And on: the recursion for the other steps.
+    for k in range(2, 6):
+        c = act(w_hc * act(b_h) + w_cc * c + b_c)
+        assert step[k] == pytest.approx(2 * act(w_ho * act(w_ch * c) + b_o), abs=1e-12), k
+    u = np.array([np.cos(np.deg2rad(30.0)), np.sin(np.deg2rad(30.0))])
+    np.testing.assert_allclose(tr - tr[0], np.outer(np.cumsum(np.r_[0, step]), u), atol=1e-12)
+
+
 def test_threads_do_not_change_results(mm):
     t = Neurocontrol(mm, steps=400)
     rng = np.random.default_rng(1)
@@ -297,6 +376,9 @@ def test_plot_draws_trajectories(mm):
     g = np.random.default_rng(4).uniform(-3, 3, (5, 92))
     ax = udqd.plot.maze(mm, paths=t.trajectories(g))
     lcs = [c for c in ax.collections if isinstance(c, LineCollection)]
-    assert len(lcs) == 1 and len(lcs[0].get_segments()) == 5
-    assert lcs[0].get_segments()[0].shape == (201, 2)
+    assert len(lcs) == 1
+    segs = lcs[0].get_segments()
+    assert len(segs) == 5
+    for seg, tr in zip(segs, t.trajectories(g)):
+        np.testing.assert_array_equal(seg, tr)
     plt.close(ax.figure)

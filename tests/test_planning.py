@@ -62,8 +62,17 @@ def test_bad_solutions(bad, exc):
 
 
 def test_empty_batch():
-    res = udqd.tasks.PathPlanning().evaluate(np.zeros((0, 14)))
-    assert len(res) == 0 and res.exits.shape == (0, 3)
+    t = udqd.tasks.PathPlanning()
+    res = t.evaluate(np.zeros((0, 14)))
+    assert len(res) == 0 and res.exits.shape == (0, 3) and res.measures.shape == (0, 2)
+    # Same dtypes as a full batch: concatenating with it changes nothing.
+    x = np.random.default_rng(1).normal(0, 30, (20, 14))
+    full = t.evaluate(x)
+    both = udqd.tasks.TaskResult.concat([res, full])
+    for k in ("objective", "measures", "valid", "exits", "escaped"):
+        a, b = getattr(both, k), getattr(full, k)
+        assert a.dtype == b.dtype, k
+        np.testing.assert_array_equal(a, b, err_msg=k)
 
 
 def test_plot_draws(tmp_path, maze):
@@ -71,18 +80,48 @@ def test_plot_draws(tmp_path, maze):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import to_rgba
 
     t = udqd.tasks.PathPlanning(maze)
     x = np.random.default_rng(0).normal(0, 20, (50, 14))
     ax = udqd.plot.maze(maze, t.paths(x))
-    assert len(ax.collections) >= 1
+    lcs = [c for c in ax.collections if isinstance(c, LineCollection)]
+    assert len(lcs) == 1
+    segs = lcs[0].get_segments()
+    assert len(segs) == 50
+    for seg, path in zip(segs, t.paths(x)):
+        np.testing.assert_array_equal(seg, path)
+    # Coloured by ring-1 exit (grey = none).
+    ex = t.evaluate(x).exits[:, 0]
+    assert len(set(ex)) > 1
+    want = np.array([to_rgba(udqd.plot.EXIT_COLORS[e], alpha=0.7) for e in ex])
+    np.testing.assert_allclose(lcs[0].get_colors(), want)
     ax.figure.savefig(tmp_path / "m.png")
     plt.close("all")
     assert (tmp_path / "m.png").stat().st_size > 1000
 
 
-def test_cli_demo(tmp_path):
+def test_cli_demo(tmp_path, monkeypatch):
+    import matplotlib.image
+
+    import udqd.plot
     from udqd.cli import main
 
+    drawn = []
+    real = udqd.plot.maze
+
+    def spy(m, paths=None, *a, **kw):
+        drawn.append(np.asarray(paths))
+        return real(m, paths, *a, **kw)
+
+    monkeypatch.setattr(udqd.plot, "maze", spy)
     assert main(["demo", "--out", str(tmp_path), "--paths", "20"]) == 0
-    assert (tmp_path / "maze.png").exists()
+    # 20 paths from the centre, none touching a wall, drawn into a PNG.
+    assert len(drawn) == 1 and drawn[0].shape == (20, 8, 2)
+    m = udqd.Maze.multimodal()
+    for p in drawn[0]:
+        np.testing.assert_array_equal(p[0], m.start)
+        assert not m.segments_hit(p[:-1], p[1:]).any()
+    img = matplotlib.image.imread(tmp_path / "maze.png")
+    assert img.ndim == 3 and min(img.shape[:2]) > 300

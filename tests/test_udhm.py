@@ -252,8 +252,10 @@ def test_selected_members_are_not_penalised(decision, data):
 
 
 def test_exports():
-    assert udqd.Decision is Decision and udqd.ProjectionModel is ProjectionModel
-    assert "Decision" in udqd.__all__ and "ProjectionModel" in udqd.__all__
+    # Every advertised name exists (and the two model classes are among them).
+    assert {"Decision", "ProjectionModel"} <= set(udqd.__all__)
+    missing = [n for n in udqd.__all__ if not hasattr(udqd, n)]
+    assert missing == []
 
 
 def test_duplicate_genomes_fit(data):
