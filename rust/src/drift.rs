@@ -528,10 +528,10 @@ mod tests {
             let one = gp.predict(row).unwrap();
             assert_eq!(one[0], all[i]);
         }
-        crate::parallel::set_num_threads(1).unwrap();
-        let single = gp.predict(&q).unwrap();
-        crate::parallel::set_num_threads(0).unwrap();
-        assert_eq!(single, all);
+        for threads in [1, 2, 3] {
+            let got = crate::parallel::with_threads(threads, || gp.predict(&q).unwrap());
+            assert_eq!(got, all, "{threads} threads");
+        }
     }
 
     #[test]

@@ -40,3 +40,29 @@ pub fn install<R: Send>(f: impl FnOnce() -> R + Send) -> R {
         None => f(),
     }
 }
+
+/// Run `f` on a fresh pool of `n` threads of its own. Tests use this instead
+/// of [`set_num_threads`]: the global setting is shared by every test of the
+/// binary, and tests run in parallel, so one test's setting would leak into
+/// another's "one thread" run. Inside the local pool [`install`] (with no
+/// global setting) runs on that pool.
+#[cfg(test)]
+pub(crate) fn with_threads<R: Send>(n: usize, f: impl FnOnce() -> R + Send) -> R {
+    ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .expect("test thread pool")
+        .install(f)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn local_pools_set_the_thread_count() {
+        for n in [1, 2, 3] {
+            assert_eq!(with_threads(n, || install(rayon::current_num_threads)), n);
+        }
+    }
+}

@@ -162,13 +162,9 @@ mod tests {
     fn trajectories_match_evaluation_and_threads_do_not_matter() {
         let t = task(300);
         let g = genomes(24, 3.0, 7);
-        crate::parallel::set_num_threads(1).unwrap();
-        let ev1 = t.evaluate(&g).unwrap();
-        let tr1 = t.trajectories(&g).unwrap();
-        crate::parallel::set_num_threads(2).unwrap();
-        let ev2 = t.evaluate(&g).unwrap();
-        let tr2 = t.trajectories(&g).unwrap();
-        crate::parallel::set_num_threads(0).unwrap();
+        let run = || (t.evaluate(&g).unwrap(), t.trajectories(&g).unwrap());
+        let (ev1, tr1) = crate::parallel::with_threads(1, run);
+        let (ev2, tr2) = crate::parallel::with_threads(2, run);
         assert_eq!(ev1, ev2);
         assert_eq!(tr1, tr2);
         assert_eq!(tr1.len(), 24 * 301 * 2);
