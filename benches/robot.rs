@@ -1,8 +1,19 @@
-//! Robot steps per second (one step = sensors + network + move + collision)
-//! in the multimodal maze, on random genomes in [-3, 3] and on scrambled
-//! Sobol genomes in [-0.3, 0.3] (the paper's initial samples), on 1 and on 2
-//! threads. Run: `cargo bench --bench robot`. Criterion's "thrpt" line is
-//! steps per second; a summary with the 1 -> 2 thread scaling is printed last.
+//! Robot steps per second in the multimodal maze, on random genomes in
+//! [-3, 3] and on scrambled Sobol genomes in [-0.3, 0.3] (the paper's initial
+//! samples), on 1 and on 2 threads. Run: `cargo bench --bench robot`.
+//!
+//! A step (`Robot::rollout`, one of a rollout's 1000): read the 7 sensors
+//! (3 ray casts and the beacon slice) if the pose changed since they were
+//! last read, run the Elman network, move the disc along its arc, and test
+//! the new disc against the walls and the world box (a blocked move restores
+//! the pose). A robot that stands still (blocked, or both wheels at 0) skips
+//! the ray casts, so steps/s depends on how often the robots move: the
+//! summary prints the share of steps whose position changed beside steps/s
+//! (turning in place also re-reads the sensors but does not count as moved;
+//! random genomes practically never do it exactly).
+//!
+//! Criterion's "thrpt" line is steps per second; the summary printed last
+//! gives steps/s, the moved share and the 1 -> 2 thread scaling.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -199,12 +210,24 @@ fn bench(c: &mut Criterion) {
         }
         best
     };
+    // Share of steps in which the robot's position changed.
+    let moved = |gs: &[f64]| -> f64 {
+        let tr = task.trajectories(gs).unwrap();
+        let mut n = 0usize;
+        for traj in tr.chunks_exact(2 * (STEPS + 1)) {
+            for w in traj.chunks_exact(2).collect::<Vec<_>>().windows(2) {
+                n += (w[0] != w[1]) as usize;
+            }
+        }
+        n as f64 / (N * STEPS) as f64
+    };
     println!("\nsummary ({N} genomes x {STEPS} steps, multimodal maze, best of 7):");
     for (name, gs) in [("random [-3,3]", &random), ("sobol [-0.3,0.3]", &sobol)] {
         let (t1, t2) = (time(gs, 1), time(gs, 2));
         let steps = (N * STEPS) as f64;
         println!(
-            "  {name:18} 1 thread {:6.2} M steps/s, 2 threads {:6.2} M steps/s, scaling x{:.2}",
+            "  {name:18} moved in {:5.1} % of steps; 1 thread {:6.2} M steps/s, 2 threads {:6.2} M steps/s, scaling x{:.2}",
+            100.0 * moved(gs),
             steps / t1 / 1e6,
             steps / t2 / 1e6,
             t1 / t2
