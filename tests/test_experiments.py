@@ -77,3 +77,19 @@ def test_paper_columns_are_the_papers_table():
                 assert got is None or np.isnan(got)
             else:
                 assert got == pytest.approx(want), (task, metric, v)
+
+
+def test_robot_replicates_start_at_the_papers_headings_and_seeds(monkeypatch):
+    """Replicate r starts at heading 30° + 60°·r with seed r (docs/design.md §7).
+    Zero generations: nothing is run, so every row records an empty selection."""
+    seen = []
+    real = udqd.MapElites.run
+
+    def run(self, generations, *args, **kwargs):
+        seen.append((self.task.heading_deg, self.seed, int(generations)))
+        return real(self, generations, *args, **kwargs)
+
+    monkeypatch.setattr(udqd.MapElites, "run", run)
+    df = run_table1("control", replicates=3, exits=(1,), generations=0, generations_after=0, progress=False)
+    assert seen == [(30.0, 0, 0), (90.0, 1, 0), (150.0, 2, 0)]
+    assert len(df) == 12 and df["correct"].isna().all() and (df["selected"] == 0).all()

@@ -141,6 +141,21 @@ def test_mutation_spread_and_uniform_parents():
     assert stats.chisquare(counts).pvalue > 1e-3, counts
 
 
+def test_normal_init_is_clipped_to_the_bounds():
+    seen = []
+
+    def fn(x):
+        seen.append(x.copy())
+        return x[:, 0], (x[:, :2] + 1) / 2
+
+    task = FunctionTask(fn, 3, -1.0, 1.0)
+    me = udqd.MapElites(task, udqd.GridArchive(3, (5, 5)), init="normal", init_sigma=20.0, n_init=64, seed=0)
+    me.initialize()
+    x = np.concatenate(seen)
+    assert x.min() == -1.0 and x.max() == 1.0  # N(0, 20^2) draws land on the bounds
+    assert np.all((x >= -1.0) & (x <= 1.0))
+
+
 def test_callback_can_stop_and_ask_tell():
     task = udqd.tasks.PathPlanning()
     me = udqd.MapElites(task, seed=0, n_init=50)

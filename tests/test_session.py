@@ -187,6 +187,27 @@ def test_metrics_drift_is_the_median_over_elites():
     assert selection_metrics(arch, 1, Fixed())["drift"] == 0.0  # the median, not the mean 0.3
 
 
+def test_metrics_and_selector_read_the_ring_asked_for():
+    from conftest import route
+
+    routes = [(1, 2, 3), (2, 3, 1), (3, 1, 2)]
+    pts = [route(r) for r in routes]
+    task = udqd.tasks.PathPlanning(n_nodes=len(pts[0]))
+    arch = udqd.map_elites.default_archive(task)
+    g = np.array([np.concatenate([p[:, 0] - 200, p[:, 1] - 200]) for p in pts])
+    res = task.evaluate(g)
+    assert res.valid.all() and [tuple(e) for e in res.exits] == routes
+    arch.add(g, res.objective, res.measures, **res.extras)
+    order = [routes[i] for i in np.argsort(arch.index_of(res.measures))]  # archive.data() order
+    for ring in (1, 2, 3):
+        for exit in (1, 2, 3):
+            want = [r[ring - 1] == exit for r in order]
+            assert list(ExitSelector(exit, ring=ring)(arch)) == want, (exit, ring)
+            m = selection_metrics(arch, exit, ring=ring)
+            assert m["correct"] == pytest.approx(100 * sum(want) / 900), (exit, ring)
+            assert m["incorrect"] == pytest.approx(100 * (3 - sum(want)) / 900), (exit, ring)
+
+
 def test_cli_select_and_loop(tmp_path, capsys):
     from udqd.cli import main
 
