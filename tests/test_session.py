@@ -65,16 +65,22 @@ def test_similarity_map(first_iteration, monkeypatch):
     assert calls == [len(df), len(s.archive)]
 
 
-def test_seeding_leaves_exactly_the_selection(first_iteration):
+@pytest.mark.parametrize("variant", ["seeding", "combined"])
+def test_seeding_leaves_exactly_the_selection(first_iteration, variant):
     s = _fresh(first_iteration)
     d = s.archive.data("dict")
     mask = ExitSelector(1)(s.archive)
-    s.select(mask, variant="seeding")
+    dec = s.select(mask, variant=variant)
     after = s.archive.data("dict")
     np.testing.assert_array_equal(after["index"], d["index"][mask])
     np.testing.assert_array_equal(after["solution"], d["solution"][mask])
-    np.testing.assert_array_equal(after["objective"], d["objective"][mask])  # no penalty
+    np.testing.assert_array_equal(after["raw_objective"], d["objective"][mask])
     assert np.all(after["exits"][:, 0] == 1)
+    if variant == "seeding":  # no penalty
+        np.testing.assert_array_equal(after["objective"], d["objective"][mask])
+    else:  # and the penalty of the selected elites' drift
+        pen = s.penalty_weight * dec.drift(after["solution"])
+        np.testing.assert_allclose(after["objective"], d["objective"][mask] * (1 + pen), rtol=1e-12)
 
 
 def test_udhm_penalises_and_retract_removes_it(first_iteration):
@@ -102,6 +108,20 @@ def test_udhm_penalises_and_retract_removes_it(first_iteration):
     np.testing.assert_array_equal(d4["objective"], d4["raw_objective"])
     table = s.decision_table()
     assert list(table["variant"]) == ["udhm", "udhm"] and not table["active"].any()
+
+
+def test_children_inserted_under_a_decision_keep_raw_and_penalised(first_iteration):
+    s = _fresh(first_iteration)
+    dec = s.select(ExitSelector(2)(s.archive), variant="udhm", penalty_weight=10.0)
+    before = {row.tobytes() for row in s.archive.data("dict")["solution"]}
+    s.illuminate(30, progress=False)
+    d = s.archive.data("dict")
+    assert sum(row.tobytes() not in before for row in d["solution"]) > 10  # children were inserted
+    # Every elite, old or newly inserted: raw = the task's objective,
+    # penalty = w · drift, objective = raw · (1 + penalty).
+    np.testing.assert_allclose(d["raw_objective"], s.task.evaluate(d["solution"]).objective, rtol=1e-12)
+    np.testing.assert_allclose(d["penalty"], 10.0 * dec.drift(d["solution"]), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(d["objective"], d["raw_objective"] * (1 + d["penalty"]), rtol=1e-12)
 
 
 def test_combined_beats_no_selection(first_iteration):
