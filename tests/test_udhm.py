@@ -67,8 +67,12 @@ def test_project_does_not_depend_on_threads(data):
 
 def test_project_small_archives():
     x, _ = blobs(m=10, n=5)
-    c = project(x, seed=0)  # perplexity reduced to 3
+    c = project(x, seed=0)  # perplexity reduced to (10 - 1) / 3 = 3
     assert c.shape == (10, 2) and np.all(np.isfinite(c))
+    np.testing.assert_array_equal(c, project(x, perplexity=3.0, seed=0))
+    # scikit-learn refuses perplexity >= m itself: the reduction is ours.
+    s = project(x, seed=0, method="sklearn")
+    np.testing.assert_array_equal(s, project(x, perplexity=3.0, seed=0, method="sklearn"))
     assert project(x[:4]).shape == (4, 2)
     with pytest.raises(ValueError, match="at least 4"):
         project(x[:3])
