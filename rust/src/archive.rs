@@ -597,6 +597,9 @@ mod tests {
             (0.0, 0.125),
             (-1.0, 1.0),
             (10.0, 10.5),
+            // and widths that are not powers of two: the division path
+            (0.0, 0.3),
+            (-1.0, 2.0),
         ] {
             let a = GridArchive::new(1, &[30, 7], &[(lo, hi); 2], false, 1e-6).unwrap();
             let mut m = Vec::new();

@@ -535,6 +535,30 @@ mod tests {
     }
 
     #[test]
+    fn nearest_is_the_plain_minimum() {
+        // Sets of 1 to 20 points: the eight-lane loop and its remainder.
+        let mut rng = Rng(13);
+        for m in 1..=20 {
+            let pts: Vec<[f64; 2]> = (0..m)
+                .map(|_| [rng.next() * 10.0 - 5.0, rng.next() * 10.0 - 5.0])
+                .collect();
+            let set = Points::new(pts.iter().copied());
+            for _ in 0..50 {
+                let q = [rng.next() * 14.0 - 7.0, rng.next() * 14.0 - 7.0];
+                let want = pts
+                    .iter()
+                    .map(|p| ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt())
+                    .fold(f64::INFINITY, f64::min);
+                let got = set.nearest(&q);
+                assert!(
+                    (got - want).abs() <= 1e-12 * (1.0 + want),
+                    "{m}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn drift_is_zero_on_selected_one_on_deselected() {
         let mut rng = Rng(3);
         let (_, _, gp) = model(&mut rng, 20, 4);

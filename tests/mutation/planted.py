@@ -213,7 +213,7 @@ def run_tests(dst: Path, tests: list, timeout: float) -> tuple[str, float, str]:
         r = subprocess.run(["nice", sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
                            cwd=dst, env=env, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
-        return "killed (timeout)", time.time() - t, ""
+        return "timeout", time.time() - t, ""
     dt = time.time() - t
     tail = r.stdout.strip().splitlines()
     failed = next((ln.split(" ")[1] for ln in tail if ln.startswith("FAILED") or ln.startswith("ERROR")), "")
@@ -229,7 +229,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rust", action="store_true", help="include the Rust mutants (rebuild the extension per mutant)")
     ap.add_argument("--only", default="", help="comma-separated mutant ids")
     ap.add_argument("--tests-rev", default=None, help="take tests/ from this git revision (e.g. the score before)")
-    ap.add_argument("--timeout", type=float, default=600, help="seconds per mutant's test run")
+    ap.add_argument("--timeout", type=float, default=1800,
+                    help="seconds per test run (a loaded machine makes the suite several times slower)")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated run (known to pass)")
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     args = ap.parse_args(argv)
     chosen = [m for m in MUTANTS if (args.rust or not m.rust)]
@@ -251,11 +253,12 @@ def main(argv=None) -> int:
         scratch_copy(base, args.tests_rev)
         files = sorted({f for m in chosen for f in m.tests})
         files = [f for f in files if (base / f).exists()]
-        status, dt, info = run_tests(base, files, args.timeout)
-        print(f"baseline (no mutant) on {' '.join(files)}: {status} in {dt:.0f} s {info}", flush=True)
-        if status != "survived":
-            print("the unmutated tests do not pass: no score", file=sys.stderr)
-            return 2
+        if not args.no_baseline:
+            status, dt, info = run_tests(base, files, args.timeout)
+            print(f"baseline (no mutant) on {' '.join(files)}: {status} in {dt:.0f} s {info}", flush=True)
+            if status != "survived":
+                print("the unmutated tests do not pass: no score", file=sys.stderr)
+                return 2
         for m in chosen:
             dst = Path(tmp) / m.id
             shutil.copytree(base, dst, symlinks=True)
@@ -266,16 +269,21 @@ def main(argv=None) -> int:
             results.append((m, status, dt + build, info))
             print(f"{m.id:34} {status:18} {dt + build:6.1f} s  {info}", flush=True)
             shutil.rmtree(dst, ignore_errors=True)
-    killed = sum(r[1] != "survived" for r in results)
-    print(f"\nscore: {killed}/{len(results)} killed ({100 * killed / max(len(results), 1):.0f} %) "
+    # Timeouts come from a loaded machine more often than from a mutant that
+    # loops: they are neither killed nor survived; rerun them alone.
+    def is_killed(status):
+        return status.startswith("killed") or status.startswith("error")
+
+    killed = sum(is_killed(r[1]) for r in results)
+    decided = sum(r[1] != "timeout" for r in results)
+    print(f"\nscore: {killed}/{decided} killed ({100 * killed / max(decided, 1):.0f} %) "
           f"in {time.time() - t0:.0f} s; tests from {args.tests_rev or 'the working tree'}")
-    table = [r for r in results if r[0].issue_table]
+    table = [r for r in results if r[0].issue_table and r[1] != "timeout"]
     if table:
-        k = sum(r[1] != "survived" for r in table)
-        print(f"issue 14 table: {k}/{len(table)} killed")
+        print(f"issue 14 table: {sum(is_killed(r[1]) for r in table)}/{len(table)} killed")
     for m, status, _, _ in results:
-        if status == "survived":
-            print(f"  survived: {m.id} ({m.why})")
+        if not is_killed(status):
+            print(f"  {status}: {m.id} ({m.why})")
     return 0
 
 

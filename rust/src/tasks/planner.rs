@@ -124,6 +124,30 @@ mod tests {
     }
 
     #[test]
+    fn paths_of_any_length_are_evaluated_alike() {
+        // 15 nodes fit the stack buffer, 16 and more go to the heap: the
+        // same zig-zag inside ring 1 (valid, length by hand) for each.
+        for n in [1usize, 14, 15, 16, 17, 40] {
+            let t = PathPlanning::new(Arc::new(multimodal()), n).unwrap();
+            let mut g = vec![0.0; 2 * n];
+            for i in 0..n {
+                g[i] = if i % 2 == 0 { 10.0 } else { -10.0 };
+                g[n + i] = 20.0 * (i + 1) as f64 / n as f64;
+            }
+            let ev = t.evaluate(&g).unwrap();
+            let mut pts = vec![[200.0, 200.0]];
+            pts.extend((0..n).map(|i| [200.0 + g[i], 200.0 + g[n + i]]));
+            let len: f64 = pts
+                .windows(2)
+                .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+                .sum();
+            assert!(ev.valid[0], "{n} nodes");
+            assert!((ev.objective[0] - len).abs() < 1e-9, "{n} nodes");
+            assert_eq!(ev.measures, vec![pts[n][0] / 400.0, pts[n][1] / 400.0]);
+        }
+    }
+
+    #[test]
     fn bad_batches_are_errors() {
         let t = task();
         assert!(t.evaluate(&[0.0; 13]).is_err());
