@@ -281,6 +281,34 @@ def test_elman_context_hidden_output_by_hand(mm):
     np.testing.assert_allclose(tr - tr[0], np.outer(np.cumsum(np.r_[0, step]), u), atol=1e-12)
 
 
+def test_front_laser_feeds_the_wheels_every_step(mm):
+    """front laser -> hidden 0 -> both wheels: the robot drives straight at
+    0° towards ring 1, faster as the wall nears; the laser is read at the
+    pose of every step (by hand: the maze's ray cast)."""
+    w_in, w_ho, b_o = 0.5, 0.4, 0.1
+    g = np.zeros(92)
+    g[0 * 8 + 1] = w_in  # input 1 (the laser at 0°) -> hidden 0
+    g[80 + 0] = g[80 + 5] = w_ho  # hidden 0 -> outputs 0, 1
+    g[90] = g[91] = b_o
+    steps = 60
+    t = Neurocontrol(mm, heading_deg=0.0, steps=steps)
+    tr = t.trajectories(g[None])[0]
+    x, y = 200.0, 200.0
+    want, speeds = [(x, y)], []
+    for _ in range(steps):
+        d = mm.raycast([[x, y]], [0.0], 100.0)[0]
+        s1 = 1 - 2 * d / 100 if np.isfinite(d) else -1.0
+        dx = 2 * np.tanh(5 * (w_ho * np.tanh(5 * w_in * s1) + b_o))
+        speeds.append(dx)
+        if not mm.discs_hit([[x + dx, y]], 4.0)[0]:
+            x += dx
+        want.append((x, y))
+    np.testing.assert_allclose(tr, want, rtol=0, atol=1e-9)
+    moved = np.diff(np.array(want)[:, 0]) > 0
+    assert moved[:10].all() and not moved[-10:].any()  # drove, then met the wall
+    assert speeds[int(np.argmin(moved)) - 1] > speeds[0] + 0.5  # faster as the wall nears
+
+
 def test_threads_do_not_change_results(mm):
     t = Neurocontrol(mm, steps=400)
     rng = np.random.default_rng(1)

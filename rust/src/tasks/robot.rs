@@ -356,9 +356,20 @@ mod tests {
         let m = open(400.0);
         let p = RobotParams::paper(&m);
         let r = Robot::new(&m, &p);
-        let mut pose = Pose::new(395.0, 100.0, 0.0);
-        assert_eq!(r.step(&mut pose, 2.0, 2.0), 0.0);
-        assert_eq!(pose, Pose::new(395.0, 100.0, 0.0));
+        // Each side of the box [4, 396]^2: one step of 2 towards it from 5
+        // away is blocked and leaves the pose as it was.
+        for (x, y, th) in [
+            (395.0, 100.0, 0.0),
+            (5.0, 100.0, PI),
+            (100.0, 395.0, FRAC_PI_2),
+            (100.0, 5.0, -FRAC_PI_2),
+        ] {
+            let mut pose = Pose::new(x, y, th);
+            assert_eq!(r.step(&mut pose, 2.0, 2.0), 0.0);
+            assert_eq!(pose, Pose::new(x, y, th));
+            // Half a step fits.
+            assert!((r.step(&mut pose, 1.0, 1.0) - 1.0).abs() < 1e-12);
+        }
         let m = multimodal();
         let p = RobotParams::paper(&m);
         let r = Robot::new(&m, &p);
@@ -425,6 +436,39 @@ mod tests {
         });
         assert_eq!(n, 1001);
         assert_eq!(out.length, 0.0);
+    }
+
+    #[test]
+    fn rollout_is_the_plain_loop() {
+        // The reference reads the sensors at every step; the rollout skips
+        // the read when the pose did not change. Random genomes, whose wheels
+        // depend on the sensors, must give the same trajectory.
+        let m = multimodal();
+        let p = RobotParams::paper(&m);
+        let r = Robot::new(&m, &p);
+        let mut seed = 5u64;
+        for _ in 0..12 {
+            let g: Vec<f64> = (0..N_WEIGHTS)
+                .map(|_| {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    3.0 * (2.0 * ((seed >> 11) as f64 / (1u64 << 53) as f64) - 1.0)
+                })
+                .collect();
+            let mut traj = vec![];
+            let out = r.rollout(&g, |q| traj.push(q));
+            let mut net = Elman::new(&g, p.gain);
+            let mut pose = Pose::new(p.start[0], p.start[1], p.heading);
+            let mut want = vec![pose.position()];
+            for _ in 0..p.steps {
+                let y = net.step(&r.sensors(&pose));
+                r.step(&mut pose, p.wheel_scale * y[0], p.wheel_scale * y[1]);
+                want.push(pose.position());
+            }
+            assert_eq!(traj, want);
+            assert_eq!(out.end, pose);
+        }
     }
 
     #[test]
