@@ -4,11 +4,11 @@
 # cells_of, bin), the drift model (drift_value, nearest neighbours, the GP
 # block, drift_of_points) and the tasks (robot step, collision, beacon,
 # rollout; the Elman step; the planner's evaluate_one). 307 mutants; with
-# --shard k/N only every N-th (round robin).
+# --shard k/N --sharding round-robin only every N-th.
 #
 #   nice cargo install cargo-mutants --locked      # once
 #   bash tests/mutation/cargo_mutants.sh            # all 307 (hours on 2 cores)
-#   bash tests/mutation/cargo_mutants.sh --shard 0/4
+#   bash tests/mutation/cargo_mutants.sh --shard 0/10 --sharding round-robin   # 31 of them
 #
 # Outcomes go to target-mutants/cargo/mutants.out/ (caught.txt, missed.txt,
 # timeout.txt, unviable.txt). Not part of .ci/run: see tests/MUTATION.md for
@@ -24,6 +24,6 @@ FUNCS+='|Robot<.a>::(step|blocked|beacon_slice|rollout)|Elman::step|evaluate_one
 mkdir -p target-mutants/cargo
 exec nice cargo mutants \
     -f rust/src/archive.rs -f rust/src/drift.rs -f 'rust/src/tasks/*.rs' \
-    -F "$FUNCS" --sharding round-robin \
+    -F "$FUNCS" \
     --timeout 120 --build-timeout 900 -j 1 \
     --output target-mutants/cargo "$@"

@@ -403,6 +403,20 @@ mod tests {
                 assert_eq!(s[3 + i], if i == k { 1.0 } else { -1.0 });
             }
         }
+        // The beacon exactly on an axis of the robot's frame (heading 0, so
+        // u and v are exact): ahead 0, left (+y) 1, behind 2, right 3; the
+        // formula puts each boundary angle in the slice it starts.
+        for (x, y, k) in [
+            (100.0, 200.0, 0),
+            (200.0, 100.0, 1),
+            (300.0, 200.0, 2),
+            (200.0, 300.0, 3),
+        ] {
+            let pose = Pose::new(x, y, 0.0);
+            let rel = (200.0f64 - y).atan2(200.0 - x).rem_euclid(TAU);
+            assert_eq!(((rel / FRAC_PI_2) as usize).min(3), k);
+            assert_eq!(r.beacon_slice(&pose), k, "beacon from ({x}, {y})");
+        }
         // Against the atan2 formula, at poses around the beacon and on it.
         let mut seed = 11u64;
         let mut rnd = || {
