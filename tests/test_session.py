@@ -210,9 +210,12 @@ def test_metrics_drift_is_the_median_over_elites():
 def test_metrics_and_selector_read_the_ring_asked_for():
     from conftest import route
 
-    routes = [(1, 2, 3), (2, 3, 1), (3, 1, 2)]
+    # Exit counts differ from ring to ring (ring 1: exit 1 twice).
+    routes = [(1, 2, 3), (1, 3, 1), (2, 1, 2)]
     pts = [route(r) for r in routes]
-    task = udqd.tasks.PathPlanning(n_nodes=len(pts[0]))
+    n = max(len(p) for p in pts)
+    pts = [np.vstack([p, np.repeat(p[-1:], n - len(p), axis=0)]) for p in pts]  # pad: stay at the end
+    task = udqd.tasks.PathPlanning(n_nodes=n)
     arch = udqd.map_elites.default_archive(task)
     g = np.array([np.concatenate([p[:, 0] - 200, p[:, 1] - 200]) for p in pts])
     res = task.evaluate(g)
