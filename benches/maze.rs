@@ -7,20 +7,7 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughpu
 use udqd::maze::multimodal::multimodal;
 use udqd::tasks::planner::PathPlanning;
 
-/// A small xorshift so the bench needs no extra crate.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let (u, v) = (self.next().max(1e-300), self.next());
-        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-    }
-}
+use udqd::rng::Rng;
 
 fn bench(c: &mut Criterion) {
     udqd::parallel::set_num_threads(1).unwrap();
@@ -30,7 +17,7 @@ fn bench(c: &mut Criterion) {
     // Random valid genomes: N(0, sigma^2) draws filtered to the valid ones.
     // sigma = 20 is the paper's initialisation (paths near the centre);
     // sigma = 60 gives long paths that reach the outer rings, like elites.
-    let mut rng = Rng(0x9e3779b97f4a7c15);
+    let mut rng = Rng::new(0x9e3779b97f4a7c15);
     let mut g = c.benchmark_group("planner");
     for sigma in [20.0, 60.0] {
         let mut valid = Vec::new();

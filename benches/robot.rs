@@ -15,19 +15,7 @@ const DIM: usize = 92;
 const N: usize = 64;
 const STEPS: usize = 1000;
 
-/// A small xorshift so the bench needs no extra crate.
-struct Rng(u64);
-impl Rng {
-    fn bits(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn next(&mut self) -> f64 {
-        (self.bits() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+use udqd::rng::Rng;
 
 /// Whether the GF(2) polynomial `p` (bit i = coefficient of x^i) of degree
 /// `d` is primitive: x has order 2^d - 1 modulo p.
@@ -154,7 +142,7 @@ fn sobol(n: usize, dim: usize, scale: f64, rng: &mut Rng) -> Vec<f64> {
 }
 
 fn genomes() -> (Vec<f64>, Vec<f64>) {
-    let mut rng = Rng(0x9e3779b97f4a7c15);
+    let mut rng = Rng::new(0x9e3779b97f4a7c15);
     let random: Vec<f64> = (0..N * DIM)
         .map(|_| 3.0 * (2.0 * rng.next() - 1.0))
         .collect();

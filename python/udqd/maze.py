@@ -48,9 +48,20 @@ class Maze:
             raise ValueError("size and start must be pairs of numbers")
         if isinstance(walls, np.ndarray) and walls.ndim == 2:
             raise TypeError("walls must be a list of (k, 2) arrays, one per polyline")
-        walls = [float_array(w, f"wall {i}", ndim=2, width=2) for i, w in enumerate(walls)]
+        if isinstance(walls, (str, bytes)) or not hasattr(walls, "__iter__"):
+            raise TypeError(f"walls must be a list of (k, 2) arrays, got {type(walls).__name__}")
+        # float64 (k, 2) arrays go as they are (Rust checks their values);
+        # anything else through the full checks. All walls then cross into
+        # Rust as one flat array, not one conversion per wall.
+        arrays = [
+            w if type(w) is np.ndarray and w.dtype == np.float64 and w.ndim == 2 and w.shape[1:] == (2,)
+            else float_array(w, f"wall {i}", ndim=2, width=2)
+            for i, w in enumerate(walls)
+        ]
+        lengths = np.fromiter((a.shape[0] for a in arrays), dtype=np.int64, count=len(arrays))
+        points = np.concatenate(arrays) if arrays else np.empty((0, 2))
         rings = [_ring_tuple(r, i) for i, r in enumerate(rings)]
-        self._core = _core.Maze(size, start, walls, rings)
+        self._core = _core.Maze(size, start, points, lengths, rings)
 
     @classmethod
     def _wrap(cls, core) -> "Maze":

@@ -81,15 +81,9 @@ pub struct GridArchive {
     batch: u32,
 }
 
-fn zeros<T: Clone>(n: usize, zero: T, what: &str) -> Result<Vec<T>> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(n).map_err(|_| {
-        Error::Invalid(format!(
-            "cannot allocate the archive's {what} ({n} entries)"
-        ))
-    })?;
-    v.resize(n, zero);
-    Ok(v)
+fn zeros<T: crate::memory::Zeroable>(n: usize, _zero: T, what: &str) -> Result<Vec<T>> {
+    // Lazily zeroed: an empty archive over a big grid costs no time.
+    crate::memory::zeroed(n, &format!("the archive's {what} ({n} entries)"))
 }
 
 /// All values finite? `x · 0` is 0 for finite `x` and NaN otherwise, and NaN

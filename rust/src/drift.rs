@@ -445,20 +445,7 @@ fn kernel_row(b_sq: f64, x_sq: &[f64], g: &[f64], s: [f64; 2], k0: &mut [f64], k
 mod tests {
     use super::*;
 
-    /// Deterministic pseudo-random numbers in [0, 1) (SplitMix64).
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        }
-        fn vec(&mut self, len: usize, lo: f64, hi: f64) -> Vec<f64> {
-            (0..len).map(|_| lo + (hi - lo) * self.next()).collect()
-        }
-    }
+    use crate::rng::Rng;
 
     fn matern(r: f64, l: f64) -> f64 {
         let u = SQRT3 * r / l;
@@ -500,7 +487,7 @@ mod tests {
 
     #[test]
     fn predict_matches_direct_sum() {
-        let mut rng = Rng(7);
+        let mut rng = Rng::new(7);
         let (m, n) = (150, 23);
         let (x, alpha, gp) = model(&mut rng, m, n);
         let mut q = rng.vec(40 * n, -1.2, 1.2);
@@ -519,7 +506,7 @@ mod tests {
 
     #[test]
     fn rows_are_independent_of_the_batch_and_threads() {
-        let mut rng = Rng(11);
+        let mut rng = Rng::new(11);
         let (m, n) = (400, 92);
         let (_, _, gp) = model(&mut rng, m, n);
         let q = rng.vec(200 * n, -1.0, 1.0); // 200·400·92 > PARALLEL_WORK
@@ -536,7 +523,7 @@ mod tests {
 
     #[test]
     fn drift_is_zero_on_selected_one_on_deselected() {
-        let mut rng = Rng(3);
+        let mut rng = Rng::new(3);
         let (_, _, gp) = model(&mut rng, 20, 4);
         let coords: Vec<[f64; 2]> = (0..6).map(|i| [i as f64, (i * i) as f64]).collect();
         let sel = [true, true, false, false, true, false];
@@ -564,7 +551,7 @@ mod tests {
     #[test]
     #[ignore]
     fn timing() {
-        let mut rng = Rng(1);
+        let mut rng = Rng::new(1);
         let (m, n) = (900, 92);
         let (_, _, gp) = model(&mut rng, m, n);
         let q = rng.vec(32 * n, -1.0, 1.0);
@@ -643,7 +630,7 @@ mod tests {
 
     #[test]
     fn bad_input_is_an_error() {
-        let mut rng = Rng(5);
+        let mut rng = Rng::new(5);
         let (_, _, gp) = model(&mut rng, 10, 3);
         assert!(gp.predict(&[0.0; 4]).is_err());
         assert!(gp.predict(&[0.0, f64::NAN, 0.0]).is_err());

@@ -7,8 +7,10 @@ pub mod drift;
 pub mod error;
 pub mod fastmath;
 pub mod maze;
+pub mod memory;
 pub mod mutation;
 pub mod parallel;
+pub mod rng;
 pub mod tasks;
 
 #[cfg(feature = "python")]

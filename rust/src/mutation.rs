@@ -4,11 +4,8 @@
 //! caller passes a seed drawn from its own generator, so runs stay
 //! reproducible from one RNG state.
 
-use rand::SeedableRng;
-use rand_distr::{Distribution, StandardNormal};
-use rand_xoshiro::Xoshiro256PlusPlus;
-
 use crate::error::{invalid, Result};
+use crate::rng::Rng;
 
 /// Mutate `parents` (rows of `sigma.len()`) in place.
 pub fn mutate(
@@ -30,10 +27,10 @@ pub fn mutate(
     if lower.iter().zip(upper).any(|(l, u)| !(l <= u)) {
         return invalid("every lower bound must be <= its upper bound");
     }
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut rng = Rng::new(seed);
     for row in parents.chunks_mut(d) {
         for j in 0..d {
-            let z: f64 = StandardNormal.sample(&mut rng);
+            let z = rng.normal();
             row[j] = (row[j] + sigma[j] * z).clamp(lower[j], upper[j]);
         }
     }

@@ -18,7 +18,7 @@ pub fn set_num_threads(n: usize) -> crate::Result<()> {
     let pool = ThreadPoolBuilder::new()
         .num_threads(n)
         .build()
-        .map_err(|e| crate::Error::Invalid(format!("cannot start {n} threads: {e}")))?;
+        .map_err(|e| crate::Error::Runtime(format!("cannot start {n} threads: {e}")))?;
     *guard = Some(Arc::new(pool));
     Ok(())
 }

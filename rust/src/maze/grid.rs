@@ -9,6 +9,9 @@
 use parry2d_f64::math::Vector;
 use parry2d_f64::shape::Segment;
 
+use crate::error::{Error, Result};
+use crate::memory;
+
 #[derive(Debug, Clone)]
 pub struct SegmentGrid {
     segments: Vec<Segment>,
@@ -29,16 +32,33 @@ pub struct SegmentGrid {
     clear: Vec<f64>,
 }
 
-/// Most cells, and most per-cell segment copies, a grid may hold.
+/// Most cells a grid may hold, and the per-cell segment copies it aims
+/// for (a maze with more segments gets up to two copies per segment).
 const MAX_CELLS: f64 = (1 << 20) as f64;
-const MAX_COPIES: f64 = (1 << 23) as f64;
+const MAX_COPIES: usize = 1 << 23;
+/// Most segments a maze may have: per-cell copies are indexed by `u32`.
+pub const MAX_SEGMENTS: usize = 1 << 31;
 
 impl SegmentGrid {
-    pub fn new(segments: &[([f64; 2], [f64; 2])], cell: f64) -> SegmentGrid {
-        let segs: Vec<Segment> = segments
-            .iter()
-            .map(|(a, b)| Segment::new(Vector::new(a[0], a[1]), Vector::new(b[0], b[1])))
-            .collect();
+    /// The grid over `segments`, starting from cells of side `cell` and
+    /// growing them until the grid is small: at most 2^20 cells and at most
+    /// max(2^23, 2 n) per-cell copies of the n segments. Each try costs
+    /// O(n) and doubles the cell, and a single cell (n copies) always
+    /// passes, so building ends after at most ~log2(extent / cell) tries.
+    /// Memory is sized before it is allocated ([`Error::Memory`] otherwise).
+    pub fn new(segments: &[([f64; 2], [f64; 2])], cell: f64) -> Result<SegmentGrid> {
+        let n = segments.len();
+        if n >= MAX_SEGMENTS {
+            return Err(Error::Invalid(format!(
+                "a maze has at most {MAX_SEGMENTS} wall segments, got {n}"
+            )));
+        }
+        let mut segs: Vec<Segment> = memory::with_capacity(n, "the maze's wall segments")?;
+        segs.extend(
+            segments
+                .iter()
+                .map(|(a, b)| Segment::new(Vector::new(a[0], a[1]), Vector::new(b[0], b[1]))),
+        );
         let mut lo = Vector::splat(f64::INFINITY);
         let mut hi = Vector::splat(f64::NEG_INFINITY);
         for s in &segs {
@@ -52,56 +72,102 @@ impl SegmentGrid {
         // Pad so that points on the outline fall strictly inside the grid.
         lo -= Vector::splat(1.0);
         hi += Vector::splat(1.0);
-        // Grow the cell until the grid and its per-cell copies stay small:
-        // walls spread far apart (or long diagonal ones) must not allocate
-        // gigabytes. Coordinates are bounded by `Maze::new`, so this ends.
-        let mut cell = cell;
-        let (nx, ny) = loop {
-            let nx = (((hi.x - lo.x) / cell).ceil() as usize).max(1);
-            let ny = (((hi.y - lo.y) / cell).ceil() as usize).max(1);
-            let copies: f64 = segs
-                .iter()
-                .map(|s| {
-                    let e = (s.a - s.b).abs() / cell;
-                    (e.x.floor() + 2.0) * (e.y.floor() + 2.0)
-                })
-                .sum();
-            if (nx as f64) * (ny as f64) <= MAX_CELLS && copies <= MAX_COPIES {
-                break (nx, ny);
-            }
-            cell *= 2.0;
-        };
         let mut grid = SegmentGrid {
             segments: segs,
             lo,
             hi,
             cell,
-            nx,
-            ny,
+            nx: 1,
+            ny: 1,
             inv_cell: 1.0 / cell,
             starts: vec![],
             items: vec![],
             clear: vec![],
         };
-        let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
-        for (k, s) in grid.segments.iter().enumerate() {
-            let eps = Vector::splat(1e-9);
-            let (i0, j0) = grid.cell_of(s.a.min(s.b) - eps);
-            let (i1, j1) = grid.cell_of(s.a.max(s.b) + eps);
+        // Grow the cell until the grid and its per-cell copies stay small:
+        // walls spread far apart (or long diagonal ones) must not allocate
+        // gigabytes. The copies are counted exactly (as they will be filled).
+        let copy_limit = MAX_COPIES.max(2 * n);
+        let mut cell = cell;
+        loop {
+            let nx = (((hi.x - lo.x) / cell).ceil() as usize).max(1);
+            let ny = (((hi.y - lo.y) / cell).ceil() as usize).max(1);
+            let single = nx == 1 && ny == 1;
+            if single || (nx as f64) * (ny as f64) <= MAX_CELLS {
+                grid.set_cell(cell, nx, ny);
+                let copies = grid.count_copies(copy_limit);
+                if single || copies <= copy_limit {
+                    break;
+                }
+            }
+            cell *= 2.0;
+        }
+        grid.fill()?;
+        Ok(grid)
+    }
+
+    fn set_cell(&mut self, cell: f64, nx: usize, ny: usize) {
+        self.cell = cell;
+        self.inv_cell = 1.0 / cell;
+        self.nx = nx;
+        self.ny = ny;
+    }
+
+    /// The cell range a segment's bounding box (padded by 1e-9) covers.
+    #[inline]
+    fn cell_range(&self, s: &Segment) -> ((usize, usize), (usize, usize)) {
+        let eps = Vector::splat(1e-9);
+        (self.cell_of(s.a.min(s.b) - eps), self.cell_of(s.a.max(s.b) + eps))
+    }
+
+    /// Per-cell copies the current cell size gives, counting stops once
+    /// past `limit`.
+    fn count_copies(&self, limit: usize) -> usize {
+        let mut copies = 0usize;
+        for s in &self.segments {
+            let ((i0, j0), (i1, j1)) = self.cell_range(s);
+            copies = copies.saturating_add((i1 - i0 + 1).saturating_mul(j1 - j0 + 1));
+            if copies > limit {
+                break;
+            }
+        }
+        copies
+    }
+
+    /// Fill the CSR layout (counting sort: count per cell, prefix sums,
+    /// place) and the clearance map.
+    fn fill(&mut self) -> Result<()> {
+        let cells = self.nx * self.ny;
+        let mut starts: Vec<u32> = memory::zeroed(cells + 1, "the maze grid's cells")?;
+        for s in &self.segments {
+            let ((i0, j0), (i1, j1)) = self.cell_range(s);
             for j in j0..=j1 {
                 for i in i0..=i1 {
-                    per_cell[j * nx + i].push(k as u32);
+                    starts[j * self.nx + i + 1] += 1;
                 }
             }
         }
-        grid.starts.push(0);
-        for c in &per_cell {
-            grid.items
-                .extend(c.iter().map(|&k| grid.segments[k as usize]));
-            grid.starts.push(grid.items.len() as u32);
+        for c in 0..cells {
+            starts[c + 1] += starts[c];
         }
-        grid.clear = clearance(&per_cell, nx, ny, cell, !grid.segments.is_empty());
-        grid
+        let total = starts[cells] as usize;
+        let mut items: Vec<Segment> = memory::with_capacity(total, "the maze grid's segment copies")?;
+        items.resize(total, Segment::new(Vector::ZERO, Vector::ZERO));
+        let mut next: Vec<u32> = starts[..cells].to_vec();
+        for s in &self.segments {
+            let ((i0, j0), (i1, j1)) = self.cell_range(s);
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    let c = j * self.nx + i;
+                    items[next[c] as usize] = *s;
+                    next[c] += 1;
+                }
+            }
+        }
+        self.clear = clearance(&starts, self.nx, self.ny, self.cell, !self.segments.is_empty());
+        self.starts = starts;
+        self.items = items;
+        Ok(())
     }
 
     pub fn num_segments(&self) -> usize {
@@ -274,11 +340,11 @@ impl SegmentGrid {
 /// k <= 1. Every segment lies in the cells its bounding box covers, so all
 /// cells within k - 1 of this one are empty and every point of it is at
 /// least (k - 1)·cell from any segment.
-fn clearance(per_cell: &[Vec<u32>], nx: usize, ny: usize, cell: f64, any: bool) -> Vec<f64> {
+fn clearance(starts: &[u32], nx: usize, ny: usize, cell: f64, any: bool) -> Vec<f64> {
     let far = u32::MAX / 2;
-    let mut k: Vec<u32> = per_cell
-        .iter()
-        .map(|c| if c.is_empty() { far } else { 0 })
+    let mut k: Vec<u32> = starts
+        .windows(2)
+        .map(|w| if w[0] == w[1] { far } else { 0 })
         .collect();
     if !any {
         return vec![f64::INFINITY; nx * ny];
@@ -403,25 +469,17 @@ mod tests {
     use super::*;
     use parry2d_f64::query::{PointQuery, Ray, RayCast};
 
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::rng::Rng;
 
     /// Ray casts and disc tests of the grid (with its empty-space jumps)
     /// against brute force over every segment.
     fn check_against_brute_force(segs: &[([f64; 2], [f64; 2])], size: f64, seed: u64) {
-        let grid = SegmentGrid::new(segs, 8.0);
+        let grid = SegmentGrid::new(segs, 8.0).unwrap();
         let all: Vec<Segment> = segs
             .iter()
             .map(|(a, b)| Segment::new(Vector::new(a[0], a[1]), Vector::new(b[0], b[1])))
             .collect();
-        let mut rng = Rng(seed);
+        let mut rng = Rng::new(seed);
         let mut hits = 0;
         for _ in 0..20_000 {
             let o = Vector::new(
@@ -473,7 +531,7 @@ mod tests {
             .collect();
         check_against_brute_force(&segs, 400.0, 99);
         // Random long and short segments, axis-parallel ones included.
-        let mut rng = Rng(7);
+        let mut rng = Rng::new(7);
         let mut segs = vec![];
         for k in 0..60 {
             let a = [400.0 * rng.next(), 400.0 * rng.next()];
@@ -493,7 +551,7 @@ mod tests {
 
     #[test]
     fn narrow_phase_agrees_with_parry() {
-        let mut rng = Rng(12345);
+        let mut rng = Rng::new(12345);
         let mut hits = 0;
         for i in 0..200_000 {
             let v = |r: &mut Rng| Vector::new(20.0 * r.next() - 10.0, 20.0 * r.next() - 10.0);

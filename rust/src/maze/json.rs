@@ -31,7 +31,7 @@ pub fn to_json(maze: &Maze) -> String {
     let m = MazeJson {
         size: maze.size(),
         start: maze.start(),
-        walls: maze.walls().to_vec(),
+        walls: maze.walls().iter().map(<[_]>::to_vec).collect(),
         rings: maze.rings().to_vec(),
     };
     serde_json::to_string(&m).expect("maze data serialises")

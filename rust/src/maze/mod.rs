@@ -12,8 +12,80 @@ use parry2d_f64::math::Vector;
 
 pub use exits::Ring;
 use grid::SegmentGrid;
+pub use grid::MAX_SEGMENTS;
 
 use crate::error::{invalid, Result};
+use crate::memory;
+
+/// Wall polylines stored flat: all points in one buffer, and where each
+/// polyline ends (a maze from a big bitmap has millions of two-point walls;
+/// one allocation per wall would dominate its memory).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Walls {
+    points: Vec<[f64; 2]>,
+    ends: Vec<usize>,
+}
+
+impl Walls {
+    /// Room for `walls` polylines of `points` points in all, or
+    /// [`crate::Error::Memory`].
+    pub fn with_capacity(walls: usize, points: usize) -> Result<Walls> {
+        Ok(Walls {
+            points: memory::with_capacity(points, "the maze's wall points")?,
+            ends: memory::with_capacity(walls, "the maze's walls")?,
+        })
+    }
+
+    /// Append one polyline.
+    pub fn push(&mut self, polyline: &[[f64; 2]]) {
+        self.points.extend_from_slice(polyline);
+        self.ends.push(self.points.len());
+    }
+
+    pub fn len(&self) -> usize {
+        self.ends.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ends.is_empty()
+    }
+
+    /// Number of points of all polylines together.
+    pub fn num_points(&self) -> usize {
+        self.points.len()
+    }
+
+    /// The polylines, in order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = &[[f64; 2]]> + '_ {
+        (0..self.ends.len()).map(move |i| {
+            let a = if i == 0 { 0 } else { self.ends[i - 1] };
+            &self.points[a..self.ends[i]]
+        })
+    }
+
+    /// Every segment (consecutive points of a polyline).
+    fn segments(&self) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + '_ {
+        self.iter().flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
+    }
+}
+
+impl<'a> IntoIterator for &'a Walls {
+    type Item = &'a [[f64; 2]];
+    type IntoIter = Box<dyn Iterator<Item = &'a [[f64; 2]]> + 'a>;
+    fn into_iter(self) -> Self::IntoIter {
+        Box::new(self.iter())
+    }
+}
+
+impl From<Vec<Vec<[f64; 2]>>> for Walls {
+    fn from(walls: Vec<Vec<[f64; 2]>>) -> Walls {
+        let mut w = Walls::default();
+        for p in &walls {
+            w.push(p);
+        }
+        w
+    }
+}
 
 /// A 2-D maze: world `size` (origin top-left, y down), `start` point, wall
 /// polylines and optional rings (centre, radius, exit intervals).
@@ -21,7 +93,7 @@ use crate::error::{invalid, Result};
 pub struct Maze {
     size: [f64; 2],
     start: [f64; 2],
-    walls: Vec<Vec<[f64; 2]>>,
+    walls: Walls,
     rings: Vec<Ring>,
     grid: SegmentGrid,
 }
@@ -37,20 +109,28 @@ fn finite2(p: [f64; 2]) -> bool {
 
 impl Maze {
     /// Build a maze, checking the data: finite coordinates, a positive size,
-    /// at least two points per wall polyline, sane rings.
+    /// a start inside the world, at least two points per wall polyline,
+    /// sane rings. Any number of walls up to [`MAX_SEGMENTS`] segments
+    /// builds in time linear in their number (see `grid.rs`); memory is
+    /// sized first ([`crate::Error::Memory`] when it does not fit).
     pub fn new(
         size: [f64; 2],
         start: [f64; 2],
-        walls: Vec<Vec<[f64; 2]>>,
+        walls: impl Into<Walls>,
         rings: Vec<Ring>,
     ) -> Result<Maze> {
+        let walls = walls.into();
         if !(finite2(size) && size[0] > 0.0 && size[1] > 0.0 && size[0].max(size[1]) <= MAX_COORD) {
             return invalid(format!(
                 "maze size must be two positive numbers up to {MAX_COORD:e}, got {size:?}"
             ));
         }
-        if !finite2(start) {
-            return invalid(format!("maze start must be finite, got {start:?}"));
+        let inside = (0.0..=size[0]).contains(&start[0]) && (0.0..=size[1]).contains(&start[1]);
+        if !inside {
+            return invalid(format!(
+                "maze start must lie in the world [0, {}] x [0, {}], got {start:?}",
+                size[0], size[1]
+            ));
         }
         for (i, w) in walls.iter().enumerate() {
             if w.len() < 2 {
@@ -75,13 +155,17 @@ impl Maze {
             r.check()
                 .map_err(|e| crate::Error::Invalid(format!("ring {i}: {e}")))?;
         }
-        let segments = walls
-            .iter()
-            .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
-            .collect::<Vec<_>>();
+        let n_segments = walls.num_points() - walls.len();
+        if n_segments >= MAX_SEGMENTS {
+            return invalid(format!(
+                "a maze has at most {MAX_SEGMENTS} wall segments, got {n_segments}"
+            ));
+        }
+        let mut segments = memory::with_capacity(n_segments, "the maze's wall segments")?;
+        segments.extend(walls.segments());
         // 16-unit cells: the robot's range-100 rays cross half as many cells
         // as with 8 and the narrow phase is cheap (+8% robot steps/s).
-        let grid = SegmentGrid::new(&segments, 16.0);
+        let grid = SegmentGrid::new(&segments, 16.0)?;
         Ok(Maze {
             size,
             start,
@@ -91,13 +175,39 @@ impl Maze {
         })
     }
 
+    /// A maze from walls given flat: `points` of all polylines one after
+    /// the other and the number of points of each (`lengths`).
+    pub fn from_flat(
+        size: [f64; 2],
+        start: [f64; 2],
+        points: &[[f64; 2]],
+        lengths: &[usize],
+        rings: Vec<Ring>,
+    ) -> Result<Maze> {
+        let total = lengths.iter().try_fold(0usize, |a, &l| a.checked_add(l));
+        if total != Some(points.len()) {
+            return invalid(format!(
+                "the wall lengths add up to {}, but {} points were given",
+                total.map_or("more than 2^64".into(), |t| t.to_string()),
+                points.len()
+            ));
+        }
+        let mut walls = Walls::with_capacity(lengths.len(), points.len())?;
+        let mut at = 0;
+        for &l in lengths {
+            walls.push(&points[at..at + l]);
+            at += l;
+        }
+        Maze::new(size, start, walls, rings)
+    }
+
     pub fn size(&self) -> [f64; 2] {
         self.size
     }
     pub fn start(&self) -> [f64; 2] {
         self.start
     }
-    pub fn walls(&self) -> &[Vec<[f64; 2]>] {
+    pub fn walls(&self) -> &Walls {
         &self.walls
     }
     pub fn rings(&self) -> &[Ring] {
@@ -134,12 +244,24 @@ impl Maze {
     /// Whether the segment a–b touches any wall.
     #[inline]
     pub fn segment_hits(&self, a: [f64; 2], b: [f64; 2]) -> bool {
-        let d = Vector::new(b[0] - a[0], b[1] - a[1]);
-        let len = d.length();
-        if len == 0.0 {
+        // Scaled so that no intermediate overflows: with huge (finite)
+        // coordinates `b - a` or its length would be infinite and the
+        // direction NaN, and a NaN ray hits nothing.
+        let (mut d, mut scale) = (Vector::new(b[0] - a[0], b[1] - a[1]), 1.0);
+        let mut norm = d.x.hypot(d.y);
+        if !norm.is_finite() {
+            d = Vector::new(b[0] * 0.25 - a[0] * 0.25, b[1] * 0.25 - a[1] * 0.25);
+            (norm, scale) = (d.x.hypot(d.y), 4.0);
+        }
+        if norm == 0.0 {
             return self.grid.disc_hits(Vector::new(a[0], a[1]), 0.0);
         }
-        self.grid.ray_hits(Vector::new(a[0], a[1]), d / len, len)
+        if !norm.is_finite() || !(a[0].is_finite() && a[1].is_finite()) {
+            return true; // NaN input: never report a clear path
+        }
+        // The length may overflow to infinity: the ray is then clipped to
+        // the grid's box, beyond which there are no walls.
+        self.grid.ray_hits(Vector::new(a[0], a[1]), d / norm, norm * scale)
     }
 
     /// Whether a disc of `radius` at `center` overlaps any wall (a wall at

@@ -2,8 +2,9 @@
 //! geometry: every boundary between a wall pixel and free space (or the image
 //! edge) is an edge, and collinear neighbouring edges merge into one segment.
 
-use super::{Maze, Ring};
+use super::{Maze, Ring, Walls};
 use crate::error::{Error, Result};
+use crate::memory;
 
 /// Decoded bitmap: `true` = wall, row-major, `height` rows of `width`.
 pub struct Bitmap {
@@ -60,7 +61,7 @@ pub fn parse(bytes: &[u8]) -> Result<Bitmap> {
             data.len()
         ));
     }
-    let mut pixels = vec![false; width * height];
+    let mut pixels: Vec<bool> = memory::zeroed(width * height, &format!("a {width}x{height} bitmap"))?;
     for i in 0..height {
         for j in 0..width {
             let byte = data[i * row_bytes + j / 8];
@@ -83,10 +84,10 @@ impl Bitmap {
             && self.pixels[i as usize * self.width + j as usize]
     }
 
-    /// Boundary segments in pixel units, merged along rows and columns.
-    pub fn boundary_segments(&self) -> Vec<([f64; 2], [f64; 2])> {
+    /// Call `f` with every boundary segment in pixel units, merged along
+    /// rows and columns.
+    pub fn for_each_boundary_segment(&self, mut f: impl FnMut([f64; 2], [f64; 2])) {
         let (h, w) = (self.height as isize, self.width as isize);
-        let mut segs = Vec::new();
         // Horizontal edges on the line y = i, between rows i-1 and i.
         for i in 0..=h {
             let mut run: Option<isize> = None;
@@ -95,7 +96,7 @@ impl Bitmap {
                 match (edge, run) {
                     (true, None) => run = Some(j),
                     (false, Some(j0)) => {
-                        segs.push(([j0 as f64, i as f64], [j as f64, i as f64]));
+                        f([j0 as f64, i as f64], [j as f64, i as f64]);
                         run = None;
                     }
                     _ => {}
@@ -110,19 +111,29 @@ impl Bitmap {
                 match (edge, run) {
                     (true, None) => run = Some(i),
                     (false, Some(i0)) => {
-                        segs.push(([j as f64, i0 as f64], [j as f64, i as f64]));
+                        f([j as f64, i0 as f64], [j as f64, i as f64]);
                         run = None;
                     }
                     _ => {}
                 }
             }
         }
-        segs
     }
 }
 
+/// Bytes a maze of `n` two-point walls needs while it is built: its points
+/// and wall ends, the segment list, the grid's segments and about 1.5
+/// per-cell copies of each (`grid.rs`).
+fn maze_bytes(n: usize) -> u128 {
+    let seg = memory::bytes_of::<[[f64; 2]; 2]>(n);
+    2 * seg + memory::bytes_of::<usize>(n) + seg + seg + seg * 3 / 2
+}
+
 /// A maze from PBM bytes. `size` is the world size the bitmap spans (default:
-/// one unit per pixel); `start` defaults to the world centre.
+/// one unit per pixel); `start` defaults to the world centre. The walls are
+/// counted before they are stored, so a bitmap whose maze would not fit in
+/// memory is an [`Error::Memory`] naming the size, before anything big is
+/// allocated.
 pub fn from_pbm(
     bytes: &[u8],
     size: Option<[f64; 2]>,
@@ -132,11 +143,17 @@ pub fn from_pbm(
     let bmp = parse(bytes)?;
     let size = size.unwrap_or([bmp.width as f64, bmp.height as f64]);
     let (sx, sy) = (size[0] / bmp.width as f64, size[1] / bmp.height as f64);
-    let walls = bmp
-        .boundary_segments()
-        .into_iter()
-        .map(|(a, b)| vec![[a[0] * sx, a[1] * sy], [b[0] * sx, b[1] * sy]])
-        .collect();
+    let mut n = 0usize;
+    bmp.for_each_boundary_segment(|_, _| n += 1);
+    memory::check_fits(
+        maze_bytes(n),
+        &format!("the maze of this {}x{} PBM ({n} wall segments)", bmp.width, bmp.height),
+    )?;
+    let mut walls = Walls::with_capacity(n, 2 * n)?;
+    bmp.for_each_boundary_segment(|a, b| {
+        walls.push(&[[a[0] * sx, a[1] * sy], [b[0] * sx, b[1] * sy]]);
+    });
+    drop(bmp);
     let start = start.unwrap_or([size[0] / 2.0, size[1] / 2.0]);
     Maze::new(size, start, walls, rings)
 }

@@ -1,53 +1,44 @@
 //! `udqd._core.GridArchiveCore`: the Rust grid archive for `udqd.archive`.
+//!
+//! Shared between threads (the web app, Dask workers): the archive sits
+//! behind a mutex, so concurrent calls serialise and every read sees the
+//! archive between two whole batches. The mutex is only ever waited for
+//! with the GIL released (`lock_py_attached`), so a thread holding it can
+//! always take the GIL back.
+//!
 //! Small batches work on the borrowed numpy data directly (per-call overhead
 //! dominates there); for big ones the cell decisions run with the GIL
 //! released on owned copies of objective and measures, and only the kept
 //! rows' solutions are copied in, with the GIL held.
 
-use std::borrow::Cow;
+use std::sync::{Mutex, MutexGuard};
 
-use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::sync::MutexExt;
 
-use super::convert::{array, to_py};
+use super::convert::{array, c_order, rows_cow, size_arg};
 use crate::archive::{AddResult, GridArchive, Stats};
+use crate::memory;
 
 /// Batches with at least this many objective and measure values are
 /// decided detached, on owned copies.
 const DETACH_VALUES: usize = 1 << 13;
 
-#[pyclass(name = "GridArchiveCore", module = "udqd._core")]
-pub struct PyGridArchive {
+struct State {
     inner: GridArchive,
     /// Owned copies of a big batch, kept between calls so that their pages
     /// are not faulted in again for every batch.
     scratch: [Vec<f64>; 2],
 }
 
-fn flat2<'a>(
-    a: &'a PyReadonlyArray2<'_, f64>,
-    width: usize,
-    name: &str,
-) -> PyResult<Cow<'a, [f64]>> {
-    let shape = a.shape();
-    if shape[1] != width {
-        return Err(PyValueError::new_err(format!(
-            "{name} must have shape (N, {width}), got ({}, {})",
-            shape[0], shape[1]
-        )));
-    }
-    Ok(match a.as_slice() {
-        Ok(s) => Cow::Borrowed(s),
-        Err(_) => Cow::Owned(a.as_array().iter().copied().collect()),
-    })
-}
-
-fn flat1<'a, T: numpy::Element + Copy>(a: &'a PyReadonlyArray1<'_, T>) -> Cow<'a, [T]> {
-    match a.as_slice() {
-        Ok(s) => Cow::Borrowed(s),
-        Err(_) => Cow::Owned(a.as_array().iter().copied().collect()),
-    }
+#[pyclass(name = "GridArchiveCore", module = "udqd._core", frozen)]
+pub struct PyGridArchive {
+    state: Mutex<State>,
+    cells: usize,
+    solution_dim: usize,
+    measure_dim: usize,
 }
 
 type Gathered<'py> = (Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>);
@@ -62,50 +53,92 @@ fn add_result(py: Python<'_>, r: AddResult, n: usize) -> PyResult<Gathered<'_>> 
     ))
 }
 
+fn gathered<'py>(py: Python<'py>, a: &GridArchive, cells: &[i64]) -> PyResult<Gathered<'py>> {
+    let (o, m, s) = a.gather(cells)?;
+    let k = cells.len();
+    Ok((
+        array(py, o, &[k])?,
+        array(py, m, &[k, a.measure_dim()])?,
+        array(py, s, &[k, a.solution_dim()])?,
+    ))
+}
+
+/// Bytes an archive of `cells` cells needs: occupancy, objective, measures,
+/// solutions and the per-cell scratch of a batch (see `archive.rs`).
+fn archive_bytes(cells: usize, measure_dim: usize, solution_dim: usize) -> u128 {
+    let per_cell = 1 + 8 + 8 * measure_dim as u128 + 8 * solution_dim as u128 + 4 + 8 + 4;
+    cells as u128 * per_cell
+}
+
 impl PyGridArchive {
-    fn gathered<'py>(&self, py: Python<'py>, cells: &[i64]) -> PyResult<Gathered<'py>> {
-        let (o, m, s) = self.inner.gather(cells).map_err(to_py)?;
-        let k = cells.len();
-        Ok((
-            array(py, o, &[k])?,
-            array(py, m, &[k, self.inner.measure_dim()])?,
-            array(py, s, &[k, self.inner.solution_dim()])?,
-        ))
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, State> {
+        // A panic inside the archive cannot leave it half-written (each
+        // batch is checked before it is committed), so a poisoned lock is
+        // still safe to use.
+        self.state
+            .lock_py_attached(py)
+            .unwrap_or_else(|e| e.into_inner())
     }
 }
 
 #[pymethods]
 impl PyGridArchive {
+    /// Sizes are checked before anything is allocated: dims beyond 2^64
+    /// or whose product overflows are `ValueError`, an archive larger than
+    /// the memory this process may use is `MemoryError` (both name the
+    /// size). The storage is zeroed lazily, so an empty archive over a big
+    /// grid is cheap.
     #[new]
     #[pyo3(signature = (solution_dim, dims, ranges, minimize=false, epsilon=crate::archive::DEFAULT_EPSILON))]
     fn new(
-        solution_dim: usize,
-        dims: Vec<usize>,
+        solution_dim: &Bound<'_, PyAny>,
+        dims: Vec<Bound<'_, PyAny>>,
         ranges: Vec<(f64, f64)>,
         minimize: bool,
         epsilon: f64,
     ) -> PyResult<Self> {
-        let inner =
-            GridArchive::new(solution_dim, &dims, &ranges, minimize, epsilon).map_err(to_py)?;
+        let solution_dim = size_arg(solution_dim, "solution_dim", 1)?;
+        let dims = dims
+            .iter()
+            .enumerate()
+            .map(|(i, d)| size_arg(d, &format!("dims[{i}]"), 1))
+            .collect::<PyResult<Vec<usize>>>()?;
+        let cells = dims
+            .iter()
+            .try_fold(1u128, |a, &d| a.checked_mul(d as u128))
+            .filter(|&c| c <= i64::MAX as u128)
+            .ok_or_else(|| {
+                PyValueError::new_err(format!("the grid {dims:?} has more than 2^63 cells"))
+            })?;
+        memory::check_fits(
+            archive_bytes(cells as usize, dims.len(), solution_dim),
+            &format!("a GridArchive of {cells} cells with {solution_dim} genes"),
+        )?;
+        let inner = GridArchive::new(solution_dim, &dims, &ranges, minimize, epsilon)?;
         Ok(PyGridArchive {
-            inner,
-            scratch: Default::default(),
+            cells: inner.cells(),
+            solution_dim,
+            measure_dim: dims.len(),
+            state: Mutex::new(State {
+                inner,
+                scratch: Default::default(),
+            }),
         })
     }
 
     #[getter]
     fn cells(&self) -> usize {
-        self.inner.cells()
+        self.cells
     }
 
-    fn __len__(&self) -> usize {
-        self.inner.len()
+    fn __len__(&self, py: Python<'_>) -> usize {
+        self.lock(py).inner.len()
     }
 
     /// `(status int32 (N,), index int64 (N,), kept int64 (K,))`; `kept` are the
     /// rows whose data are in the archive after the batch.
     fn add<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         solution: PyReadonlyArray2<'py, f64>,
         objective: PyReadonlyArray1<'py, f64>,
@@ -115,42 +148,45 @@ impl PyGridArchive {
         // objective and measures; solutions are checked and only the kept
         // rows copied in afterwards, with the GIL held, so a big batch of
         // solutions is never copied whole.
-        let s = flat2(&solution, self.inner.solution_dim(), "solution")?;
-        let m = flat2(&measures, self.inner.measure_dim(), "measures")?;
-        let o = flat1(&objective);
+        let (_, s) = rows_cow(&solution, self.solution_dim, "solution")?;
+        let (_, m) = rows_cow(&measures, self.measure_dim, "measures")?;
+        let o = c_order(&objective)?;
         let n = o.len();
+        let mut guard = self.lock(py);
+        let State { inner, scratch } = &mut *guard;
         if m.len() + n >= DETACH_VALUES {
-            let [bo, bm] = &mut self.scratch;
+            let [bo, bm] = scratch;
             for (buf, src) in [(&mut *bo, &*o), (&mut *bm, &*m)] {
                 buf.clear();
                 buf.shrink_to(2 * src.len()); // a one-off huge batch is not kept
+                memory::reserve(buf, src.len(), "a copy of the batch")?;
                 buf.extend_from_slice(src);
             }
-            let inner = &mut self.inner;
             let (bo, bm) = (&*bo, &*bm);
-            let r = py.detach(|| inner.decide(bo, bm)).map_err(to_py)?;
-            inner.check_solutions(&s, n).map_err(to_py)?;
+            let r = py.detach(|| inner.decide(bo, bm))?;
+            inner.check_solutions(&s, n)?;
             inner.commit(&r, bo, bm, &s);
             return add_result(py, r, n);
         }
-        let r = self.inner.decide(&o, &m).map_err(to_py)?;
-        self.inner.check_solutions(&s, n).map_err(to_py)?;
-        self.inner.commit(&r, &o, &m, &s);
+        let r = inner.decide(&o, &m)?;
+        inner.check_solutions(&s, n)?;
+        inner.commit(&r, &o, &m, &s);
         add_result(py, r, n)
     }
+
     fn index_of<'py>(
         &self,
         py: Python<'py>,
         measures: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let m = flat2(&measures, self.inner.measure_dim(), "measures")?;
-        let idx = self.inner.index_of(&m).map_err(to_py)?;
+        let (_, m) = rows_cow(&measures, self.measure_dim, "measures")?;
+        let idx = self.lock(py).inner.index_of(&m)?;
         let n = idx.len();
         array(py, idx, &[n])
     }
 
     fn occupied_indices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v = self.inner.occupied_indices();
+        let v = self.lock(py).inner.occupied_indices();
         let n = v.len();
         array(py, v, &[n])
     }
@@ -161,39 +197,56 @@ impl PyGridArchive {
         py: Python<'py>,
         cells: PyReadonlyArray1<'py, i64>,
     ) -> PyResult<Gathered<'py>> {
-        let c = flat1(&cells);
-        self.gathered(py, &c)
+        let c = c_order(&cells)?;
+        gathered(py, &self.lock(py).inner, &c)
     }
 
-    /// `(index, objective, measures, solution)` of all elites, by cell.
+    /// `(index, objective, measures, solution)` of all elites, by cell, all
+    /// read under one lock.
     fn data<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Gathered<'py>)> {
-        let occ = self.inner.occupied_indices();
-        let g = self.gathered(py, &occ)?;
+        let guard = self.lock(py);
+        let occ = guard.inner.occupied_indices();
+        let g = gathered(py, &guard.inner, &occ)?;
         let n = occ.len();
         Ok((array(py, occ, &[n])?, g))
     }
 
-    fn clear(&mut self) {
-        self.inner.clear()
+    fn clear(&self, py: Python<'_>) {
+        self.lock(py).inner.clear()
     }
 
+    /// Replace the contents by saved elites. Each elite's measures must lie
+    /// in its cell (a hand-edited or corrupt state is refused).
     fn restore(
-        &mut self,
+        &self,
+        py: Python<'_>,
         cells: PyReadonlyArray1<'_, i64>,
         objective: PyReadonlyArray1<'_, f64>,
         measures: PyReadonlyArray2<'_, f64>,
         solution: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<()> {
-        let m = flat2(&measures, self.inner.measure_dim(), "measures")?;
-        let s = flat2(&solution, self.inner.solution_dim(), "solution")?;
-        self.inner
-            .restore(&flat1(&cells), &flat1(&objective), &m, &s)
-            .map_err(to_py)
+        let (_, m) = rows_cow(&measures, self.measure_dim, "measures")?;
+        let (_, s) = rows_cow(&solution, self.solution_dim, "solution")?;
+        let (c, o) = (c_order(&cells)?, c_order(&objective)?);
+        let mut guard = self.lock(py);
+        if m.len() == c.len() * self.measure_dim {
+            let binned = guard.inner.index_of(&m)?;
+            if let Some(r) = (0..c.len()).find(|&r| binned[r] != c[r]) {
+                return Err(PyValueError::new_err(format!(
+                    "elite {r} is stored in cell {} but its measures {:?} belong to cell {}",
+                    c[r],
+                    &m[r * self.measure_dim..(r + 1) * self.measure_dim],
+                    binned[r]
+                )));
+            }
+        }
+        Ok(guard.inner.restore(&c, &o, &m, &s)?)
     }
 
     /// `(num_elites, coverage, qd_score, obj_max, obj_min, obj_mean)`.
     fn stats(
         &self,
+        py: Python<'_>,
         qd_score_offset: f64,
     ) -> (usize, f64, f64, Option<f64>, Option<f64>, Option<f64>) {
         let Stats {
@@ -203,7 +256,7 @@ impl PyGridArchive {
             obj_max,
             obj_min,
             obj_mean,
-        } = self.inner.stats(qd_score_offset);
+        } = self.lock(py).inner.stats(qd_score_offset);
         (num_elites, coverage, qd_score, obj_max, obj_min, obj_mean)
     }
 }

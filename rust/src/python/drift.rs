@@ -6,11 +6,11 @@ use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::convert::{array, points, rows, to_py, vec1};
+use super::convert::{array, finite, owned, points, rows};
 use crate::drift::{DriftModel, ProjectionGp};
 
 fn pair(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 2]> {
-    let v = vec1(a);
+    let v = owned(a)?;
     if v.len() != 2 {
         return Err(PyValueError::new_err(format!(
             "{name} must have shape (2,) (one value per coordinate), got ({},)",
@@ -56,18 +56,12 @@ impl PyDriftModel {
             pair(&y_mean, "y_mean")?,
             pair(&signal_variance, "signal_variance")?,
             pair(&length_scale, "length_scale")?,
-        )
-        .map_err(to_py)?;
+        )?;
         let drift = match (coords, selected) {
             (Some(c), Some(s)) => {
                 let pts = points(&c, "coords")?;
-                let mask: Vec<bool> = match s.as_slice() {
-                    Ok(v) => v.to_vec(),
-                    Err(_) => s.as_array().iter().copied().collect(),
-                };
-                Some(Arc::new(
-                    DriftModel::new(gp.clone(), &pts, &mask).map_err(to_py)?,
-                ))
+                let mask = owned(&s)?;
+                Some(Arc::new(DriftModel::new(gp.clone(), &pts, &mask)?))
             }
             (None, None) => None,
             _ => {
@@ -100,7 +94,7 @@ impl PyDriftModel {
     ) -> PyResult<Bound<'py, PyAny>> {
         let (k, s) = rows(&solutions, self.gp.dim(), "solutions")?;
         let gp = self.gp.clone();
-        let p = py.detach(move || gp.predict(&s)).map_err(to_py)?;
+        let p = py.detach(move || gp.predict(&s))?;
         array(py, p.into_iter().flatten().collect(), &[k, 2])
     }
 
@@ -114,7 +108,7 @@ impl PyDriftModel {
             PyValueError::new_err("this DriftModel has no coords/selection; only predict works")
         })?;
         let (k, s) = rows(&solutions, self.gp.dim(), "solutions")?;
-        let d = py.detach(move || dm.drift(&s)).map_err(to_py)?;
+        let d = py.detach(move || dm.drift(&s))?;
         array(py, d, &[k])
     }
 
@@ -129,9 +123,7 @@ impl PyDriftModel {
             .clone()
             .ok_or_else(|| PyValueError::new_err("this DriftModel has no coords/selection"))?;
         let p = points(&points_2d, "points")?;
-        if p.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(PyValueError::new_err("points must be finite"));
-        }
+        finite(p.as_flattened(), "points")?;
         let k = p.len();
         array(py, dm.drift_of_points(&p), &[k])
     }

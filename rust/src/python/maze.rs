@@ -7,7 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-use super::convert::{array, points, to_py, vec1};
+use super::convert::{array, finite, owned, points};
 use crate::maze::{json, multimodal, pbm, Maze, Ring};
 
 #[pyclass(name = "Maze", module = "udqd._core", frozen)]
@@ -30,19 +30,30 @@ fn rings_from(rings: Vec<RingTuple>) -> Vec<Ring> {
 
 #[pymethods]
 impl PyMaze {
+    /// Walls come flat: `points` (P, 2) of all polylines one after the
+    /// other and `lengths` (W,) the number of points of each (one array per
+    /// wall would cost a conversion per wall for mazes of millions).
     #[new]
     fn new(
+        py: Python<'_>,
         size: [f64; 2],
         start: [f64; 2],
-        walls: Vec<PyReadonlyArray2<'_, f64>>,
+        points: PyReadonlyArray2<'_, f64>,
+        lengths: PyReadonlyArray1<'_, i64>,
         rings: Vec<RingTuple>,
     ) -> PyResult<Self> {
-        let walls = walls
-            .iter()
+        let pts = self::points(&points, "wall points")?;
+        let lengths = owned(&lengths)?
+            .into_iter()
             .enumerate()
-            .map(|(i, w)| points(w, &format!("wall {i}")))
-            .collect::<PyResult<Vec<_>>>()?;
-        let m = Maze::new(size, start, walls, rings_from(rings)).map_err(to_py)?;
+            .map(|(i, l)| {
+                usize::try_from(l).map_err(|_| {
+                    PyValueError::new_err(format!("wall {i} has a negative length {l}"))
+                })
+            })
+            .collect::<PyResult<Vec<usize>>>()?;
+        let rings = rings_from(rings);
+        let m = py.detach(move || Maze::from_flat(size, start, &pts, &lengths, rings))?;
         Ok(PyMaze { inner: Arc::new(m) })
     }
 
@@ -54,8 +65,8 @@ impl PyMaze {
     }
 
     #[staticmethod]
-    fn from_json_str(text: &str) -> PyResult<Self> {
-        let m = json::from_json(text).map_err(to_py)?;
+    fn from_json_str(py: Python<'_>, text: &str) -> PyResult<Self> {
+        let m = py.detach(|| json::from_json(text))?;
         Ok(PyMaze { inner: Arc::new(m) })
     }
 
@@ -66,12 +77,15 @@ impl PyMaze {
     #[staticmethod]
     #[pyo3(signature = (data, size=None, start=None, rings=vec![]))]
     fn from_pbm_bytes(
+        py: Python<'_>,
         data: &Bound<'_, PyBytes>,
         size: Option<[f64; 2]>,
         start: Option<[f64; 2]>,
         rings: Vec<RingTuple>,
     ) -> PyResult<Self> {
-        let m = pbm::from_pbm(data.as_bytes(), size, start, rings_from(rings)).map_err(to_py)?;
+        // Bytes objects are immutable, so the slice stays valid detached.
+        let (bytes, rings) = (data.as_bytes(), rings_from(rings));
+        let m = py.detach(move || pbm::from_pbm(bytes, size, start, rings))?;
         Ok(PyMaze { inner: Arc::new(m) })
     }
 
@@ -111,7 +125,14 @@ impl PyMaze {
         max_range: f64,
     ) -> PyResult<Bound<'py, PyAny>> {
         let o = points(&origins, "origins")?;
-        let a = vec1(&angles);
+        let a = owned(&angles)?;
+        finite(o.as_flattened(), "origins")?;
+        finite(&a, "angles")?;
+        if max_range.is_nan() || max_range < 0.0 {
+            return Err(PyValueError::new_err(format!(
+                "max_range must be >= 0, got {max_range}"
+            )));
+        }
         if a.len() != o.len() {
             return Err(PyValueError::new_err(format!(
                 "angles must have shape ({},) to match origins, got ({},)",
@@ -141,6 +162,8 @@ impl PyMaze {
         b: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (a, b) = (points(&a, "a")?, points(&b, "b")?);
+        finite(a.as_flattened(), "a")?;
+        finite(b.as_flattened(), "b")?;
         if a.len() != b.len() {
             return Err(PyValueError::new_err(
                 "a and b must have the same number of rows",
@@ -164,6 +187,12 @@ impl PyMaze {
         radius: f64,
     ) -> PyResult<Bound<'py, PyAny>> {
         let c = points(&centers, "centers")?;
+        finite(c.as_flattened(), "centers")?;
+        if !(radius.is_finite() && radius >= 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "radius must be a finite number >= 0, got {radius}"
+            )));
+        }
         let maze = self.inner.clone();
         let hits: Vec<bool> =
             py.detach(move || c.iter().map(|p| maze.disc_hits(*p, radius)).collect());
@@ -183,7 +212,8 @@ impl PyMaze {
                 "trajectories must have shape (N, T, 2)",
             ));
         }
-        let flat: Vec<f64> = trajectories.as_array().iter().copied().collect();
+        let flat = owned(&trajectories)?;
+        finite(&flat, "trajectories")?;
         let (n, t) = (shape[0], shape[1]);
         let maze = self.inner.clone();
         let nr = maze.rings().len();
@@ -206,15 +236,8 @@ impl PyMaze {
     }
 
     fn rasterize<'py>(&self, py: Python<'py>, resolution: f64) -> PyResult<Bound<'py, PyAny>> {
-        if !(resolution.is_finite() && resolution > 0.0) {
-            return Err(PyValueError::new_err(
-                "resolution must be a positive number",
-            ));
-        }
         let maze = self.inner.clone();
-        let (h, w, img) = py
-            .detach(move || maze.rasterize(resolution))
-            .map_err(to_py)?;
+        let (h, w, img) = py.detach(move || maze.rasterize(resolution))?;
         array(py, img, &[h, w])
     }
 }

@@ -1,5 +1,7 @@
-//! The pyo3 layer (`udqd._core`): converts numpy arrays and errors, releases
-//! the GIL around Rust work. No logic of its own lives here.
+//! The pyo3 layer (`udqd._core`): converts numpy arrays and errors
+//! (`convert`), releases the GIL around Rust work. No logic of its own lives
+//! here; the Rust core checks the values, and `python/udqd/_core.pyi`
+//! describes this module.
 
 mod archive;
 mod convert;
@@ -11,7 +13,7 @@ use pyo3::prelude::*;
 
 #[pyfunction]
 fn set_num_threads(n: usize) -> PyResult<()> {
-    crate::parallel::set_num_threads(n).map_err(convert::to_py)
+    Ok(crate::parallel::set_num_threads(n)?)
 }
 
 /// Gaussian mutation of a batch: clip(parents + sigma * N(0, 1), lower, upper).
@@ -28,11 +30,11 @@ fn mutate<'py>(
     let d = sigma.len();
     let (n, mut x) = convert::rows(&parents, d, "parents")?;
     let (s, l, u) = (
-        convert::vec1(&sigma),
-        convert::vec1(&lower),
-        convert::vec1(&upper),
+        convert::owned(&sigma)?,
+        convert::owned(&lower)?,
+        convert::owned(&upper)?,
     );
-    crate::mutation::mutate(&mut x, &s, &l, &u, seed).map_err(convert::to_py)?;
+    py.detach(|| crate::mutation::mutate(&mut x, &s, &l, &u, seed))?;
     convert::array(py, x, &[n, d])
 }
 

@@ -6,7 +6,7 @@ use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::convert::{array, rows, to_py, vec1};
+use super::convert::{array, owned, rows};
 use super::maze::PyMaze;
 use crate::tasks::neurocontrol::Neurocontrol;
 use crate::tasks::planner::PathPlanning;
@@ -25,19 +25,66 @@ pub fn evaluation_dict<'py>(py: Python<'py>, ev: Evaluation) -> PyResult<Bound<'
     Ok(d)
 }
 
-/// Copy a solution batch, evaluate it with the GIL released, return the dict.
-fn evaluate_batch<'py>(
-    py: Python<'py>,
-    solutions: &PyReadonlyArray2<'_, f64>,
-    dim: usize,
-    evaluate: impl FnOnce(&[f64]) -> crate::Result<Evaluation> + Send,
-) -> PyResult<Bound<'py, PyDict>> {
-    let (_, g) = rows(solutions, dim, "solutions")?;
-    let ev = py.detach(move || evaluate(&g)).map_err(to_py)?;
-    evaluation_dict(py, ev)
+/// What the shared `evaluate` needs from a task.
+trait BatchTask: Send + Sync {
+    fn solution_dim(&self) -> usize;
+    fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation>;
 }
 
-#[pyclass(name = "PathPlanning", module = "udqd._core", frozen)]
+impl BatchTask for PathPlanning {
+    fn solution_dim(&self) -> usize {
+        PathPlanning::solution_dim(self)
+    }
+    fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation> {
+        PathPlanning::evaluate(self, genomes)
+    }
+}
+
+impl BatchTask for Neurocontrol {
+    fn solution_dim(&self) -> usize {
+        Neurocontrol::solution_dim(self)
+    }
+    fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation> {
+        Neurocontrol::evaluate(self, genomes)
+    }
+}
+
+/// Base class of the Rust tasks: `solution_dim` and the batched `evaluate`,
+/// written once for both.
+#[pyclass(name = "Task", module = "udqd._core", subclass, frozen)]
+pub struct PyTask {
+    task: Arc<dyn BatchTask>,
+}
+
+#[pymethods]
+impl PyTask {
+    #[getter]
+    fn solution_dim(&self) -> usize {
+        self.task.solution_dim()
+    }
+
+    /// Evaluate an (N, solution_dim) batch with the GIL released → dict of
+    /// `valid`, `objective`, `measures`, `exits`, `escaped`.
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        solutions: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (_, g) = rows(&solutions, self.task.solution_dim(), "solutions")?;
+        let task = self.task.clone();
+        let ev = py.detach(move || task.evaluate(&g))?;
+        evaluation_dict(py, ev)
+    }
+}
+
+fn with_base<T: BatchTask + 'static, S: pyo3::PyClass<BaseType = PyTask>>(
+    task: Arc<T>,
+    sub: S,
+) -> PyClassInitializer<S> {
+    PyClassInitializer::from(PyTask { task }).add_subclass(sub)
+}
+
+#[pyclass(name = "PathPlanning", module = "udqd._core", extends = PyTask, frozen)]
 pub struct PyPathPlanning {
     inner: Arc<PathPlanning>,
 }
@@ -46,25 +93,9 @@ pub struct PyPathPlanning {
 impl PyPathPlanning {
     #[new]
     #[pyo3(signature = (maze, n_nodes=7))]
-    fn new(maze: &PyMaze, n_nodes: usize) -> PyResult<Self> {
-        let t = PathPlanning::new(maze.inner.clone(), n_nodes).map_err(to_py)?;
-        Ok(PyPathPlanning { inner: Arc::new(t) })
-    }
-
-    #[getter]
-    fn solution_dim(&self) -> usize {
-        self.inner.solution_dim()
-    }
-
-    fn evaluate<'py>(
-        &self,
-        py: Python<'py>,
-        solutions: PyReadonlyArray2<'_, f64>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let task = self.inner.clone();
-        evaluate_batch(py, &solutions, task.solution_dim(), move |g| {
-            task.evaluate(g)
-        })
+    fn new(maze: &PyMaze, n_nodes: usize) -> PyResult<PyClassInitializer<Self>> {
+        let t = Arc::new(PathPlanning::new(maze.inner.clone(), n_nodes)?);
+        Ok(with_base(t.clone(), PyPathPlanning { inner: t }))
     }
 
     fn paths<'py>(
@@ -73,12 +104,13 @@ impl PyPathPlanning {
         solutions: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (n, g) = rows(&solutions, self.inner.solution_dim(), "solutions")?;
-        let p = self.inner.paths(&g).map_err(to_py)?;
+        let task = self.inner.clone();
+        let p = py.detach(move || task.paths(&g))?;
         array(py, p, &[n, self.inner.n_nodes + 1, 2])
     }
 }
 
-#[pyclass(name = "Neurocontrol", module = "udqd._core", frozen)]
+#[pyclass(name = "Neurocontrol", module = "udqd._core", extends = PyTask, frozen)]
 pub struct PyNeurocontrol {
     inner: Arc<Neurocontrol>,
 }
@@ -105,7 +137,7 @@ impl PyNeurocontrol {
         wheel_scale: f64,
         radius: f64,
         wheel_distance: f64,
-    ) -> PyResult<Self> {
+    ) -> PyResult<PyClassInitializer<Self>> {
         let m = maze.inner.clone();
         let mut p = RobotParams::paper(&m);
         p.heading = heading_deg.to_radians();
@@ -122,29 +154,13 @@ impl PyNeurocontrol {
         p.wheel_scale = wheel_scale;
         p.radius = radius;
         p.wheel_distance = wheel_distance;
-        let t = Neurocontrol::new(m, p).map_err(to_py)?;
-        Ok(PyNeurocontrol { inner: Arc::new(t) })
-    }
-
-    #[getter]
-    fn solution_dim(&self) -> usize {
-        self.inner.solution_dim()
+        let t = Arc::new(Neurocontrol::new(m, p)?);
+        Ok(with_base(t.clone(), PyNeurocontrol { inner: t }))
     }
 
     #[getter]
     fn steps(&self) -> usize {
         self.inner.params.steps
-    }
-
-    fn evaluate<'py>(
-        &self,
-        py: Python<'py>,
-        solutions: PyReadonlyArray2<'_, f64>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let task = self.inner.clone();
-        evaluate_batch(py, &solutions, task.solution_dim(), move |g| {
-            task.evaluate(g)
-        })
     }
 
     fn trajectories<'py>(
@@ -154,7 +170,7 @@ impl PyNeurocontrol {
     ) -> PyResult<Bound<'py, PyAny>> {
         let (n, g) = rows(&solutions, self.inner.solution_dim(), "solutions")?;
         let task = self.inner.clone();
-        let t = py.detach(move || task.trajectories(&g)).map_err(to_py)?;
+        let t = py.detach(move || task.trajectories(&g))?;
         array(py, t, &[n, self.inner.params.steps + 1, 2])
     }
 
@@ -166,16 +182,18 @@ impl PyNeurocontrol {
         headings_deg: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (n, p) = rows(&positions, 2, "positions")?;
-        let h: Vec<f64> = vec1(&headings_deg)
+        let h: Vec<f64> = owned(&headings_deg)?
             .into_iter()
             .map(f64::to_radians)
             .collect();
-        let s = self.inner.sensors(&p, &h).map_err(to_py)?;
+        let task = self.inner.clone();
+        let s = py.detach(move || task.sensors(&p, &h))?;
         array(py, s, &[n, crate::tasks::elman::N_IN])
     }
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyTask>()?;
     m.add_class::<PyPathPlanning>()?;
     m.add_class::<PyNeurocontrol>()
 }

@@ -32,11 +32,14 @@ pub struct Slot<'a> {
 impl Slot<'_> {
     /// Fill the slot from a solution's path or trajectory: validity, the
     /// objective, the end point / world size (clipped) as measures, the ring
-    /// exits and whether it escaped. Shared by the maze tasks.
+    /// exits and whether it escaped. Shared by the maze tasks. A solution
+    /// whose objective or end point is not finite (an overflow on the way)
+    /// is never valid.
     pub fn write_outcome(self, maze: &Maze, valid: bool, objective: f64, traj: &[[f64; 2]]) {
         let size = maze.size();
         let end = traj.last().copied().unwrap_or(maze.start());
-        *self.valid = valid;
+        let finite = objective.is_finite() && end[0].is_finite() && end[1].is_finite();
+        *self.valid = valid && finite;
         *self.objective = objective;
         self.measures[0] = (end[0] / size[0]).clamp(0.0, 1.0);
         self.measures[1] = (end[1] / size[1]).clamp(0.0, 1.0);

@@ -128,15 +128,7 @@ mod tests {
     }
 
     fn genomes(n: usize, scale: f64, seed: u64) -> Vec<f64> {
-        let mut s = seed;
-        (0..n * N_WEIGHTS)
-            .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                scale * (2.0 * ((s >> 11) as f64 / (1u64 << 53) as f64) - 1.0)
-            })
-            .collect()
+        crate::rng::Rng::new(seed).vec(n * N_WEIGHTS, -scale, scale)
     }
 
     #[test]

@@ -8,6 +8,10 @@ use super::batch::{self, Evaluation, Slot};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
 
+/// Most way points a path may have (keeps `2 * n_nodes` and the per-path
+/// buffers sane).
+pub const MAX_NODES: usize = 1 << 20;
+
 #[derive(Debug, Clone)]
 pub struct PathPlanning {
     pub maze: Arc<Maze>,
@@ -18,6 +22,9 @@ impl PathPlanning {
     pub fn new(maze: Arc<Maze>, n_nodes: usize) -> Result<PathPlanning> {
         if n_nodes == 0 {
             return invalid("a path needs at least one node");
+        }
+        if n_nodes > MAX_NODES {
+            return invalid(format!("a path has at most {MAX_NODES} nodes, got {n_nodes}"));
         }
         Ok(PathPlanning { maze, n_nodes })
     }

@@ -78,8 +78,16 @@ impl RobotParams {
                 invalid(format!("{name} must be a finite positive number, got {v}"))
             }
         };
-        fin("start x", self.start[0])?;
-        fin("start y", self.start[1])?;
+        let coord = |name: &str, v: f64| -> Result<()> {
+            let m = crate::maze::MAX_COORD;
+            if v.is_finite() && v.abs() <= m {
+                Ok(())
+            } else {
+                invalid(format!("{name} must be a finite number within ±{m:e}, got {v}"))
+            }
+        };
+        coord("start x", self.start[0])?;
+        coord("start y", self.start[1])?;
         fin("heading", self.heading)?;
         pos("radius", self.radius)?;
         pos("wheel_distance", self.wheel_distance)?;
@@ -87,8 +95,8 @@ impl RobotParams {
             fin("laser angle", a)?;
         }
         pos("laser_range", self.laser_range)?;
-        fin("beacon x", self.beacon[0])?;
-        fin("beacon y", self.beacon[1])?;
+        coord("beacon x", self.beacon[0])?;
+        coord("beacon y", self.beacon[1])?;
         fin("gain", self.gain)?;
         fin("wheel_scale", self.wheel_scale)?;
         if self.steps > 100_000_000 {
@@ -393,13 +401,8 @@ mod tests {
             }
         }
         // Against the atan2 formula, at poses around the beacon and on it.
-        let mut seed = 11u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::rng::Rng::new(11);
+        let mut rnd = || rng.next();
         for n in 0..20_000 {
             let (x, y) = if n % 100 == 0 {
                 (200.0, 200.0)
