@@ -465,40 +465,69 @@ class GridArchive:
 
     @classmethod
     def from_state(cls, state: Mapping[str, Any]) -> "GridArchive":
-        """The archive saved by :meth:`state` (a dict or an opened ``.npz``)."""
-        try:
-            fmt = str(np.asarray(state["format"]))
-        except KeyError:
-            raise ValueError("not a GridArchive state: no 'format' entry") from None
+        """The archive saved by :meth:`state` (a dict or an opened ``.npz``).
+
+        Every field is checked (kind, shape, range; each elite's measures
+        must lie in its cell); any problem is a ``ValueError`` naming it."""
+        where = "GridArchive state"
+        fmt = _checks.state_str(state, "format", where) if "format" in state else None
+        if fmt is None:
+            raise ValueError("not a GridArchive state: no 'format' entry")
         if fmt != _STATE_FORMAT:
             raise ValueError(f"not a GridArchive state: format {fmt!r}, expected {_STATE_FORMAT!r}")
+
+        def vector(key, kinds):
+            try:
+                v = np.asarray(state[key])
+            except KeyError:
+                raise ValueError(f"GridArchive state is missing the entry {key!r}") from None
+            if v.ndim != 1 or v.dtype.kind not in kinds:
+                raise ValueError(f"{where}: {key!r} must be a 1-D array of {kinds!r} values, got {v.dtype} {v.shape}")
+            return v
+
         try:
-            names = [str(x) for x in np.asarray(state["extra_names"]).reshape(-1)]
-            extra_fields = {
-                n: (
-                    tuple(int(s) for s in np.asarray(state[f"extra_shape__{n}"]).reshape(-1)),
-                    np.dtype(str(np.asarray(state[f"extra_dtype__{n}"]))),
-                )
-                for n in names
-            }
-            lower = np.asarray(state["lower_bounds"], dtype=np.float64).reshape(-1)
-            upper = np.asarray(state["upper_bounds"], dtype=np.float64).reshape(-1)
+            names = [str(x) for x in vector("extra_names", "U")]
+            extra_fields = {}
+            for n in names:
+                shape = vector(f"extra_shape__{n}", "iu")
+                dtype = _checks.state_str(state, f"extra_dtype__{n}", where)
+                try:
+                    extra_fields[n] = (tuple(int(s) for s in shape), np.dtype(dtype))
+                except TypeError:
+                    raise ValueError(f"{where}: extra_dtype__{n} {dtype!r} is not a dtype") from None
+            lower = vector("lower_bounds", "fiu").astype(np.float64)
+            upper = vector("upper_bounds", "fiu").astype(np.float64)
+            dims = vector("dims", "iu")
+            if not (len(dims) == len(lower) == len(upper)):
+                raise ValueError(f"{where}: dims, lower_bounds and upper_bounds must have one entry per measure")
             a = cls(
-                int(np.asarray(state["solution_dim"])),
-                tuple(int(d) for d in np.asarray(state["dims"]).reshape(-1)),
+                _checks.state_int(state, "solution_dim", where, minimum=1),
+                tuple(int(d) for d in dims),
                 tuple(zip(lower.tolist(), upper.tolist())),
-                minimize=bool(np.asarray(state["minimize"])),
-                qd_score_offset=float(np.asarray(state["qd_score_offset"])),
+                minimize=_checks.state_bool(state, "minimize", where),
+                qd_score_offset=_checks.state_float(state, "qd_score_offset", where),
                 extra_fields=extra_fields,
-                epsilon=float(np.asarray(state["epsilon"])),
+                epsilon=_checks.state_float(state, "epsilon", where, minimum=0.0),
             )
         except KeyError as exc:
             raise ValueError(f"GridArchive state is missing the entry {exc}") from None
-        a._restore(state)
+        except TypeError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+        try:
+            a._restore(state)
+        except TypeError as exc:
+            raise ValueError(f"{where}: {exc}") from None
         return a
 
     def _restore(self, state: Mapping[str, Any]) -> None:
-        index = np.ascontiguousarray(state["index"], dtype=np.int64).reshape(-1)
+        for key in ("index", "objective", "measures", "solution"):
+            if key not in state:
+                raise ValueError(f"GridArchive state is missing the entry {key!r}")
+        index = np.asarray(state["index"])
+        if index.ndim != 1 or index.dtype.kind not in "iu":
+            # A float index (say 3.7) would be truncated to another cell.
+            raise ValueError(f"GridArchive state: index must be a 1-D integer array, got {index.dtype} {index.shape}")
+        index = np.ascontiguousarray(index, dtype=np.int64)
         k = index.shape[0]
         obj = _checks.float_array(state["objective"], "objective", ndim=1)
         meas = _checks.float_array(state["measures"], "measures", ndim=2, width=len(self._dims))
@@ -511,6 +540,8 @@ class GridArchive:
             e = np.asarray(state[key])
             if e.shape != (k, *shape):
                 raise ValueError(f"{key} must have shape {(k, *shape)}, got {e.shape}")
+            if e.dtype != dtype and not np.can_cast(e.dtype, dtype, casting="same_kind"):
+                raise ValueError(f"{key} must hold {dtype} values, got {e.dtype}")
             extras[name] = e.astype(dtype, copy=False)
         self._core.restore(index, obj, meas, sol)
         for name, e in extras.items():

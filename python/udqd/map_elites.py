@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core
-from ._io import atomic_savez
+from . import _checks, _core
+from ._io import atomic_savez, load_npz
 from .archive import GridArchive
 from .tasks.base import TaskResult
 
@@ -292,27 +292,58 @@ class MapElites:
 
     @classmethod
     def from_state(cls, state, task, objective_transform=None) -> "MapElites":
-        if str(state["format"]) != _FORMAT:
-            raise ValueError(f"not a udqd MapElites checkpoint (format {state['format']!s})")
-        if "task_spec" in state:
-            check_task(json.loads(str(state["task_spec"])), task)
-        config = json.loads(str(state["config"]))
+        """The run saved by :meth:`state`. Every field is checked (kind,
+        shape, range) and the task must be the one the run was saved with;
+        any problem is a ``ValueError`` that names the field."""
+        where = "MapElites checkpoint"
+        fmt = _checks.state_str(state, "format", where)
+        if fmt != _FORMAT:
+            raise ValueError(f"not a udqd MapElites checkpoint (format {fmt!r}, expected {_FORMAT!r})")
+        check_task(_checks.state_json(state, "task_spec", where), task)
+        config = _checks.state_json(state, "config", where)
+        keys = {"batch_size", "mutation_rate", "init", "n_init", "init_sigma", "init_range", "max_redraws", "seed"}
+        if set(config) != keys:
+            raise ValueError(f"{where}: config must have the keys {sorted(keys)}, got {sorted(config)}")
+        for k in ("batch_size", "n_init"):
+            _checks.json_number(config, k, f"{where} config", integer_only=True, minimum=1)
+        _checks.json_number(config, "max_redraws", f"{where} config", integer_only=True, minimum=0)
+        _checks.json_number(config, "seed", f"{where} config", integer_only=True)
+        for k in ("mutation_rate", "init_sigma", "init_range"):
+            _checks.json_number(config, k, f"{where} config", minimum=0)
+        if config["init"] not in ("normal", "sobol", "array"):
+            raise ValueError(f"{where}: config init must be 'normal', 'sobol' or 'array', got {config['init']!r}")
         if config["init"] == "array":
             config["init"] = "normal"
+        generation = _checks.state_int(state, "generation", where, minimum=0)
+        evaluations = _checks.state_int(state, "evaluations", where, minimum=0)
+        valid_rate = _checks.state_float(state, "valid_rate", where, minimum=0.0, maximum=1.0)
+        rng_state = _checks.state_json(state, "rng_state", where)
         archive = GridArchive.from_state({k[len("archive__"):]: state[k] for k in state if k.startswith("archive__")})
+        minimize = getattr(task, "minimize", None)
+        if minimize is not None and bool(minimize) != archive.minimize:
+            raise ValueError(f"{where}: the archive has minimize={archive.minimize}, the task minimize={bool(minimize)}")
         me = cls(task, archive, objective_transform=objective_transform, **config)
-        me.rng.bit_generator.state = json.loads(str(state["rng_state"]))
-        me.generation = int(state["generation"])
-        me.evaluations = int(state["evaluations"])
-        me._valid_rate = float(state["valid_rate"])
+        try:
+            me.rng.bit_generator.state = rng_state
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ValueError(f"{where}: rng_state is not a {type(me.rng.bit_generator).__name__} state ({exc})") from None
+        me.generation = generation
+        me.evaluations = evaluations
+        me._valid_rate = valid_rate
         return me
 
     @classmethod
     def load(cls, path, task, objective_transform=None) -> "MapElites":
-        """Resume a run saved with :meth:`save`; ``task`` must be the same task."""
-        with np.load(path, allow_pickle=False) as f:
-            state = {k: f[k] for k in f.files}
-        return cls.from_state(state, task, objective_transform)
+        """Resume a run saved with :meth:`save`; ``task`` must be the same task.
+
+        Raises ``FileNotFoundError`` for a missing file and ``ValueError``
+        (naming the file and the problem) for a damaged, edited or foreign
+        one."""
+        state = load_npz(path, "MapElites checkpoint")
+        try:
+            return cls.from_state(state, task, objective_transform)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
 
     def __repr__(self) -> str:
         return (f"MapElites(task={type(self.task).__name__}, generation={self.generation}, "

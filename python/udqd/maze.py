@@ -50,16 +50,29 @@ class Maze:
             raise TypeError("walls must be a list of (k, 2) arrays, one per polyline")
         if isinstance(walls, (str, bytes)) or not hasattr(walls, "__iter__"):
             raise TypeError(f"walls must be a list of (k, 2) arrays, got {type(walls).__name__}")
-        # float64 (k, 2) arrays go as they are (Rust checks their values);
-        # anything else through the full checks. All walls then cross into
-        # Rust as one flat array, not one conversion per wall.
-        arrays = [
-            w if type(w) is np.ndarray and w.dtype == np.float64 and w.ndim == 2 and w.shape[1:] == (2,)
-            else float_array(w, f"wall {i}", ndim=2, width=2)
-            for i, w in enumerate(walls)
-        ]
-        lengths = np.fromiter((a.shape[0] for a in arrays), dtype=np.int64, count=len(arrays))
-        points = np.concatenate(arrays) if arrays else np.empty((0, 2))
+        # All walls cross into Rust as one flat float64 array plus the
+        # length of each (one conversion, not one per wall: mazes may have
+        # millions); Rust checks the values. Anything np.concatenate cannot
+        # join into (P, 2) numbers goes through the per-wall checks, which
+        # name the bad wall.
+        points = lengths = None
+        try:
+            lengths = np.fromiter(map(len, walls), dtype=np.int64)
+            points = np.concatenate(walls, axis=0) if len(lengths) else np.empty((0, 2))
+        except (TypeError, ValueError):
+            pass
+        ok = (
+            points is not None
+            and points.ndim == 2
+            and points.shape[1] == 2
+            and (np.issubdtype(points.dtype, np.floating) or np.issubdtype(points.dtype, np.integer))
+        )
+        if ok:
+            points = np.ascontiguousarray(points, dtype=np.float64)
+        else:
+            arrays = [float_array(w, f"wall {i}", ndim=2, width=2) for i, w in enumerate(walls)]
+            lengths = np.fromiter((a.shape[0] for a in arrays), dtype=np.int64, count=len(arrays))
+            points = np.concatenate(arrays) if arrays else np.empty((0, 2))
         rings = [_ring_tuple(r, i) for i, r in enumerate(rings)]
         self._core = _core.Maze(size, start, points, lengths, rings)
 

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_savez, atomic_write_text
+from . import _checks
+from ._io import atomic_savez, atomic_write_text, load_npz
 from .archive import GridArchive
-from .map_elites import MapElites, default_archive, task_spec
+from .map_elites import MapElites, check_task, default_archive, task_spec
 from .tasks.base import TaskResult
 from .udhm import VARIANTS, Decision, penalized_objective, project
 
@@ -203,46 +204,99 @@ class DesignSession:
 
     # -- saving ----------------------------------------------------------------
 
+    def _summary(self, meta: dict) -> dict:
+        return dict(meta, elites=len(self.archive), generation=self.map_elites.generation,
+                    decision_table=self.decision_table().to_dict("records") if self.decisions else [])
+
     def save(self, directory) -> Path:
         """Write the whole session to ``directory``: ``session.npz`` holds
         everything (MapElites state with the RNG, archive, decisions and their
         models as plain arrays; no pickle) and is replaced atomically, so an
         interrupted save leaves the previous session intact;
-        ``session.json`` is a readable summary beside it."""
+        ``session.json`` is a readable summary written after it (and
+        rewritten by :meth:`load` when a kill between the two left it
+        describing the previous save)."""
         directory = Path(directory)
         arrays = {f"me__{k}": v for k, v in self.map_elites.state().items()}
         for i, dec in enumerate(self.decisions):
             arrays.update({f"decision{i:03d}__{k}": v for k, v in dec.to_arrays().items()})
-        meta = {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
-                "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
-                "decisions": len(self.decisions), "task": task_spec(self.task)}
+        meta = self._meta()
         arrays["meta"] = np.array(json.dumps(meta))
         atomic_savez(directory / "session.npz", **arrays)
-        summary = dict(meta, elites=len(self.archive), generation=self.map_elites.generation,
-                       decision_table=self.decision_table().to_dict("records") if self.decisions else [])
-        atomic_write_text(directory / "session.json", json.dumps(summary, indent=2))
+        atomic_write_text(directory / "session.json", json.dumps(self._summary(meta), indent=2))
         return directory
+
+    def _meta(self) -> dict:
+        return {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
+                "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
+                "decisions": len(self.decisions), "task": task_spec(self.task)}
 
     @classmethod
     def load(cls, directory, task) -> "DesignSession":
         """Open a session saved with :meth:`save`; ``task`` must be the task
-        it was saved with (checked)."""
+        it was saved with (checked).
+
+        Raises ``FileNotFoundError`` when there is no ``session.npz`` and
+        ``ValueError`` (naming the file and the problem) for a damaged or
+        edited one; every field is checked."""
         path = Path(directory) / "session.npz"
         if not path.exists():
             raise FileNotFoundError(f"no session at {directory} (missing session.npz)")
-        with np.load(path, allow_pickle=False) as f:
-            arrays = {k: f[k] for k in f.files}
-        meta = json.loads(str(arrays.get("meta", "{}")))
-        if meta.get("format") != _FORMAT:
-            raise ValueError(f"{path} is not a udqd design session")
-        me = MapElites.from_state({k[4:]: v for k, v in arrays.items() if k.startswith("me__")}, task)
-        s = cls(task, map_elites=me, seed=meta["seed"], penalty_weight=meta["penalty_weight"],
-                perplexity=meta["perplexity"])
-        for i in range(meta["decisions"]):
-            pre = f"decision{i:03d}__"
-            s.decisions.append(Decision.from_arrays({k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}))
-        s.iteration = meta["iteration"]
+        arrays = load_npz(path, "udqd design session")
+        try:
+            s = cls._from_arrays(arrays, task)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+        s._refresh_summary(Path(directory))
         return s
+
+    @classmethod
+    def _from_arrays(cls, arrays: dict, task) -> "DesignSession":
+        where = "design session"
+        meta = _checks.state_json(arrays, "meta", where)
+        if meta.get("format") != _FORMAT:
+            raise ValueError(f"not a udqd design session (format {meta.get('format')!r}, expected {_FORMAT!r})")
+        if "task" not in meta:
+            raise ValueError(f"{where}: meta has no task spec")
+        check_task(meta["task"], task)
+        m = f"{where} meta"
+        seed = _checks.json_number(meta, "seed", m, integer_only=True)
+        iteration = _checks.json_number(meta, "iteration", m, integer_only=True, minimum=0)
+        penalty_weight = _checks.json_number(meta, "penalty_weight", m, minimum=0)
+        perplexity = _checks.json_number(meta, "perplexity", m, minimum=np.nextafter(0, 1))
+        n_dec = _checks.json_number(meta, "decisions", m, integer_only=True, minimum=0)
+        stored = sorted({k.split("__", 1)[0] for k in arrays if k.startswith("decision")})
+        if stored != [f"decision{i:03d}" for i in range(n_dec)]:
+            raise ValueError(f"{where}: meta says {n_dec} decisions, the file holds {len(stored)} ({stored[:5]}...)")
+        me = MapElites.from_state({k[4:]: v for k, v in arrays.items() if k.startswith("me__")}, task)
+        s = cls(task, map_elites=me, seed=seed, penalty_weight=penalty_weight, perplexity=perplexity)
+        for i in range(n_dec):
+            pre = f"decision{i:03d}__"
+            try:
+                dec = Decision.from_arrays({k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)})
+            except (TypeError, ValueError, KeyError) as exc:
+                raise ValueError(f"{where}: decision {i}: {exc}") from None
+            if dec.genomes.shape[1:] != (task.solution_dim,):
+                raise ValueError(f"{where}: decision {i} holds genomes of width {dec.genomes.shape[1:]}, "
+                                 f"the task has {task.solution_dim}")
+            s.decisions.append(dec)
+        s.iteration = iteration
+        return s
+
+    def _refresh_summary(self, directory: Path) -> None:
+        """Rewrite ``session.json`` when it does not describe the loaded
+        data (a kill between writing the data and the summary)."""
+        summary = self._summary(self._meta())
+        path = directory / "session.json"
+        try:
+            current = json.loads(path.read_text())
+        except (OSError, ValueError):
+            current = None
+        if current != json.loads(json.dumps(summary)):
+            try:
+                atomic_write_text(path, json.dumps(summary, indent=2))
+            except OSError:
+                pass  # a read-only session still loads
 
     def __repr__(self) -> str:
         return (f"DesignSession(task={type(self.task).__name__}, iteration={self.iteration}, "

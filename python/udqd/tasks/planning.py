@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core
+from .._checks import integer, positive
 from ..maze import Maze
 from ..presets import task_defaults
 from .base import TaskResult
@@ -28,11 +29,10 @@ class PathPlanning(MazeTask):
 
     def __init__(self, maze: Maze | None = None, n_nodes: int = 7, bound: float = 200.0):
         self.maze = self._maze(maze)
-        if int(n_nodes) < 1:
-            raise ValueError("n_nodes must be at least 1")
-        self.n_nodes = int(n_nodes)
+        self.n_nodes = integer(n_nodes, "n_nodes", minimum=1)
+        bound = positive(bound, "bound")
         self._task = _core.PathPlanning(self.maze._core, self.n_nodes)
-        super().__init__(2 * self.n_nodes, -float(bound), float(bound))
+        super().__init__(2 * self.n_nodes, -bound, bound)
 
     def _spec_fields(self) -> dict:
         return {"n_nodes": self.n_nodes, "bound": float(self.upper_bounds[0])}
