@@ -34,6 +34,8 @@ def float_array(x, name: str, *, ndim: int, width: int | None = None, allow_empt
 
 
 def positive(x, name: str) -> float:
+    if isinstance(x, (str, bytes, bool, np.bool_)):
+        raise TypeError(f"{name} must be a number, got {type(x).__name__} {x!r}")
     try:
         v = float(x)
     except (TypeError, ValueError):

@@ -117,6 +117,11 @@ class Maze:
         return self._core.walls
 
     @property
+    def n_segments(self) -> int:
+        """Number of wall segments (consecutive points of a polyline)."""
+        return self._core.num_segments
+
+    @property
     def size(self) -> tuple:
         return tuple(self._core.size)
 

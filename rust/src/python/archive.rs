@@ -108,7 +108,7 @@ impl PyGridArchive {
             .try_fold(1u128, |a, &d| a.checked_mul(d as u128))
             .filter(|&c| c <= i64::MAX as u128)
             .ok_or_else(|| {
-                PyValueError::new_err(format!("the grid {dims:?} has more than 2^63 cells"))
+                PyValueError::new_err(format!("dims {dims:?} give more than 2^63 cells"))
             })?;
         memory::check_fits(
             archive_bytes(cells as usize, dims.len(), solution_dim),

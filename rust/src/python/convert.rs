@@ -128,6 +128,21 @@ pub fn finite(v: &[f64], name: &str) -> PyResult<()> {
     }
 }
 
+/// ValueError unless every value is a coordinate the maze geometry handles
+/// exactly: finite and within ±`MAX_COORD` (beyond that a segment's
+/// parametrisation has no precision left for the walls).
+pub fn coords(v: &[f64], name: &str) -> PyResult<()> {
+    finite(v, name)?;
+    let m = crate::maze::MAX_COORD;
+    match v.iter().position(|x| x.abs() > m) {
+        None => Ok(()),
+        Some(i) => Err(PyValueError::new_err(format!(
+            "{name} must lie within ±{m:e}; found {} at flat index {i}",
+            v[i]
+        ))),
+    }
+}
+
 /// A size argument: a Python int ≥ `min` (bool and float are `TypeError`;
 /// negative, too small or beyond 2^64 are `ValueError`).
 pub fn size_arg(obj: &Bound<'_, PyAny>, name: &str, min: u64) -> PyResult<usize> {

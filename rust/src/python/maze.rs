@@ -7,7 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-use super::convert::{array, finite, owned, points};
+use super::convert::{array, coords, finite, owned, points};
 use crate::maze::{json, multimodal, pbm, Maze, Ring};
 
 #[pyclass(name = "Maze", module = "udqd._core", frozen)]
@@ -95,6 +95,11 @@ impl PyMaze {
     }
 
     #[getter]
+    fn num_segments(&self) -> usize {
+        self.inner.num_segments()
+    }
+
+    #[getter]
     fn start(&self) -> [f64; 2] {
         self.inner.start()
     }
@@ -126,7 +131,7 @@ impl PyMaze {
     ) -> PyResult<Bound<'py, PyAny>> {
         let o = points(&origins, "origins")?;
         let a = owned(&angles)?;
-        finite(o.as_flattened(), "origins")?;
+        coords(o.as_flattened(), "origins")?;
         finite(&a, "angles")?;
         if max_range.is_nan() || max_range < 0.0 {
             return Err(PyValueError::new_err(format!(
@@ -162,8 +167,8 @@ impl PyMaze {
         b: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (a, b) = (points(&a, "a")?, points(&b, "b")?);
-        finite(a.as_flattened(), "a")?;
-        finite(b.as_flattened(), "b")?;
+        coords(a.as_flattened(), "a")?;
+        coords(b.as_flattened(), "b")?;
         if a.len() != b.len() {
             return Err(PyValueError::new_err(
                 "a and b must have the same number of rows",
@@ -187,7 +192,7 @@ impl PyMaze {
         radius: f64,
     ) -> PyResult<Bound<'py, PyAny>> {
         let c = points(&centers, "centers")?;
-        finite(c.as_flattened(), "centers")?;
+        coords(c.as_flattened(), "centers")?;
         if !(radius.is_finite() && radius >= 0.0) {
             return Err(PyValueError::new_err(format!(
                 "radius must be a finite number >= 0, got {radius}"

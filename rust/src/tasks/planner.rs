@@ -53,7 +53,10 @@ impl PathPlanning {
             &mut heap
         };
         self.path(genome, pts);
-        let mut valid = true;
+        // Beyond ±MAX_COORD the wall test has no precision left: such a
+        // path is invalid (it also lies absurdly far outside the world).
+        let m = crate::maze::MAX_COORD;
+        let mut valid = pts.iter().flatten().all(|v| v.abs() <= m);
         let mut length = 0.0;
         for s in pts.windows(2) {
             // sqrt, not hypot: hypot's overflow care costs ~10% of a path evaluation.
@@ -66,7 +69,9 @@ impl PathPlanning {
         slot.write_outcome(&self.maze, valid, length, pts);
     }
 
-    /// Evaluate a flat batch of genomes (rows of `solution_dim`).
+    /// Evaluate a flat batch of genomes (rows of `solution_dim`). A path
+    /// is valid when no segment touches a wall and every node lies within
+    /// ±[`crate::maze::MAX_COORD`].
     pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
         batch::evaluate(
             genomes,
