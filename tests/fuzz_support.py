@@ -85,7 +85,7 @@ def laid_out(draw, arr: np.ndarray) -> np.ndarray:
         u = np.frombuffer(buf.data, dtype=np.uint8, count=a.nbytes, offset=1).view(np.float64).reshape(a.shape)
         u[...] = a
         return u
-    if kind == "list":
+    if kind == "list" and a.size:  # an empty list has lost its width
         return a.tolist()
     return a
 

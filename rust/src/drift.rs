@@ -218,6 +218,13 @@ impl ProjectionGp {
         for (i, o) in out.iter_mut().enumerate() {
             let bi = &b[i * n..(i + 1) * n];
             let b_sq = dot(bi, bi);
+            if !b_sq.is_finite() {
+                // So far from every training genome (|b| > 1e154) that each
+                // kernel value is exactly 0 in f64; computing them would
+                // give inf - inf = NaN.
+                *o = self.y_mean;
+                continue;
+            }
             let gi = &g[i * m..(i + 1) * m];
             kernel_row(b_sq, &self.x_sq, gi, s, &mut k0, &mut k1);
             o[0] = self.y_mean[0] + self.signal_variance[0] * dot(&k0, &self.alpha[0]);
