@@ -49,6 +49,8 @@ def task_spec(task) -> dict:
 def check_task(saved: dict, task) -> None:
     """Raise when ``task`` is not the task a run was saved with."""
     now = json.loads(json.dumps(task_spec(task)))
+    if not isinstance(saved, dict):
+        raise ValueError(f"the saved task spec must be a JSON object, got {saved!r}")
     if saved != now:
         diff = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
         raise ValueError("the run was saved with another task: " + ", ".join(
