@@ -1,0 +1,164 @@
+"""Type stubs of ``udqd._core``, the Rust extension (``rust/src/python``).
+
+Arrays are float64 unless said otherwise; any memory layout is accepted
+(Fortran order, strided, read-only, unaligned: read in C order). Errors of
+the Rust core arrive as ``ValueError`` (bad values, unparsable files),
+``MemoryError`` (an allocation larger than this process may make, with the
+size in the message) or ``RuntimeError`` (e.g. threads could not start);
+wrong argument types are ``TypeError``. Batch work runs with the GIL
+released, on the thread pool of :func:`set_num_threads`.
+"""
+
+from typing import Optional, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+Bool = npt.NDArray[np.bool_]
+Ring = tuple[tuple[float, float], float, Sequence[tuple[float, float]]]
+
+def set_num_threads(n: int) -> None:
+    """Worker threads for batched work (0 = one per core)."""
+
+def num_threads() -> int:
+    """Threads batched work uses now."""
+
+def mutate(parents: F64, sigma: F64, lower: F64, upper: F64, seed: int) -> F64:
+    """``clip(parents + sigma * N(0, 1), lower, upper)`` for an (N, D)
+    batch, the draws from xoshiro256++ seeded with ``seed``."""
+
+class Maze:
+    """An immutable maze: world size, start, wall polylines, rings."""
+
+    def __init__(
+        self,
+        size: tuple[float, float],
+        start: tuple[float, float],
+        points: F64,
+        lengths: I64,
+        rings: Sequence[Ring],
+    ) -> None:
+        """Walls given flat: ``points`` (P, 2) of all polylines one after the
+        other, ``lengths`` (W,) the number of points of each."""
+    @staticmethod
+    def multimodal() -> "Maze": ...
+    @staticmethod
+    def from_json_str(text: str) -> "Maze": ...
+    def to_json_str(self) -> str: ...
+    @staticmethod
+    def from_pbm_bytes(
+        data: bytes,
+        size: Optional[tuple[float, float]] = None,
+        start: Optional[tuple[float, float]] = None,
+        rings: Sequence[Ring] = ...,
+    ) -> "Maze": ...
+    @property
+    def size(self) -> tuple[float, float]: ...
+    @property
+    def start(self) -> tuple[float, float]: ...
+    @property
+    def num_segments(self) -> int: ...
+    @property
+    def walls(self) -> list[F64]: ...
+    @property
+    def rings(self) -> list[tuple[tuple[float, float], float, list[tuple[float, float]]]]: ...
+    def raycast(self, origins: F64, angles: F64, max_range: float) -> F64:
+        """(N, 2) origins, (N,) angles (radians) → (N,) distances, inf = no hit.
+        Coordinates must lie within ±1e7."""
+    def segments_hit(self, a: F64, b: F64) -> Bool: ...
+    def discs_hit(self, centers: F64, radius: float) -> Bool: ...
+    def exits(self, trajectories: F64) -> tuple[npt.NDArray[np.uint8], Bool]:
+        """(N, T, 2) → (exits (N, rings), escaped (N,))."""
+    def rasterize(self, resolution: float) -> Bool: ...
+
+class Task:
+    """Base of the Rust tasks: the batched evaluation, written once."""
+
+    @property
+    def solution_dim(self) -> int: ...
+    def evaluate(self, solutions: F64) -> dict[str, np.ndarray]:
+        """(N, solution_dim) → ``{"valid": bool (N,), "objective": (N,),
+        "measures": (N, 2), "exits": uint8 (N, rings), "escaped": bool (N,)}``."""
+
+class PathPlanning(Task):
+    def __init__(self, maze: Maze, n_nodes: int = 7) -> None: ...
+    def paths(self, solutions: F64) -> F64:
+        """(N, n_nodes + 1, 2): the start, then the way points."""
+
+class Neurocontrol(Task):
+    def __init__(
+        self,
+        maze: Maze,
+        heading_deg: float = 30.0,
+        steps: int = 1000,
+        *,
+        start: Optional[tuple[float, float]] = None,
+        beacon: Optional[tuple[float, float]] = None,
+        laser_angles_deg: tuple[float, float, float] = (-45.0, 0.0, 45.0),
+        laser_range: float = 100.0,
+        gain: float = 5.0,
+        wheel_scale: float = 2.0,
+        radius: float = 4.0,
+        wheel_distance: float = 8.0,
+    ) -> None: ...
+    @property
+    def steps(self) -> int: ...
+    def trajectories(self, solutions: F64) -> F64:
+        """(N, steps + 1, 2) robot positions."""
+    def sensors(self, positions: F64, headings_deg: F64) -> F64:
+        """(N, 7) network inputs at (N, 2) positions with (N,) headings."""
+
+class GridArchiveCore:
+    """The grid archive's cell store and binning; thread-safe (calls
+    serialise on an internal lock)."""
+
+    def __init__(
+        self,
+        solution_dim: int,
+        dims: Sequence[int],
+        ranges: Sequence[tuple[float, float]],
+        minimize: bool = False,
+        epsilon: float = 1e-6,
+    ) -> None:
+        """``ValueError`` for dims beyond 2^64 or more than 2^63 cells,
+        ``MemoryError`` for an archive larger than the memory available."""
+    @property
+    def cells(self) -> int: ...
+    def __len__(self) -> int: ...
+    def add(self, solution: F64, objective: F64, measures: F64) -> tuple[npt.NDArray[np.int32], I64, I64]:
+        """→ (status (N,), cell index (N,), kept rows (K,))."""
+    def index_of(self, measures: F64) -> I64: ...
+    def occupied_indices(self) -> I64: ...
+    def gather(self, cells: I64) -> tuple[F64, F64, F64]:
+        """(objective, measures, solution) of occupied cells."""
+    def data(self) -> tuple[I64, tuple[F64, F64, F64]]: ...
+    def clear(self) -> None: ...
+    def restore(self, cells: I64, objective: F64, measures: F64, solution: F64) -> None:
+        """Replace the contents; each elite's measures must lie in its cell."""
+    def stats(self, qd_score_offset: float) -> tuple[int, float, float, Optional[float], Optional[float], Optional[float]]:
+        """(num_elites, coverage, qd_score, obj_max, obj_min, obj_mean)."""
+
+class DriftModel:
+    """The projection model's GP mean T̂ and, with coords and selection, drift."""
+
+    def __init__(
+        self,
+        x: F64,
+        alpha: F64,
+        y_mean: F64,
+        signal_variance: F64,
+        length_scale: F64,
+        coords: Optional[F64] = None,
+        selected: Optional[Bool] = None,
+    ) -> None: ...
+    @property
+    def dim(self) -> int: ...
+    @property
+    def n_training(self) -> int: ...
+    def predict(self, solutions: F64) -> F64:
+        """(k, n) → (k, 2)."""
+    def drift(self, solutions: F64) -> F64:
+        """(k, n) → (k,) in [0, 1]."""
+    def drift_of_points(self, points_2d: F64) -> F64: ...
