@@ -1,4 +1,4 @@
-"""Wall time of the paper's first MAP-Elites iterations (DESIGN §5):
+"""Wall time of the paper's first MAP-Elites iterations (docs/design.md §5):
 
 * path planning: 2000 valid N(0, 20^2) samples, then 8192 generations x 32
   children (invalid children redrawn), mutation 5 %;
@@ -18,13 +18,13 @@ import os
 import time
 
 import udqd
-from udqd import presets
+from udqd.tasks import registry
 
 
 def once(name: str, seed: int):
-    task = presets.make_task(name)
+    task = registry.make(name)
     me = udqd.MapElites(task, seed=seed)  # the task's paper settings
-    gens = presets.PAPER[name]["generations"]
+    gens = registry.settings(name).generations
     t0 = time.perf_counter()
     me.run(gens, progress=False)
     return time.perf_counter() - t0, me
@@ -45,7 +45,7 @@ def main():
             st = me.archive.stats
             print(f"  {name} seed {r}: {dt:.2f} s, {me.evaluations} evaluations, coverage {st.coverage:.1%}")
         print(f"{name}: best {min(times):.2f} s, median {sorted(times)[len(times) // 2]:.2f} s "
-              f"({presets.PAPER[name]['generations']} generations x 32)")
+              f"({registry.settings(name).generations} generations x 32)")
 
 
 if __name__ == "__main__":

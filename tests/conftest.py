@@ -9,7 +9,7 @@ def maze():
     return udqd.Maze.multimodal()
 
 
-# DESIGN §2: centre radius and exit intervals (degrees) per ring.
+# docs/design.md §2: centre radius and exit intervals (degrees) per ring.
 RINGS = [
     (51.8, [(247.0, 293.1), (8.6, 57.7), (122.3, 170.8)]),
     (96.1, [(314.6, 340.4), (77.3, 103.3), (199.8, 225.4)]),

@@ -1,4 +1,4 @@
-"""The neurocontrol task (DESIGN §4): robot kinematics, sensors, the Elman
+"""The neurocontrol task (docs/design.md §4): robot kinematics, sensors, the Elman
 network's weight order, batching and input checks, from Python."""
 
 import numpy as np

@@ -6,8 +6,8 @@ keeps the next search close to it. After Hagg, Asteroth and Bäck, *Modeling
 User Selection in Quality Diversity*, GECCO 2019.
 """
 
-from . import metrics, plot, tasks, users
-from .archive import GridArchive
+from . import archives, metrics, plot, tasks, users, variants
+from .archives import CVTArchive, GridArchive
 from .map_elites import MapElites
 from ._core import num_threads, set_num_threads
 from .maze import Maze, RingExits
@@ -17,6 +17,6 @@ from .udhm import Decision, ProjectionModel
 __version__ = "0.1.0"
 
 __all__ = [
-    "DesignSession", "Decision", "GridArchive", "MapElites", "Maze", "ProjectionModel", "RingExits",
-    "metrics", "num_threads", "plot", "set_num_threads", "tasks", "users",
+    "CVTArchive", "DesignSession", "Decision", "GridArchive", "MapElites", "Maze", "ProjectionModel", "RingExits",
+    "archives", "metrics", "num_threads", "plot", "set_num_threads", "tasks", "users", "variants",
 ]

@@ -1,13 +1,106 @@
-"""The ``udqd`` command: ``udqd loop`` (the default), ``illuminate``, ``select``, ``demo``."""
+"""The ``udqd`` command: ``udqd loop`` (the default), ``illuminate``,
+``select``, ``demo``, ``table1``.
+
+Subcommands are registered with :func:`register_command` (one call each, see
+docs/design.md, "Where to extend"). Every argument is checked before any
+work starts; outputs that exist are never overwritten without ``--force``;
+Ctrl-C during an illumination saves a checkpoint and prints the command that
+resumes it.
+"""
 
 from __future__ import annotations
 
 import argparse
 import io
+import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
+
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(ValueError):
+    """An argument that cannot work (printed as one ``udqd: error:`` line)."""
+
+
+@dataclass(frozen=True)
+class Command:
+    name: str
+    help: str
+    description: str
+    setup: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+_COMMANDS: dict[str, Command] = {}
+
+
+def register_command(name: str, *, help: str, description: str, setup, run) -> None:
+    """Add a subcommand: ``setup(parser)`` adds its arguments, ``run(args)``
+    does the work and returns the exit status."""
+    if name in _COMMANDS:
+        raise ValueError(f"the command {name!r} is registered already")
+    _COMMANDS[name] = Command(name, help, description, setup, run)
+
+
+# -- argument types (argparse reports a bad value before anything runs) -------
+
+
+def _int_at_least(low: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low}, got {v}")
+        return v
+
+    parse.__name__ = f"int>={low}"
+    return parse
+
+
+def _float_at_least(low: float, *, strict=False):
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not np.isfinite(v) or v < low or (strict and v == low):
+            raise argparse.ArgumentTypeError(f"must be a finite number {'>' if strict else '>='} {low}, got {text}")
+        return v
+
+    parse.__name__ = "number"
+    return parse
+
+
+def _finite(text: str) -> float:
+    return _float_at_least(-np.inf)(text)
+
+
+_finite.__name__ = "number"
+_generations = _int_at_least(1)
+_seed = _int_at_least(0)
+
+
+def _task_arg(text: str):
+    key, eq, value = text.partition("=")
+    if not eq or not key.isidentifier():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value  # a plain string
+
+
+_task_arg.__name__ = "KEY=VALUE"
+
+
+# -- helpers -------------------------------------------------------------------
 
 
 def _agg():
@@ -19,7 +112,154 @@ def _agg():
     return plt
 
 
+def _add_task_options(p: argparse.ArgumentParser, *, heading=True) -> None:
+    from .tasks import registry
+
+    p.add_argument("--task", default="planning", metavar="NAME|MODULE:FACTORY",
+                   help=f"the task: one of {', '.join(registry.names())}, or MODULE:FACTORY for your own")
+    if heading:
+        p.add_argument("--heading", type=_finite, default=None,
+                       help="robot start heading in degrees (control task only; default 30)")
+    p.add_argument("--task-arg", type=_task_arg, action="append", default=[], metavar="KEY=VALUE",
+                   help="a keyword argument for the task (VALUE as JSON, else a string); repeatable")
+
+
+def _task_kwargs(args) -> dict:
+    kwargs = dict(getattr(args, "task_arg", []) or [])
+    heading = getattr(args, "heading", None)
+    if heading is not None:
+        if args.task != "control":
+            raise UsageError(f"--heading applies to the control task only, not to {args.task!r}")
+        kwargs["heading_deg"] = heading
+    return kwargs
+
+
+def _make_task(name: str, kwargs: dict):
+    from .tasks import registry
+
+    return registry.make(name, **kwargs)
+
+
+def _out_dir(path, outputs, force: bool) -> Path:
+    """The output folder, refusing a file and (without ``--force``) outputs
+    that exist already."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder")
+    there = [o for o in outputs if (out / o).exists()]
+    if there and not force:
+        raise UsageError(f"{out} holds earlier outputs ({', '.join(there)}); pass --force to overwrite them "
+                         "or choose another --out")
+    return out
+
+
+def _has_exits(task) -> bool:
+    return "exits" in (task.extra_fields or {})
+
+
+def _check_variant(name: str) -> str:
+    from . import variants
+
+    try:
+        variants.get(name)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return name
+
+
+def _selector(args, task):
+    """The selection of ``select``/``loop``: ``--exit`` (maze tasks) or
+    ``--selector MODULE:NAME`` (a callable archive -> mask, any task)."""
+    from .tasks.registry import factory
+    from .users import ExitSelector, as_selector
+
+    exit_, sel = getattr(args, "exit", None), getattr(args, "selector", None)
+    if exit_ is not None and sel is not None:
+        raise UsageError("pass --exit or --selector, not both")
+    if sel is not None:
+        if ":" not in sel:
+            raise UsageError(f"--selector must be MODULE:NAME, got {sel!r}")
+        return as_selector(factory(sel))
+    if not _has_exits(task):
+        raise UsageError(f"the task {args.task!r} has no ring exits: pass --selector MODULE:NAME")
+    return ExitSelector(1 if exit_ is None else exit_)
+
+
+def run_interruptible(me, generations: int, *, progress: bool, on_interrupt) -> bool:
+    """Run ``me`` (a MapElites) for ``generations``; on Ctrl-C restore the
+    state after the last complete generation, call ``on_interrupt(me)`` and
+    return False (True when all ran). Snapshots cost one state copy per
+    generation, so a resumed run equals an uninterrupted one."""
+    from .map_elites import MapElites
+
+    snap = {"state": me.state()}
+
+    def keep(m):
+        snap["state"] = m.state()
+
+    try:
+        me.run(generations, progress=progress, callback=keep)
+        return True
+    except KeyboardInterrupt:
+        back = MapElites.from_state(snap["state"], me.task, me.objective_transform)
+        me.__dict__.update(back.__dict__)
+        on_interrupt(me)
+        return False
+
+
+def _interrupted(what: str, path: Path, resume: str) -> int:
+    print(f"\ninterrupted: {what}; saved {path}", file=sys.stderr)
+    print(f"resume with: {resume}", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def write_archive_outputs(task, archive, out: Path, prefix: str, title: str) -> list[Path]:
+    """The archive as CSV and its pictures: objective (2 measures), ring-1
+    exit (maze tasks), every 5th elite's path (tasks with trajectories)."""
+    plt = _agg()
+    from . import plot
+    from ._io import atomic_savefig, atomic_write_text
+
+    written = []
+    buf = io.StringIO()
+    archive.data("pandas").to_csv(buf, index=False)
+    written.append(atomic_write_text(out / f"{prefix}archive.csv", buf.getvalue()))
+    if archive.measure_dim != 2 or not len(archive):
+        return written
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    plot.archive(archive, "objective", ax=ax, title=f"{title}: objective of each cell's elite")
+    written.append(atomic_savefig(fig, out / f"{prefix}archive_objective.png", dpi=120, bbox_inches="tight"))
+    plt.close(fig)
+    if "exits" in archive.extra_fields:
+        fig, ax = plt.subplots(figsize=(5.5, 5))
+        plot.archive(archive, "exit", ax=ax, title=f"{title}: where each elite leaves the inner ring")
+        written.append(atomic_savefig(fig, out / f"{prefix}archive_exits.png", dpi=120, bbox_inches="tight"))
+        plt.close(fig)
+    if hasattr(task, "trajectories"):
+        fig, ax = plt.subplots(figsize=(6, 6))
+        p = plot.elite_paths(task, archive, every=5)
+        if getattr(task, "maze", None) is not None:
+            plot.maze(task.maze, p, ax=ax)
+        else:
+            plot.lines(p, ax=ax)
+        ax.set_title(f"{title}: every 5th elite")
+        written.append(atomic_savefig(fig, out / f"{prefix}paths.png", dpi=120, bbox_inches="tight"))
+        plt.close(fig)
+    return written
+
+
+# -- demo ------------------------------------------------------------------------
+
+
+def _setup_demo(p):
+    p.add_argument("--out", default="udqd-out", help="output folder")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed")
+    p.add_argument("--paths", type=_int_at_least(1), default=200, help="number of random valid paths to draw")
+    p.add_argument("--force", action="store_true", help="overwrite an existing maze.png")
+
+
 def _demo(args) -> int:
+    out = _out_dir(args.out, ["maze.png"], args.force)
     plt = _agg()
     from . import plot
     from ._io import atomic_savefig
@@ -34,68 +274,72 @@ def _demo(args) -> int:
     x = np.concatenate(found)[: args.paths]
     fig, ax = plt.subplots(figsize=(6, 6))
     plot.maze(task.maze, task.paths(x), ax=ax)
-    ax.set_title(f"{len(x)} random valid paths, coloured by ring-1 exit")
-    out = Path(args.out) / "maze.png"
-    atomic_savefig(fig, out, dpi=120, bbox_inches="tight")
+    ax.set_title(f"{len(x)} random valid paths, coloured by where they leave the inner ring")
+    path = atomic_savefig(fig, out / "maze.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
-    print(f"wrote {out}")
+    print(f"wrote {path}")
     return 0
 
 
-def write_archive_outputs(task, archive, out: Path, prefix: str, title: str) -> list[Path]:
-    """The archive as CSV and the three pictures: objective, ring-1 exit,
-    every 5th elite's path on the maze."""
-    plt = _agg()
-    from . import plot
-    from ._io import atomic_savefig, atomic_write_text
+# -- illuminate ------------------------------------------------------------------
 
-    written = []
-    buf = io.StringIO()
-    archive.data("pandas").to_csv(buf, index=False)
-    written.append(atomic_write_text(out / f"{prefix}archive.csv", buf.getvalue()))
-    fig, ax = plt.subplots(figsize=(5.5, 5))
-    plot.archive(archive, "objective", ax=ax, title=f"{title}: objective")
-    written.append(atomic_savefig(fig, out / f"{prefix}archive_objective.png", dpi=120, bbox_inches="tight"))
-    plt.close(fig)
-    if "exits" in archive.extra_fields:
-        fig, ax = plt.subplots(figsize=(5.5, 5))
-        plot.archive(archive, "exit", ax=ax, title=f"{title}: ring-1 exit")
-        written.append(atomic_savefig(fig, out / f"{prefix}archive_exits.png", dpi=120, bbox_inches="tight"))
-        plt.close(fig)
-    if hasattr(task, "maze") and hasattr(task, "trajectories"):
-        fig, ax = plt.subplots(figsize=(6, 6))
-        plot.maze(task.maze, plot.elite_paths(task, archive, every=5), ax=ax)
-        ax.set_title(f"{title}: every 5th elite")
-        written.append(atomic_savefig(fig, out / f"{prefix}paths.png", dpi=120, bbox_inches="tight"))
-        plt.close(fig)
-    return written
+_RUN_OUTPUTS = ["run.npz", "run.json", "archive.csv"]
+
+
+def _setup_illuminate(p):
+    _add_task_options(p)
+    p.add_argument("--generations", type=_generations, default=None,
+                   help="generations (default: the task's first iteration, 8192 planning / 2048 control)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed")
+    p.add_argument("--batch-size", type=_int_at_least(1), default=None, help="children per generation "
+                   "(default: the task's, 32)")
+    p.add_argument("--mutation-rate", type=_float_at_least(0.0), default=None,
+                   help="mutation sigma as a fraction of each gene's range (default: the task's)")
+    p.add_argument("--out", default="udqd-out/illuminate", help="output folder")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted run in --out (its settings come from OUT/run.json)")
+    p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier run in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _illuminate(args) -> int:
-    import json
-
-    from . import presets
     from ._io import atomic_write_text
     from .map_elites import MapElites
 
-    name = presets.check_name(args.task)
-    opts = {}  # unset options: the task's paper settings
-    if args.batch_size is not None:
-        opts["batch_size"] = args.batch_size
-    if args.mutation_rate is not None:
-        opts["mutation_rate"] = args.mutation_rate
-    generations = args.generations if args.generations is not None else presets.PAPER[name]["generations"]
-    task = presets.make_task(name, **({"heading_deg": args.heading} if name == "control" else {}))
-    out = Path(args.out)
-    me = MapElites(task, seed=args.seed, **opts)
-    print(f"illuminating {name}: {generations} generations x {me.batch_size} children, seed {args.seed}")
-    me.run(generations, progress=not args.quiet)
+    if args.resume:
+        out = Path(args.out)
+        meta_path, ckpt = out / "run.json", out / "checkpoint.npz"
+        if not meta_path.exists() or not ckpt.exists():
+            raise UsageError(f"{out} holds no interrupted run (needs run.json and checkpoint.npz)")
+        meta = json.loads(meta_path.read_text())
+        task = _make_task(meta["task"], meta.get("task_kwargs", {}))
+        me = MapElites.load(ckpt, task)
+        generations = int(meta["generations"])
+        print(f"resuming {meta['task']} at generation {me.generation} of {generations}")
+    else:
+        out = _out_dir(args.out, _RUN_OUTPUTS, args.force)
+        kwargs = _task_kwargs(args)
+        task = _make_task(args.task, kwargs)
+        opts = {k: v for k, v in (("batch_size", args.batch_size), ("mutation_rate", args.mutation_rate))
+                if v is not None}  # unset options: the task's settings
+        generations = args.generations if args.generations is not None else task.settings.generations
+        me = MapElites(task, seed=args.seed, **opts)
+        meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "generations": generations,
+                "heading_deg": kwargs.get("heading_deg"), "batch_size": me.batch_size,
+                "mutation_rate": me.mutation_rate, "init": me.init, "n_init": me.n_init}
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "run.json", json.dumps(meta, indent=2))
+        print(f"illuminating {args.task}: {generations} generations x {me.batch_size} children, seed {args.seed}")
+    left = generations - me.generation
+    ok = run_interruptible(me, max(left, 0), progress=not args.quiet,
+                           on_interrupt=lambda m: m.save(out / "checkpoint.npz"))
+    if not ok:
+        return _interrupted(f"generation {me.generation} of {generations}", out / "checkpoint.npz",
+                            f"udqd illuminate --resume --out {out}")
     run = me.save(out / "run.npz")
-    atomic_write_text(out / "run.json", json.dumps({"task": name, "seed": args.seed, "generations": generations,
-                                                   "heading_deg": getattr(args, "heading", None),
-                                                   "batch_size": me.batch_size, "mutation_rate": me.mutation_rate,
-                                                   "init": me.init, "n_init": me.n_init}, indent=2))
-    written = [run, out / "run.json"] + write_archive_outputs(task, me.archive, out, "", f"{name}, {generations} generations")
+    (out / "checkpoint.npz").unlink(missing_ok=True)
+    written = [run, out / "run.json"] + write_archive_outputs(task, me.archive, out, "",
+                                                              f"{meta['task']}, {generations} generations")
     st = me.archive.stats
     print(f"archive: {st.num_elites} elites ({st.coverage:.1%} of {me.archive.cells} cells), "
           f"best objective {st.obj_min if me.archive.minimize else st.obj_max:.4g}, {me.evaluations} evaluations")
@@ -104,52 +348,64 @@ def _illuminate(args) -> int:
     return 0
 
 
+# -- select ------------------------------------------------------------------------
+
+_SELECT_OUTPUTS = ["metrics.json", "selection.png", "session"]
+
+
 def _fmt(m: dict) -> str:
     drift = "-" if m["drift"] != m["drift"] else f"{m['drift']:.3f}"
     return f"correct {m['correct']:.1f}%  incorrect {m['incorrect']:.1f}%  drift {drift}  ({m['elites']} elites)"
 
 
-def select_and_continue(session, exit, variant, generations, penalty_weight, out: Path, progress=True) -> dict:
-    """Simulated user selects ring-1 ``exit``; the session continues for
-    ``generations``; writes the after pictures, the Fig. 6-7 figure, the drift
-    map, metrics.json and the session. Returns the metrics."""
-    import json
-
+def select_and_continue(session, selector, variant, generations, penalty_weight, out: Path, progress=True) -> dict:
+    """Select the elites that match ``selector`` (a selector or, for the maze
+    tasks, an exit number); the session continues for ``generations``;
+    writes the after pictures, the Fig. 6-7 figure, the drift map,
+    metrics.json and the session. Returns the metrics."""
     plt = _agg()
     from . import plot
     from ._io import atomic_savefig, atomic_write_text
-    from .archive import GridArchive
+    from .archives import from_state
     from .metrics import selection_metrics
-    from .users import ExitSelector
+    from .users import ExitSelector, as_selector
 
+    selector = as_selector(selector)
     task = session.task
-    before = selection_metrics(session.archive, exit)
-    before_archive = GridArchive.from_state(session.archive.state())
+    before = selection_metrics(session.archive, selector)
+    before_archive = from_state(session.archive.state())
     before_coords = session.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
-    mask = ExitSelector(exit)(session.archive)
-    print(f"selecting exit {exit}: {int(mask.sum())} of {len(mask)} elites, variant {variant}")
+    mask = selector(session.archive)
+    print(f"selecting {selector.label}: {int(mask.sum())} of {len(mask)} elites, variant {variant}")
     dec = session.select(mask, variant=variant, penalty_weight=penalty_weight)
-    before["drift"] = selection_metrics(before_archive, exit, dec)["drift"]
+    before["drift"] = selection_metrics(before_archive, selector, dec)["drift"]
     print(f"continuing for {generations} generations")
     session.illuminate(generations, progress=progress)
-    after = selection_metrics(session.archive, exit, dec)
-    sol = session.archive.data("dict", fields=["solution"])["solution"]
+    after = selection_metrics(session.archive, selector, dec)
+    sol = session.archive.data("dict", fields="solution")
     after_coords = dec.predict(sol)
-    written = write_archive_outputs(task, session.archive, out, "after_", f"after selecting exit {exit} ({variant})")
-    fig = plot.selection_figure(task, [("before", before_archive, before_coords), ("after", session.archive, after_coords)], exit)
+    written = write_archive_outputs(task, session.archive, out, "after_", f"after selecting {selector.label}")
+    axes = plot.selection_figure(task, [("before", before_archive, before_coords),
+                                        ("after", session.archive, after_coords)], selector)
+    fig = axes[0, 0].figure
     written.append(atomic_savefig(fig, out / "selection.png", dpi=110))
     plt.close(fig)
+    drift = dec.drift(sol)
     fig, ax = plt.subplots(figsize=(5.5, 5))
-    plot.similarity_map(after_coords, dec.drift(sol), ax=ax, label="drift", vmin=0, vmax=1,
-                        title="after: similarity map (T̂) coloured by drift")
+    plot.similarity_map(after_coords, drift, ax=ax, label="drift from the selection (0 = like it)", vmin=0, vmax=1,
+                        cmap=plot.DRIFT_CMAP, title="after: the elites on the similarity map, by drift")
     written.append(atomic_savefig(fig, out / "drift_map.png", dpi=120, bbox_inches="tight"))
     plt.close(fig)
-    fig, ax = plt.subplots(figsize=(5.5, 5))
-    plot.archive(session.archive, dec.drift(sol), ax=ax, title="after: drift per niche")
-    written.append(atomic_savefig(fig, out / "after_archive_drift.png", dpi=120, bbox_inches="tight"))
-    plt.close(fig)
-    metrics = {"exit": exit, "variant": variant, "penalty_weight": dec.penalty_weight,
+    if session.archive.measure_dim == 2:
+        fig, ax = plt.subplots(figsize=(5.5, 5))
+        plot.archive(session.archive, drift, ax=ax, label="drift from the selection (0 = like it)",
+                     cmap=plot.DRIFT_CMAP, vmin=0, vmax=1, title="after: drift of each cell's elite")
+        written.append(atomic_savefig(fig, out / "after_archive_drift.png", dpi=120, bbox_inches="tight"))
+        plt.close(fig)
+    metrics = {"selection": selector.label, "variant": variant, "penalty_weight": dec.penalty_weight,
                "generations_after": generations, "before": before, "after": after}
+    if isinstance(selector, ExitSelector):
+        metrics["exit"] = selector.exit
     # NaN (no drift without a model) is not JSON: write null.
     clean = json.loads(json.dumps(metrics), parse_constant=lambda c: None)
     written.append(atomic_write_text(out / "metrics.json", json.dumps(clean, indent=2)))
@@ -161,46 +417,135 @@ def select_and_continue(session, exit, variant, generations, penalty_weight, out
     return metrics
 
 
-def _select(args) -> int:
-    import json
+def _add_selection_options(p, *, exit_default):
+    from . import variants
 
-    from . import presets
+    p.add_argument("--exit", type=int, choices=[1, 2, 3], default=exit_default,
+                   help="the ring-1 exit the simulated user selects (maze tasks)")
+    p.add_argument("--selector", default=None, metavar="MODULE:NAME",
+                   help="your own selection: a callable archive -> bool mask (any task; instead of --exit)")
+    p.add_argument("--variant", default="combined", choices=list(variants.names()),
+                   help="what the selection does: " + "; ".join(
+                       f"{v}: {variants.get(v).description}" for v in variants.names()))
+    p.add_argument("--penalty-weight", type=_float_at_least(0.0), default=None,
+                   help="w_p of the drift penalty (default: the task's, 10 planning / 200 control)")
+
+
+def _setup_select(p):
+    p.add_argument("--run", required=True, help="folder written by `udqd illuminate`")
+    _add_selection_options(p, exit_default=None)
+    p.add_argument("--generations", type=_generations, default=None,
+                   help="generations after the selection (default: the task's, 4096)")
+    p.add_argument("--out", default=None, help="output folder (default: RUN/select-<selection>-<variant>)")
+    p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier select in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _select(args) -> int:
     from .map_elites import MapElites
     from .session import DesignSession
 
     run = Path(args.run)
     meta_path = run / "run.json"
-    if not meta_path.exists():
-        raise FileNotFoundError(f"{run} holds no illuminate run (missing run.json); run `udqd illuminate --out {run}` first")
+    if not meta_path.exists() or not (run / "run.npz").exists():
+        raise FileNotFoundError(f"{run} holds no finished illuminate run (missing run.json or run.npz); "
+                                f"run `udqd illuminate --out {run}` first")
     meta = json.loads(meta_path.read_text())
-    name = presets.check_name(meta["task"])
-    task = presets.make_task(name, **({"heading_deg": meta["heading_deg"]} if name == "control" else {}))
+    args.task = meta["task"]
+    task = _make_task(meta["task"], meta.get("task_kwargs") or (
+        {"heading_deg": meta["heading_deg"]} if meta.get("heading_deg") is not None else {}))
+    selector = _selector(args, task)
+    _check_variant(args.variant)
+    tag = f"exit{selector.exit}" if hasattr(selector, "exit") else "selector"
+    out = _out_dir(args.out or run / f"select-{tag}-{args.variant}", _SELECT_OUTPUTS, args.force)
     me = MapElites.load(run / "run.npz", task)
     session = DesignSession.from_map_elites(me)
-    gens = args.generations if args.generations is not None else presets.PAPER[name]["generations_after"]
+    gens = args.generations if args.generations is not None else task.settings.generations_after
     w = args.penalty_weight if args.penalty_weight is not None else session.penalty_weight
-    out = Path(args.out) if args.out else run / f"select-exit{args.exit}-{args.variant}"
-    select_and_continue(session, args.exit, args.variant, gens, w, out, progress=not args.quiet)
+    select_and_continue(session, selector, args.variant, gens, w, out, progress=not args.quiet)
     return 0
+
+
+# -- loop --------------------------------------------------------------------------
+
+_LOOP_OUTPUTS = ["loop.json", "before_archive.csv", "metrics.json", "session"]
+
+
+def _setup_loop(p):
+    _add_task_options(p)
+    _add_selection_options(p, exit_default=None)
+    p.add_argument("--generations", type=_generations, default=None,
+                   help="generations of the first iteration (default: the task's, 8192 planning / 2048 control)")
+    p.add_argument("--generations-after", type=_generations, default=None,
+                   help="generations after the selection (default: the task's, 4096)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed")
+    p.add_argument("--out", default="udqd-out", help="output folder")
+    p.add_argument("--resume", action="store_true", help="continue the interrupted loop in --out")
+    p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier loop in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _loop(args) -> int:
-    from . import presets
+    from ._io import atomic_write_text
     from .session import DesignSession
 
-    name = presets.check_name(args.task)
-    p = presets.PAPER[name]
-    task = presets.make_task(name, **({"heading_deg": args.heading} if name == "control" else {}))
-    session = DesignSession(task, seed=args.seed)  # the task's paper settings and w_p
-    gens = args.generations if args.generations is not None else p["generations"]
-    after = args.generations_after if args.generations_after is not None else p["generations_after"]
     out = Path(args.out)
-    print(f"{name}: first iteration, {gens} generations, seed {args.seed}")
-    session.illuminate(gens, progress=not args.quiet)
-    for path in write_archive_outputs(task, session.archive, out, "before_", f"{name}, first iteration"):
+    ckpt = out / "checkpoint"
+    if args.resume:
+        if not (out / "loop.json").exists() or not (ckpt / "session.npz").exists():
+            raise UsageError(f"{out} holds no interrupted loop (needs loop.json and checkpoint/session.npz)")
+        meta = json.loads((out / "loop.json").read_text())
+        task = _make_task(meta["task"], meta["task_kwargs"])
+        args.task, args.exit, args.selector = meta["task"], meta["exit"], meta["selector"]
+        selector = _selector(args, task)
+        session = DesignSession.load(ckpt, task)
+        print(f"resuming the first iteration at generation {session.map_elites.generation} of {meta['generations']}")
+    else:
+        out = _out_dir(out, _LOOP_OUTPUTS, args.force)
+        kwargs = _task_kwargs(args)
+        task = _make_task(args.task, kwargs)
+        selector = _selector(args, task)
+        _check_variant(args.variant)
+        st = task.settings
+        meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "exit": args.exit,
+                "selector": args.selector, "variant": args.variant, "penalty_weight": args.penalty_weight,
+                "generations": args.generations or st.generations,
+                "generations_after": args.generations_after or st.generations_after}
+        session = DesignSession(task, seed=args.seed)  # the task's settings and w_p
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "loop.json", json.dumps(meta, indent=2))
+        print(f"{args.task}: first iteration, {meta['generations']} generations, seed {meta['seed']}")
+    me = session.map_elites
+    ok = run_interruptible(me, meta["generations"] - me.generation, progress=not args.quiet,
+                           on_interrupt=lambda m: session.save(ckpt))
+    if not ok:
+        return _interrupted(f"generation {me.generation} of {meta['generations']}", ckpt,
+                            f"udqd loop --resume --out {out}")
+    session.iteration = 1
+    for path in write_archive_outputs(task, session.archive, out, "before_", f"{meta['task']}, first iteration"):
         print(f"wrote {path}")
-    select_and_continue(session, args.exit, args.variant, after, session.penalty_weight, out, progress=not args.quiet)
+    w = meta["penalty_weight"] if meta["penalty_weight"] is not None else session.penalty_weight
+    select_and_continue(session, selector, meta["variant"], meta["generations_after"], w, out,
+                        progress=not args.quiet)
+    if ckpt.exists():
+        import shutil
+
+        shutil.rmtree(ckpt)
     return 0
+
+
+# -- table1 ------------------------------------------------------------------------
+
+
+def _setup_table1(p):
+    p.add_argument("--task", choices=["planning", "control"], default="planning", help="the paper's task")
+    p.add_argument("--replicates", type=_int_at_least(1), default=6, help="replicates per exit")
+    p.add_argument("--generations", type=_generations, default=None,
+                   help="first iteration (default: the task's, 8192 planning / 2048 control)")
+    p.add_argument("--generations-after", type=_generations, default=None,
+                   help="after the selection (default: the task's, 4096)")
+    p.add_argument("--out", default="udqd-out/table1", help="output folder (an existing runs CSV is resumed)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _table1(args) -> int:
@@ -208,6 +553,8 @@ def _table1(args) -> int:
     from .experiments import run_table1, summarize
 
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder")
     runs = out / f"table1_{args.task}_runs.csv"
     df = run_table1(args.task, replicates=args.replicates, generations=args.generations,
                     generations_after=args.generations_after, out=runs, progress=not args.quiet)
@@ -220,71 +567,70 @@ def _table1(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+register_command("loop", help="the whole loop: illuminate, select, continue (the default job)",
+                 description="Run the paper's loop on a task: a first MAP-Elites iteration, a (simulated) "
+                 "user's selection, and a second iteration steered by it. Writes the archives before and "
+                 "after, the pictures, metrics.json and the session.", setup=_setup_loop, run=_loop)
+register_command("illuminate", help="run MAP-Elites on a task and write the archive and pictures",
+                 description="Run MAP-Elites on a task. Writes run.npz (the resumable run), run.json, "
+                 "archive.csv and pictures of the archive. Ctrl-C saves a checkpoint to resume with "
+                 "--resume.", setup=_setup_illuminate, run=_illuminate)
+register_command("select", help="continue an illuminate run after a (simulated) user's selection",
+                 description="Load a `udqd illuminate` run, select elites (a ring-1 exit for the maze tasks, "
+                 "or your own selector), act on the selection with a variant and continue MAP-Elites. "
+                 "Writes the after pictures, selection.png, metrics.json and the session.",
+                 setup=_setup_select, run=_select)
+register_command("demo", help="draw random valid paths in the multimodal maze",
+                 description="Draw random valid paths of the path-planning task in the multimodal maze, "
+                 "coloured by where they leave the inner ring (maze.png).", setup=_setup_demo, run=_demo)
+register_command("table1", help="the paper's Table 1: replicates x 3 exits x the variants (resumable)",
+                 description="Run the paper's Table 1 protocol on one task and print the medians beside the "
+                 "paper's. Results go to a CSV row by row, so an interrupted run resumes.",
+                 setup=_setup_table1, run=_table1)
+
+
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, unless its help says it already or there is none."""
+
+    def _get_help_string(self, action):
+        h = action.help or ""
+        if "default" in h or action.default in (None, [], False, argparse.SUPPRESS):
+            return h
+        return super()._get_help_string(action)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``udqd`` parser with every registered command."""
+    from . import __version__
+
+    fmt = _Help
     p = argparse.ArgumentParser(
-        prog="udqd",
-        description="User driven quality diversity.",
+        prog="udqd", formatter_class=fmt,
+        description="User driven quality diversity: MAP-Elites with a model of the designer's selection.",
         epilog="With no command (or only options), udqd runs `udqd loop`: the paper's whole loop "
         "on the path-planning task, writing to udqd-out/.",
     )
-    sub = p.add_subparsers(dest="command")
+    p.add_argument("--version", action="version", version=f"udqd {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for c in _COMMANDS.values():
+        sp = sub.add_parser(c.name, help=c.help, description=c.description, formatter_class=fmt)
+        c.setup(sp)
+        sp.set_defaults(func=c.run)
+    return p
 
-    demo = sub.add_parser("demo", help="draw random valid paths in the multimodal maze")
-    demo.add_argument("--out", default="udqd-out", help="output folder (default: udqd-out)")
-    demo.add_argument("--seed", type=int, default=0)
-    demo.add_argument("--paths", type=int, default=200, help="number of random valid paths to draw")
-    demo.set_defaults(func=_demo)
 
-    ill = sub.add_parser("illuminate", help="run MAP-Elites on a task and write the archive and pictures")
-    ill.add_argument("--task", choices=["planning", "control"], default="planning")
-    ill.add_argument("--generations", type=int, default=None,
-                     help="generations (default: the paper's first iteration, 8192 planning / 2048 control)")
-    ill.add_argument("--seed", type=int, default=0)
-    ill.add_argument("--heading", type=float, default=30.0, help="robot start heading in degrees (control)")
-    ill.add_argument("--batch-size", type=int, default=None)
-    ill.add_argument("--mutation-rate", type=float, default=None)
-    ill.add_argument("--out", default="udqd-out/illuminate", help="output folder")
-    ill.add_argument("--quiet", action="store_true", help="no progress bar")
-    ill.set_defaults(func=_illuminate)
-
-    sel = sub.add_parser("select", help="continue an illuminate run after a simulated user's selection")
-    sel.add_argument("--run", required=True, help="folder written by `udqd illuminate`")
-    sel.add_argument("--exit", type=int, choices=[1, 2, 3], required=True, help="ring-1 exit the user selects")
-    sel.add_argument("--variant", choices=["none", "udhm", "seeding", "combined"], default="combined")
-    sel.add_argument("--generations", type=int, default=None, help="generations after selection (default 4096)")
-    sel.add_argument("--penalty-weight", type=float, default=None, help="w_p (default: 10 planning, 200 control)")
-    sel.add_argument("--out", default=None, help="output folder (default: RUN/select-exitE-VARIANT)")
-    sel.add_argument("--quiet", action="store_true")
-    sel.set_defaults(func=_select)
-
-    loop = sub.add_parser("loop", help="the whole loop: illuminate, select an exit, continue (the default job)")
-    loop.add_argument("--task", choices=["planning", "control"], default="planning")
-    loop.add_argument("--exit", type=int, choices=[1, 2, 3], default=1)
-    loop.add_argument("--variant", choices=["none", "udhm", "seeding", "combined"], default="combined")
-    loop.add_argument("--generations", type=int, default=None, help="first iteration (default: paper's)")
-    loop.add_argument("--generations-after", type=int, default=None, help="after selection (default 4096)")
-    loop.add_argument("--seed", type=int, default=0)
-    loop.add_argument("--heading", type=float, default=30.0, help="robot start heading in degrees (control)")
-    loop.add_argument("--out", default="udqd-out", help="output folder (default: udqd-out)")
-    loop.add_argument("--quiet", action="store_true")
-    loop.set_defaults(func=_loop)
-
-    t1 = sub.add_parser("table1", help="the paper's Table 1: 6 replicates x 3 exits x 4 variants (resumable)")
-    t1.add_argument("--task", choices=["planning", "control"], default="planning")
-    t1.add_argument("--replicates", type=int, default=6)
-    t1.add_argument("--generations", type=int, default=None, help="first iteration (default: paper's)")
-    t1.add_argument("--generations-after", type=int, default=None, help="after selection (default 4096)")
-    t1.add_argument("--out", default="udqd-out/table1", help="output folder")
-    t1.add_argument("--quiet", action="store_true")
-    t1.set_defaults(func=_table1)
-
+def main(argv=None) -> int:
+    p = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
         argv = ["loop", *argv]  # plain `udqd [options]` runs the whole loop
     args = p.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+    except KeyboardInterrupt:
+        print("\nudqd: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (ValueError, TypeError, FileNotFoundError, RuntimeError, OSError) as exc:
         print(f"udqd: error: {exc}", file=sys.stderr)
         return 2
 

@@ -1,5 +1,6 @@
-"""MAP-Elites (paper Alg. 1, DESIGN §5): uniform parent selection over the
-filled cells, Gaussian mutation clipped to the bounds, a grid archive.
+"""MAP-Elites (paper Alg. 1, docs/design.md §5): uniform parent selection over the
+filled cells, Gaussian mutation clipped to the bounds, any udqd archive
+(a 30 x 30 grid by default).
 
 The loop is Python; evaluation and insertion are Rust, one call per batch.
 """
@@ -14,41 +15,37 @@ import numpy as np
 
 from . import _core
 from ._io import atomic_savez
-from .archive import GridArchive
-from .tasks.base import TaskResult
+from .archives import ArchiveBase, GridArchive, from_state
+from .tasks.base import TaskResult, require_task
+from .tasks.registry import FACTORY_KEY, task_spec
 
 _FORMAT = "udqd.MapElites/1"
 
 
-def default_archive(task, dims=(30, 30), extra_fields=None) -> GridArchive:
+def default_archive(task, dims=None, extra_fields=None) -> GridArchive:
     """A grid archive fitted to ``task``: its measure ranges and direction,
-    and its extra fields (``task.extra_fields``, or found from one probe
-    evaluation of the midpoint solution) plus ``extra_fields``."""
-    fields = getattr(task, "extra_fields", None)
+    ``dims`` (default: ``task.settings.dims``), and its extra fields
+    (``task.extra_fields``, or found from one probe evaluation of the
+    midpoint solution when that is None) plus ``extra_fields``."""
+    task = require_task(task)
+    fields = task.extra_fields
     if fields is None:
         mid = ((task.lower_bounds + task.upper_bounds) / 2)[None]
         res = task.evaluate(mid)
         fields = {k: (np.asarray(v).shape[1:], np.asarray(v).dtype) for k, v in res.extras.items()}
     fields = dict(fields)
     fields.update(extra_fields or {})
-    return GridArchive(
-        task.solution_dim,
-        dims=dims,
-        ranges=getattr(task, "measure_ranges", ((0.0, 1.0),) * 2),
-        minimize=bool(getattr(task, "minimize", True)),
-        extra_fields=fields,
-    )
-
-
-def task_spec(task) -> dict:
-    """A task's description: ``task.spec()`` where it has one, else its type."""
-    spec = getattr(task, "spec", None)
-    return spec() if callable(spec) else {"type": type(task).__name__}
+    return GridArchive(task.solution_dim, dims=task.settings.dims if dims is None else dims,
+                       ranges=task.measure_ranges, minimize=bool(task.minimize), extra_fields=fields,
+                       qd_score_offset=task.settings.qd_score_offset)
 
 
 def check_task(saved: dict, task) -> None:
-    """Raise when ``task`` is not the task a run was saved with."""
+    """Raise when ``task`` is not the task a run was saved with (how it was
+    made, the spec's ``factory``, does not count)."""
     now = json.loads(json.dumps(task_spec(task)))
+    saved = {k: v for k, v in saved.items() if k != FACTORY_KEY}
+    now.pop(FACTORY_KEY, None)
     if saved != now:
         diff = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
         raise ValueError("the run was saved with another task: " + ", ".join(
@@ -59,16 +56,15 @@ class MapElites:
     """MAP-Elites on a task.
 
     Args:
-        task: a udqd task or any object with ``solution_dim``,
-            ``lower_bounds``, ``upper_bounds``, ``minimize`` and
-            ``evaluate(solutions) -> TaskResult``.
-        archive: a :class:`GridArchive` (default: 30 x 30 over the task's
-            measure ranges).
+        task: a :class:`~udqd.tasks.Task`.
+        archive: any udqd archive (:class:`~udqd.GridArchive`,
+            :class:`~udqd.CVTArchive`; default: a grid of
+            ``task.settings.dims`` over the task's measure ranges).
         batch_size: children per generation (all valid, see ``max_redraws``).
         mutation_rate: sigma of the Gaussian mutation as a fraction of each
-            gene's range (upper - lower). Unset options (``mutation_rate``,
-            ``init``, ``n_init``) come from ``task.map_elites_defaults``, the
-            paper's settings for the maze tasks (else 0.05, ``"normal"``).
+            gene's range (upper - lower). Unset options (``batch_size``,
+            ``mutation_rate``, ``init``, ``n_init``) come from
+            ``task.settings``, the paper's settings for the maze tasks.
         init: ``"normal"`` (genes ~ N(0, init_sigma^2), clipped), ``"sobol"``
             (scrambled Sobol points in [-init_range, init_range]^n) or an
             (N, n) array of initial solutions.
@@ -83,24 +79,23 @@ class MapElites:
         seed: seed of the random stream; same seed, same run.
     """
 
-    def __init__(self, task, archive=None, *, batch_size=32, mutation_rate=None, init=None,
+    def __init__(self, task, archive=None, *, batch_size=None, mutation_rate=None, init=None,
                  n_init=None, init_sigma=20.0, init_range=0.3, max_redraws=100,
                  objective_transform=None, seed=0):
-        for attr in ("solution_dim", "lower_bounds", "upper_bounds", "evaluate"):
-            if not hasattr(task, attr):
-                raise TypeError(f"task has no {attr!r}; see udqd.tasks.Task for the interface")
-        self.task = task
+        self.task = require_task(task)
         self.archive = archive if archive is not None else default_archive(task)
+        if not isinstance(self.archive, ArchiveBase):
+            raise TypeError(f"archive must be a udqd archive (udqd.archives), got {type(self.archive).__name__}")
         if self.archive.solution_dim != task.solution_dim:
             raise ValueError(f"archive holds solutions of width {self.archive.solution_dim}, task has {task.solution_dim}")
-        if int(batch_size) < 1:
-            raise ValueError("batch_size must be at least 1")
-        # Unset options take the task's own defaults (the paper's settings for
-        # the maze tasks), then the path-planning ones.
-        defaults = dict(getattr(task, "map_elites_defaults", {}))
-        mutation_rate = defaults.get("mutation_rate", 0.05) if mutation_rate is None else mutation_rate
-        init = defaults.get("init", "normal") if init is None else init
-        n_init = defaults.get("n_init") if n_init is None else n_init
+        # Unset options take the task's own settings (the paper's for the maze tasks).
+        defaults = task.settings.map_elites_options()
+        batch_size = defaults["batch_size"] if batch_size is None else batch_size
+        mutation_rate = defaults["mutation_rate"] if mutation_rate is None else mutation_rate
+        init = defaults["init"] if init is None else init
+        n_init = defaults["n_init"] if n_init is None else n_init
+        if isinstance(batch_size, bool) or int(batch_size) != batch_size or int(batch_size) < 1:
+            raise ValueError(f"batch_size must be an integer of at least 1, got {batch_size!r}")
         if not (float(mutation_rate) >= 0 and np.isfinite(mutation_rate)):
             raise ValueError("mutation_rate must be a finite number >= 0")
         if isinstance(init, str) and init not in ("normal", "sobol"):
@@ -108,7 +103,7 @@ class MapElites:
         self.batch_size = int(batch_size)
         self.mutation_rate = float(mutation_rate)
         self.init = init
-        self.n_init = int(n_init) if n_init is not None else (200 if isinstance(init, str) and init == "sobol" else 2000)
+        self.n_init = int(n_init)
         self.init_sigma = float(init_sigma)
         self.init_range = float(init_range)
         self.max_redraws = int(max_redraws)
@@ -299,7 +294,7 @@ class MapElites:
         config = json.loads(str(state["config"]))
         if config["init"] == "array":
             config["init"] = "normal"
-        archive = GridArchive.from_state({k[len("archive__"):]: state[k] for k in state if k.startswith("archive__")})
+        archive = from_state({k[len("archive__"):]: state[k] for k in state if k.startswith("archive__")})
         me = cls(task, archive, objective_transform=objective_transform, **config)
         me.rng.bit_generator.state = json.loads(str(state["rng_state"]))
         me.generation = int(state["generation"])

@@ -1,32 +1,41 @@
-"""The paper's metrics on a final archive (DESIGN §7)."""
+"""The paper's metrics on a final archive (docs/design.md §7), for any task.
+
+"Correct" elites are those that match the selection: a user-supplied
+selector (``selector(archive) -> bool mask``, see :mod:`udqd.users`); for the
+maze tasks the paper's selector is the ring-1 exit (pass the exit number).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
+from .users import as_selector
 
-def selection_metrics(archive, exit: int, decision=None, *, ring: int = 1) -> dict:
+
+def selection_metrics(archive, matches, decision=None, *, ring: int = 1) -> dict:
     """Percentages of all cells and the median drift of the elites.
 
-    - ``correct``: cells whose elite leaves ring ``ring`` through ``exit``,
-      in percent of all cells (900 for the paper's grid);
-    - ``incorrect``: filled cells whose elite does not (another exit or none);
-    - ``drift``: median of ``decision.drift`` over the elites (NaN without a
-      decision or with an empty archive);
-    - ``elites``: number of filled cells, ``cells``: cells in the grid.
+    Args:
+        archive: any udqd archive.
+        matches: a selector (``archive -> bool mask``, e.g.
+            :class:`~udqd.users.Where`) or, for the maze tasks, an exit
+            number (the elites leaving ring ``ring`` through it).
+        decision: a :class:`~udqd.Decision` whose drift to report.
+
+    Returns:
+        ``correct``: cells whose elite matches, in percent of all cells (900
+        for the paper's grid); ``incorrect``: filled cells whose elite does
+        not; ``drift``: median of ``decision.drift`` over the elites (NaN
+        without a decision or with an empty archive); ``elites``: filled
+        cells; ``cells``: cells of the archive.
     """
-    d = archive.data("dict")
+    selector = as_selector(matches, ring)
     cells = int(archive.cells)
-    n = int(len(d["index"]))
-    if "exits" not in d:
-        raise ValueError("the archive has no 'exits' field")
-    rings = d["exits"].shape[1] if d["exits"].ndim == 2 else 0
-    if not 1 <= int(ring) <= rings:
-        raise ValueError(f"ring must be between 1 and {rings} (the archive's rings), got {ring!r}")
-    hit = d["exits"][:, ring - 1] == int(exit) if n else np.zeros(0, bool)
+    n = len(archive)
+    hit = np.asarray(selector(archive), dtype=bool) if n else np.zeros(0, bool)
     drift = float("nan")
     if decision is not None and n:
-        drift = float(np.median(decision.drift(d["solution"])))
+        drift = float(np.median(decision.drift(archive.data("dict", fields="solution"))))
     return {
         "correct": 100.0 * int(hit.sum()) / cells,
         "incorrect": 100.0 * int((~hit).sum()) / cells,

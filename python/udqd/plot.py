@@ -1,11 +1,30 @@
-"""Pictures with matplotlib: the maze with paths, archives, similarity maps."""
+"""Pictures with matplotlib: the maze with paths, archives, similarity maps.
+
+Every function takes ``ax=None`` (a new figure) and returns the axes it drew
+on. One colour per meaning across all pictures: :data:`PALETTE`.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-#: Colours of ring-1 exits 0 (none), 1, 2, 3.
-EXIT_COLORS = ("#9e9e9e", "#d62728", "#2ca02c", "#1f77b4")
+#: The one palette: each meaning has its own colour in every picture.
+PALETTE = {
+    "selected": "#2ca02c",    # green
+    "deselected": "#d62728",  # red
+    "exit 1": "#1f77b4",      # blue
+    "exit 2": "#ff7f0e",      # orange
+    "exit 3": "#9467bd",      # purple
+    "no exit": "#9e9e9e",     # grey
+    "wall": "#262626",
+}
+#: Colours of ring-1 exits 0 (none), 1, 2, 3 (from :data:`PALETTE`).
+EXIT_COLORS = (PALETTE["no exit"], PALETTE["exit 1"], PALETTE["exit 2"], PALETTE["exit 3"])
+#: Colours of a selection (from :data:`PALETTE`).
+SELECTION_COLORS = {"selected": PALETTE["selected"], "deselected": PALETTE["deselected"]}
+#: Colour maps of continuous values.
+OBJECTIVE_CMAP = "viridis"
+DRIFT_CMAP = "plasma"
 
 
 def _axes(ax, figsize=(6, 6)):
@@ -16,26 +35,70 @@ def _axes(ax, figsize=(6, 6)):
     return ax
 
 
-def maze(maze, paths=None, color_by="exit", ax=None, *, linewidth=0.8, alpha=0.7, number_exits=True):
-    """Draw a maze's walls, its numbered exits and optionally paths.
+def _exit_of(maze, segs):
+    if maze is None or not maze.n_rings or not len(segs):
+        return np.zeros(len(segs), int)
+    return np.array([maze.exits(p).exits[0] for p in segs])
 
-    ``paths``: an (N, T, 2) array (planned paths or robot trajectories) or a
-    list of (T, 2) arrays. ``color_by``: ``"exit"`` colours each path by its
-    ring-1 exit (grey = none), an (N,) array of numbers uses a colour map, and
-    any matplotlib colour paints them all alike. Returns the axes.
+
+def lines(trajectories, color_by=None, ax=None, *, maze=None, linewidth=0.8, alpha=0.7, legend=True,
+          label=None):
+    """Draw paths (an (N, T, 2) array or a list of (T, 2) arrays).
+
+    ``color_by``: ``"exit"`` (ring-1 exit of each path in ``maze``), an
+    (N,) bool mask (selected / deselected), an (N,) array of numbers (a
+    colour map, with a colour bar labelled ``label``), a list of colours, or
+    one matplotlib colour (default C0). Categorical colourings get a legend.
     """
+    import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
 
+    ax = _axes(ax)
+    segs = [np.asarray(p, dtype=float) for p in trajectories]
+    lc = LineCollection(segs, linewidths=linewidth, alpha=alpha)
+    handles = []
+    if isinstance(color_by, str) and color_by == "exit":
+        ex = _exit_of(maze, segs)
+        lc.set_color([EXIT_COLORS[min(int(e), 3)] for e in ex])
+        present = sorted(set(int(min(e, 3)) for e in ex))
+        handles = [Line2D([], [], color=EXIT_COLORS[e], label="no exit" if e == 0 else f"exit {e}") for e in present]
+    elif color_by is None or isinstance(color_by, str):
+        lc.set_color(color_by or "C0")
+    else:
+        c = np.asarray(color_by) if not isinstance(color_by, list) else color_by
+        if isinstance(c, np.ndarray) and c.dtype == bool:
+            lc.set_color([SELECTION_COLORS["selected" if v else "deselected"] for v in c])
+            handles = [Line2D([], [], color=SELECTION_COLORS[k], label=k) for k in ("selected", "deselected")]
+        elif isinstance(c, list) or c.dtype.kind in "US":
+            lc.set_color(list(c))
+        else:
+            lc.set_array(np.asarray(c, dtype=float))
+            lc.set_cmap(OBJECTIVE_CMAP)
+            plt.colorbar(lc, ax=ax, fraction=0.046, label=label or "value")
+    ax.add_collection(lc)
+    if legend and handles and segs:
+        ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.8)
+    if maze is None and segs:
+        ax.autoscale()
+        ax.set_aspect("equal")
+    return ax
+
+
+def maze(maze, paths=None, color_by="exit", ax=None, *, linewidth=0.8, alpha=0.7, number_exits=True, legend=True):
+    """Draw a maze's walls, its numbered exits and optionally paths
+    (planned paths or robot trajectories; see :func:`lines` for
+    ``color_by``). Returns the axes."""
     ax = _axes(ax)
     w, h = maze.size
     for wall in maze.walls:
         closed = len(wall) > 2 and np.allclose(wall[0], wall[-1])
         if closed:
-            ax.fill(wall[:, 0], wall[:, 1], color="0.15", lw=0)
+            ax.fill(wall[:, 0], wall[:, 1], color=PALETTE["wall"], lw=0)
         else:
-            ax.plot(wall[:, 0], wall[:, 1], color="0.15", lw=1.5)
+            ax.plot(wall[:, 0], wall[:, 1], color=PALETTE["wall"], lw=1.5)
     if number_exits:
-        for k, ring in enumerate(maze.rings):
+        for ring in maze.rings:
             for e, (a0, a1) in enumerate(ring.exits):
                 mid = np.deg2rad(a0 + ((a1 - a0) % 360) / 2)
                 x = ring.center[0] + ring.radius * np.cos(mid)
@@ -43,22 +106,7 @@ def maze(maze, paths=None, color_by="exit", ax=None, *, linewidth=0.8, alpha=0.7
                 ax.text(x, y, str(e + 1), ha="center", va="center", fontsize=8,
                         color="k", bbox=dict(boxstyle="circle,pad=0.15", fc="w", ec="0.5", lw=0.5))
     if paths is not None:
-        segs = [np.asarray(p, dtype=float) for p in paths]
-        lc = LineCollection(segs, linewidths=linewidth, alpha=alpha)
-        if isinstance(color_by, str) and color_by == "exit":
-            if maze.n_rings and len(segs):
-                ex = np.array([maze.exits(p).exits[0] for p in segs])
-            else:
-                ex = np.zeros(len(segs), int)
-            lc.set_color([EXIT_COLORS[min(int(e), 3)] for e in ex])
-        elif isinstance(color_by, str) or color_by is None:
-            lc.set_color(color_by or "C0")
-        elif len(color_by) and isinstance(color_by[0], str):
-            lc.set_color(list(color_by))
-        else:
-            lc.set_array(np.asarray(color_by, dtype=float))
-            lc.set_cmap("viridis")
-        ax.add_collection(lc)
+        lines(paths, color_by, ax=ax, maze=maze, linewidth=linewidth, alpha=alpha, legend=legend)
     ax.plot(*maze.start, marker="o", color="k", ms=4)
     ax.set_xlim(0, w)
     ax.set_ylim(h, 0)  # y down, as in the maze frame
@@ -68,51 +116,83 @@ def maze(maze, paths=None, color_by="exit", ax=None, *, linewidth=0.8, alpha=0.7
     return ax
 
 
-def _grid(archive, values):
-    """Cell values of a 2-D archive as an image (rows = second measure)."""
-    if len(archive.dims) != 2:
-        raise ValueError("only 2-D archives can be drawn as a grid")
+def _cell_values(archive, color_by):
+    """(values per elite, label, kind) for an archive colouring."""
     d = archive.data("dict")
-    img = np.full(int(np.prod(archive.dims)), np.nan)
-    img[d["index"]] = values(d) if callable(values) else np.asarray(values, dtype=float)
-    # pyribs's cell index is row-major over (measure_0, measure_1).
-    return img.reshape(archive.dims).T
+    if isinstance(color_by, str):
+        if color_by == "objective":
+            raw = "raw_objective" in d
+            return d["raw_objective" if raw else "objective"], "objective", "objective"
+        if color_by in ("penalized", "penalised"):
+            return d["objective"], "penalised objective (with the drift penalty)", "objective"
+        if color_by == "exit":
+            if "exits" not in d:
+                raise ValueError("the archive has no 'exits' field (color_by='exit' needs a maze task)")
+            return d["exits"][:, 0], "ring-1 exit", "exit"
+        if color_by not in d:
+            raise ValueError(f"unknown field {color_by!r}; the archive has {list(d)}")
+        return d[color_by], color_by.replace("_", " "), "drift" if color_by == "drift" else "objective"
+    vals = np.asarray(color_by)
+    if vals.shape[:1] != (len(d["index"]),):
+        raise ValueError(f"color_by must have one value per elite ({len(d['index'])}), got shape {vals.shape}")
+    if vals.dtype == bool:
+        return vals, "selection", "selection"
+    return vals.astype(float), None, "objective"
 
 
-def archive(archive, color_by="objective", ax=None, *, cmap="viridis", colorbar=True, title=None):
-    """Draw a 2-D grid archive, each filled cell coloured.
+def archive(archive, color_by="objective", ax=None, *, cmap=None, colorbar=True, title=None, label=None,
+            vmin=None, vmax=None):
+    """Draw a 2-D archive, each filled cell coloured (empty cells blank).
 
-    ``color_by``: ``"objective"``, ``"exit"`` (ring-1 exit, the maze tasks'
-    ``exits`` extra), ``"drift"`` / any numeric extra field by name, or an
-    array with one value per elite in ``archive.data()`` order. The picture
-    is in the maze frame (measure 1 grows downwards), to sit beside
-    :func:`maze`.
+    ``color_by``: ``"objective"`` (the raw objective, before any drift
+    penalty), ``"penalized"`` (the objective the archive competes on, with
+    the penalty), ``"exit"`` (ring-1 exit, maze tasks), any numeric field by
+    name, a bool mask (selected / deselected) or an array of numbers, one per
+    elite in ``archive.data()`` order (``label`` names it on the colour
+    bar). A grid is drawn as an image in the maze frame (measure 1 grows
+    downwards, to sit beside :func:`maze`); a CVT archive as its centroids.
     """
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
 
     ax = _axes(ax, (5, 5))
-    (x0, x1), (y0, y1) = archive.ranges
-    extent = (x0, x1, y1, y0)
-    if isinstance(color_by, str) and color_by == "exit":
-        img = _grid(archive, lambda d: d["exits"][:, 0])
-        im = ax.imshow(img, extent=extent, cmap=ListedColormap(EXIT_COLORS), vmin=-0.5, vmax=3.5,
-                       interpolation="nearest")
-        if colorbar:
-            cb = plt.colorbar(im, ax=ax, ticks=[0, 1, 2, 3], fraction=0.046)
-            cb.ax.set_yticklabels(["none", "exit 1", "exit 2", "exit 3"])
+    if archive.measure_dim != 2:
+        raise ValueError(f"only archives with 2 measures can be drawn, this one has {archive.measure_dim}")
+    vals, name, kind = _cell_values(archive, color_by)
+    label = label or name or "value"
+    if kind == "exit":
+        cm, vmin, vmax, vals = ListedColormap(EXIT_COLORS), -0.5, 3.5, np.minimum(vals, 3).astype(float)
+    elif kind == "selection":
+        cm, vmin, vmax = ListedColormap([SELECTION_COLORS["deselected"], SELECTION_COLORS["selected"]]), -0.5, 1.5
+        vals = vals.astype(float)
     else:
-        if isinstance(color_by, str):
-            name = color_by
-            img = _grid(archive, lambda d: d[name])
-        else:
-            name = "value"
-            img = _grid(archive, color_by)
-        im = ax.imshow(img, extent=extent, cmap=cmap, interpolation="nearest")
-        if colorbar:
-            plt.colorbar(im, ax=ax, fraction=0.046, label=name)
+        cm = cmap or (DRIFT_CMAP if kind == "drift" else OBJECTIVE_CMAP)
+    (x0, x1), (y0, y1) = archive.ranges
+    index = archive.data("dict", fields="index")
+    if hasattr(archive, "dims"):
+        img = np.full(int(np.prod(archive.dims)), np.nan)
+        img[index] = vals
+        # pyribs's cell index is row-major over (measure_0, measure_1).
+        im = ax.imshow(img.reshape(archive.dims).T, extent=(x0, x1, y1, y0), cmap=cm, vmin=vmin, vmax=vmax,
+                       interpolation="nearest")
+    else:
+        c = archive.centroids[index]
+        ax.scatter(archive.centroids[:, 0], archive.centroids[:, 1], s=6, c="0.9", linewidths=0)
+        im = ax.scatter(c[:, 0], c[:, 1], s=18, c=vals, cmap=cm, vmin=vmin, vmax=vmax, linewidths=0)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y1, y0)
+    if kind == "exit":
+        ax.legend(handles=[Patch(color=EXIT_COLORS[e], label="no exit" if e == 0 else f"exit {e}") for e in range(4)],
+                  loc="upper right", fontsize=7, framealpha=0.8)
+    elif kind == "selection":
+        ax.legend(handles=[Patch(color=SELECTION_COLORS[k], label=k) for k in ("selected", "deselected")],
+                  loc="upper right", fontsize=7, framealpha=0.8)
+    elif colorbar:
+        plt.colorbar(im, ax=ax, fraction=0.046, label=label)
     ax.set_xlabel("measure 0 (x / width)")
     ax.set_ylabel("measure 1 (y / height)")
+    ax.set_aspect("auto")
     if title:
         ax.set_title(title)
     return ax
@@ -120,26 +200,23 @@ def archive(archive, color_by="objective", ax=None, *, cmap="viridis", colorbar=
 
 def elite_paths(task, archive, every=5):
     """Paths (or robot trajectories) of every ``every``-th elite."""
-    sol = archive.data("dict")["solution"][::every]
+    sol = archive.data("dict", fields="solution")[::every]
     return task.trajectories(sol) if len(sol) else np.zeros((0, 2, 2))
 
 
-#: Colours of a selection: deselected, selected, no exit.
-SELECTION_COLORS = {"selected": "#2ca02c", "deselected": "#d62728", "none": "#9e9e9e"}
+def selection_classes(mask) -> np.ndarray:
+    """'selected' / 'deselected' per elite of a bool mask."""
+    return np.where(np.asarray(mask, dtype=bool), "selected", "deselected")
 
 
-def selection_classes(exits_ring1, exit):
-    """'selected' / 'deselected' / 'none' (no exit) per elite."""
-    e = np.asarray(exits_ring1)
-    return np.where(e == exit, "selected", np.where(e == 0, "none", "deselected"))
-
-
-def similarity_map(coords, color_by=None, ax=None, *, title=None, s=12, cmap="viridis", colorbar=True,
-                   label=None, vmin=None, vmax=None):
-    """Scatter the elites on the 2-D similarity map (t-SNE coordinates or
-    their T̂ prediction). ``color_by``: None, an array of numbers (e.g. drift,
-    with a colour bar) or an array of colours / selection classes."""
+def similarity_map(coords, color_by=None, ax=None, *, title=None, s=12, cmap=None, colorbar=True,
+                   label=None, vmin=None, vmax=None, legend=True):
+    """Scatter the elites on the 2-D similarity map (t-SNE coordinates, or
+    the selection model's prediction of them). ``color_by``: None, a bool
+    mask (selected / deselected, with a legend), an array of numbers (e.g.
+    drift, with a colour bar labelled ``label``) or an array of colours."""
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     ax = _axes(ax, (5, 5))
     coords = np.asarray(coords, dtype=float)
@@ -147,14 +224,18 @@ def similarity_map(coords, color_by=None, ax=None, *, title=None, s=12, cmap="vi
         ax.scatter(coords[:, 0], coords[:, 1], s=s, c="C0")
     else:
         c = np.asarray(color_by)
-        if c.dtype.kind in "US":
-            c = [SELECTION_COLORS.get(v, v) for v in c]
-            ax.scatter(coords[:, 0], coords[:, 1], s=s, c=c, linewidths=0)
+        if c.dtype == bool or c.dtype.kind in "US":
+            if c.dtype == bool:
+                c = selection_classes(c)
+            ax.scatter(coords[:, 0], coords[:, 1], s=s, c=[SELECTION_COLORS.get(v, v) for v in c], linewidths=0)
+            if legend and set(c) <= set(SELECTION_COLORS):
+                ax.legend(handles=[Patch(color=SELECTION_COLORS[k], label=k) for k in ("selected", "deselected")],
+                          loc="upper right", fontsize=7, framealpha=0.8)
         else:
-            sc = ax.scatter(coords[:, 0], coords[:, 1], s=s, c=c.astype(float), cmap=cmap, linewidths=0,
-                            vmin=vmin, vmax=vmax)
+            sc = ax.scatter(coords[:, 0], coords[:, 1], s=s, c=c.astype(float), cmap=cmap or OBJECTIVE_CMAP,
+                            linewidths=0, vmin=vmin, vmax=vmax)
             if colorbar:
-                plt.colorbar(sc, ax=ax, fraction=0.046, label=label)
+                plt.colorbar(sc, ax=ax, fraction=0.046, label=label or "value")
     ax.set_xticks([])
     ax.set_yticks([])
     if title:
@@ -162,45 +243,53 @@ def similarity_map(coords, color_by=None, ax=None, *, title=None, s=12, cmap="vi
     return ax
 
 
-def _selection_grid(archive, exit):
-    from matplotlib.colors import ListedColormap
-
-    codes = {"none": 0, "deselected": 1, "selected": 2}
-    cls = selection_classes(archive.data("dict", fields=["exits"])["exits"][:, 0], exit)
-    vals = np.array([codes[c] for c in cls], dtype=float)
-    cmap = ListedColormap([SELECTION_COLORS["none"], SELECTION_COLORS["deselected"], SELECTION_COLORS["selected"]])
-    return vals, cmap
-
-
-def selection_figure(task, rows, exit, *, every=5):
-    """The paper's Figs. 6-7: one row per stage (e.g. before and after
-    selection), columns = every ``every``-th elite's path, the archive and
-    the similarity map, all coloured by selected (green) / deselected (red)
-    / no exit (grey) ring-1 exit.
+def selection_figure(task, rows, matches, *, every=5, axes=None):
+    """The paper's Figs. 6-7 for any task: one row per stage (e.g. before
+    and after a selection); columns: every ``every``-th elite's path (tasks
+    with ``trajectories``; on the maze where the task has one), the archive
+    and the similarity map, coloured by whether each elite matches the
+    selection (``matches``: a selector, or an exit number for the maze tasks;
+    see :mod:`udqd.users`). The similarity maps of all rows share their
+    limits.
 
     ``rows``: list of ``(label, archive, coords)``, coords (elites, 2) in
-    ``archive.data()`` order. Returns the figure.
+    ``archive.data()`` order. Returns the axes, a (rows, columns) array.
     """
     import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(rows), 3, figsize=(13, 4.3 * len(rows)), squeeze=False)
-    for r, (label, arch, coords) in enumerate(rows):
-        d = arch.data("dict", fields=["solution", "exits"])
-        cls = selection_classes(d["exits"][:, 0], exit)
-        paths = task.trajectories(d["solution"][::every]) if len(d["solution"]) else []
-        maze(task.maze, paths, color_by=[SELECTION_COLORS[c] for c in cls[::every]], ax=axes[r, 0])
-        axes[r, 0].set_title(f"{label}: every {every}th path")
-        vals, cmap = _selection_grid(arch, exit)
-        (x0, x1), (y0, y1) = arch.ranges
-        axes[r, 1].imshow(_grid(arch, vals), extent=(x0, x1, y1, y0), cmap=cmap, vmin=-0.5, vmax=2.5,
-                          interpolation="nearest")
-        axes[r, 1].set_title(f"{label}: archive ({len(d['solution'])} elites)")
-        axes[r, 1].set_xticks([])
-        axes[r, 1].set_yticks([])
-        similarity_map(coords, cls, ax=axes[r, 2], title=f"{label}: similarity map")
     from matplotlib.patches import Patch
 
-    fig.legend(handles=[Patch(color=SELECTION_COLORS[k], label=f"{k} (exit {exit})" if k == "selected" else k)
-                        for k in ("selected", "deselected", "none")], loc="lower center", ncol=3)
+    from .users import as_selector
+
+    sel = as_selector(matches)
+    with_paths = hasattr(task, "trajectories")
+    ncol = 3 if with_paths else 2
+    if axes is None:
+        fig, axes = plt.subplots(len(rows), ncol, figsize=(4.4 * ncol, 4.3 * len(rows)), squeeze=False)
+    axes = np.asarray(axes).reshape(len(rows), ncol)
+    fig = axes[0, 0].figure
+    all_coords = np.concatenate([np.asarray(c, float).reshape(-1, 2) for _, _, c in rows])
+    for r, (label, arch, coords) in enumerate(rows):
+        mask = np.asarray(sel(arch), dtype=bool) if len(arch) else np.zeros(0, bool)
+        col = 0
+        if with_paths:
+            sol = arch.data("dict", fields="solution")
+            p = task.trajectories(sol[::every]) if len(sol) else []
+            kw = dict(color_by=mask[::every], legend=False)
+            if getattr(task, "maze", None) is not None:
+                maze(task.maze, paths=p, ax=axes[r, 0], **kw)
+            else:
+                lines(p, ax=axes[r, 0], **kw)
+            axes[r, 0].set_title(f"{label}: every {every}th elite")
+            col = 1
+        archive(arch, mask, ax=axes[r, col], title=f"{label}: archive ({len(arch)} elites)")
+        if axes[r, col].get_legend() is not None:
+            axes[r, col].get_legend().remove()  # the figure has one legend
+        similarity_map(coords, mask, ax=axes[r, col + 1], title=f"{label}: similarity map", legend=False)
+        if len(all_coords):
+            pad = 0.05 * (all_coords.max(0) - all_coords.min(0) + 1e-9)
+            axes[r, col + 1].set_xlim(all_coords[:, 0].min() - pad[0], all_coords[:, 0].max() + pad[0])
+            axes[r, col + 1].set_ylim(all_coords[:, 1].min() - pad[1], all_coords[:, 1].max() + pad[1])
+    fig.legend(handles=[Patch(color=SELECTION_COLORS[k], label=f"{k} ({sel.label})" if k == "selected" else k)
+                        for k in ("selected", "deselected")], loc="lower center", ncol=2)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
-    return fig
+    return axes

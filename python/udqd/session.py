@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 
 from ._io import atomic_savez, atomic_write_text
-from .archive import GridArchive
+from . import variants
+from .archives import ArchiveBase
 from .map_elites import MapElites, default_archive, task_spec
-from .tasks.base import TaskResult
-from .udhm import VARIANTS, Decision, penalized_objective, project
+from .tasks.base import TaskResult, require_task
+from .udhm import Decision, penalized_objective, project
 
 _FORMAT = "udqd.DesignSession/1"
 #: Extras the session keeps per elite beside the task's own.
@@ -30,32 +31,40 @@ class DesignSession:
     >>> s.illuminate(4096)                         # continue, steered
 
     Args:
-        task: the task (any udqd task or object with the task interface).
+        task: a :class:`~udqd.tasks.Task`.
         seed: seeds MAP-Elites, t-SNE and the GP fits.
-        penalty_weight: default w_p of decisions (default: the task's
-            ``default_penalty_weight``, else 10).
-        perplexity: t-SNE perplexity of the similarity map.
-        dims: archive grid.
+        penalty_weight: default w_p of decisions (default:
+            ``task.settings.penalty_weight``).
+        perplexity: t-SNE perplexity of the similarity map (default:
+            ``task.settings.perplexity``).
+        dims: archive grid (default: ``task.settings.dims``); or pass
+            ``archive`` (any udqd archive, e.g. a :class:`~udqd.CVTArchive`).
         **map_elites_options: passed to :class:`~udqd.MapElites`
             (``batch_size``, ``mutation_rate``, ``init``, ``n_init``, ...).
     """
 
-    def __init__(self, task, *, seed=0, penalty_weight=None, perplexity=30.0, dims=(30, 30),
+    def __init__(self, task, *, seed=0, penalty_weight=None, perplexity=None, dims=None, archive=None,
                  map_elites=None, **map_elites_options):
-        self.task = task
+        self.task = require_task(task)
         self.seed = int(seed)
-        if penalty_weight is None:
-            penalty_weight = getattr(task, "default_penalty_weight", 10.0)
-        self.penalty_weight = float(penalty_weight)
-        self.perplexity = float(perplexity)
+        st = task.settings
+        self.penalty_weight = float(st.penalty_weight if penalty_weight is None else penalty_weight)
+        self.perplexity = float(st.perplexity if perplexity is None else perplexity)
+        if not (np.isfinite(self.penalty_weight) and self.penalty_weight >= 0):
+            raise ValueError(f"penalty_weight must be finite and >= 0, got {penalty_weight!r}")
+        if not (np.isfinite(self.perplexity) and self.perplexity > 0):
+            raise ValueError(f"perplexity must be finite and > 0, got {perplexity!r}")
         self.decisions: list[Decision] = []
         self.iteration = 0
         self._map_cache = None
         if map_elites is None:
-            archive = default_archive(task, dims=dims, extra_fields=SESSION_FIELDS)
+            if archive is None:
+                archive = default_archive(task, dims=dims, extra_fields=SESSION_FIELDS)
+            elif dims is not None:
+                raise TypeError("pass dims or an archive, not both")
             map_elites = MapElites(task, archive, seed=self.seed, **map_elites_options)
-        elif map_elites_options:
-            raise TypeError("pass MapElites options or a MapElites, not both")
+        elif map_elites_options or archive is not None:
+            raise TypeError("pass MapElites options (and an archive) or a MapElites, not both")
         self.map_elites = map_elites
         self.map_elites.objective_transform = self._transform
         if not all(k in self.map_elites.archive.extra_fields for k in SESSION_FIELDS):
@@ -71,12 +80,10 @@ class DesignSession:
         return s
 
     def _adopt_archive(self):
+        """Give the archive the session's extras (same kind and settings)."""
         old = self.map_elites.archive
         d = old.data("dict")
-        fields = dict(old.extra_fields)
-        fields.update(SESSION_FIELDS)
-        new = GridArchive(old.solution_dim, old.dims, old.ranges, minimize=old.minimize,
-                          qd_score_offset=old.qd_score_offset, extra_fields=fields)
+        new = old.copy_empty(extra_fields=dict(old.extra_fields, **SESSION_FIELDS))
         extras = {k: d[k] for k in old.extra_fields}
         new.add(d["solution"], d["objective"], d["measures"], raw_objective=d["objective"],
                 penalty=np.zeros(len(d["objective"])), **extras)
@@ -113,7 +120,7 @@ class DesignSession:
     # -- the loop --------------------------------------------------------------
 
     @property
-    def archive(self) -> GridArchive:
+    def archive(self) -> ArchiveBase:
         return self.map_elites.archive
 
     def illuminate(self, generations: int, *, progress=True, callback=None):
@@ -144,13 +151,13 @@ class DesignSession:
         """Record a selection of the current archive and act on it.
 
         ``mask``: bool (or 0/1) per elite in ``archive.data()`` order, True =
-        selected. ``variant``: ``"none"`` (record only), ``"udhm"`` (drift
-        penalty), ``"seeding"`` (archive ← selection), ``"combined"`` (both).
+        selected. ``variant``: a name from :mod:`udqd.variants`: ``"none"``
+        (record only), ``"udhm"`` (drift penalty), ``"seeding"`` (archive ←
+        selection), ``"combined"`` (both).
         The model (t-SNE + GPs) is fit for every variant, so drift can be
         measured for all of them. Returns the :class:`~udqd.Decision`.
         """
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        variants.get(variant)  # ValueError naming the known variants
         d = self.archive.data("dict")
         n = len(d["index"])
         mask = np.asarray(mask)
@@ -178,7 +185,7 @@ class DesignSession:
         if decision.genomes.shape != d["solution"].shape or not np.array_equal(decision.genomes, d["solution"]):
             raise ValueError("the decision was made on another archive (its genomes differ from the elites)")
         self.decisions.append(decision)
-        if decision.variant in ("seeding", "combined"):
+        if decision.seeds:
             self.archive.replace_contents({k: v[decision.selected] for k, v in d.items()})
         self._rescore()
         return decision
@@ -224,9 +231,11 @@ class DesignSession:
         return directory
 
     @classmethod
-    def load(cls, directory, task) -> "DesignSession":
-        """Open a session saved with :meth:`save`; ``task`` must be the task
-        it was saved with (checked)."""
+    def load(cls, directory, task=None) -> "DesignSession":
+        """Open a session saved with :meth:`save`. Without ``task`` the task
+        is rebuilt from the spec saved with the session
+        (:func:`udqd.tasks.registry.from_spec`); a given ``task`` must be the
+        task it was saved with (checked)."""
         path = Path(directory) / "session.npz"
         if not path.exists():
             raise FileNotFoundError(f"no session at {directory} (missing session.npz)")
@@ -235,6 +244,12 @@ class DesignSession:
         meta = json.loads(str(arrays.get("meta", "{}")))
         if meta.get("format") != _FORMAT:
             raise ValueError(f"{path} is not a udqd design session")
+        if task is None:
+            from .tasks.registry import from_spec
+
+            if "task" not in meta:
+                raise ValueError(f"{path} records no task: pass the task")
+            task = from_spec(meta["task"])
         me = MapElites.from_state({k[4:]: v for k, v in arrays.items() if k.startswith("me__")}, task)
         s = cls(task, map_elites=me, seed=meta["seed"], penalty_weight=meta["penalty_weight"],
                 perplexity=meta["perplexity"])

@@ -1,4 +1,4 @@
-"""The user selection model (UDHM; paper §3, DESIGN §6).
+"""The user selection model (UDHM; paper §3, docs/design.md §6).
 
 After a MAP-Elites iteration the archive's genomes are projected to 2-D with
 t-SNE (:func:`project`); a projection model T̂ — two GP regressions, genome →
@@ -27,6 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import variants
 from ._checks import float_array
 from ._core import DriftModel
 
@@ -40,11 +41,11 @@ __all__ = [
     "project",
 ]
 
-#: The paper's variants: no selection, the UDHM penalty only, seeding only,
-#: and both.
-VARIANTS = ("none", "udhm", "seeding", "combined")
-#: Variants whose decisions penalise the objective.
-PENALISING_VARIANTS = ("udhm", "combined")
+#: The paper's variants (kept for old callers; :mod:`udqd.variants` defines
+#: them and holds any registered later).
+VARIANTS = variants.names()
+#: Variants whose decisions penalise the objective (likewise).
+PENALISING_VARIANTS = variants.penalising()
 
 _FORMAT_MODEL = "udqd.projection_model/1"
 _FORMAT_DECISION = "udqd.decision/1"
@@ -61,20 +62,9 @@ def project(genomes, *, perplexity: float = 30.0, seed: int = 0, method: str = "
     ``method``: ``"opentsne"`` (openTSNE's ``TSNE``: exact nearest neighbours
     below 1000 points, Barnes–Hut gradients, PCA initialisation),
     ``"sklearn"`` (scikit-learn's ``TSNE``, Barnes–Hut, PCA initialisation) or
-    ``"auto"`` = ``"opentsne"``, chosen by measurement. 900 points (three
-    Gaussian blobs, ``benches/drift.py``) on the 2-core development machine,
-    shared and loaded (load average 4–5), took:
-
-    * 14 dims: openTSNE 1.8–3.3 s wall (1.8–2.6 s CPU), scikit-learn
-      2.5–3.9 s wall (2.5 s CPU);
-    * 92 dims: openTSNE 2.1–3.6 s wall (2.0 s CPU), scikit-learn
-      2.6–3.1 s wall (2.6 s CPU); all with n_jobs=1.
-
-    With ``n_jobs=2`` on that loaded machine both mostly took 9–17 s
-    (threads waiting on each other; once 1.7 s), hence the default
-    ``n_jobs=1``; raise it on an idle multi-core machine. (DESIGN §6 measured
-    1.0–1.3 s for openTSNE with n_jobs=2 and 2.4–2.6 s for scikit-learn on an
-    idle one.)
+    ``"auto"`` = ``"opentsne"``, chosen by measurement (docs/design.md §6,
+    "Measurements"). ``n_jobs=1`` by default: on a loaded machine more
+    threads were slower; raise it on an idle multi-core machine.
 
     Same ``seed``, same result: both methods are seeded and deterministic
     (repeat runs bit-identical); openTSNE gave bit-identical embeddings with
@@ -164,8 +154,7 @@ class ProjectionModel:
     The fit runs with BLAS held to one thread (threadpoolctl): on the loaded
     2-core development machine two OpenBLAS threads made it 6–7 times slower
     and changed the fitted noise in the 8th digit, i.e. the result depended
-    on the thread count. Two GPs on 900 points took 3.8 s (14 dims) and
-    5.5–8 s (92 dims) there.
+    on the thread count (timings: docs/design.md §6, "Measurements").
 
     Attributes: ``training_genomes`` (m, n), ``training_coords`` (m, 2),
     ``length_scales`` (2,), ``signal_variances`` (2,), ``noise`` (2,) (noise
@@ -360,8 +349,7 @@ class Decision:
         if self.model.dim != n:
             raise ValueError(f"the model maps {self.model.dim}-D genomes but genomes are {n}-D")
         self.selected = _mask(self.selected, m)
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        variants.get(self.variant)  # ValueError naming the known variants
         w = float(self.penalty_weight)
         if not (np.isfinite(w) and w >= 0):
             raise ValueError(f"penalty_weight must be finite and >= 0, got {self.penalty_weight!r}")
@@ -376,8 +364,7 @@ class Decision:
         x = float_array(genomes, "genomes", ndim=2, allow_empty=False)
         m = x.shape[0]
         s = _mask(selected, m)
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        variants.get(variant)
         if coords is None:
             coords = project(x, perplexity=perplexity, seed=seed, method=method)
         else:
@@ -391,8 +378,13 @@ class Decision:
 
     @property
     def penalizes(self) -> bool:
-        """Whether this decision adds to the penalty (active, udhm/combined)."""
-        return self.active and self.variant in PENALISING_VARIANTS
+        """Whether this decision adds to the penalty (active, and its variant penalises)."""
+        return self.active and variants.get(self.variant).penalizes
+
+    @property
+    def seeds(self) -> bool:
+        """Whether acting on this decision seeds the archive with its selection."""
+        return variants.get(self.variant).seeds
 
     def _core(self) -> DriftModel:
         key = (id(self.model), id(self.coords), self.coords.shape, id(self.selected), self.selected.tobytes())
@@ -422,12 +414,9 @@ class Decision:
         """d ∈ [0, 1] of each row of ``solutions`` (k, n) → (k,), in Rust
         (GP mean of both coordinates on one distance matrix, then nearest
         selected / deselected coordinates). d = 0.5 where both distances are
-        0. ``exact_members``: see the class docstring.
-
-        Cost (``benches/drift.py``, loaded 2-core development machine): a
-        batch of 32 genomes × 92 dims against 900 training points takes
-        ~0.18 ms (scikit-learn ``predict`` + scipy: ~2.2 ms), 32 × 14 dims
-        ~0.1 ms (0.8 ms); it agrees with :meth:`drift_sklearn` to ~1e-13."""
+        0. ``exact_members``: see the class docstring. Agrees with
+        :meth:`drift_sklearn` to ~1e-13 and is about ten times faster
+        (docs/design.md §6, "Measurements")."""
         x = self._solutions(solutions)
         d = self._core().drift(x)
         if exact_members and len(x):
@@ -508,7 +497,7 @@ def _drift_of_points(p: np.ndarray, coords: np.ndarray, selected: np.ndarray) ->
 
 
 def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, minimize: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """The objective adjusted by the chained decisions (DESIGN §6 step 5).
+    """The objective adjusted by the chained decisions (docs/design.md §6 step 5).
 
     penalty p(x) = Σ_i w_i · d_i(x) over the decisions that are ``active``
     and of variant ``"udhm"`` or ``"combined"``, with w_i each decision's
@@ -516,7 +505,7 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
 
         minimised: f'(x) = f(x) · (1 + p(x)),   maximised: f'(x) = f(x) · (1 − p(x)).
 
-    With one weight w for all decisions this is DESIGN's f·(1 ± w·Σ d_i) and,
+    With one weight w for all decisions this is docs/design.md's f·(1 ± w·Σ d_i) and,
     for one decision, the paper's f·(1 − w_p·d). Retracting a decision
     (``active = False``) removes its term. The scaling assumes f ≥ 0 (as in
     the paper's tasks); for a negative f it rewards drift. Returns

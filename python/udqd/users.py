@@ -1,8 +1,41 @@
-"""Simulated users: rules that stand in for a designer's selection."""
+"""Selections: which elites "match the selection".
+
+A selector is any callable ``selector(archive) -> bool mask`` over the
+archive's elites in ``archive.data()`` order; metrics and figures take one.
+:class:`ExitSelector` is the paper's simulated user for the maze tasks (ring
+exits); :class:`Where` wraps a predicate over the elites' data for any task;
+:class:`Mask` is a fixed hand selection.
+"""
 
 from __future__ import annotations
 
+from typing import Callable, Protocol, runtime_checkable
+
 import numpy as np
+
+__all__ = ["ExitSelector", "Mask", "Selector", "Where", "as_selector", "check_mask"]
+
+
+@runtime_checkable
+class Selector(Protocol):
+    """``selector(archive)`` → bool (elites,) mask; ``label`` names the
+    selection in pictures and tables."""
+
+    label: str
+
+    def __call__(self, archive) -> np.ndarray: ...
+
+
+def check_mask(mask, n: int, name: str = "mask") -> np.ndarray:
+    """``mask`` as a bool (n,) array (0/1 accepted)."""
+    m = np.asarray(mask)
+    if m.shape != (n,):
+        raise ValueError(f"{name} must have one entry per elite ({n},), got shape {m.shape}")
+    if m.dtype != bool:
+        if m.dtype.kind not in "biuf" or not np.all(np.isin(m, (0, 1))):
+            raise ValueError(f"{name} must be boolean (or 0/1)")
+        m = m.astype(bool)
+    return m
 
 
 class ExitSelector:
@@ -19,14 +52,72 @@ class ExitSelector:
         if int(ring) < 1:
             raise ValueError(f"ring must be 1 or more, got {ring!r}")
         self.exit, self.ring = int(exit), int(ring)
+        self.label = f"exit {self.exit}" if self.ring == 1 else f"ring {self.ring} exit {self.exit}"
 
     def __call__(self, archive) -> np.ndarray:
         if "exits" not in archive.extra_fields:
             raise ValueError("the archive has no 'exits' field: ExitSelector needs a maze task")
         exits = archive.data("dict", fields=["exits"])["exits"]
         if exits.ndim != 2 or exits.shape[1] < self.ring:
-            raise ValueError(f"the archive's exits have {exits.shape[-1] if exits.ndim == 2 else 0} rings, need ring {self.ring}")
+            rings = exits.shape[-1] if exits.ndim == 2 else 0
+            raise ValueError(f"ring must be between 1 and {rings} (the archive's rings), got {self.ring}")
         return exits[:, self.ring - 1] == self.exit
 
     def __repr__(self) -> str:
         return f"ExitSelector(exit={self.exit}, ring={self.ring})"
+
+
+class Where:
+    """A selection by a predicate over the elites' data:
+    ``Where(lambda d: d["measures"][:, 0] > 0.5, "right half")``;
+    ``fn(archive.data("dict"))`` must return one bool per elite."""
+
+    def __init__(self, fn: Callable[[dict], np.ndarray], label: str = "selection"):
+        if not callable(fn):
+            raise TypeError("Where needs a callable predicate")
+        self.fn, self.label = fn, str(label)
+
+    def __call__(self, archive) -> np.ndarray:
+        d = archive.data("dict")
+        return check_mask(self.fn(d), len(d["index"]), "the predicate's result")
+
+    def __repr__(self) -> str:
+        return f"Where({self.label!r})"
+
+
+class Mask:
+    """A fixed hand selection: a bool mask over the elites of one archive
+    state (e.g. loaded from a ``.npy`` file); applied to an archive with
+    another number of elites it raises."""
+
+    def __init__(self, mask, label: str = "hand selection"):
+        self.mask = np.asarray(mask)
+        self.label = str(label)
+
+    def __call__(self, archive) -> np.ndarray:
+        return check_mask(self.mask, len(archive))
+
+    def __repr__(self) -> str:
+        return f"Mask({int(np.sum(self.mask))} of {len(self.mask)}, {self.label!r})"
+
+
+def as_selector(matches, ring: int = 1) -> Selector:
+    """A selector from a selector, a plain callable, or an exit number (→
+    :class:`ExitSelector`, the maze tasks' predicate)."""
+    if isinstance(matches, (bool, np.bool_)):
+        raise TypeError("a selection is a selector or an exit number, not a bool")
+    if isinstance(matches, (int, np.integer)):
+        return ExitSelector(int(matches), ring)
+    if not callable(matches):
+        raise TypeError(f"a selection must be callable (archive -> mask) or an exit number, got {matches!r}")
+    return matches if hasattr(matches, "label") else _Labelled(matches)
+
+
+class _Labelled:
+    """A plain ``fn(archive) -> mask`` with a label and the mask checked."""
+
+    def __init__(self, fn):
+        self.fn, self.label = fn, getattr(fn, "__name__", "selection")
+
+    def __call__(self, archive) -> np.ndarray:
+        return check_mask(self.fn(archive), len(archive), "the selection")

@@ -81,15 +81,15 @@ pub struct GridArchive {
     batch: u32,
 }
 
-fn zeros<T: Clone>(n: usize, zero: T, what: &str) -> Result<Vec<T>> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(n).map_err(|_| {
+/// `n` zeroed values from the allocator's zeroed memory (calloc): the OS
+/// hands out untouched pages lazily, so a big, mostly empty archive costs
+/// only the cells it fills, and a failed allocation is an error, not an abort.
+fn zeros<T: bytemuck::Zeroable + Copy>(n: usize, what: &str) -> Result<Vec<T>> {
+    bytemuck::allocation::try_zeroed_vec(n).map_err(|_| {
         Error::Invalid(format!(
             "cannot allocate the archive's {what} ({n} entries)"
         ))
-    })?;
-    v.resize(n, zero);
-    Ok(v)
+    })
 }
 
 /// All values finite? `x · 0` is 0 for finite `x` and NaN otherwise, and NaN
@@ -217,13 +217,13 @@ impl GridArchive {
             minimize,
             cells,
             num_elites: 0,
-            occupied: zeros(cells, false, "occupancy")?,
-            objective: zeros(cells, 0.0, "objectives")?,
-            measures: zeros(n_meas, 0.0, "measures")?,
-            solutions: zeros(n_sol, 0.0, "solutions")?,
-            stamp: zeros(cells, 0u32, "scratch")?,
-            pending_obj: zeros(cells, 0.0, "scratch")?,
-            pending_row: zeros(cells, 0u32, "scratch")?,
+            occupied: zeros(cells, "occupancy")?,
+            objective: zeros(cells, "objectives")?,
+            measures: zeros(n_meas, "measures")?,
+            solutions: zeros(n_sol, "solutions")?,
+            stamp: zeros(cells, "scratch")?,
+            pending_obj: zeros(cells, "scratch")?,
+            pending_row: zeros(cells, "scratch")?,
             batch: 0,
         })
     }
@@ -502,7 +502,7 @@ impl GridArchive {
         check_finite(objective, 0, "objective")?;
         check_finite(measures, m, "measures")?;
         check_finite(solutions, d, "solution")?;
-        let mut seen = zeros(self.cells, false, "occupancy")?;
+        let mut seen = zeros::<bool>(self.cells, "occupancy")?;
         for &c in cells {
             if c < 0 || c as u64 >= self.cells as u64 {
                 return invalid(format!("cell index {c} is outside 0..{}", self.cells));

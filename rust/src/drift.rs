@@ -1,4 +1,4 @@
-//! User selection drift of a batch (paper §3, DESIGN §6 step 4).
+//! User selection drift of a batch (paper §3, docs/design.md §6 step 4).
 //!
 //! [`ProjectionGp`] is the mean of the projection model T̂: two GP regressions
 //! (genome → each t-SNE coordinate) with an isotropic Matérn ν = 3/2 kernel,

@@ -1,4 +1,4 @@
-//! Gaussian mutation of a batch of parents (DESIGN §5): child = clip(parent +
+//! Gaussian mutation of a batch of parents (docs/design.md §5): child = clip(parent +
 //! N(0, sigma_j^2), lower_j, upper_j). Here rather than in numpy because the
 //! normal draws were the largest Python cost of a MAP-Elites generation; the
 //! caller passes a seed drawn from its own generator, so runs stay

@@ -1,4 +1,4 @@
-"""Table 1 of the paper (DESIGN §7): per task, 6 replicates × 3 selected
+"""Table 1 of the paper (docs/design.md §7): per task, 6 replicates × 3 selected
 exits, each continued with the four variants (none, UDHM, seeding,
 combined); correct %, incorrect % and drift on the final archive, medians
 over the 18 runs.
@@ -17,12 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import presets
+from .. import variants as _variants
 from .._io import atomic_write_text
 from ..map_elites import MapElites
 from ..metrics import selection_metrics
 from ..session import DesignSession
-from ..udhm import VARIANTS, Decision
+from ..tasks import registry
+from ..udhm import Decision
 from ..users import ExitSelector
 
 #: The paper's Table 1 (medians over 18 runs), for comparison.
@@ -41,11 +42,11 @@ COLUMNS = ["task", "replicate", "exit", "variant", "correct", "incorrect", "drif
 
 def _task(name: str, replicate: int):
     if name == "control":
-        return presets.make_task(name, heading_deg=30.0 + 60.0 * replicate)
-    return presets.make_task(name)
+        return registry.make(name, heading_deg=30.0 + 60.0 * replicate)
+    return registry.make(name)
 
 
-def run_table1(task: str = "planning", *, replicates=6, exits=(1, 2, 3), variants=VARIANTS,
+def run_table1(task: str = "planning", *, replicates=6, exits=(1, 2, 3), variants=None,
                generations=None, generations_after=None, penalty_weight=None, out=None,
                progress=True, seed=0):
     """Run the protocol and return one row per run as a DataFrame.
@@ -56,21 +57,23 @@ def run_table1(task: str = "planning", *, replicates=6, exits=(1, 2, 3), variant
     import pandas as pd
     from tqdm.auto import tqdm
 
-    name = presets.check_name(task)
-    p = presets.PAPER[name]
-    gens = p["generations"] if generations is None else int(generations)
-    after = p["generations_after"] if generations_after is None else int(generations_after)
-    w = p["penalty_weight"] if penalty_weight is None else float(penalty_weight)
-    for v in variants:
-        if v not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {v!r}")
+    if task not in ("planning", "control"):
+        raise ValueError(f"Table 1 covers the paper's tasks 'planning' and 'control', got {task!r}")
+    name = task
+    p = registry.settings(name)
+    gens = p.generations if generations is None else int(generations)
+    after = p.generations_after if generations_after is None else int(generations_after)
+    w = p.penalty_weight if penalty_weight is None else float(penalty_weight)
+    variant_names = _variants.names() if variants is None else tuple(variants)
+    for v in variant_names:
+        _variants.get(v)  # ValueError naming the known variants
     reps = range(replicates) if isinstance(replicates, int) else list(replicates)
     done = pd.DataFrame(columns=COLUMNS)
     if out is not None and Path(out).exists():
         done = pd.read_csv(out)
     have = {(r.task, r.replicate, r.exit, r.variant) for r in done.itertuples()}
     rows = done.to_dict("records")
-    todo = [(r, e, v) for r in reps for e in exits for v in variants if (name, r, e, v) not in have]
+    todo = [(r, e, v) for r in reps for e in exits for v in variant_names if (name, r, e, v) not in have]
     bar = tqdm(total=len(todo), desc=f"Table 1 ({name})", unit="run", disable=not progress)
     for r in reps:
         if not any(t[0] == r for t in todo):
@@ -80,7 +83,7 @@ def run_table1(task: str = "planning", *, replicates=6, exits=(1, 2, 3), variant
         first.run(gens, progress=False)
         state = first.state()
         for e in exits:
-            runs = [v for v in variants if (name, r, e, v) not in have]
+            runs = [v for v in variant_names if (name, r, e, v) not in have]
             if not runs:
                 continue
             base = DesignSession.from_map_elites(MapElites.from_state(state, t), penalty_weight=w)
@@ -125,9 +128,9 @@ def summarize(df):
         if sub.empty:
             continue
         row = {"task": task, "metric": metric, "runs": int(sub.groupby("variant").size().max())}
-        for v in VARIANTS:
+        for v in list(dict.fromkeys([*_variants.names(), *sub["variant"].unique()])):
             vals = sub.loc[sub["variant"] == v, metric].dropna()
             row[v] = float(np.median(vals)) if len(vals) else np.nan
-            row[f"{v} (paper)"] = paper[v]
+            row[f"{v} (paper)"] = paper.get(v)
         out.append(row)
     return pd.DataFrame(out).set_index(["task", "metric"])

@@ -1,7 +1,13 @@
-"""Tasks: path planning and neurocontrol in a maze, or any batch function."""
+"""Tasks: path planning and neurocontrol in a maze, or any batch function.
 
-from .base import FunctionTask, Task, TaskResult
-from .neurocontrol import Neurocontrol
+:class:`Task` is the interface, :class:`BaseTask` a base class for new
+tasks, and :mod:`udqd.tasks.registry` finds tasks by name.
+"""
+
+from . import registry
+from .base import BaseTask, FunctionTask, Task, TaskResult, TaskSettings
+from .neurocontrol import Neurocontrol, RobotParams
 from .planning import PathPlanning
 
-__all__ = ["FunctionTask", "Neurocontrol", "PathPlanning", "Task", "TaskResult"]
+__all__ = ["BaseTask", "FunctionTask", "Neurocontrol", "PathPlanning", "RobotParams", "Task", "TaskResult",
+           "TaskSettings", "registry"]

@@ -1,14 +1,16 @@
 """What a task is to udqd: a batch of solutions in, a :class:`TaskResult` out.
 
-Any object with ``solution_dim``, ``lower_bounds``, ``upper_bounds``,
-``minimize`` and ``evaluate(solutions) -> TaskResult`` works with
-:class:`udqd.MapElites`; :class:`FunctionTask` turns a plain batch function
-into one.
+:class:`Task` is the interface (a ``typing.Protocol``): any object with its
+attributes and ``evaluate`` works with :class:`udqd.MapElites`,
+:class:`udqd.DesignSession`, the CLI and the experiments. :class:`BaseTask`
+implements the common parts (bounds, batch checks, the settings);
+:class:`FunctionTask` turns a plain batch function into a task.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
+from typing import Any, ClassVar, Mapping, Optional, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -80,8 +82,100 @@ class TaskResult:
         )
 
 
-class Task:
-    """Base class for tasks: holds the bounds and checks solution batches."""
+@dataclass(frozen=True)
+class TaskSettings:
+    """A task's settings for the loop: the paper's for the maze tasks (docs/design.md §5).
+
+    ``init``, ``n_init``, ``mutation_rate``, ``batch_size``: MapElites
+    defaults; ``generations`` (first iteration) and ``generations_after``
+    (after a selection); ``penalty_weight``: w_p of a decision (paper
+    Fig. 8); ``perplexity``: t-SNE perplexity of the similarity map;
+    ``dims``: the archive grid; ``qd_score_offset``: the default archive's
+    offset, for a minimised task a bound on the worst objective so that
+    ``qd_score`` = Σ (offset − objective) is positive.
+    """
+
+    init: str = "normal"
+    n_init: int = 2000
+    mutation_rate: float = 0.05
+    batch_size: int = 32
+    generations: int = 1024
+    generations_after: int = 1024
+    penalty_weight: float = 10.0
+    perplexity: float = 30.0
+    dims: tuple = (30, 30)
+    qd_score_offset: float = 0.0
+
+    def map_elites_options(self) -> dict:
+        """The :class:`~udqd.MapElites` keyword arguments these settings fix."""
+        return {"init": self.init, "n_init": self.n_init, "mutation_rate": self.mutation_rate,
+                "batch_size": self.batch_size}
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+#: Settings of a task that declares none.
+DEFAULT_SETTINGS = TaskSettings()
+
+
+@runtime_checkable
+class Task(Protocol):
+    """The interface of a task.
+
+    Attributes:
+        solution_dim: genes per solution.
+        lower_bounds, upper_bounds: (solution_dim,) bounds of the genes.
+        minimize: True when lower objectives are better.
+        measure_ranges: ``((lo, hi), ...)``, one pair per measure (the
+            default archive covers them).
+        extra_fields: ``{name: (shape, dtype)}`` of the per-solution extras
+            ``evaluate`` reports (kept beside each elite), or None to find
+            them by one probe evaluation.
+        settings: a :class:`TaskSettings` (MapElites defaults, w_p,
+            perplexity, grid, budgets).
+
+    Methods:
+        evaluate(solutions): an (N, solution_dim) batch in, a
+            :class:`TaskResult` out.
+        spec(): a JSON-able dict that identifies the task (saved with runs,
+            checked on resume; :func:`udqd.tasks.registry.from_spec` rebuilds
+            the task from it).
+
+    Optional: ``trajectories(solutions)`` ((N, T, 2) paths to draw) and
+    ``maze`` (a :class:`udqd.Maze`) for the maze pictures.
+    """
+
+    solution_dim: int
+    lower_bounds: np.ndarray
+    upper_bounds: np.ndarray
+    minimize: bool
+    measure_ranges: tuple
+    extra_fields: Optional[Mapping[str, Any]]
+    settings: TaskSettings
+
+    def evaluate(self, solutions) -> TaskResult: ...
+
+    def spec(self) -> dict: ...
+
+
+_TASK_MEMBERS = ("solution_dim", "lower_bounds", "upper_bounds", "minimize", "measure_ranges", "extra_fields",
+                 "settings", "evaluate", "spec")
+
+
+def require_task(task) -> Task:
+    """``task`` if it has the :class:`Task` interface, else a TypeError that
+    names what is missing."""
+    missing = [m for m in _TASK_MEMBERS if not hasattr(task, m)]
+    if missing:
+        raise TypeError(f"{type(task).__name__} is not a udqd task: it has no {', '.join(missing)} "
+                        "(subclass udqd.tasks.BaseTask; see udqd.tasks.Task)")
+    return task
+
+
+class BaseTask:
+    """Base class for tasks: holds the bounds, checks solution batches, and
+    gives the :class:`Task` attributes their defaults."""
 
     #: The objective is minimised (True) or maximised (False).
     minimize: bool = True
@@ -89,6 +183,8 @@ class Task:
     measure_ranges: tuple = ((0.0, 1.0), (0.0, 1.0))
     #: Per-solution extras ``{name: (shape, dtype)}``; None = find out by a probe.
     extra_fields = None
+    #: The task's settings; a task class sets its own (the one place they live).
+    settings: ClassVar[TaskSettings] = DEFAULT_SETTINGS
 
     def __init__(self, solution_dim: int, lower_bounds, upper_bounds):
         self.solution_dim = int(solution_dim)
@@ -106,11 +202,28 @@ class Task:
         """``solutions`` as a finite float64 (N, solution_dim) array."""
         return float_array(solutions, "solutions", ndim=2, width=self.solution_dim)
 
+    @property
+    def map_elites_defaults(self) -> dict:
+        """MapElites options from :attr:`settings` (kept for old callers)."""
+        return self.settings.map_elites_options()
+
+    @property
+    def default_penalty_weight(self) -> float:
+        """w_p from :attr:`settings` (kept for old callers)."""
+        return self.settings.penalty_weight
+
+    def spec(self) -> dict:
+        """What defines this task: its type and :meth:`_spec_fields`."""
+        return {"type": type(self).__name__, **self._spec_fields()}
+
+    def _spec_fields(self) -> dict:
+        return {}
+
     def evaluate(self, solutions) -> TaskResult:  # pragma: no cover - interface
         raise NotImplementedError
 
 
-class FunctionTask(Task):
+class FunctionTask(BaseTask):
     """A task from a plain batch function ``fn(solutions) -> (objective,
     measures)`` or ``-> dict`` with ``objective``, ``measures`` and optionally
     ``valid`` and extra per-solution arrays.
@@ -119,8 +232,13 @@ class FunctionTask(Task):
     ...                     minimize=True, measure_ranges=((-1, 1), (-1, 1)))
     """
 
-    def __init__(self, fn, solution_dim, lower_bounds, upper_bounds, *, minimize=True, measure_ranges=((0.0, 1.0), (0.0, 1.0))):
+    def __init__(self, fn, solution_dim, lower_bounds, upper_bounds, *, minimize=True,
+                 measure_ranges=((0.0, 1.0), (0.0, 1.0)), settings: TaskSettings | None = None):
         super().__init__(solution_dim, lower_bounds, upper_bounds)
+        if settings is not None:
+            if not isinstance(settings, TaskSettings):
+                raise TypeError(f"settings must be a TaskSettings, got {type(settings).__name__}")
+            self.settings = settings
         if not callable(fn):
             raise TypeError("fn must be callable")
         self.fn = fn

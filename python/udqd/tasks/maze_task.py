@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..maze import Maze
-from .base import Task, TaskResult
+from .base import BaseTask, TaskResult
 
 
-class MazeTask(Task):
+class MazeTask(BaseTask):
     """Base of :class:`PathPlanning` and :class:`Neurocontrol`: minimised
     objective, measures = end point / world size, extras ``exits`` (N, rings)
     and ``escaped`` (N,)."""
@@ -36,9 +36,6 @@ class MazeTask(Task):
         out = {"type": type(self).__name__, "maze": maze}
         out.update({k: v for k, v in self._spec_fields().items()})
         return out
-
-    def _spec_fields(self) -> dict:
-        return {}
 
     @staticmethod
     def _result(d: dict) -> TaskResult:

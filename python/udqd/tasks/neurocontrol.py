@@ -1,14 +1,15 @@
-"""Task 2 of the paper: neurocontrol of a robot in a maze (DESIGN §4)."""
+"""Task 2 of the paper: neurocontrol of a robot in a maze (docs/design.md §4)."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import _core
 from .._checks import float_array, positive
 from ..maze import Maze
-from ..presets import task_defaults
-from .base import TaskResult
+from .base import TaskResult, TaskSettings
 from .maze_task import MazeTask
 
 
@@ -29,6 +30,24 @@ def _point(p, name: str):
     return (float(a[0]), float(a[1]))
 
 
+@dataclass(frozen=True)
+class RobotParams:
+    """The robot and its network's defaults (fastsim's model, Mouret &
+    Doncieux 2012; docs/design.md §4)."""
+
+    steps: int = 1000
+    laser_angles_deg: tuple = (-45.0, 0.0, 45.0)
+    laser_range: float = 100.0
+    gain: float = 5.0
+    wheel_scale: float = 2.0
+    radius: float = 4.0
+    wheel_distance: float = 8.0
+    bound: float = 3.0
+
+
+_ROBOT = RobotParams()
+
+
 class Neurocontrol(MazeTask):
     """A robot driven by an Elman network, run for ``steps`` steps in a maze.
 
@@ -44,7 +63,7 @@ class Neurocontrol(MazeTask):
     activation ``tanh(gain·a)``) turns the wheels by ``wheel_scale`` × its
     outputs.
 
-    Genome: the network's 92 weights in [−3, 3], in DESIGN §4's order
+    Genome: the network's 92 weights in [−3, 3], in docs/design.md §4's order
     (input+bias → hidden 0..40, context → hidden 40..65, hidden → context
     65..70, context → itself 70..75, bias → context 75..80, hidden → output
     80..90, bias → output 90..92). Every solution is valid; the objective
@@ -57,25 +76,30 @@ class Neurocontrol(MazeTask):
     ``heading_deg`` ∈ {30, 90, 150, 210, 270, 330} (y down: 270° is up).
     """
 
-    #: The paper's settings (DESIGN §5): MapElites options and w_p (Fig. 8).
-    map_elites_defaults = task_defaults("control")["map_elites_defaults"]
-    default_penalty_weight = task_defaults("control")["default_penalty_weight"]
+    #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8).
+    settings = TaskSettings(init="sobol", n_init=200, mutation_rate=0.01, batch_size=32, generations=2048,
+                            generations_after=4096, penalty_weight=200.0, perplexity=30.0, dims=(30, 30),
+                            # longer than any default trajectory: 1000 steps of at most wheel_scale = 2
+                            qd_score_offset=2000.0)
+    #: The robot's defaults (fastsim's model); the Rust core gets every value
+    #: from here, explicitly.
+    robot = _ROBOT
 
     def __init__(
         self,
         maze: Maze | None = None,
         heading_deg: float = 30.0,
-        steps: int = 1000,
+        steps: int = _ROBOT.steps,
         *,
         start=None,
         beacon=None,
-        laser_angles_deg=(-45.0, 0.0, 45.0),
-        laser_range: float = 100.0,
-        gain: float = 5.0,
-        wheel_scale: float = 2.0,
-        radius: float = 4.0,
-        wheel_distance: float = 8.0,
-        bound: float = 3.0,
+        laser_angles_deg=_ROBOT.laser_angles_deg,
+        laser_range: float = _ROBOT.laser_range,
+        gain: float = _ROBOT.gain,
+        wheel_scale: float = _ROBOT.wheel_scale,
+        radius: float = _ROBOT.radius,
+        wheel_distance: float = _ROBOT.wheel_distance,
+        bound: float = _ROBOT.bound,
     ):
         self.maze = self._maze(maze)
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)):

@@ -1,4 +1,4 @@
-"""Task 1 of the paper: path planning in a maze (DESIGN §3)."""
+"""Task 1 of the paper: path planning in a maze (docs/design.md §3)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,7 @@ import numpy as np
 
 from .. import _core
 from ..maze import Maze
-from ..presets import task_defaults
-from .base import TaskResult
+from .base import TaskResult, TaskSettings
 from .maze_task import MazeTask
 
 
@@ -22,9 +21,11 @@ class PathPlanning(MazeTask):
     measures are computed for invalid paths too; they are just never inserted.
     """
 
-    #: The paper's settings (DESIGN §5): MapElites options and w_p (Fig. 8).
-    map_elites_defaults = task_defaults("planning")["map_elites_defaults"]
-    default_penalty_weight = task_defaults("planning")["default_penalty_weight"]
+    #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8).
+    settings = TaskSettings(init="normal", n_init=2000, mutation_rate=0.05, batch_size=32, generations=8192,
+                            generations_after=4096, penalty_weight=10.0, perplexity=30.0, dims=(30, 30),
+                            # longer than any default path: 200·√2 + 6·400·√2 ≈ 3677
+                            qd_score_offset=4000.0)
 
     def __init__(self, maze: Maze | None = None, n_nodes: int = 7, bound: float = 200.0):
         self.maze = self._maze(maze)

@@ -1,6 +1,6 @@
 //! The paper's multimodal maze (Fig. 5a): three circular ring walls, 4 units
 //! thick, centred on (200, 200), each with three ~42-unit exits. Radii and
-//! exit angles were measured from the original 400x400 bitmap (DESIGN §2).
+//! exit angles were measured from the original 400x400 bitmap (docs/design.md §2).
 
 use super::{Maze, Ring};
 

@@ -3,6 +3,7 @@
 
 mod archive;
 mod convert;
+mod cvt;
 mod drift;
 mod maze;
 mod tasks;
@@ -50,5 +51,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     maze::register(m)?;
     drift::register(m)?;
     tasks::register(m)?;
+    cvt::register(m)?;
     Ok(())
 }

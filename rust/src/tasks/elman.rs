@@ -1,4 +1,4 @@
-//! The robot's controller (DESIGN §4): an Elman network with 7 inputs plus a
+//! The robot's controller (docs/design.md §4): an Elman network with 7 inputs plus a
 //! bias, 5 hidden, 5 context and 2 output neurons, activation `tanh(gain·a)`.
 //!
 //! Genome order of the 92 weights:
@@ -54,7 +54,7 @@ pub struct Elman {
 }
 
 impl Elman {
-    /// A network from a genome of [`N_WEIGHTS`] numbers (DESIGN §4 order),
+    /// A network from a genome of [`N_WEIGHTS`] numbers (docs/design.md §4 order),
     /// context at 0. `genome` must have exactly `N_WEIGHTS` entries (the task
     /// checks batch widths before calling).
     pub fn new(genome: &[f64], gain: f64) -> Elman {

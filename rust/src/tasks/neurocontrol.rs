@@ -1,4 +1,4 @@
-//! Task 2, neurocontrol (DESIGN §4): a genome of 92 Elman weights drives the
+//! Task 2, neurocontrol (docs/design.md §4): a genome of 92 Elman weights drives the
 //! robot for `steps` steps from the start. Every solution is valid; the
 //! objective is the trajectory's length, the measures its final position /
 //! world size (clipped to [0, 1]), plus the ring exits of the trajectory.

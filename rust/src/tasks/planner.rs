@@ -1,4 +1,4 @@
-//! Task 1, path planning (DESIGN §3): a genome `[x1..x7, y1..y7]` of offsets
+//! Task 1, path planning (docs/design.md §3): a genome `[x1..x7, y1..y7]` of offsets
 //! from the start; the path start → node 1 → … → node 7 must not touch a wall;
 //! the objective is its length, the measures its end point / world size.
 

@@ -1,4 +1,4 @@
-//! The robot of the neurocontrol task (DESIGN §4, fastsim's model): a disc on
+//! The robot of the neurocontrol task (docs/design.md §4, fastsim's model): a disc on
 //! a differential drive, three range finders, a home beacon seen through
 //! walls, and the rollout of an Elman controller.
 //!

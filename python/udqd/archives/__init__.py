@@ -1,0 +1,14 @@
+"""Archives: where MAP-Elites keeps one elite per cell.
+
+:class:`GridArchive` (a regular grid) and :class:`CVTArchive` (Voronoi cells
+of centroids) share :class:`ArchiveBase`; :func:`from_state` rebuilds any of
+them from its saved state. A new archive subclasses :class:`ArchiveBase`
+(see docs/design.md, "Where to extend").
+"""
+
+from .base import IMPROVED, NEW, NOT_ADDED, ArchiveBase, ArchiveStats, from_state
+from .cvt import CVTArchive, kmeans_centroids
+from .grid import GridArchive
+
+__all__ = ["ArchiveBase", "ArchiveStats", "CVTArchive", "GridArchive", "IMPROVED", "NEW", "NOT_ADDED",
+           "from_state", "kmeans_centroids"]

@@ -1,0 +1,136 @@
+"""The CVT archive (Vassiliades et al. 2018): cells are the Voronoi regions
+of a set of centroids in measure space.
+
+The centroids come from k-means (scikit-learn) on points drawn uniformly in
+the measure ranges, or are given. A measure vector goes to its nearest
+centroid (Rust, :class:`udqd._core.CentroidIndex`); the elites live in the
+same Rust store as the grid archive's, so insertion, stats and the state
+round trip are those of :class:`~udqd.archives.base.ArchiveBase`. With the
+same centroids and stream of solutions, the elites equal pyribs's
+``ribs.archives.CVTArchive``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from .. import _checks
+from .._core import CentroidIndex, GridArchiveCore
+from .base import ArchiveBase, check_storage, float2, parse_extra_fields, whole
+
+__all__ = ["CVTArchive", "kmeans_centroids"]
+
+
+def kmeans_centroids(cells: int, ranges, *, samples: int = 100_000, seed=None, k_means_kwargs=None) -> np.ndarray:
+    """``cells`` centroids: k-means (scikit-learn) on ``samples`` points drawn
+    uniformly in ``ranges``. Same seed, same centroids."""
+    from sklearn.cluster import KMeans
+
+    lo = np.array([r[0] for r in ranges], dtype=np.float64)
+    hi = np.array([r[1] for r in ranges], dtype=np.float64)
+    if samples < cells:
+        raise ValueError(f"samples ({samples}) must be at least the number of cells ({cells})")
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(lo, hi, size=(samples, len(lo)))
+    kw = dict(n_init=1, random_state=int(rng.integers(0, 2**31 - 1)))
+    kw.update(k_means_kwargs or {})
+    return np.ascontiguousarray(KMeans(n_clusters=cells, **kw).fit(x).cluster_centers_, dtype=np.float64)
+
+
+class CVTArchive(ArchiveBase):
+    """An archive whose cells are the Voronoi cells of ``centroids``.
+
+    Args:
+        solution_dim: number of genes of a solution.
+        cells: number of centroids (ignored when ``custom_centroids`` is given).
+        ranges: ``(lower, upper)`` of each measure dimension (where k-means
+            draws its samples; measures outside still go to the nearest cell).
+        minimize, qd_score_offset, extra_fields: as in
+            :class:`~udqd.GridArchive`.
+        custom_centroids: an (cells, measure_dim) array of centroids to use.
+        samples: points k-means clusters (pyribs's default 100 000).
+        seed: seed of the samples and of k-means.
+        k_means_kwargs: passed to ``sklearn.cluster.KMeans``.
+    """
+
+    format = "udqd.CVTArchive/1"
+
+    def __init__(self, solution_dim: int, cells: int, ranges, *, minimize: bool = False,
+                 qd_score_offset: float = 0.0, extra_fields=None, custom_centroids=None,
+                 samples: int = 100_000, seed=None, k_means_kwargs=None) -> None:
+        solution_dim = whole(solution_dim, "solution_dim")
+        try:
+            ranges_t = tuple((float(lo), float(hi)) for lo, hi in ranges)
+        except (TypeError, ValueError):
+            raise ValueError(f"ranges must be a sequence of (lower, upper) pairs, got {ranges!r}") from None
+        if not ranges_t or not all(np.isfinite(lo) and np.isfinite(hi) and lo < hi for lo, hi in ranges_t):
+            raise ValueError(f"ranges must be finite (lower, upper) pairs with lower < upper, got {ranges_t}")
+        fields = parse_extra_fields(extra_fields)
+        if custom_centroids is None:
+            cells = whole(cells, "cells")
+            check_storage(cells, solution_dim, len(ranges_t), fields)
+            centroids = kmeans_centroids(cells, ranges_t, samples=whole(samples, "samples"), seed=seed,
+                                         k_means_kwargs=k_means_kwargs)
+        else:
+            centroids = np.ascontiguousarray(
+                _checks.float_array(custom_centroids, "custom_centroids", ndim=2, width=len(ranges_t)))
+            if len(centroids) == 0:
+                raise ValueError("custom_centroids must hold at least one centroid")
+            check_storage(len(centroids), solution_dim, len(ranges_t), fields)
+        self._index = CentroidIndex(centroids)
+        self._ranges = ranges_t
+        k = self._index.cells
+        # The Rust store bins 1-D stand-in measures "cell + 0.5" into k unit
+        # cells; the true measures are kept beside it (own_measures).
+        core = GridArchiveCore(solution_dim, [k], [(0.0, float(k))], bool(minimize), 0.0)
+        self._init_store(core, solution_dim, len(ranges_t), minimize=minimize, qd_score_offset=qd_score_offset,
+                         extra_fields=fields, own_measures=True)
+
+    @property
+    def centroids(self) -> np.ndarray:
+        """The centroids, (cells, measure_dim)."""
+        return self._index.centroids()
+
+    @property
+    def ranges(self) -> tuple[tuple[float, float], ...]:
+        return self._ranges
+
+    @property
+    def lower_bounds(self) -> np.ndarray:
+        return np.array([r[0] for r in self._ranges])
+
+    @property
+    def upper_bounds(self) -> np.ndarray:
+        return np.array([r[1] for r in self._ranges])
+
+    def __repr__(self) -> str:
+        kind = "min" if self._minimize else "max"
+        return (f"CVTArchive(solution_dim={self._solution_dim}, cells={self.cells}, ranges={self._ranges}, "
+                f"{kind}, {len(self)}/{self.cells} elites)")
+
+    def index_of(self, measures) -> np.ndarray:
+        """The nearest centroid (int64) of each row of ``measures``."""
+        return self._index.index_of(float2(measures, "measures", self._measure_dim))
+
+    def _core_measures(self, measures: np.ndarray) -> np.ndarray:
+        return (self.index_of(measures).astype(np.float64) + 0.5)[:, None]
+
+    def _config_state(self) -> dict[str, np.ndarray]:
+        return {
+            "centroids": self.centroids,
+            "lower_bounds": np.array([r[0] for r in self._ranges], dtype=np.float64),
+            "upper_bounds": np.array([r[1] for r in self._ranges], dtype=np.float64),
+        }
+
+    @classmethod
+    def _from_config(cls, state: Mapping[str, Any], **overrides) -> "CVTArchive":
+        lower = np.asarray(state["lower_bounds"], dtype=np.float64).reshape(-1)
+        upper = np.asarray(state["upper_bounds"], dtype=np.float64).reshape(-1)
+        centroids = np.asarray(state["centroids"], dtype=np.float64)
+        kw = dict(minimize=bool(np.asarray(state["minimize"])),
+                  qd_score_offset=float(np.asarray(state["qd_score_offset"])))
+        kw.update(overrides)
+        return cls(int(np.asarray(state["solution_dim"])), len(centroids), tuple(zip(lower.tolist(), upper.tolist())),
+                   custom_centroids=centroids, **kw)

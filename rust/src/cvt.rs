@@ -1,0 +1,142 @@
+//! Nearest-centroid binning for CVT archives: a measure vector belongs to
+//! the cell of its nearest centroid (squared Euclidean distance, ties to the
+//! lowest index, as `numpy.argmin` in pyribs's brute-force search).
+//!
+//! Hand-written brute force rather than a k-d tree crate: QD archives have at
+//! most some 10⁴ centroids in a few dimensions, a batch is a few dozen rows,
+//! and the exact scan is simple, branch-light and agrees with pyribs
+//! bit for bit; big batches are split over the thread pool.
+
+use rayon::prelude::*;
+
+use crate::error::{invalid, Result};
+
+/// Batches with at least this many rows × centroids run in parallel.
+const PARALLEL_WORK: usize = 1 << 16;
+
+#[derive(Debug, Clone)]
+pub struct Centroids {
+    dim: usize,
+    /// `cells × dim`, row-major.
+    points: Vec<f64>,
+}
+
+impl Centroids {
+    /// `points`: `cells × dim` values, row-major; all finite, at least one centroid.
+    pub fn new(points: Vec<f64>, dim: usize) -> Result<Self> {
+        if dim == 0 {
+            return invalid("centroids must have at least one measure dimension");
+        }
+        if points.is_empty() || points.len() % dim != 0 {
+            return invalid(format!(
+                "centroids must be a non-empty (cells, {dim}) array, got {} values",
+                points.len()
+            ));
+        }
+        if let Some(k) = points.iter().position(|x| !x.is_finite()) {
+            return invalid(format!(
+                "centroids must be finite; found {} at row {}",
+                points[k],
+                k / dim
+            ));
+        }
+        Ok(Centroids { dim, points })
+    }
+
+    pub fn cells(&self) -> usize {
+        self.points.len() / self.dim
+    }
+
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    pub fn points(&self) -> &[f64] {
+        &self.points
+    }
+
+    /// The cell of one measure vector (`dim` finite values).
+    fn nearest_one(&self, m: &[f64]) -> i64 {
+        let mut best = f64::INFINITY;
+        let mut arg = 0usize;
+        for (c, p) in self.points.chunks_exact(self.dim).enumerate() {
+            let mut d2 = 0.0;
+            for (a, b) in m.iter().zip(p) {
+                let t = a - b;
+                d2 += t * t;
+            }
+            if d2 < best {
+                best = d2;
+                arg = c;
+            }
+        }
+        arg as i64
+    }
+
+    /// The cell of each row of `measures` (`N × dim`, row-major, finite).
+    pub fn nearest(&self, measures: &[f64]) -> Result<Vec<i64>> {
+        if measures.len() % self.dim != 0 {
+            return invalid(format!(
+                "measures must have {} columns, got {} values",
+                self.dim,
+                measures.len()
+            ));
+        }
+        if let Some(k) = measures.iter().position(|x| !x.is_finite()) {
+            return invalid(format!(
+                "measures must be finite; found {} at row {}, column {}",
+                measures[k],
+                k / self.dim,
+                k % self.dim
+            ));
+        }
+        let rows = measures.chunks_exact(self.dim);
+        if rows.len().saturating_mul(self.cells()) < PARALLEL_WORK {
+            return Ok(rows.map(|m| self.nearest_one(m)).collect());
+        }
+        Ok(crate::parallel::install(|| {
+            measures
+                .par_chunks_exact(self.dim)
+                .map(|m| self.nearest_one(m))
+                .collect()
+        }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_by_hand() {
+        // centroids (0,0), (1,0), (0,1)
+        let c = Centroids::new(vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0], 2).unwrap();
+        assert_eq!(c.cells(), 3);
+        let got = c.nearest(&[0.1, 0.1, 0.9, 0.2, 0.2, 0.8, 5.0, -3.0]).unwrap();
+        assert_eq!(got, vec![0, 1, 2, 1]);
+        // a tie (0.5, 0) between cells 0 and 1 goes to the lower index
+        assert_eq!(c.nearest(&[0.5, 0.0]).unwrap(), vec![0]);
+    }
+
+    #[test]
+    fn parallel_equals_sequential() {
+        let k = 300;
+        let pts: Vec<f64> = (0..2 * k).map(|i| ((i * 7919) % 1000) as f64 / 1000.0).collect();
+        let c = Centroids::new(pts, 2).unwrap();
+        let m: Vec<f64> = (0..2 * 1000).map(|i| ((i * 104729) % 997) as f64 / 997.0).collect();
+        let par = c.nearest(&m).unwrap();
+        let seq: Vec<i64> = m.chunks_exact(2).map(|r| c.nearest_one(r)).collect();
+        assert_eq!(par, seq);
+    }
+
+    #[test]
+    fn bad_input() {
+        assert!(Centroids::new(vec![], 2).is_err());
+        assert!(Centroids::new(vec![0.0, 1.0, 2.0], 2).is_err());
+        assert!(Centroids::new(vec![0.0, f64::NAN], 2).is_err());
+        assert!(Centroids::new(vec![0.0], 0).is_err());
+        let c = Centroids::new(vec![0.0, 0.0], 2).unwrap();
+        assert!(c.nearest(&[0.0, 1.0, 2.0]).is_err());
+        assert!(c.nearest(&[0.0, f64::INFINITY]).is_err());
+    }
+}
