@@ -242,7 +242,7 @@ def write_archive_outputs(task, archive, out: Path, prefix: str, title: str) -> 
             plot.maze(task.maze, p, ax=ax)
         else:
             plot.lines(p, ax=ax)
-        ax.set_title(f"{title}: every 5th elite")
+        ax.set_title(f"{title}: one elite in 5")
         written.append(atomic_savefig(fig, out / f"{prefix}paths.png", dpi=120, bbox_inches="tight"))
         plt.close(fig)
     return written

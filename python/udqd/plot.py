@@ -141,7 +141,7 @@ def _cell_values(archive, color_by):
 
 
 def archive(archive, color_by="objective", ax=None, *, cmap=None, colorbar=True, title=None, label=None,
-            vmin=None, vmax=None):
+            vmin=None, vmax=None, maze_frame=None, xlabel=None, ylabel=None):
     """Draw a 2-D archive, each filled cell coloured (empty cells blank).
 
     ``color_by``: ``"objective"`` (the raw objective, before any drift
@@ -149,8 +149,9 @@ def archive(archive, color_by="objective", ax=None, *, cmap=None, colorbar=True,
     the penalty), ``"exit"`` (ring-1 exit, maze tasks), any numeric field by
     name, a bool mask (selected / deselected) or an array of numbers, one per
     elite in ``archive.data()`` order (``label`` names it on the colour
-    bar). A grid is drawn as an image in the maze frame (measure 1 grows
-    downwards, to sit beside :func:`maze`); a CVT archive as its centroids.
+    bar). A grid is drawn as an image, a CVT archive as its centroids.
+    ``maze_frame`` (default: when the archive has ring exits) draws measure 1
+    growing downwards, as the maze's y, to sit beside :func:`maze`.
     """
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
@@ -169,19 +170,22 @@ def archive(archive, color_by="objective", ax=None, *, cmap=None, colorbar=True,
     else:
         cm = cmap or (DRIFT_CMAP if kind == "drift" else OBJECTIVE_CMAP)
     (x0, x1), (y0, y1) = archive.ranges
+    if maze_frame is None:
+        maze_frame = "exits" in archive.extra_fields
     index = archive.data("dict", fields="index")
     if hasattr(archive, "dims"):
         img = np.full(int(np.prod(archive.dims)), np.nan)
         img[index] = vals
         # pyribs's cell index is row-major over (measure_0, measure_1).
-        im = ax.imshow(img.reshape(archive.dims).T, extent=(x0, x1, y1, y0), cmap=cm, vmin=vmin, vmax=vmax,
-                       interpolation="nearest")
+        im = ax.imshow(img.reshape(archive.dims).T, cmap=cm, vmin=vmin, vmax=vmax, interpolation="nearest",
+                       origin="upper" if maze_frame else "lower",
+                       extent=(x0, x1, y1, y0) if maze_frame else (x0, x1, y0, y1))
     else:
         c = archive.centroids[index]
         ax.scatter(archive.centroids[:, 0], archive.centroids[:, 1], s=6, c="0.9", linewidths=0)
         im = ax.scatter(c[:, 0], c[:, 1], s=18, c=vals, cmap=cm, vmin=vmin, vmax=vmax, linewidths=0)
         ax.set_xlim(x0, x1)
-        ax.set_ylim(y1, y0)
+        ax.set_ylim((y1, y0) if maze_frame else (y0, y1))
     if kind == "exit":
         ax.legend(handles=[Patch(color=EXIT_COLORS[e], label="no exit" if e == 0 else f"exit {e}") for e in range(4)],
                   loc="upper right", fontsize=7, framealpha=0.8)
@@ -190,8 +194,8 @@ def archive(archive, color_by="objective", ax=None, *, cmap=None, colorbar=True,
                   loc="upper right", fontsize=7, framealpha=0.8)
     elif colorbar:
         plt.colorbar(im, ax=ax, fraction=0.046, label=label)
-    ax.set_xlabel("measure 0 (x / width)")
-    ax.set_ylabel("measure 1 (y / height)")
+    ax.set_xlabel(xlabel or ("end point x / maze width" if maze_frame else "measure 0"))
+    ax.set_ylabel(ylabel or ("end point y / maze height" if maze_frame else "measure 1"))
     ax.set_aspect("auto")
     if title:
         ax.set_title(title)
@@ -279,7 +283,7 @@ def selection_figure(task, rows, matches, *, every=5, axes=None):
                 maze(task.maze, paths=p, ax=axes[r, 0], **kw)
             else:
                 lines(p, ax=axes[r, 0], **kw)
-            axes[r, 0].set_title(f"{label}: every {every}th elite")
+            axes[r, 0].set_title(f"{label}: one elite in {every}")
             col = 1
         archive(arch, mask, ax=axes[r, col], title=f"{label}: archive ({len(arch)} elites)")
         if axes[r, col].get_legend() is not None:

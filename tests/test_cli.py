@@ -1,0 +1,114 @@
+"""The udqd command: help and version, arguments checked before any work,
+outputs never overwritten silently, Ctrl-C saves and --resume continues,
+any task by MODULE:FACTORY."""
+
+import json
+
+import numpy as np
+import pytest
+
+import udqd
+from udqd.cli import main
+
+
+def _run(capsys, *argv):
+    code = main(list(argv))
+    return code, capsys.readouterr()
+
+
+def test_version_and_help_show_defaults(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and udqd.__version__ in capsys.readouterr().out
+    for cmd in ("loop", "illuminate", "select", "demo", "table1"):
+        with pytest.raises(SystemExit):
+            main([cmd, "--help"])
+        text = capsys.readouterr().out
+        assert "default" in text and len(text.splitlines()[2]) > 0, cmd
+
+
+@pytest.mark.parametrize("argv", [
+    ["illuminate", "--generations", "0"],
+    ["illuminate", "--generations", "-3"],
+    ["loop", "--generations-after", "-1"],
+    ["illuminate", "--mutation-rate", "nan"],
+    ["select", "--run", "x", "--variant", "bogus"],
+])
+def test_bad_numbers_are_rejected_by_the_parser(argv, tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv + ["--out", str(tmp_path / "o")] if argv[0] != "select" else argv)
+    assert e.value.code == 2
+    assert not (tmp_path / "o").exists()  # nothing was written
+
+
+def test_inapplicable_and_bad_options_fail_before_work(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, text = _run(capsys, "illuminate", "--task", "planning", "--heading", "90", "--out", str(out))
+    assert code == 2 and "--heading applies to the control task only" in text.err and not out.exists()
+    code, text = _run(capsys, "illuminate", "--task", "nope", "--out", str(out))
+    assert code == 2 and "unknown task" in text.err and not out.exists()
+    f = tmp_path / "file"
+    f.write_text("x")
+    code, text = _run(capsys, "illuminate", "--out", str(f), "--generations", "1")
+    assert code == 2 and "is a file" in text.err
+    code, text = _run(capsys, "loop", "--task", "cli_tasks:Sphere", "--out", str(out), "--quiet")
+    assert code == 2 and "has no ring exits" in text.err and not out.exists()
+
+
+def test_any_task_by_module_factory_and_no_silent_overwrite(tmp_path, capsys):
+    run = tmp_path / "run"
+    code, text = _run(capsys, "illuminate", "--task", "cli_tasks:Sphere", "--task-arg", "dim=4",
+                      "--out", str(run), "--quiet")
+    assert code == 0, text.err
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["task"] == "cli_tasks:Sphere" and meta["task_kwargs"] == {"dim": 4} and meta["generations"] == 30
+    code, text = _run(capsys, "illuminate", "--task", "cli_tasks:Sphere", "--out", str(run), "--quiet")
+    assert code == 2 and "--force" in text.err
+    sel = tmp_path / "sel"
+    argv = ["select", "--run", str(run), "--selector", "cli_tasks:right_half", "--out", str(sel), "--quiet"]
+    code, text = _run(capsys, *argv)
+    assert code == 0, text.err
+    m = json.loads((sel / "metrics.json").read_text())
+    assert m["selection"] == "right_half" and (sel / "selection.png").exists()
+    code, text = _run(capsys, *argv)
+    assert code == 2 and "--force" in text.err  # a second select does not overwrite
+    code, text = _run(capsys, *argv, "--force")
+    assert code == 0
+    code, text = _run(capsys, "select", "--run", str(run), "--exit", "1", "--out", str(tmp_path / "s2"))
+    assert code == 2 and "has no ring exits" in text.err
+
+
+def test_ctrl_c_saves_and_resume_equals_an_uninterrupted_run(tmp_path, capsys):
+    out = tmp_path / "cut"
+    code, text = _run(capsys, "illuminate", "--task", "cli_tasks:Interrupted", "--out", str(out), "--quiet")
+    assert code == 130
+    assert "resume with: udqd illuminate --resume --out" in text.err and (out / "checkpoint.npz").exists()
+    assert not (out / "run.npz").exists()
+    code, text = _run(capsys, "illuminate", "--resume", "--out", str(out), "--quiet")
+    assert code == 0, text.err
+    assert not (out / "checkpoint.npz").exists()
+    whole = tmp_path / "whole"
+    code, _ = _run(capsys, "illuminate", "--task", "cli_tasks:Sphere", "--out", str(whole), "--quiet")
+    assert code == 0
+    import cli_tasks
+
+    a = udqd.MapElites.load(out / "run.npz", cli_tasks.Interrupted())
+    b = udqd.MapElites.load(whole / "run.npz", cli_tasks.Sphere())
+    assert a.generation == b.generation == 30
+    for k, v in b.archive.data().items():
+        np.testing.assert_array_equal(a.archive.data()[k], v)
+
+
+def test_register_command_adds_a_subcommand(capsys):
+    from udqd import cli
+
+    cli.register_command("hello-test", help="say hello", description="Say hello.",
+                         setup=lambda p: p.add_argument("--name", default="you", help="who"),
+                         run=lambda a: print(f"hello {a.name}") or 0)
+    try:
+        code, text = _run(capsys, "hello-test", "--name", "udqd")
+        assert code == 0 and text.out.strip() == "hello udqd"
+        with pytest.raises(ValueError):
+            cli.register_command("hello-test", help="", description="", setup=None, run=None)
+    finally:
+        cli._COMMANDS.pop("hello-test")
