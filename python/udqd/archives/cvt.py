@@ -47,8 +47,9 @@ class CVTArchive(ArchiveBase):
         cells: number of centroids (ignored when ``custom_centroids`` is given).
         ranges: ``(lower, upper)`` of each measure dimension (where k-means
             draws its samples; measures outside still go to the nearest cell).
-        minimize, qd_score_offset, extra_fields: as in
-            :class:`~udqd.GridArchive`.
+        minimize: lower objectives are better (default: higher is better).
+        qd_score_offset: as in :class:`~udqd.GridArchive`.
+        extra_fields: as in :class:`~udqd.GridArchive`.
         custom_centroids: an (cells, measure_dim) array of centroids to use.
         samples: points k-means clusters (pyribs's default 100 000).
         seed: seed of the samples and of k-means.

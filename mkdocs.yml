@@ -1,0 +1,34 @@
+site_name: udqd
+site_description: User driven quality diversity — MAP-Elites with a model of the designer's selection
+repo_url: https://github.com/udqd/udqd
+docs_dir: docs
+site_dir: site
+strict: true
+nav:
+  - Home: index.md
+  - Design: design.md
+  - API reference:
+      - Tasks: api/tasks.md
+      - Archives: api/archives.md
+      - MAP-Elites: api/map_elites.md
+      - Design session and selections: api/session.md
+      - Selection model (UDHM): api/udhm.md
+      - Maze: api/maze.md
+      - Pictures: api/plot.md
+      - Command line: api/cli.md
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [python]
+          options:
+            docstring_style: google
+            docstring_options:
+              warn_missing_types: false
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+            merge_init_into_class: true
