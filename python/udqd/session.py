@@ -15,6 +15,7 @@ from .archives import ArchiveBase
 from .map_elites import MapElites, default_archive, task_spec
 from .tasks.base import TaskResult, require_task
 from .udhm import Decision, penalized_objective, project
+from .users import check_mask
 
 _FORMAT = "udqd.DesignSession/1"
 #: Extras the session keeps per elite beside the task's own.
@@ -160,13 +161,7 @@ class DesignSession:
         variants.get(variant)  # ValueError naming the known variants
         d = self.archive.data("dict")
         n = len(d["index"])
-        mask = np.asarray(mask)
-        if mask.shape != (n,):
-            raise ValueError(f"mask must have one entry per elite ({n},), got shape {mask.shape}")
-        if mask.dtype != bool:
-            if not np.all(np.isin(mask, (0, 1))):
-                raise ValueError("mask must be boolean (or 0/1)")
-            mask = mask.astype(bool)
+        mask = check_mask(mask, n)
         if not mask.any() or mask.all():
             raise ValueError(f"select some but not all elites (got {int(mask.sum())} of {n})")
         coords = self.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()

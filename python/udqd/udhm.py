@@ -51,6 +51,14 @@ _FORMAT_MODEL = "udqd.projection_model/1"
 _FORMAT_DECISION = "udqd.decision/1"
 
 
+def _check_format(d, expected: str, what: str) -> None:
+    """Raise unless the arrays ``d`` carry the format tag ``expected`` (an
+    absent tag is taken as the expected one: files from before the tags)."""
+    fmt = str(np.asarray(d.get("format", expected)))
+    if fmt != expected:
+        raise ValueError(f"not {what}: format {fmt!r}, expected {expected!r}")
+
+
 # --------------------------------------------------------------------------
 # 1. Projection
 # --------------------------------------------------------------------------
@@ -275,9 +283,7 @@ class ProjectionModel:
     @classmethod
     def from_arrays(cls, d) -> "ProjectionModel":
         """Inverse of :meth:`to_arrays`; predicts identically, without a refit."""
-        fmt = str(np.asarray(d.get("format", _FORMAT_MODEL)))
-        if fmt != _FORMAT_MODEL:
-            raise ValueError(f"not a projection model: format {fmt!r}, expected {_FORMAT_MODEL!r}")
+        _check_format(d, _FORMAT_MODEL, "a projection model")
         try:
             return cls(d["training_genomes"], d["training_coords"], d["alpha"], d["y_mean"], d["signal_variances"], d["length_scales"], d["noise"], seed=int(np.asarray(d.get("seed", 0))))
         except KeyError as exc:
@@ -464,9 +470,7 @@ class Decision:
     @classmethod
     def from_arrays(cls, d) -> "Decision":
         """Inverse of :meth:`to_arrays` (a dict or an ``np.load`` result)."""
-        fmt = str(np.asarray(d.get("format", _FORMAT_DECISION)))
-        if fmt != _FORMAT_DECISION:
-            raise ValueError(f"not a decision: format {fmt!r}, expected {_FORMAT_DECISION!r}")
+        _check_format(d, _FORMAT_DECISION, "a decision")
         try:
             md = {k[len("model_"):]: d[k] for k in d.keys() if k.startswith("model_")}
             md.setdefault("training_genomes", d["genomes"])

@@ -131,6 +131,23 @@ fn check_finite(v: &[f64], width: usize, name: &str) -> Result<()> {
     Ok(())
 }
 
+/// `values` holds `n` rows of `width` (the objective's row count).
+fn check_rows(values: &[f64], n: usize, width: usize, name: &str) -> Result<()> {
+    if values.len() == n * width {
+        return Ok(());
+    }
+    if values.len().is_multiple_of(width) {
+        return invalid(format!(
+            "{name} has {} rows but objective has {n}",
+            values.len() / width
+        ));
+    }
+    invalid(format!(
+        "{name} must have {width} columns, got {} values",
+        values.len()
+    ))
+}
+
 /// pyribs's bin of one measure value: `(d · (v − lo) + eps) / iv` truncated
 /// towards zero, then clipped to `0..d`; clipping the float first gives the
 /// same bin.
@@ -331,20 +348,8 @@ impl GridArchive {
 
     /// Shape and finiteness of a batch's solutions (`n` rows).
     pub fn check_solutions(&self, solutions: &[f64], n: usize) -> Result<()> {
-        let d = self.solution_dim;
-        if solutions.len() != n * d {
-            if solutions.len().is_multiple_of(d) {
-                return invalid(format!(
-                    "solution has {} rows but objective has {n}",
-                    solutions.len() / d
-                ));
-            }
-            return invalid(format!(
-                "solution must have {d} columns, got {} values",
-                solutions.len()
-            ));
-        }
-        check_finite(solutions, d, "solution")
+        check_rows(solutions, n, self.solution_dim, "solution")?;
+        check_finite(solutions, self.solution_dim, "solution")
     }
 
     /// The first half of [`add`](Self::add): checks objective and measures
@@ -355,18 +360,7 @@ impl GridArchive {
     pub fn decide(&mut self, objective: &[f64], measures: &[f64]) -> Result<AddResult> {
         let m = self.measure_dim();
         let n = objective.len();
-        if measures.len() != n * m {
-            if measures.len().is_multiple_of(m) {
-                return invalid(format!(
-                    "measures has {} rows but objective has {n}",
-                    measures.len() / m
-                ));
-            }
-            return invalid(format!(
-                "measures must have {m} columns, got {} values",
-                measures.len()
-            ));
-        }
+        check_rows(measures, n, m, "measures")?;
         check_finite(objective, 0, "objective")?;
         check_finite(measures, m, "measures")?;
         if n > u32::MAX as usize {

@@ -14,6 +14,25 @@ use crate::error::{invalid, Result};
 /// Batches with at least this many rows × centroids run in parallel.
 const PARALLEL_WORK: usize = 1 << 16;
 
+/// `values` is whole rows of `width` finite numbers.
+fn check_table(values: &[f64], width: usize, name: &str) -> Result<()> {
+    if values.len() % width != 0 {
+        return invalid(format!(
+            "{name} must have {width} columns, got {} values",
+            values.len()
+        ));
+    }
+    match values.iter().position(|x| !x.is_finite()) {
+        Some(k) => invalid(format!(
+            "{name} must be finite; found {} at row {}, column {}",
+            values[k],
+            k / width,
+            k % width
+        )),
+        None => Ok(()),
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Centroids {
     dim: usize,
@@ -27,19 +46,10 @@ impl Centroids {
         if dim == 0 {
             return invalid("centroids must have at least one measure dimension");
         }
-        if points.is_empty() || points.len() % dim != 0 {
-            return invalid(format!(
-                "centroids must be a non-empty (cells, {dim}) array, got {} values",
-                points.len()
-            ));
+        if points.is_empty() {
+            return invalid("centroids must hold at least one centroid");
         }
-        if let Some(k) = points.iter().position(|x| !x.is_finite()) {
-            return invalid(format!(
-                "centroids must be finite; found {} at row {}",
-                points[k],
-                k / dim
-            ));
-        }
+        check_table(&points, dim, "centroids")?;
         Ok(Centroids { dim, points })
     }
 
@@ -75,21 +85,7 @@ impl Centroids {
 
     /// The cell of each row of `measures` (`N × dim`, row-major, finite).
     pub fn nearest(&self, measures: &[f64]) -> Result<Vec<i64>> {
-        if measures.len() % self.dim != 0 {
-            return invalid(format!(
-                "measures must have {} columns, got {} values",
-                self.dim,
-                measures.len()
-            ));
-        }
-        if let Some(k) = measures.iter().position(|x| !x.is_finite()) {
-            return invalid(format!(
-                "measures must be finite; found {} at row {}, column {}",
-                measures[k],
-                k / self.dim,
-                k % self.dim
-            ));
-        }
+        check_table(measures, self.dim, "measures")?;
         let rows = measures.chunks_exact(self.dim);
         if rows.len().saturating_mul(self.cells()) < PARALLEL_WORK {
             return Ok(rows.map(|m| self.nearest_one(m)).collect());
@@ -112,7 +108,9 @@ mod tests {
         // centroids (0,0), (1,0), (0,1)
         let c = Centroids::new(vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0], 2).unwrap();
         assert_eq!(c.cells(), 3);
-        let got = c.nearest(&[0.1, 0.1, 0.9, 0.2, 0.2, 0.8, 5.0, -3.0]).unwrap();
+        let got = c
+            .nearest(&[0.1, 0.1, 0.9, 0.2, 0.2, 0.8, 5.0, -3.0])
+            .unwrap();
         assert_eq!(got, vec![0, 1, 2, 1]);
         // a tie (0.5, 0) between cells 0 and 1 goes to the lower index
         assert_eq!(c.nearest(&[0.5, 0.0]).unwrap(), vec![0]);
@@ -121,9 +119,13 @@ mod tests {
     #[test]
     fn parallel_equals_sequential() {
         let k = 300;
-        let pts: Vec<f64> = (0..2 * k).map(|i| ((i * 7919) % 1000) as f64 / 1000.0).collect();
+        let pts: Vec<f64> = (0..2 * k)
+            .map(|i| ((i * 7919) % 1000) as f64 / 1000.0)
+            .collect();
         let c = Centroids::new(pts, 2).unwrap();
-        let m: Vec<f64> = (0..2 * 1000).map(|i| ((i * 104729) % 997) as f64 / 997.0).collect();
+        let m: Vec<f64> = (0..2 * 1000)
+            .map(|i| ((i * 104729) % 997) as f64 / 997.0)
+            .collect();
         let par = c.nearest(&m).unwrap();
         let seq: Vec<i64> = m.chunks_exact(2).map(|r| c.nearest_one(r)).collect();
         assert_eq!(par, seq);

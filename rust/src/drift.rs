@@ -394,31 +394,26 @@ fn kernel_row_impl<const FMA: bool>(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn kernel_row_avx512(
-    b_sq: f64,
-    x_sq: &[f64],
-    g: &[f64],
-    s: [f64; 2],
-    k0: &mut [f64],
-    k1: &mut [f64],
-) {
-    kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
+/// The fused kernel compiled for a target feature set (one function per set).
+macro_rules! kernel_row_for {
+    ($name:ident, $features:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $name(
+            b_sq: f64,
+            x_sq: &[f64],
+            g: &[f64],
+            s: [f64; 2],
+            k0: &mut [f64],
+            k1: &mut [f64],
+        ) {
+            kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn kernel_row_avx2(
-    b_sq: f64,
-    x_sq: &[f64],
-    g: &[f64],
-    s: [f64; 2],
-    k0: &mut [f64],
-    k1: &mut [f64],
-) {
-    kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
-}
+kernel_row_for!(kernel_row_avx512, "avx512f,avx2,fma");
+kernel_row_for!(kernel_row_avx2, "avx2,fma");
 
 /// The widest of the variants this CPU runs (detected once per call; the
 /// detection is cached by std).
@@ -653,32 +648,15 @@ mod tests {
         assert!(DriftModel::new(gp.clone(), &c, &[false, false]).is_err());
         assert!(DriftModel::new(gp.clone(), &c, &[true]).is_err());
         let x = vec![0.0; 6];
-        assert!(ProjectionGp::new(
-            &x,
-            3,
-            [vec![0.0; 2], vec![0.0; 3]],
-            [0.0; 2],
-            [1.0; 2],
-            [1.0; 2]
-        )
-        .is_err());
-        assert!(ProjectionGp::new(
-            &x,
-            3,
-            [vec![0.0; 2], vec![0.0; 2]],
-            [0.0; 2],
-            [1.0; 2],
-            [0.0, 1.0]
-        )
-        .is_err());
-        assert!(ProjectionGp::new(
-            &x,
-            4,
-            [vec![0.0; 2], vec![0.0; 2]],
-            [0.0; 2],
-            [1.0; 2],
-            [1.0; 2]
-        )
-        .is_err());
+        // (dim, alpha, length scales): alpha of another length, a zero length scale, a dim
+        // that does not divide the genomes
+        let cases = [
+            (3, [vec![0.0; 2], vec![0.0; 3]], [1.0; 2]),
+            (3, [vec![0.0; 2], vec![0.0; 2]], [0.0, 1.0]),
+            (4, [vec![0.0; 2], vec![0.0; 2]], [1.0; 2]),
+        ];
+        for (dim, alpha, length) in cases {
+            assert!(ProjectionGp::new(&x, dim, alpha, [0.0; 2], [1.0; 2], length).is_err());
+        }
     }
 }

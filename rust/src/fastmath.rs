@@ -160,15 +160,27 @@ mod tests {
         worst
     }
 
+    /// Both variants (plain and, where the CPU has it, fused) within `tol`
+    /// relative error of `want` on `xs`.
+    fn assert_close(
+        plain: fn(f64) -> f64,
+        fused: fn(f64) -> f64,
+        want: fn(f64) -> f64,
+        xs: &[f64],
+        tol: f64,
+    ) {
+        let worst = worst_rel(plain, want, xs);
+        assert!(worst < tol, "worst relative error {worst:e}");
+        if has_fma() {
+            let worst = worst_rel(fused, want, xs);
+            assert!(worst < tol, "worst relative error (fma) {worst:e}");
+        }
+    }
+
     #[test]
     fn exp_neg_matches_std() {
         let us: Vec<f64> = (0..200_000).map(|i| i as f64 * 3.5e-3).collect();
-        let worst = worst_rel(exp_neg, |u| (-u).exp(), &us);
-        assert!(worst < 4e-16, "worst relative error {worst}");
-        if has_fma() {
-            let worst = worst_rel(exp_neg_with::<true>, |u| (-u).exp(), &us);
-            assert!(worst < 4e-16, "worst relative error (fma) {worst}");
-        }
+        assert_close(exp_neg, exp_neg_with::<true>, |u| (-u).exp(), &us, 4e-16);
         assert_eq!(exp_neg(0.0), 1.0);
         assert!(exp_neg(1e6) < 1e-300);
         assert!(exp_neg(f64::INFINITY) < 1e-300);
@@ -179,12 +191,13 @@ mod tests {
         let mut ys: Vec<f64> = (0..200_000).map(|i| i as f64 * 2e-4).collect();
         ys.extend((1..20_000).map(|i| i as f64 * 1e-9));
         ys.extend((0..7_000).map(|i| i as f64 * 0.1));
-        let worst = worst_rel(expm1, f64::exp_m1, &ys);
-        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:e}");
-        if has_fma() {
-            let worst = worst_rel(expm1_with::<true>, f64::exp_m1, &ys);
-            assert!(worst < 4.0 * f64::EPSILON, "worst (fma) {worst:e}");
-        }
+        assert_close(
+            expm1,
+            expm1_with::<true>,
+            f64::exp_m1,
+            &ys,
+            4.0 * f64::EPSILON,
+        );
         assert_eq!(expm1(0.0), 0.0);
     }
 
@@ -196,12 +209,7 @@ mod tests {
             xs.extend([x, x * 1e-3, x * 1e-9]);
             x += 0.000_37;
         }
-        let worst = worst_rel(tanh, f64::tanh, &xs);
-        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:e}");
-        if has_fma() {
-            let worst = worst_rel(tanh_with::<true>, f64::tanh, &xs);
-            assert!(worst < 4.0 * f64::EPSILON, "worst (fma) {worst:e}");
-        }
+        assert_close(tanh, tanh_with::<true>, f64::tanh, &xs, 4.0 * f64::EPSILON);
         assert_eq!(tanh(0.0), 0.0);
         assert_eq!(tanh(1e300), 1.0);
         assert_eq!(tanh(-f64::INFINITY), -1.0);

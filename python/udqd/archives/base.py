@@ -233,6 +233,36 @@ class ArchiveBase:
         return self._core.cells
 
     @property
+    def ranges(self) -> tuple[tuple[float, float], ...]:
+        """``(lower, upper)`` of each measure."""
+        return self._ranges
+
+    @property
+    def lower_bounds(self) -> np.ndarray:
+        return np.array([r[0] for r in self._ranges])
+
+    @property
+    def upper_bounds(self) -> np.ndarray:
+        return np.array([r[1] for r in self._ranges])
+
+    def _ranges_state(self) -> dict[str, np.ndarray]:
+        return {"lower_bounds": np.array([r[0] for r in self._ranges], dtype=np.float64),
+                "upper_bounds": np.array([r[1] for r in self._ranges], dtype=np.float64)}
+
+    @staticmethod
+    def _saved_ranges(state: Mapping[str, Any]) -> tuple[tuple[float, float], ...]:
+        lower = np.asarray(state["lower_bounds"], dtype=np.float64).reshape(-1)
+        upper = np.asarray(state["upper_bounds"], dtype=np.float64).reshape(-1)
+        return tuple(zip(lower.tolist(), upper.tolist()))
+
+    @staticmethod
+    def _parse_ranges(ranges) -> tuple[tuple[float, float], ...]:
+        try:
+            return tuple((float(lo), float(hi)) for lo, hi in ranges)
+        except (TypeError, ValueError):
+            raise ValueError(f"ranges must be a sequence of (lower, upper) pairs, got {ranges!r}") from None
+
+    @property
     def extra_fields(self) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
         return dict(self._extra_fields)
 

@@ -62,10 +62,7 @@ class CVTArchive(ArchiveBase):
                  qd_score_offset: float = 0.0, extra_fields=None, custom_centroids=None,
                  samples: int = 100_000, seed=None, k_means_kwargs=None) -> None:
         solution_dim = whole(solution_dim, "solution_dim")
-        try:
-            ranges_t = tuple((float(lo), float(hi)) for lo, hi in ranges)
-        except (TypeError, ValueError):
-            raise ValueError(f"ranges must be a sequence of (lower, upper) pairs, got {ranges!r}") from None
+        ranges_t = self._parse_ranges(ranges)
         if not ranges_t or not all(np.isfinite(lo) and np.isfinite(hi) and lo < hi for lo, hi in ranges_t):
             raise ValueError(f"ranges must be finite (lower, upper) pairs with lower < upper, got {ranges_t}")
         fields = parse_extra_fields(extra_fields)
@@ -94,18 +91,6 @@ class CVTArchive(ArchiveBase):
         """The centroids, (cells, measure_dim)."""
         return self._index.centroids()
 
-    @property
-    def ranges(self) -> tuple[tuple[float, float], ...]:
-        return self._ranges
-
-    @property
-    def lower_bounds(self) -> np.ndarray:
-        return np.array([r[0] for r in self._ranges])
-
-    @property
-    def upper_bounds(self) -> np.ndarray:
-        return np.array([r[1] for r in self._ranges])
-
     def __repr__(self) -> str:
         kind = "min" if self._minimize else "max"
         return (f"CVTArchive(solution_dim={self._solution_dim}, cells={self.cells}, ranges={self._ranges}, "
@@ -121,17 +106,14 @@ class CVTArchive(ArchiveBase):
     def _config_state(self) -> dict[str, np.ndarray]:
         return {
             "centroids": self.centroids,
-            "lower_bounds": np.array([r[0] for r in self._ranges], dtype=np.float64),
-            "upper_bounds": np.array([r[1] for r in self._ranges], dtype=np.float64),
+            **self._ranges_state(),
         }
 
     @classmethod
     def _from_config(cls, state: Mapping[str, Any], **overrides) -> "CVTArchive":
-        lower = np.asarray(state["lower_bounds"], dtype=np.float64).reshape(-1)
-        upper = np.asarray(state["upper_bounds"], dtype=np.float64).reshape(-1)
         centroids = np.asarray(state["centroids"], dtype=np.float64)
         kw = dict(minimize=bool(np.asarray(state["minimize"])),
                   qd_score_offset=float(np.asarray(state["qd_score_offset"])))
         kw.update(overrides)
-        return cls(int(np.asarray(state["solution_dim"])), len(centroids), tuple(zip(lower.tolist(), upper.tolist())),
+        return cls(int(np.asarray(state["solution_dim"])), len(centroids), cls._saved_ranges(state),
                    custom_centroids=centroids, **kw)

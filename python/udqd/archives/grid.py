@@ -55,10 +55,7 @@ class GridArchive(ArchiveBase):
         dims_t = tuple(whole(d, "every entry of dims") for d in dims_t)
         if not dims_t:
             raise ValueError("dims must have at least one entry")
-        try:
-            ranges_t = tuple((float(lo), float(hi)) for lo, hi in ranges)
-        except (TypeError, ValueError):
-            raise ValueError(f"ranges must be a sequence of (lower, upper) pairs, got {ranges!r}") from None
+        ranges_t = self._parse_ranges(ranges)
         fields = parse_extra_fields(extra_fields)
         check_storage(int(np.prod(dims_t, dtype=object)), solution_dim, len(dims_t), fields)
         core = GridArchiveCore(solution_dim, list(dims_t), list(ranges_t), bool(minimize), float(epsilon))
@@ -71,18 +68,6 @@ class GridArchive(ArchiveBase):
     @property
     def dims(self) -> tuple[int, ...]:
         return self._dims
-
-    @property
-    def ranges(self) -> tuple[tuple[float, float], ...]:
-        return self._ranges
-
-    @property
-    def lower_bounds(self) -> np.ndarray:
-        return np.array([r[0] for r in self._ranges])
-
-    @property
-    def upper_bounds(self) -> np.ndarray:
-        return np.array([r[1] for r in self._ranges])
 
     @property
     def epsilon(self) -> float:
@@ -104,22 +89,19 @@ class GridArchive(ArchiveBase):
     def _config_state(self) -> dict[str, np.ndarray]:
         return {
             "dims": np.array(self._dims, dtype=np.int64),
-            "lower_bounds": np.array([r[0] for r in self._ranges], dtype=np.float64),
-            "upper_bounds": np.array([r[1] for r in self._ranges], dtype=np.float64),
+            **self._ranges_state(),
             "epsilon": np.array(self._epsilon, dtype=np.float64),
         }
 
     @classmethod
     def _from_config(cls, state: Mapping[str, Any], **overrides) -> "GridArchive":
-        lower = np.asarray(state["lower_bounds"], dtype=np.float64).reshape(-1)
-        upper = np.asarray(state["upper_bounds"], dtype=np.float64).reshape(-1)
         kw = dict(minimize=bool(np.asarray(state["minimize"])),
                   qd_score_offset=float(np.asarray(state["qd_score_offset"])),
                   epsilon=float(np.asarray(state["epsilon"])))
         kw.update(overrides)
         return cls(int(np.asarray(state["solution_dim"])),
                    tuple(int(d) for d in np.asarray(state["dims"]).reshape(-1)),
-                   tuple(zip(lower.tolist(), upper.tolist())), **kw)
+                   cls._saved_ranges(state), **kw)
 
     @classmethod
     def from_data(cls, solution_dim: int, dims, ranges, data: Mapping[str, Any], **kwargs) -> "GridArchive":

@@ -36,9 +36,9 @@ class RobotParams:
     Doncieux 2012; docs/design.md §4)."""
 
     steps: int = 1000
-    laser_angles_deg: tuple = (-45.0, 0.0, 45.0)
     laser_range: float = 100.0
     gain: float = 5.0
+    laser_angles_deg: tuple = (-45.0, 0.0, 45.0)
     wheel_scale: float = 2.0
     radius: float = 4.0
     wheel_distance: float = 8.0
