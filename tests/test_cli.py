@@ -112,3 +112,31 @@ def test_register_command_adds_a_subcommand(capsys):
             cli.register_command("hello-test", help="", description="", setup=None, run=None)
     finally:
         cli._COMMANDS.pop("hello-test")
+
+
+def test_ctrl_c_in_loop_and_resume(tmp_path, capsys):
+    import cli_tasks
+
+    cli_tasks.Interrupted.done = False
+    out = tmp_path / "loop"
+    argv = ["loop", "--task", "cli_tasks:Interrupted", "--selector", "cli_tasks:right_half", "--variant", "udhm",
+            "--out", str(out), "--quiet"]
+    code, text = _run(capsys, *argv)
+    assert code == 130 and "resume with: udqd loop --resume --out" in text.err
+    assert (out / "checkpoint" / "session.npz").exists() and not (out / "metrics.json").exists()
+    code, text = _run(capsys, *argv)
+    assert code == 2 and "--force" in text.err  # a new loop does not overwrite the interrupted one
+    code, text = _run(capsys, "loop", "--resume", "--out", str(out), "--quiet")
+    assert code == 0, text.err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["variant"] == "udhm" and m["selection"] == "right_half"
+    back = udqd.DesignSession.load(out / "session", cli_tasks.Interrupted())
+    assert back.map_elites.generation == 30 + 10 and back.iteration == 2
+    assert not (out / "checkpoint").exists()
+
+
+def test_wrong_task_options_are_named(tmp_path, capsys):
+    code, text = _run(capsys, "illuminate", "--task", "planning", "--task-arg", "wheels=3", "--out", str(tmp_path))
+    assert code == 2 and "does not take the options ['wheels']" in text.err
+    code, text = _run(capsys, "illuminate", "--task", "control", "--task-arg", "steps=2.5", "--out", str(tmp_path))
+    assert code == 2 and "steps must be an integer" in text.err

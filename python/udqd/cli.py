@@ -213,9 +213,18 @@ def _interrupted(what: str, path: Path, resume: str) -> int:
     return EXIT_INTERRUPTED
 
 
-def write_archive_outputs(task, archive, out: Path, prefix: str, title: str) -> list[Path]:
-    """The archive as CSV and its pictures: objective (2 measures), ring-1
-    exit (maze tasks), every 5th elite's path (tasks with trajectories)."""
+def _objective_limits(*archives) -> tuple:
+    """(min, max) of the raw objective over the archives: shared colour limits."""
+    vals = [a.data("dict", fields="raw_objective" if "raw_objective" in a.extra_fields else "objective")
+            for a in archives if len(a)]
+    vals = np.concatenate(vals) if vals else np.zeros(0)
+    return (float(vals.min()), float(vals.max())) if len(vals) else (None, None)
+
+
+def write_archive_outputs(task, archive, out: Path, prefix: str, title: str, limits=(None, None)) -> list[Path]:
+    """The archive as CSV and its pictures: objective (2 measures; colour
+    limits ``limits``), ring-1 exit (maze tasks), every 5th elite's path
+    (tasks with trajectories)."""
     plt = _agg()
     from . import plot
     from ._io import atomic_savefig, atomic_write_text
@@ -227,7 +236,8 @@ def write_archive_outputs(task, archive, out: Path, prefix: str, title: str) -> 
     if archive.measure_dim != 2 or not len(archive):
         return written
     fig, ax = plt.subplots(figsize=(5.5, 5))
-    plot.archive(archive, "objective", ax=ax, title=f"{title}: objective of each cell's elite")
+    plot.archive(archive, "objective", ax=ax, title=f"{title}: objective of each cell's elite",
+                 vmin=limits[0], vmax=limits[1])
     written.append(atomic_savefig(fig, out / f"{prefix}archive_objective.png", dpi=120, bbox_inches="tight"))
     plt.close(fig)
     if "exits" in archive.extra_fields:
@@ -384,7 +394,17 @@ def select_and_continue(session, selector, variant, generations, penalty_weight,
     after = selection_metrics(session.archive, selector, dec)
     sol = session.archive.data("dict", fields="solution")
     after_coords = dec.predict(sol)
-    written = write_archive_outputs(task, session.archive, out, "after_", f"after selecting {selector.label}")
+    # before and after maps share their colour limits
+    limits = _objective_limits(before_archive, session.archive)
+    written = []
+    if before_archive.measure_dim == 2:
+        fig, ax = plt.subplots(figsize=(5.5, 5))
+        plot.archive(before_archive, "objective", ax=ax, title="before selecting: objective of each cell's elite",
+                     vmin=limits[0], vmax=limits[1])
+        written.append(atomic_savefig(fig, out / "before_archive_objective.png", dpi=120, bbox_inches="tight"))
+        plt.close(fig)
+    written += write_archive_outputs(task, session.archive, out, "after_", f"after selecting {selector.label}",
+                                     limits)
     axes = plot.selection_figure(task, [("before", before_archive, before_coords),
                                         ("after", session.archive, after_coords)], selector)
     fig = axes[0, 0].figure

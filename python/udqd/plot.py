@@ -50,7 +50,6 @@ def lines(trajectories, color_by=None, ax=None, *, maze=None, linewidth=0.8, alp
     colour map, with a colour bar labelled ``label``), a list of colours, or
     one matplotlib colour (default C0). Categorical colourings get a legend.
     """
-    import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
@@ -75,7 +74,7 @@ def lines(trajectories, color_by=None, ax=None, *, maze=None, linewidth=0.8, alp
         else:
             lc.set_array(np.asarray(c, dtype=float))
             lc.set_cmap(OBJECTIVE_CMAP)
-            plt.colorbar(lc, ax=ax, fraction=0.046, label=label or "value")
+            ax.figure.colorbar(lc, ax=ax, fraction=0.046, label=label or "value")
     ax.add_collection(lc)
     if legend and handles and segs:
         ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.8)
@@ -153,7 +152,6 @@ def archive(archive, color_by="objective", ax=None, *, cmap=None, colorbar=True,
     ``maze_frame`` (default: when the archive has ring exits) draws measure 1
     growing downwards, as the maze's y, to sit beside :func:`maze`.
     """
-    import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
@@ -193,7 +191,7 @@ def archive(archive, color_by="objective", ax=None, *, cmap=None, colorbar=True,
         ax.legend(handles=[Patch(color=SELECTION_COLORS[k], label=k) for k in ("selected", "deselected")],
                   loc="upper right", fontsize=7, framealpha=0.8)
     elif colorbar:
-        plt.colorbar(im, ax=ax, fraction=0.046, label=label)
+        ax.figure.colorbar(im, ax=ax, fraction=0.046, label=label)
     ax.set_xlabel(xlabel or ("end point x / maze width" if maze_frame else "measure 0"))
     ax.set_ylabel(ylabel or ("end point y / maze height" if maze_frame else "measure 1"))
     ax.set_aspect("auto")
@@ -219,7 +217,6 @@ def similarity_map(coords, color_by=None, ax=None, *, title=None, s=12, cmap=Non
     the selection model's prediction of them). ``color_by``: None, a bool
     mask (selected / deselected, with a legend), an array of numbers (e.g.
     drift, with a colour bar labelled ``label``) or an array of colours."""
-    import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
     ax = _axes(ax, (5, 5))
@@ -239,7 +236,7 @@ def similarity_map(coords, color_by=None, ax=None, *, title=None, s=12, cmap=Non
             sc = ax.scatter(coords[:, 0], coords[:, 1], s=s, c=c.astype(float), cmap=cmap or OBJECTIVE_CMAP,
                             linewidths=0, vmin=vmin, vmax=vmax)
             if colorbar:
-                plt.colorbar(sc, ax=ax, fraction=0.046, label=label or "value")
+                ax.figure.colorbar(sc, ax=ax, fraction=0.046, label=label or "value")
     ax.set_xticks([])
     ax.set_yticks([])
     if title:

@@ -12,6 +12,7 @@ else. A new task is registered with :func:`register` (see docs/design.md,
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
 from typing import Any, Callable
 
@@ -85,9 +86,12 @@ def make(name: str, **kwargs):
     """
     f = factory(name)
     try:
-        task = f(**kwargs)
+        inspect.signature(f).bind(**kwargs)
     except TypeError as exc:
-        raise ValueError(f"task {name!r} does not take these options {sorted(kwargs)}: {exc}") from None
+        raise ValueError(f"task {name!r} does not take the options {sorted(kwargs)}: {exc}") from None
+    except ValueError:  # no signature to inspect (some builtins): let the call say
+        pass
+    task = f(**kwargs)
     if name not in _TASKS:
         try:
             task.factory = name
