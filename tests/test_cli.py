@@ -140,3 +140,30 @@ def test_wrong_task_options_are_named(tmp_path, capsys):
     assert code == 2 and "does not take the options ['wheels']" in text.err
     code, text = _run(capsys, "illuminate", "--task", "control", "--task-arg", "steps=2.5", "--out", str(tmp_path))
     assert code == 2 and "steps must be an integer" in text.err
+
+
+def test_select_by_mask_and_a_second_round_of_a_session(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["illuminate", "--task", "cli_tasks:Sphere", "--out", str(run), "--quiet"]) == 0
+    me = udqd.MapElites.load(run / "run.npz", __import__("cli_tasks").Sphere())
+    n = len(me.archive)
+    mask = np.zeros(n, bool)
+    mask[: n // 3] = True
+    np.save(tmp_path / "pick.npy", mask)
+    code, text = _run(capsys, "select", "--run", str(run), "--mask", str(tmp_path / "pick.npy"),
+                      "--variant", "udhm", "--quiet")
+    assert code == 0, text.err
+    assert "selecting pick: " + f"{n // 3} of {n}" in text.out
+    session_dir = run / "select-pick-udhm" / "session"
+    cells = udqd.DesignSession.load(session_dir, __import__("cli_tasks").Sphere()).archive.data()["index"][:3]
+    (tmp_path / "cells.csv").write_text("index\n" + "\n".join(str(c) for c in cells) + "\n")
+    code, text = _run(capsys, "select", "--session", str(session_dir), "--mask", str(tmp_path / "cells.csv"),
+                      "--quiet")
+    assert code == 0, text.err
+    back = udqd.DesignSession.load(session_dir, __import__("cli_tasks").Sphere())
+    assert len(back.decisions) == 2 and int(back.decisions[1].selected.sum()) == 3
+    code, text = _run(capsys, "select", "--run", str(run), "--mask", str(tmp_path / "pick.npy"), "--exit", "1")
+    assert code == 2 and "one of --mask" in text.err
+    np.save(tmp_path / "short.npy", mask[:-1])
+    code, text = _run(capsys, "select", "--run", str(run), "--mask", str(tmp_path / "short.npy"), "--force")
+    assert code == 2 and "one entry per elite" in text.err

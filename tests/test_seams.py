@@ -259,3 +259,27 @@ def test_no_import_circle():
         if m not in state:
             visit(m)
     assert not cycles, "import circles: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+# -- selections -------------------------------------------------------------------
+
+
+def test_selectors_for_any_task():
+    from udqd.metrics import selection_metrics
+    from udqd.users import LikeSelection, Mask, Where
+
+    s = udqd.DesignSession(_sphere(), seed=0, dims=(6, 6), n_init=80)
+    s.illuminate(5, progress=False)
+    right = Where(lambda d: d["measures"][:, 0] > 0.5, "right")
+    mask = right(s.archive)
+    m = selection_metrics(s.archive, right)
+    assert m["correct"] == pytest.approx(100 * mask.sum() / 36)
+    assert m["incorrect"] == pytest.approx(100 * (~mask).sum() / 36)
+    with pytest.raises(ValueError, match="one entry per elite"):
+        Mask(mask[:-1])(s.archive)
+    dec = s.select(mask, variant="none")
+    assert np.array_equal(LikeSelection(dec)(s.archive), mask)  # on its own archive: the selection
+    with pytest.raises(ValueError, match="ExitSelector needs a maze task"):
+        selection_metrics(s.archive, 1)
+    with pytest.raises(ValueError, match="predicate's result"):
+        Where(lambda d: d["objective"][:2] > 0)(s.archive)

@@ -37,6 +37,7 @@ class Command:
 
 
 _COMMANDS: dict[str, Command] = {}
+_PARSER_HOOKS: list = []
 
 
 def register_command(name: str, *, help: str, description: str, setup, run) -> None:
@@ -45,6 +46,14 @@ def register_command(name: str, *, help: str, description: str, setup, run) -> N
     if name in _COMMANDS:
         raise ValueError(f"the command {name!r} is registered already")
     _COMMANDS[name] = Command(name, help, description, setup, run)
+
+
+def register_parser(add_parser) -> None:
+    """Add subcommands by a function ``add_parser(subparsers)`` that calls
+    ``subparsers.add_parser(...)`` itself and sets ``func`` (for packages
+    that build their own parsers, e.g. ``udqd ui``)."""
+    if add_parser not in _PARSER_HOOKS:
+        _PARSER_HOOKS.append(add_parser)
 
 
 # -- argument types (argparse reports a bad value before anything runs) -------
@@ -378,17 +387,18 @@ def select_and_continue(session, selector, variant, generations, penalty_weight,
     from ._io import atomic_savefig, atomic_write_text
     from .archives import from_state
     from .metrics import selection_metrics
-    from .users import ExitSelector, as_selector
+    from .users import ExitSelector, LikeSelection, Mask, as_selector
 
     selector = as_selector(selector)
     task = session.task
-    before = selection_metrics(session.archive, selector)
     before_archive = from_state(session.archive.state())
     before_coords = session.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
     mask = selector(session.archive)
     print(f"selecting {selector.label}: {int(mask.sum())} of {len(mask)} elites, variant {variant}")
     dec = session.select(mask, variant=variant, penalty_weight=penalty_weight)
-    before["drift"] = selection_metrics(before_archive, selector, dec)["drift"]
+    if isinstance(selector, Mask):  # a fixed mask fits one archive: measure by the decision's model
+        selector = LikeSelection(dec, selector.label)
+    before = selection_metrics(before_archive, selector, dec)
     print(f"continuing for {generations} generations")
     session.illuminate(generations, progress=progress)
     after = selection_metrics(session.archive, selector, dec)
@@ -452,37 +462,92 @@ def _add_selection_options(p, *, exit_default):
 
 
 def _setup_select(p):
-    p.add_argument("--run", required=True, help="folder written by `udqd illuminate`")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--run", help="folder written by `udqd illuminate`")
+    src.add_argument("--session", help="a saved design session (`udqd ui`, or an earlier round): continue it "
+                     "for another round and save it back")
+    p.add_argument("--mask", default=None, metavar="FILE",
+                   help="a hand selection: a .npy bool array over the elites (archive.data() order) or a CSV "
+                   "of cell indices (instead of --exit or --selector)")
     _add_selection_options(p, exit_default=None)
     p.add_argument("--generations", type=_generations, default=None,
                    help="generations after the selection (default: the task's, 4096)")
-    p.add_argument("--out", default=None, help="output folder (default: RUN/select-<selection>-<variant>)")
+    p.add_argument("--out", default=None, help="output folder (default: RUN/select-<selection>-<variant>, "
+                   "SESSION/round<N>-<selection>-<variant>)")
     p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier select in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def read_mask(path, archive):
+    """A hand selection from a file as a :class:`~udqd.users.Mask`: a
+    ``.npy`` bool (or 0/1) array with one entry per elite in
+    ``archive.data()`` order, or a CSV with one column of cell indices
+    (optional header ``index`` or ``cell``)."""
+    from .users import Mask, check_mask
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no selection file {path}")
+    cells = archive.data("dict", fields="index")
+    if path.suffix == ".npy":
+        try:
+            raw = np.load(path, allow_pickle=False)
+        except ValueError as exc:
+            raise ValueError(f"{path}: not a plain .npy array ({exc})") from None
+        return Mask(check_mask(raw, len(cells), f"{path}: the mask"), path.stem)
+    import pandas as pd
+
+    col = pd.read_csv(path, header=None).iloc[:, 0]
+    if len(col) and str(col.iloc[0]).strip() in ("index", "cell"):
+        col = col.iloc[1:]
+    try:
+        chosen = col.astype(np.int64).to_numpy()
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: expected one column of cell indices") from None
+    unknown = np.setdiff1d(chosen, cells)
+    if len(unknown):
+        raise ValueError(f"{path}: {len(unknown)} cell(s) hold no elite, e.g. {unknown[:5].tolist()}")
+    return Mask(np.isin(cells, chosen), path.stem)
 
 
 def _select(args) -> int:
     from .map_elites import MapElites
     from .session import DesignSession
 
-    run = Path(args.run)
-    meta_path = run / "run.json"
-    if not meta_path.exists() or not (run / "run.npz").exists():
-        raise FileNotFoundError(f"{run} holds no finished illuminate run (missing run.json or run.npz); "
-                                f"run `udqd illuminate --out {run}` first")
-    meta = json.loads(meta_path.read_text())
-    args.task = meta["task"]
-    task = _make_task(meta["task"], meta.get("task_kwargs") or (
-        {"heading_deg": meta["heading_deg"]} if meta.get("heading_deg") is not None else {}))
-    selector = _selector(args, task)
+    if args.session is not None:  # a further round of a saved design session
+        session = DesignSession.load(args.session)  # the task is rebuilt from the saved spec
+        task, base = session.task, Path(args.session)
+        args.task = type(task).__name__
+    else:
+        base = Path(args.run)
+        meta_path = base / "run.json"
+        if not meta_path.exists() or not (base / "run.npz").exists():
+            raise FileNotFoundError(f"{base} holds no finished illuminate run (missing run.json or run.npz); "
+                                    f"run `udqd illuminate --out {base}` first")
+        meta = json.loads(meta_path.read_text())
+        args.task = meta["task"]
+        task = _make_task(meta["task"], meta.get("task_kwargs") or (
+            {"heading_deg": meta["heading_deg"]} if meta.get("heading_deg") is not None else {}))
+        session = None
+    if args.mask is not None:
+        if args.exit is not None or args.selector is not None:
+            raise UsageError("pass one of --mask, --exit and --selector")
+        selector, tag = None, Path(args.mask).stem
+    else:
+        selector = _selector(args, task)
+        tag = f"exit{selector.exit}" if hasattr(selector, "exit") else "selector"
     _check_variant(args.variant)
-    tag = f"exit{selector.exit}" if hasattr(selector, "exit") else "selector"
-    out = _out_dir(args.out or run / f"select-{tag}-{args.variant}", _SELECT_OUTPUTS, args.force)
-    me = MapElites.load(run / "run.npz", task)
-    session = DesignSession.from_map_elites(me)
+    if session is None:
+        session = DesignSession.from_map_elites(MapElites.load(base / "run.npz", task))
+    if selector is None:
+        selector = read_mask(args.mask, session.archive)
+    name = f"round{session.iteration + 1}-{tag}-{args.variant}" if args.session else f"select-{tag}-{args.variant}"
+    out = _out_dir(args.out or base / name, _SELECT_OUTPUTS, args.force)
     gens = args.generations if args.generations is not None else task.settings.generations_after
     w = args.penalty_weight if args.penalty_weight is not None else session.penalty_weight
     select_and_continue(session, selector, args.variant, gens, w, out, progress=not args.quiet)
+    if args.session is not None:
+        print(f"wrote {session.save(args.session)} (the session, ready for the next round)")
     return 0
 
 
@@ -636,6 +701,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp = sub.add_parser(c.name, help=c.help, description=c.description, formatter_class=fmt)
         c.setup(sp)
         sp.set_defaults(func=c.run)
+    for add_parser in _PARSER_HOOKS:
+        add_parser(sub)
     return p
 
 

@@ -8,23 +8,19 @@ from __future__ import annotations
 
 import numpy as np
 
-#: The one palette: each meaning has its own colour in every picture.
+from .palette import DRIFT_CMAP, EXIT_COLORS, OBJECTIVE_CMAP, SELECTION_COLORS, WALL_COLOR
+
+#: The one palette (from :mod:`udqd.palette`, shared with the web app): each
+#: meaning has its own colour in every picture.
 PALETTE = {
-    "selected": "#2ca02c",    # green
-    "deselected": "#d62728",  # red
-    "exit 1": "#1f77b4",      # blue
-    "exit 2": "#ff7f0e",      # orange
-    "exit 3": "#9467bd",      # purple
-    "no exit": "#9e9e9e",     # grey
-    "wall": "#262626",
+    "selected": SELECTION_COLORS["selected"],
+    "deselected": SELECTION_COLORS["deselected"],
+    "no exit": EXIT_COLORS[0],
+    "exit 1": EXIT_COLORS[1],
+    "exit 2": EXIT_COLORS[2],
+    "exit 3": EXIT_COLORS[3],
+    "wall": WALL_COLOR,
 }
-#: Colours of ring-1 exits 0 (none), 1, 2, 3 (from :data:`PALETTE`).
-EXIT_COLORS = (PALETTE["no exit"], PALETTE["exit 1"], PALETTE["exit 2"], PALETTE["exit 3"])
-#: Colours of a selection (from :data:`PALETTE`).
-SELECTION_COLORS = {"selected": PALETTE["selected"], "deselected": PALETTE["deselected"]}
-#: Colour maps of continuous values.
-OBJECTIVE_CMAP = "viridis"
-DRIFT_CMAP = "plasma"
 
 
 def _axes(ax, figsize=(6, 6)):

@@ -58,6 +58,9 @@ class DesignSession:
         self.decisions: list[Decision] = []
         self.iteration = 0
         self._map_cache = None
+        #: Free JSON-able notes saved with the session (the UI keeps its
+        #: decision history metrics here, so one atomic file holds it all).
+        self.notes: dict = {}
         if map_elites is None:
             if archive is None:
                 archive = default_archive(task, dims=dims, extra_fields=SESSION_FIELDS)
@@ -217,7 +220,7 @@ class DesignSession:
             arrays.update({f"decision{i:03d}__{k}": v for k, v in dec.to_arrays().items()})
         meta = {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
                 "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
-                "decisions": len(self.decisions), "task": task_spec(self.task)}
+                "decisions": len(self.decisions), "task": task_spec(self.task), "notes": self.notes}
         arrays["meta"] = np.array(json.dumps(meta))
         atomic_savez(directory / "session.npz", **arrays)
         summary = dict(meta, elites=len(self.archive), generation=self.map_elites.generation,
@@ -252,6 +255,7 @@ class DesignSession:
             pre = f"decision{i:03d}__"
             s.decisions.append(Decision.from_arrays({k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}))
         s.iteration = meta["iteration"]
+        s.notes = dict(meta.get("notes") or {})
         return s
 
     def __repr__(self) -> str:

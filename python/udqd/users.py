@@ -4,7 +4,8 @@ A selector is any callable ``selector(archive) -> bool mask`` over the
 archive's elites in ``archive.data()`` order; metrics and figures take one.
 :class:`ExitSelector` is the paper's simulated user for the maze tasks (ring
 exits); :class:`Where` wraps a predicate over the elites' data for any task;
-:class:`Mask` is a fixed hand selection.
+:class:`Mask` is a fixed hand selection, and :class:`LikeSelection` what a
+decision's model counts as like it.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["ExitSelector", "Mask", "Selector", "Where", "as_selector", "check_mask"]
+__all__ = ["ExitSelector", "LikeSelection", "Mask", "Selector", "Where", "as_selector", "check_mask"]
 
 
 @runtime_checkable
@@ -99,6 +100,25 @@ class Mask:
 
     def __repr__(self) -> str:
         return f"Mask({int(np.sum(self.mask))} of {len(self.mask)}, {self.label!r})"
+
+
+class LikeSelection:
+    """The elites a decision's model places nearer its selected than its
+    deselected elites (drift below ``threshold``): "matches the selection"
+    for any archive, e.g. to measure a hand selection after the search went
+    on. On the decision's own elites it is the selection itself."""
+
+    def __init__(self, decision, label: str = "like the selection", threshold: float = 0.5):
+        self.decision, self.label, self.threshold = decision, str(label), float(threshold)
+
+    def __call__(self, archive) -> np.ndarray:
+        sol = archive.data("dict", fields="solution")
+        if not len(sol):
+            return np.zeros(0, bool)
+        return self.decision.drift(sol, exact_members=True) < self.threshold
+
+    def __repr__(self) -> str:
+        return f"LikeSelection({self.label!r}, threshold={self.threshold})"
 
 
 def as_selector(matches, ring: int = 1) -> Selector:
