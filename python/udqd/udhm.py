@@ -30,6 +30,7 @@ import numpy as np
 from . import variants
 from ._checks import float_array
 from ._core import DriftModel
+from .tasks.base import DEFAULT_SETTINGS as _PAPER
 
 __all__ = [
     "VARIANTS",
@@ -64,7 +65,7 @@ def _check_format(d, expected: str, what: str) -> None:
 # --------------------------------------------------------------------------
 
 
-def project(genomes, *, perplexity: float = 30.0, seed: int = 0, method: str = "auto", n_jobs: int = 1) -> np.ndarray:
+def project(genomes, *, perplexity: float = _PAPER.perplexity, seed: int = 0, method: str = "auto", n_jobs: int = 1) -> np.ndarray:
     """t-SNE of ``genomes`` (m, n) to 2-D; returns (m, 2) float64.
 
     ``method``: ``"opentsne"`` (openTSNE's ``TSNE``: exact nearest neighbours
@@ -341,7 +342,7 @@ class Decision:
     genomes: np.ndarray
     selected: np.ndarray
     variant: str = "combined"
-    penalty_weight: float = 10.0
+    penalty_weight: float = _PAPER.penalty_weight
     iteration: int = 0
     active: bool = True
     _cache: dict = field(default_factory=dict, init=False, repr=False)
@@ -364,7 +365,7 @@ class Decision:
         self.active = bool(self.active)
 
     @classmethod
-    def fit(cls, genomes, selected, *, variant: str = "combined", penalty_weight: float = 10.0, coords=None, perplexity: float = 30.0, seed: int = 0, iteration: int = 0, method: str = "auto") -> "Decision":
+    def fit(cls, genomes, selected, *, variant: str = "combined", penalty_weight: float = _PAPER.penalty_weight, coords=None, perplexity: float = _PAPER.perplexity, seed: int = 0, iteration: int = 0, method: str = "auto") -> "Decision":
         """Project ``genomes`` (m, n) with t-SNE (unless ``coords`` (m, 2) are
         given), fit T̂ and record the selection mask ``selected`` (m,)."""
         x = float_array(genomes, "genomes", ndim=2, allow_empty=False)

@@ -86,6 +86,10 @@ class TaskResult:
 class TaskSettings:
     """A task's settings for the loop: the paper's for the maze tasks (docs/design.md §5).
 
+    The defaults are the paper's path-planning settings; the t-SNE
+    perplexity (30) and the 30 x 30 grid are the paper's for both tasks and
+    live only here (:mod:`udqd.udhm` reads its defaults from here too).
+
     ``init``, ``n_init``, ``mutation_rate``, ``batch_size``: MapElites
     defaults; ``generations`` (first iteration) and ``generations_after``
     (after a selection); ``penalty_weight``: w_p of a decision (paper

@@ -76,9 +76,10 @@ class Neurocontrol(MazeTask):
     ``heading_deg`` ∈ {30, 90, 150, 210, 270, 330} (y down: 270° is up).
     """
 
-    #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8).
+    #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8;
+    #: perplexity 30 and the 30 x 30 grid are the TaskSettings defaults).
     settings = TaskSettings(init="sobol", n_init=200, mutation_rate=0.01, batch_size=32, generations=2048,
-                            generations_after=4096, penalty_weight=200.0, perplexity=30.0, dims=(30, 30),
+                            generations_after=4096, penalty_weight=200.0,
                             # longer than any default trajectory: 1000 steps of at most wheel_scale = 2
                             qd_score_offset=2000.0)
     #: The robot's defaults (fastsim's model); the Rust core gets every value

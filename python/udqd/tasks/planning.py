@@ -21,9 +21,10 @@ class PathPlanning(MazeTask):
     measures are computed for invalid paths too; they are just never inserted.
     """
 
-    #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8).
+    #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8;
+    #: perplexity 30 and the 30 x 30 grid are the TaskSettings defaults).
     settings = TaskSettings(init="normal", n_init=2000, mutation_rate=0.05, batch_size=32, generations=8192,
-                            generations_after=4096, penalty_weight=10.0, perplexity=30.0, dims=(30, 30),
+                            generations_after=4096, penalty_weight=10.0,
                             # longer than any default path: 200·√2 + 6·400·√2 ≈ 3677
                             qd_score_offset=4000.0)
 
