@@ -162,3 +162,17 @@ class DriftModel:
     def drift(self, solutions: F64) -> F64:
         """(k, n) → (k,) in [0, 1]."""
     def drift_of_points(self, points_2d: F64) -> F64: ...
+
+class CentroidIndex:
+    """Nearest-centroid binning of ``udqd.CVTArchive``; thread-safe (frozen)."""
+
+    def __init__(self, centroids: F64) -> None:
+        """``centroids``: (cells, measure_dim), finite."""
+    @property
+    def cells(self) -> int: ...
+    @property
+    def measure_dim(self) -> int: ...
+    def centroids(self) -> F64:
+        """(cells, measure_dim)."""
+    def index_of(self, measures: F64) -> I64:
+        """(N, measure_dim) → (N,) cell of the nearest centroid (GIL released)."""

@@ -5,6 +5,7 @@
 
 mod archive;
 mod convert;
+mod cvt;
 mod drift;
 mod maze;
 mod tasks;
@@ -52,5 +53,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     maze::register(m)?;
     drift::register(m)?;
     tasks::register(m)?;
+    cvt::register(m)?;
     Ok(())
 }
