@@ -3,12 +3,15 @@
 //! tests; the pyo3 layer (`python` feature) only converts types and errors.
 
 pub mod archive;
+pub mod cvt;
 pub mod drift;
 pub mod error;
 pub mod fastmath;
 pub mod maze;
+pub mod memory;
 pub mod mutation;
 pub mod parallel;
+pub mod rng;
 pub mod tasks;
 
 #[cfg(feature = "python")]

@@ -1,14 +1,11 @@
-//! Gaussian mutation of a batch of parents (DESIGN §5): child = clip(parent +
+//! Gaussian mutation of a batch of parents (docs/design.md §5): child = clip(parent +
 //! N(0, sigma_j^2), lower_j, upper_j). Here rather than in numpy because the
 //! normal draws were the largest Python cost of a MAP-Elites generation; the
 //! caller passes a seed drawn from its own generator, so runs stay
 //! reproducible from one RNG state.
 
-use rand::SeedableRng;
-use rand_distr::{Distribution, StandardNormal};
-use rand_xoshiro::Xoshiro256PlusPlus;
-
 use crate::error::{invalid, Result};
+use crate::rng::Rng;
 
 /// Mutate `parents` (rows of `sigma.len()`) in place.
 pub fn mutate(
@@ -30,10 +27,10 @@ pub fn mutate(
     if lower.iter().zip(upper).any(|(l, u)| !(l <= u)) {
         return invalid("every lower bound must be <= its upper bound");
     }
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut rng = Rng::new(seed);
     for row in parents.chunks_mut(d) {
         for j in 0..d {
-            let z: f64 = StandardNormal.sample(&mut rng);
+            let z = rng.normal();
             row[j] = (row[j] + sigma[j] * z).clamp(lower[j], upper[j]);
         }
     }
