@@ -154,9 +154,9 @@ def test_state_dispatch_and_old_import_path():
 def test_sizes_are_checked_before_allocating():
     import time
 
-    with pytest.raises(ValueError, match="cells"):
+    with pytest.raises(ValueError, match="dims.*cells"):
         udqd.GridArchive(2, dims=(2**64,))
-    with pytest.raises(ValueError, match="GiB"):
+    with pytest.raises(MemoryError, match=r"would need \d+\.\d GB"):
         udqd.GridArchive(14, dims=(10**6, 10**6))
     with pytest.raises(TypeError):
         udqd.GridArchive(2, dims=(2.5, 3))

@@ -133,20 +133,22 @@ def _physical_memory() -> int | None:
         return None
 
 
-def check_storage(cells: int, solution_dim: int, measure_dim: int, extra_fields: dict) -> None:
-    """Refuse, before anything is allocated, an archive whose per-cell storage
-    cannot fit in this machine's memory (the store is dense: one slot per
-    cell; untouched slots cost no physical memory, but they must fit)."""
+def check_storage(cells: int, solution_dim: int, measure_dim: int, extra_fields: dict, what: str = "dims") -> None:
+    """Refuse, before anything is allocated, an archive whose per-cell
+    storage cannot fit in this machine's memory (the store is dense: one slot
+    per cell; untouched slots cost no physical memory, but they must fit):
+    ``ValueError`` for an impossible number of cells, ``MemoryError`` naming
+    the size otherwise."""
     if cells > 2**62:
-        raise ValueError(f"the archive would have {cells} cells; at most 2**62 are possible")
+        raise ValueError(f"{what} give {cells} cells; at most 2**62 are possible")
     per_cell = 8 * (1 + measure_dim + solution_dim) + 17  # objective, measures, solution, flags, scratch
     per_cell += sum(int(np.prod(shape, dtype=np.int64)) * dt.itemsize for shape, dt in extra_fields.values())
     need = cells * per_cell
     mem = _physical_memory()
     if mem is not None and need > mem:
-        raise ValueError(
-            f"the archive needs {need / 2**30:.1f} GiB ({cells} cells x {per_cell} bytes), "
-            f"more than this machine's {mem / 2**30:.1f} GiB of memory; use fewer cells")
+        raise MemoryError(
+            f"an archive of {cells} cells x {per_cell} bytes would need {need / 1e9:.1f} GB, "
+            f"more than this machine's {mem / 1e9:.1f} GB of memory; use fewer cells")
 
 
 def _locked(method):

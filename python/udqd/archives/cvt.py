@@ -68,7 +68,7 @@ class CVTArchive(ArchiveBase):
         fields = parse_extra_fields(extra_fields)
         if custom_centroids is None:
             cells = whole(cells, "cells")
-            check_storage(cells, solution_dim, len(ranges_t), fields)
+            check_storage(cells, solution_dim, len(ranges_t), fields, "cells")
             centroids = kmeans_centroids(cells, ranges_t, samples=whole(samples, "samples"), seed=seed,
                                          k_means_kwargs=k_means_kwargs)
         else:
@@ -76,7 +76,7 @@ class CVTArchive(ArchiveBase):
                 _checks.float_array(custom_centroids, "custom_centroids", ndim=2, width=len(ranges_t)))
             if len(centroids) == 0:
                 raise ValueError("custom_centroids must hold at least one centroid")
-            check_storage(len(centroids), solution_dim, len(ranges_t), fields)
+            check_storage(len(centroids), solution_dim, len(ranges_t), fields, "custom_centroids")
         self._index = CentroidIndex(centroids)
         self._ranges = ranges_t
         k = self._index.cells
