@@ -162,8 +162,8 @@ def test_select_by_mask_and_a_second_round_of_a_session(tmp_path, capsys):
     assert code == 0, text.err
     back = udqd.DesignSession.load(session_dir, __import__("cli_tasks").Sphere())
     assert len(back.decisions) == 2 and int(back.decisions[1].selected.sum()) == 3
-    code, text = _run(capsys, "select", "--run", str(run), "--mask", str(tmp_path / "pick.npy"), "--exit", "1")
-    assert code == 2 and "one of --mask" in text.err
+    with pytest.raises(SystemExit):  # --mask, --exit and --selector exclude each other
+        main(["select", "--run", str(run), "--mask", str(tmp_path / "pick.npy"), "--exit", "1"])
     np.save(tmp_path / "short.npy", mask[:-1])
     code, text = _run(capsys, "select", "--run", str(run), "--mask", str(tmp_path / "short.npy"), "--force")
     assert code == 2 and "one entry per elite" in text.err

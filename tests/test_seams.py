@@ -31,7 +31,7 @@ def test_registry_names_and_settings():
         registry.make("nope")
     with pytest.raises(ValueError, match="does not take"):
         registry.make("planning", heading_deg=3.0)
-    with pytest.raises(ValueError, match="cannot import"):
+    with pytest.raises(ValueError, match="cannot load the task factory"):
         registry.make("no_such_module_xyz:f")
 
 
@@ -49,7 +49,7 @@ def test_make_from_module_factory_and_rebuild_from_spec():
     other = udqd.tasks.PathPlanning(udqd.Maze((100, 100), (50, 50), [np.array([[10.0, 10.0], [20.0, 10.0]])]))
     with pytest.raises(ValueError, match="cannot rebuild"):
         registry.from_spec(other.spec())
-    with pytest.raises(ValueError, match="no registered task"):
+    with pytest.raises(ValueError, match="cannot rebuild the task: no registered task"):
         registry.from_spec({"type": "Unknown"})
 
 
@@ -92,6 +92,8 @@ def test_task_settings_are_the_defaults():
     assert me.archive.dims == (4,) and not me.archive.minimize
     s = udqd.DesignSession(_Line())
     assert s.penalty_weight == 3.0 and s.perplexity == 5.0
+    assert _Line.default_penalty_weight == 3.0 and udqd.tasks.PathPlanning.default_penalty_weight == 10.0
+    assert udqd.tasks.Neurocontrol().map_elites_defaults["init"] == "sobol"
     with pytest.raises(Exception):
         _Line.settings.penalty_weight = 1.0  # frozen
 

@@ -447,13 +447,18 @@ def select_and_continue(session, selector, variant, generations, penalty_weight,
     return metrics
 
 
-def _add_selection_options(p, *, exit_default):
+def _add_selection_options(p, *, exit_default, mask=False):
     from . import variants
 
-    p.add_argument("--exit", type=int, choices=[1, 2, 3], default=exit_default,
-                   help="the ring-1 exit the simulated user selects (maze tasks)")
-    p.add_argument("--selector", default=None, metavar="MODULE:NAME",
-                   help="your own selection: a callable archive -> bool mask (any task; instead of --exit)")
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--exit", type=int, choices=[1, 2, 3], default=exit_default,
+                     help="the ring-1 exit the simulated user selects (maze tasks)")
+    how.add_argument("--selector", default=None, metavar="MODULE:NAME",
+                     help="your own selection: a callable archive -> bool mask (any task; instead of --exit)")
+    if mask:
+        how.add_argument("--mask", default=None, metavar="FILE",
+                         help="a hand selection: a .npy bool array over the elites (archive.data() order) or a "
+                         "CSV of cell indices (instead of --exit or --selector)")
     p.add_argument("--variant", default="combined", choices=list(variants.names()),
                    help="what the selection does: " + "; ".join(
                        f"{v}: {variants.get(v).description}" for v in variants.names()))
@@ -466,10 +471,7 @@ def _setup_select(p):
     src.add_argument("--run", help="folder written by `udqd illuminate`")
     src.add_argument("--session", help="a saved design session (`udqd ui`, or an earlier round): continue it "
                      "for another round and save it back")
-    p.add_argument("--mask", default=None, metavar="FILE",
-                   help="a hand selection: a .npy bool array over the elites (archive.data() order) or a CSV "
-                   "of cell indices (instead of --exit or --selector)")
-    _add_selection_options(p, exit_default=None)
+    _add_selection_options(p, exit_default=None, mask=True)
     p.add_argument("--generations", type=_generations, default=None,
                    help="generations after the selection (default: the task's, 4096)")
     p.add_argument("--out", default=None, help="output folder (default: RUN/select-<selection>-<variant>, "

@@ -163,6 +163,17 @@ class Task(Protocol):
     def spec(self) -> dict: ...
 
 
+class _FromSettings:
+    """A read-only value computed from ``settings``, on the class and on
+    instances alike (``PathPlanning.default_penalty_weight`` is 10.0)."""
+
+    def __init__(self, fn):
+        self.fn = fn
+
+    def __get__(self, obj, cls):
+        return self.fn((obj if obj is not None else cls).settings)
+
+
 _TASK_MEMBERS = ("solution_dim", "lower_bounds", "upper_bounds", "minimize", "measure_ranges", "extra_fields",
                  "settings", "evaluate", "spec")
 
@@ -206,15 +217,10 @@ class BaseTask:
         """``solutions`` as a finite float64 (N, solution_dim) array."""
         return float_array(solutions, "solutions", ndim=2, width=self.solution_dim)
 
-    @property
-    def map_elites_defaults(self) -> dict:
-        """MapElites options from :attr:`settings` (kept for old callers)."""
-        return self.settings.map_elites_options()
-
-    @property
-    def default_penalty_weight(self) -> float:
-        """w_p from :attr:`settings` (kept for old callers)."""
-        return self.settings.penalty_weight
+    #: MapElites options from :attr:`settings` (kept for old callers).
+    map_elites_defaults = _FromSettings(TaskSettings.map_elites_options)
+    #: w_p from :attr:`settings` (kept for old callers).
+    default_penalty_weight = _FromSettings(lambda st: st.penalty_weight)
 
     def spec(self) -> dict:
         """What defines this task: its type and :meth:`_spec_fields`."""

@@ -50,14 +50,14 @@ def _import(path: str) -> Callable[..., Any]:
     try:
         obj = importlib.import_module(module)
     except ImportError as exc:
-        raise ValueError(f"cannot import the module of task {path!r}: {exc}") from None
+        raise ValueError(f"cannot load the task factory {path!r}: {exc}") from None
     for part in attr.split("."):
         try:
             obj = getattr(obj, part)
         except AttributeError:
-            raise ValueError(f"module {module!r} has no {attr!r} (task {path!r})") from None
+            raise ValueError(f"cannot load the task factory {path!r}: module {module!r} has no {attr!r}") from None
     if not callable(obj):
-        raise TypeError(f"task factory {path!r} is not callable")
+        raise TypeError(f"cannot load the task factory {path!r}: it is not callable")
     return obj
 
 
@@ -122,8 +122,8 @@ def from_spec(spec: dict):
     else:
         cls = _class_for(spec["type"])
         if cls is None:
-            raise ValueError(f"no registered task of type {spec['type']!r}; pass the task "
-                             f"(registered: {', '.join(names())})")
+            raise ValueError(f"cannot rebuild the task: no registered task of type {spec['type']!r}; pass the "
+                             f"task (registered: {', '.join(names())})")
         task = cls(**args)
     got = json.loads(json.dumps(task_spec(task)))
     if got != spec:
