@@ -51,6 +51,11 @@ def test_make_from_module_factory_and_rebuild_from_spec():
         registry.from_spec(other.spec())
     with pytest.raises(ValueError, match="cannot rebuild the task: no registered task"):
         registry.from_spec({"type": "Unknown"})
+    with pytest.raises(ValueError, match="cannot rebuild"):
+        registry.from_spec("PathPlanning")
+    assert registry.check_name("control") == "control"
+    with pytest.raises(ValueError, match="unknown task"):
+        registry.check_name("arm:PlanarArm")
 
 
 def test_session_load_without_the_task(tmp_path):
@@ -220,7 +225,11 @@ def _imports(path: Path, modules: set) -> set:
     me = _module_name(path)
     package = me if path.name == "__init__.py" else me.rpartition(".")[0]
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    for node in list(tree.body):  # code under `if __name__ == "__main__":` runs only as a script
+        if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test):
+            tree.body.remove(node)
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names if a.name in modules}
         elif isinstance(node, ast.ImportFrom):

@@ -20,7 +20,7 @@ from .base import DEFAULT_SETTINGS, TaskSettings
 from .neurocontrol import Neurocontrol
 from .planning import PathPlanning
 
-__all__ = ["factory", "from_spec", "make", "names", "register", "settings"]
+__all__ = ["check_name", "factory", "from_spec", "make", "names", "register", "settings"]
 
 _TASKS: dict[str, Callable[..., Any]] = {}
 #: spec key that names how a task was made when it is not a registered class
@@ -59,6 +59,14 @@ def _import(path: str) -> Callable[..., Any]:
     if not callable(obj):
         raise TypeError(f"cannot load the task factory {path!r}: it is not callable")
     return obj
+
+
+def check_name(name: str) -> str:
+    """``name`` if it is a registered task name, else a ValueError naming
+    the registered ones."""
+    if not isinstance(name, str) or name not in _TASKS:
+        raise ValueError(f"unknown task {name!r}; expected one of {', '.join(names())}")
+    return name
 
 
 def factory(name: str) -> Callable[..., Any]:
@@ -114,7 +122,7 @@ def from_spec(spec: dict):
     maze task made with another maze than the default cannot be rebuilt: pass
     that task instead)."""
     if not isinstance(spec, dict) or "type" not in spec:
-        raise ValueError(f"a task spec must be a dict with a 'type', got {spec!r}")
+        raise ValueError(f"cannot rebuild the task from its spec: a task spec is a dict with a 'type', got {spec!r}")
     spec = json.loads(json.dumps(spec))
     args = {k: v for k, v in spec.items() if k not in ("type", "maze", FACTORY_KEY)}
     if FACTORY_KEY in spec:
