@@ -81,15 +81,9 @@ pub struct GridArchive {
     batch: u32,
 }
 
-/// `n` zeroed values from the allocator's zeroed memory (calloc): the OS
-/// hands out untouched pages lazily, so a big, mostly empty archive costs
-/// only the cells it fills, and a failed allocation is an error, not an abort.
-fn zeros<T: bytemuck::Zeroable + Copy>(n: usize, what: &str) -> Result<Vec<T>> {
-    bytemuck::allocation::try_zeroed_vec(n).map_err(|_| {
-        Error::Invalid(format!(
-            "cannot allocate the archive's {what} ({n} entries)"
-        ))
-    })
+fn zeros<T: crate::memory::Zeroable>(n: usize, what: &str) -> Result<Vec<T>> {
+    // Lazily zeroed: an empty archive over a big grid costs no time.
+    crate::memory::zeroed(n, &format!("the archive's {what} ({n} entries)"))
 }
 
 /// All values finite? `x · 0` is 0 for finite `x` and NaN otherwise, and NaN
@@ -591,6 +585,9 @@ mod tests {
             (0.0, 0.125),
             (-1.0, 1.0),
             (10.0, 10.5),
+            // and widths that are not powers of two: the division path
+            (0.0, 0.3),
+            (-1.0, 2.0),
         ] {
             let a = GridArchive::new(1, &[30, 7], &[(lo, hi); 2], false, 1e-6).unwrap();
             let mut m = Vec::new();

@@ -43,6 +43,8 @@ NEW = 2
 
 RESERVED_FIELDS = ("index", "objective", "measures", "solution", "threshold")
 _F64 = np.dtype(np.float64)
+#: How load errors name a saved archive.
+_WHERE = "archive state"
 #: Archive classes by their state's format tag (filled by ``ArchiveBase.__init_subclass__``).
 _FORMATS: dict[str, type] = {}
 
@@ -253,8 +255,10 @@ class ArchiveBase:
 
     @staticmethod
     def _saved_ranges(state: Mapping[str, Any]) -> tuple[tuple[float, float], ...]:
-        lower = np.asarray(state["lower_bounds"], dtype=np.float64).reshape(-1)
-        upper = np.asarray(state["upper_bounds"], dtype=np.float64).reshape(-1)
+        lower = _state_vector(state, "lower_bounds", "fiu").astype(np.float64)
+        upper = _state_vector(state, "upper_bounds", "fiu").astype(np.float64)
+        if len(lower) != len(upper):
+            raise ValueError(f"{_WHERE}: lower_bounds and upper_bounds must have one entry per measure")
         return tuple(zip(lower.tolist(), upper.tolist()))
 
     @staticmethod
@@ -508,20 +512,24 @@ class ArchiveBase:
 
     @staticmethod
     def _saved_extra_fields(state: Mapping[str, Any]) -> dict:
-        names = [str(x) for x in np.asarray(state["extra_names"]).reshape(-1)]
-        return {n: (tuple(int(s) for s in np.asarray(state[f"extra_shape__{n}"]).reshape(-1)),
-                    np.dtype(str(np.asarray(state[f"extra_dtype__{n}"]))))
-                for n in names}
+        fields = {}
+        for n in (str(x) for x in _state_vector(state, "extra_names", "U")):
+            shape = _state_vector(state, f"extra_shape__{n}", "iu")
+            dtype = _checks.state_str(state, f"extra_dtype__{n}", _WHERE)
+            try:
+                fields[n] = (tuple(int(s) for s in shape), np.dtype(dtype))
+            except TypeError:
+                raise ValueError(f"{_WHERE}: extra_dtype__{n} {dtype!r} is not a dtype") from None
+        return fields
 
     @classmethod
     def from_state(cls, state: Mapping[str, Any]) -> "ArchiveBase":
         """The archive saved by :meth:`state` (a dict or an opened ``.npz``).
         On :class:`ArchiveBase` the state's ``format`` picks the class; on a
         subclass the state must be of that class."""
-        try:
-            fmt = str(np.asarray(state["format"]))
-        except KeyError:
-            raise ValueError("not an archive state: no 'format' entry") from None
+        if "format" not in state:
+            raise ValueError("not an archive state: no 'format' entry")
+        fmt = _checks.state_str(state, "format", _WHERE)
         target = _FORMATS.get(fmt)
         if target is None or (cls is not ArchiveBase and not issubclass(target, cls)):
             want = cls.format or ", ".join(sorted(_FORMATS))
@@ -530,7 +538,12 @@ class ArchiveBase:
             a = target._from_config(state, extra_fields=cls._saved_extra_fields(state))
         except KeyError as exc:
             raise ValueError(f"{target.__name__} state is missing the entry {exc}") from None
-        a._restore(state)
+        except TypeError as exc:
+            raise ValueError(f"{_WHERE}: {exc}") from None
+        try:
+            a._restore(state)
+        except TypeError as exc:
+            raise ValueError(f"{_WHERE}: {exc}") from None
         return a
 
     def copy_empty(self, extra_fields=None) -> "ArchiveBase":
@@ -542,7 +555,14 @@ class ArchiveBase:
         return type(self)._from_config(st, extra_fields=fields)
 
     def _restore(self, state: Mapping[str, Any]) -> None:
-        index = np.ascontiguousarray(state["index"], dtype=np.int64).reshape(-1)
+        for key in ("index", "objective", "measures", "solution"):
+            if key not in state:
+                raise ValueError(f"{_WHERE} is missing the entry {key!r}")
+        index = np.asarray(state["index"])
+        if index.ndim != 1 or index.dtype.kind not in "iu":
+            # A float index (say 3.7) would be truncated to another cell.
+            raise ValueError(f"{_WHERE}: index must be a 1-D integer array, got {index.dtype} {index.shape}")
+        index = np.ascontiguousarray(index, dtype=np.int64)
         k = index.shape[0]
         obj = _checks.float_array(state["objective"], "objective", ndim=1)
         meas = np.ascontiguousarray(
@@ -557,6 +577,8 @@ class ArchiveBase:
             e = np.asarray(state[key])
             if e.shape != (k, *shape):
                 raise ValueError(f"{key} must have shape {(k, *shape)}, got {e.shape}")
+            if e.dtype != dtype and not np.can_cast(e.dtype, dtype, casting="same_kind"):
+                raise ValueError(f"{key} must hold {dtype} values, got {e.dtype}")
             extras[name] = e.astype(dtype, copy=False)
         if self._measures is not None and k and not np.array_equal(self.index_of(meas), index):
             raise ValueError("archive state: some measures do not belong to their cell")
@@ -589,6 +611,17 @@ class ArchiveBase:
         s, o, m, ex = a._unpack(data)
         a.add(s, o, m, **ex)
         return a
+
+
+def _state_vector(state: Mapping[str, Any], key: str, kinds: str) -> np.ndarray:
+    """A 1-D entry of a saved archive state whose dtype kind is one of ``kinds``."""
+    try:
+        v = np.asarray(state[key])
+    except KeyError:
+        raise ValueError(f"{_WHERE} is missing the entry {key!r}") from None
+    if v.ndim != 1 or v.dtype.kind not in kinds:
+        raise ValueError(f"{_WHERE}: {key!r} must be a 1-D array of {kinds!r} values, got {v.dtype} {v.shape}")
+    return v
 
 
 def from_state(state: Mapping[str, Any]) -> ArchiveBase:

@@ -112,8 +112,9 @@ class CVTArchive(ArchiveBase):
     @classmethod
     def _from_config(cls, state: Mapping[str, Any], **overrides) -> "CVTArchive":
         centroids = np.asarray(state["centroids"], dtype=np.float64)
-        kw = dict(minimize=bool(np.asarray(state["minimize"])),
-                  qd_score_offset=float(np.asarray(state["qd_score_offset"])))
+        where = "CVTArchive state"
+        kw = dict(minimize=_checks.state_bool(state, "minimize", where),
+                  qd_score_offset=_checks.state_float(state, "qd_score_offset", where))
         kw.update(overrides)
-        return cls(int(np.asarray(state["solution_dim"])), len(centroids), cls._saved_ranges(state),
+        return cls(_checks.state_int(state, "solution_dim", where, minimum=1), len(centroids), cls._saved_ranges(state),
                    custom_centroids=centroids, **kw)

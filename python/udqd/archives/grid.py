@@ -11,6 +11,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .. import _checks
 from .._core import GridArchiveCore
 from .base import (IMPROVED, NEW, NOT_ADDED, ArchiveBase, ArchiveStats, check_storage, float2,
                    parse_extra_fields, whole)
@@ -95,13 +96,17 @@ class GridArchive(ArchiveBase):
 
     @classmethod
     def _from_config(cls, state: Mapping[str, Any], **overrides) -> "GridArchive":
-        kw = dict(minimize=bool(np.asarray(state["minimize"])),
-                  qd_score_offset=float(np.asarray(state["qd_score_offset"])),
-                  epsilon=float(np.asarray(state["epsilon"])))
+        where = "GridArchive state"
+        kw = dict(minimize=_checks.state_bool(state, "minimize", where),
+                  qd_score_offset=_checks.state_float(state, "qd_score_offset", where),
+                  epsilon=_checks.state_float(state, "epsilon", where, minimum=0.0))
         kw.update(overrides)
-        return cls(int(np.asarray(state["solution_dim"])),
-                   tuple(int(d) for d in np.asarray(state["dims"]).reshape(-1)),
-                   cls._saved_ranges(state), **kw)
+        dims = np.asarray(state["dims"])
+        ranges = cls._saved_ranges(state)
+        if dims.ndim != 1 or dims.dtype.kind not in "iu" or len(dims) != len(ranges):
+            raise ValueError(f"{where}: dims must be integers, one per measure, got {dims.dtype} {dims.shape}")
+        return cls(_checks.state_int(state, "solution_dim", where, minimum=1),
+                   tuple(int(d) for d in dims), ranges, **kw)
 
     @classmethod
     def from_data(cls, solution_dim: int, dims, ranges, data: Mapping[str, Any], **kwargs) -> "GridArchive":

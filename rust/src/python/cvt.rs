@@ -3,7 +3,7 @@
 use numpy::{PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use super::convert::{array, rows, to_py};
+use super::convert::{array, rows};
 use crate::cvt::Centroids;
 
 #[pyclass(name = "CentroidIndex", module = "udqd._core", frozen)]
@@ -18,7 +18,7 @@ impl PyCentroidIndex {
         let dim = centroids.shape()[1];
         let (_, v) = rows(&centroids, dim, "centroids")?;
         Ok(PyCentroidIndex {
-            inner: Centroids::new(v, dim).map_err(to_py)?,
+            inner: Centroids::new(v, dim)?,
         })
     }
 
@@ -47,7 +47,7 @@ impl PyCentroidIndex {
     ) -> PyResult<Bound<'py, PyAny>> {
         let (n, m) = rows(&measures, self.inner.dim(), "measures")?;
         let inner = &self.inner;
-        let idx = py.detach(|| inner.nearest(&m)).map_err(to_py)?;
+        let idx = py.detach(|| inner.nearest(&m))?;
         array(py, idx, &[n])
     }
 }
