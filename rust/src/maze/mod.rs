@@ -300,6 +300,11 @@ impl Maze {
     }
 
     /// Rasterise: `true` where a pixel centre lies inside a wall, rows = y.
+    /// Scanline even-odd fill: each closed outline's segments add their
+    /// crossings to the rows they span, each row is filled from its sorted
+    /// crossings, so the cost is pixels + crossings rather than pixels ×
+    /// segments. The answer is the same as [`Maze::inside_wall`] per pixel
+    /// centre (same crossing formula, same half-open rule).
     pub fn rasterize(&self, resolution: f64) -> Result<(usize, usize, Vec<bool>)> {
         if !(resolution.is_finite() && resolution > 0.0) {
             return invalid(format!(
@@ -316,11 +321,54 @@ impl Maze {
             ));
         }
         let (w, h) = (wf as usize, hf as usize);
-        let mut img = vec![false; w * h];
-        for i in 0..h {
+        let closed = || {
+            self.walls
+                .iter()
+                .filter(|w| w.len() > 2 && w[0] == w[w.len() - 1])
+                .flat_map(|w| w.windows(2))
+        };
+        // Rows whose centre y = (i + 0.5)·res a segment may cross (checked
+        // exactly below), clamped to the image.
+        // (An empty range is i0 = i1 + 1.)
+        let rows_of = |a: [f64; 2], b: [f64; 2]| -> std::ops::Range<usize> {
+            let (lo, hi) = (a[1].min(b[1]), a[1].max(b[1]));
+            let i0 = ((lo / resolution - 0.5).floor() - 1.0).max(0.0);
+            let i1 = ((hi / resolution - 0.5).ceil() + 2.0).min(h as f64);
+            i0 as usize..(i1.max(i0) as usize)
+        };
+        let mut crossings_total = 0u128;
+        for s in closed() {
+            crossings_total += rows_of(s[0], s[1]).len() as u128;
+        }
+        if crossings_total > 4 * MAX_PIXELS as u128 {
+            return invalid(format!(
+                "rasterizing at resolution {resolution} means {crossings_total} row crossings; \
+                 use a coarser resolution"
+            ));
+        }
+        let mut rows: Vec<Vec<f64>> = vec![Vec::new(); h];
+        for s in closed() {
+            let (a, b) = (s[0], s[1]);
+            let range = rows_of(a, b);
+            for (i, row) in rows.iter_mut().enumerate().take(range.end).skip(range.start) {
+                let y = (i as f64 + 0.5) * resolution;
+                if (a[1] > y) != (b[1] > y) {
+                    row.push(a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1]));
+                }
+            }
+        }
+        let mut img: Vec<bool> = memory::zeroed(w * h, "the rasterized image")?;
+        for (i, xs) in rows.iter_mut().enumerate() {
+            xs.sort_by(f64::total_cmp);
+            // Inside when an odd number of crossings lie strictly right of
+            // the pixel centre (inside_wall's `p.x < x`).
+            let mut k = 0;
             for j in 0..w {
-                let p = [(j as f64 + 0.5) * resolution, (i as f64 + 0.5) * resolution];
-                img[i * w + j] = self.inside_wall(p);
+                let x = (j as f64 + 0.5) * resolution;
+                while k < xs.len() && xs[k] <= x {
+                    k += 1;
+                }
+                img[i * w + j] = (xs.len() - k) % 2 == 1;
             }
         }
         Ok((h, w, img))
@@ -383,6 +431,35 @@ mod tests {
         .is_err());
         assert!(m.rasterize(1e-6).is_err());
         assert!(m.rasterize(0.0).is_err());
+    }
+
+    #[test]
+    fn rasterize_agrees_with_inside_wall() {
+        let mut rng = crate::rng::Rng::new(3);
+        let mut walls = vec![];
+        for _ in 0..12 {
+            let c = [100.0 * rng.next(), 80.0 * rng.next()];
+            let k = 3 + (rng.bits() % 5) as usize;
+            let mut w: Vec<[f64; 2]> = (0..k)
+                .map(|_| [c[0] + 30.0 * rng.next() - 15.0, c[1] + 30.0 * rng.next() - 15.0])
+                .collect();
+            w.push(w[0]);
+            walls.push(w);
+        }
+        walls.push(vec![[0.0, 0.0], [50.0, 50.0]]); // open: never filled
+        let m = Maze::new([100.0, 80.0], [1.0, 1.0], walls, vec![]).unwrap();
+        for res in [1.0, 0.7, 3.0] {
+            let (h, w, img) = m.rasterize(res).unwrap();
+            let mut inside = 0;
+            for i in 0..h {
+                for j in 0..w {
+                    let p = [(j as f64 + 0.5) * res, (i as f64 + 0.5) * res];
+                    assert_eq!(img[i * w + j], m.inside_wall(p), "pixel {i} {j} at {res}");
+                    inside += img[i * w + j] as usize;
+                }
+            }
+            assert!(inside > 10, "{inside}");
+        }
     }
 
     #[test]
