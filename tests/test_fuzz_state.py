@@ -40,6 +40,15 @@ def session_dir(tmp_path_factory):
     return d
 
 
+def load_or_refuse(load, path, named):
+    """``load(path, TASK)``, or None after a ValueError whose message names ``named``."""
+    try:
+        return load(path, TASK)
+    except ValueError as exc:
+        assert named in str(exc)
+        return None
+
+
 def consistent(me):
     el = me.archive.data()
     np.testing.assert_array_equal(me.archive.index_of(el["measures"]), el["index"])
@@ -57,12 +66,9 @@ def test_damaged_checkpoint(run_file, tmp_path_factory, flips, cut):
         b = b[: cut % (len(b) + 1)]
     p = tmp_path_factory.mktemp("dmg") / "run.npz"
     p.write_bytes(bytes(b))
-    try:
-        me = udqd.MapElites.load(p, TASK)
-    except ValueError as exc:
-        assert str(p) in str(exc)
-        return
-    consistent(me)
+    me = load_or_refuse(udqd.MapElites.load, p, str(p))
+    if me is not None:
+        consistent(me)
 
 
 random_values = st.one_of(
@@ -84,13 +90,10 @@ def test_edited_checkpoint(run_file, tmp_path_factory, data, value, delete):
         st_[key] = value
     p = tmp_path_factory.mktemp("edit") / "run.npz"
     np.savez(p, **st_)
-    try:
-        me = udqd.MapElites.load(p, TASK)
-    except ValueError as exc:
-        assert str(p) in str(exc)
-        return
-    consistent(me)
-    me.run(1, progress=False)  # whatever was accepted still runs
+    me = load_or_refuse(udqd.MapElites.load, p, str(p))
+    if me is not None:
+        consistent(me)
+        me.run(1, progress=False)  # whatever was accepted still runs
 
 
 @fuzz(100)
@@ -113,10 +116,8 @@ def test_edited_session(session_dir, tmp_path_factory, data, value, delete, meta
     d = tmp_path_factory.mktemp("sess")
     np.savez(d / "session.npz", **st_)
     shutil.copy(session_dir / "session.json", d / "session.json")
-    try:
-        s = udqd.DesignSession.load(d, TASK)
-    except ValueError as exc:
-        assert "session.npz" in str(exc)
+    s = load_or_refuse(udqd.DesignSession.load, d, "session.npz")
+    if s is None:
         return
     consistent(s.map_elites)
     for dec in s.decisions:
@@ -133,9 +134,6 @@ def test_damaged_session(session_dir, tmp_path_factory, flips):
         b[pos % len(b)] ^= 1 << bit
     d = tmp_path_factory.mktemp("sdmg")
     (d / "session.npz").write_bytes(bytes(b))
-    try:
-        s = udqd.DesignSession.load(d, TASK)
-    except ValueError as exc:
-        assert "session.npz" in str(exc)
-        return
-    consistent(s.map_elites)
+    s = load_or_refuse(udqd.DesignSession.load, d, "session.npz")
+    if s is not None:
+        consistent(s.map_elites)

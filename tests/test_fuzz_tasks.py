@@ -26,15 +26,23 @@ def genomes(dim, lo, hi):
     )
 
 
+def evaluated(task, g, data):
+    """``task.evaluate`` of ``g`` in a drawn layout: the result, or None
+    after the ValueError that non-finite genes must give."""
+    kind, res = clear_or(task.evaluate, data.draw(laid_out(g)))
+    if not np.isfinite(g).all():
+        assert kind == "error" and isinstance(res, ValueError)
+        return None
+    assert kind == "ok", res
+    return res
+
+
 @fuzz(150)
 @given(g=genomes(14, -200, 200), data=st.data())
 def test_planning_results_follow_the_definition(g, data):
-    x = data.draw(laid_out(g))
-    kind, res = clear_or(PLANNING.evaluate, x)
-    if not np.isfinite(g).all():
-        assert kind == "error" and isinstance(res, ValueError)
+    res = evaluated(PLANNING, g, data)
+    if res is None:
         return
-    assert kind == "ok", res
     paths = PLANNING.paths(g)
     seg = np.diff(paths, axis=1)
     with np.errstate(over="ignore", invalid="ignore"):
@@ -57,12 +65,9 @@ def test_planning_results_follow_the_definition(g, data):
 @fuzz(60)
 @given(g=genomes(92, -3, 3), data=st.data())
 def test_control_results_follow_the_definition(g, data):
-    x = data.draw(laid_out(g))
-    kind, res = clear_or(CONTROL.evaluate, x)
-    if not np.isfinite(g).all():
-        assert kind == "error"
+    res = evaluated(CONTROL, g, data)
+    if res is None:
         return
-    assert kind == "ok", res
     traj = CONTROL.trajectories(g)
     assert np.isfinite(traj).all()
     length = np.sqrt((np.diff(traj, axis=1) ** 2).sum(-1)).sum(1)

@@ -12,6 +12,10 @@ from .base import TaskResult
 from .maze_task import MazeTask
 
 
+#: Most way points a path may have (the Rust task's limit).
+MAX_NODES = 1 << 20
+
+
 class PathPlanning(MazeTask):
     """Plan a path of ``n_nodes`` way points from the maze's start.
 
@@ -29,7 +33,7 @@ class PathPlanning(MazeTask):
 
     def __init__(self, maze: Maze | None = None, n_nodes: int = 7, bound: float = 200.0):
         self.maze = self._maze(maze)
-        self.n_nodes = integer(n_nodes, "n_nodes", minimum=1)
+        self.n_nodes = integer(n_nodes, "n_nodes", minimum=1, maximum=MAX_NODES)
         bound = positive(bound, "bound")
         self._task = _core.PathPlanning(self.maze._core, self.n_nodes)
         super().__init__(2 * self.n_nodes, -bound, bound)
