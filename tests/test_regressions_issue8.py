@@ -379,3 +379,17 @@ def test_path_planning_arguments(kwargs, exc):
 def test_maze_start_outside_the_world_is_refused(start):
     with pytest.raises(ValueError, match="start"):
         udqd.Maze((10, 10), start, [np.array([[0.0, 0.0], [1.0, 1.0]])])
+
+
+@pytest.mark.parametrize("content", [b"", b"PK\x03\x04 truncated", None])
+def test_cli_select_on_a_damaged_run_prints_one_error_line(tmp_path, capsys, content):
+    from udqd import cli
+
+    (tmp_path / "run.json").write_text(json.dumps({"task": "planning"}))
+    if content is None:  # a valid npz without a format entry
+        np.savez(tmp_path / "run.npz", generation=np.array(3))
+    else:
+        (tmp_path / "run.npz").write_bytes(content)
+    assert cli.main(["select", "--run", str(tmp_path), "--exit", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("udqd: error:") and "run.npz" in err[0], err
