@@ -44,8 +44,8 @@ def test_planning_results_follow_the_definition(g, data):
     if res is None:
         return
     paths = PLANNING.paths(g)
-    seg = np.diff(paths, axis=1)
     with np.errstate(over="ignore", invalid="ignore"):
+        seg = np.diff(paths, axis=1)
         length = np.sqrt((seg**2).sum(-1)).sum(1)
     far = (np.abs(paths) > 1e7).any((1, 2))
     for i in range(len(g)):
