@@ -106,10 +106,18 @@ impl PyMaze {
 
     #[getter]
     fn walls<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyAny>>> {
+        // One array per wall needs the GIL; a maze of millions of walls takes
+        // seconds, so Ctrl-C is checked on the way.
         self.inner
             .walls()
             .iter()
-            .map(|w| array(py, w.iter().flatten().copied().collect(), &[w.len(), 2]))
+            .enumerate()
+            .map(|(i, w)| {
+                if i % (1 << 16) == 0 {
+                    py.check_signals()?;
+                }
+                array(py, w.iter().flatten().copied().collect(), &[w.len(), 2])
+            })
             .collect()
     }
 

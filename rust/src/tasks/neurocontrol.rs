@@ -78,7 +78,7 @@ impl Neurocontrol {
                 self.params.steps + 1
             ))
         })?;
-        let mut out = vec![0.0; total];
+        let mut out: Vec<f64> = crate::memory::zeroed(total, "the trajectories")?;
         let robot = self.robot();
         crate::parallel::install(|| {
             genomes

@@ -85,7 +85,10 @@ impl PathPlanning {
     pub fn paths(&self, genomes: &[f64]) -> Result<Vec<f64>> {
         let n = batch::check_genomes(genomes, self.solution_dim())?;
         let k = self.n_nodes + 1;
-        let mut out = vec![0.0; n * k * 2];
+        let total = n.checked_mul(2 * k).ok_or_else(|| {
+            crate::Error::Memory(format!("{n} paths of {k} points are too many to return at once"))
+        })?;
+        let mut out: Vec<f64> = crate::memory::zeroed(total, "the paths")?;
         let mut pts = vec![[0.0; 2]; k];
         for (g, o) in genomes
             .chunks(self.solution_dim())
