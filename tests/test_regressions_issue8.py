@@ -83,6 +83,26 @@ def test_maze_of_2097153_segments_builds():
     assert r.stdout.split() == ["2097153", "True", "False"]
 
 
+def test_ctrl_c_during_big_maze_builds_is_a_keyboard_interrupt(tmp_path):
+    import signal
+    import time
+
+    p = checker_pbm(tmp_path / "checker.pbm")
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "python"))
+    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import udqd
+        print("go", flush=True)
+        while True:
+            m = udqd.Maze.from_pbm({str(p)!r})
+            m.walls  # millions of arrays, built with the GIL held
+    """)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.readline().strip() == b"go"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode != 0 and b"KeyboardInterrupt" in err, err[-2000:]
+
+
 # -- 2. an allocation too big for memory is a MemoryError naming the size ----------------
 
 
