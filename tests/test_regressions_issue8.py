@@ -413,3 +413,15 @@ def test_cli_select_on_a_damaged_run_prints_one_error_line(tmp_path, capsys, con
     assert cli.main(["select", "--run", str(tmp_path), "--exit", "1", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("udqd: error:") and "run.npz" in err[0], err
+
+
+def test_rasterize_of_many_closed_walls_is_the_even_odd_fill():
+    # 40 000 unit squares on a 2-unit lattice: rasterizing used to test every
+    # pixel against every wall (160 000 x 40 000 crossings tests).
+    walls = [np.array([[x, y], [x + 1, y], [x + 1, y + 1], [x, y + 1], [x, y]], float)
+             for x in range(0, 400, 2) for y in range(0, 400, 2)]
+    m = udqd.Maze((400, 400), (1.5, 1.5), walls)
+    img = m.rasterize(1.0)
+    want = np.zeros((400, 400), bool)
+    want[::2, ::2] = True  # pixel (i, j) has its centre inside the square at (j, i) for even i, j
+    np.testing.assert_array_equal(img, want)
