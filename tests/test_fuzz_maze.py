@@ -56,9 +56,9 @@ def brute_raycast(a, b, o, ang, max_range):
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t = cross(w, e) / den
         u = cross(w, np.broadcast_to(d, e.shape)) / den
-    ok = (np.abs(den) > 1e-9 * np.abs(e).sum(1)) & (t >= 0) & (u >= 0) & (u <= 1) & (t <= max_range)
-    delicate = (np.abs(den) <= 1e-6 * np.abs(e).sum(1)) | (np.abs(u) < 1e-6) | (np.abs(u - 1) < 1e-6) | \
-               (np.abs(t) < 1e-6) | (np.abs(t - max_range) < 1e-6)
+        ok = (np.abs(den) > 1e-9 * np.abs(e).sum(1)) & (t >= 0) & (u >= 0) & (u <= 1) & (t <= max_range)
+        delicate = (np.abs(den) <= 1e-6 * np.abs(e).sum(1)) | (np.abs(u) < 1e-6) | (np.abs(u - 1) < 1e-6) | \
+                   (np.abs(t) < 1e-6) | (np.abs(t - max_range) < 1e-6)
     best = t[ok].min() if ok.any() else np.inf
     return best, bool(delicate.any())
 
