@@ -9,12 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _checks
+from . import _checks, variants
 from ._io import atomic_savez, atomic_write_text, load_npz
-from .archive import GridArchive
+from .archives import ArchiveBase
 from .map_elites import MapElites, check_task, default_archive, task_spec
-from .tasks.base import TaskResult
-from .udhm import VARIANTS, Decision, penalized_objective, project
+from .tasks.base import TaskResult, require_task
+from .udhm import Decision, penalized_objective, project
+from .users import check_mask
 
 _FORMAT = "udqd.DesignSession/1"
 #: Extras the session keeps per elite beside the task's own.
@@ -31,32 +32,43 @@ class DesignSession:
     >>> s.illuminate(4096)                         # continue, steered
 
     Args:
-        task: the task (any udqd task or object with the task interface).
+        task: a :class:`~udqd.tasks.Task`.
         seed: seeds MAP-Elites, t-SNE and the GP fits.
-        penalty_weight: default w_p of decisions (default: the task's
-            ``default_penalty_weight``, else 10).
-        perplexity: t-SNE perplexity of the similarity map.
-        dims: archive grid.
+        penalty_weight: default w_p of decisions (default:
+            ``task.settings.penalty_weight``).
+        perplexity: t-SNE perplexity of the similarity map (default:
+            ``task.settings.perplexity``).
+        dims: archive grid (default: ``task.settings.dims``); or pass
+            ``archive`` (any udqd archive, e.g. a :class:`~udqd.CVTArchive`).
         **map_elites_options: passed to :class:`~udqd.MapElites`
             (``batch_size``, ``mutation_rate``, ``init``, ``n_init``, ...).
     """
 
-    def __init__(self, task, *, seed=0, penalty_weight=None, perplexity=30.0, dims=(30, 30),
+    def __init__(self, task, *, seed=0, penalty_weight=None, perplexity=None, dims=None, archive=None,
                  map_elites=None, **map_elites_options):
-        self.task = task
+        self.task = require_task(task)
         self.seed = int(seed)
-        if penalty_weight is None:
-            penalty_weight = getattr(task, "default_penalty_weight", 10.0)
-        self.penalty_weight = float(penalty_weight)
-        self.perplexity = float(perplexity)
+        st = task.settings
+        self.penalty_weight = float(st.penalty_weight if penalty_weight is None else penalty_weight)
+        self.perplexity = float(st.perplexity if perplexity is None else perplexity)
+        if not (np.isfinite(self.penalty_weight) and self.penalty_weight >= 0):
+            raise ValueError(f"penalty_weight must be finite and >= 0, got {penalty_weight!r}")
+        if not (np.isfinite(self.perplexity) and self.perplexity > 0):
+            raise ValueError(f"perplexity must be finite and > 0, got {perplexity!r}")
         self.decisions: list[Decision] = []
         self.iteration = 0
         self._map_cache = None
+        #: Free JSON-able notes saved with the session (the UI keeps its
+        #: decision history metrics here, so one atomic file holds it all).
+        self.notes: dict = {}
         if map_elites is None:
-            archive = default_archive(task, dims=dims, extra_fields=SESSION_FIELDS)
+            if archive is None:
+                archive = default_archive(task, dims=dims, extra_fields=SESSION_FIELDS)
+            elif dims is not None:
+                raise TypeError("pass dims or an archive, not both")
             map_elites = MapElites(task, archive, seed=self.seed, **map_elites_options)
-        elif map_elites_options:
-            raise TypeError("pass MapElites options or a MapElites, not both")
+        elif map_elites_options or archive is not None:
+            raise TypeError("pass MapElites options (and an archive) or a MapElites, not both")
         self.map_elites = map_elites
         self.map_elites.objective_transform = self._transform
         if not all(k in self.map_elites.archive.extra_fields for k in SESSION_FIELDS):
@@ -72,12 +84,10 @@ class DesignSession:
         return s
 
     def _adopt_archive(self):
+        """Give the archive the session's extras (same kind and settings)."""
         old = self.map_elites.archive
         d = old.data("dict")
-        fields = dict(old.extra_fields)
-        fields.update(SESSION_FIELDS)
-        new = GridArchive(old.solution_dim, old.dims, old.ranges, minimize=old.minimize,
-                          qd_score_offset=old.qd_score_offset, extra_fields=fields)
+        new = old.copy_empty(extra_fields=dict(old.extra_fields, **SESSION_FIELDS))
         extras = {k: d[k] for k in old.extra_fields}
         new.add(d["solution"], d["objective"], d["measures"], raw_objective=d["objective"],
                 penalty=np.zeros(len(d["objective"])), **extras)
@@ -114,7 +124,7 @@ class DesignSession:
     # -- the loop --------------------------------------------------------------
 
     @property
-    def archive(self) -> GridArchive:
+    def archive(self) -> ArchiveBase:
         return self.map_elites.archive
 
     def illuminate(self, generations: int, *, progress=True, callback=None):
@@ -145,22 +155,16 @@ class DesignSession:
         """Record a selection of the current archive and act on it.
 
         ``mask``: bool (or 0/1) per elite in ``archive.data()`` order, True =
-        selected. ``variant``: ``"none"`` (record only), ``"udhm"`` (drift
-        penalty), ``"seeding"`` (archive ← selection), ``"combined"`` (both).
+        selected. ``variant``: a name from :mod:`udqd.variants`: ``"none"``
+        (record only), ``"udhm"`` (drift penalty), ``"seeding"`` (archive ←
+        selection), ``"combined"`` (both).
         The model (t-SNE + GPs) is fit for every variant, so drift can be
         measured for all of them. Returns the :class:`~udqd.Decision`.
         """
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        variants.get(variant)  # ValueError naming the known variants
         d = self.archive.data("dict")
         n = len(d["index"])
-        mask = np.asarray(mask)
-        if mask.shape != (n,):
-            raise ValueError(f"mask must have one entry per elite ({n},), got shape {mask.shape}")
-        if mask.dtype != bool:
-            if not np.all(np.isin(mask, (0, 1))):
-                raise ValueError("mask must be boolean (or 0/1)")
-            mask = mask.astype(bool)
+        mask = check_mask(mask, n)
         if not mask.any() or mask.all():
             raise ValueError(f"select some but not all elites (got {int(mask.sum())} of {n})")
         coords = self.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
@@ -179,7 +183,7 @@ class DesignSession:
         if decision.genomes.shape != d["solution"].shape or not np.array_equal(decision.genomes, d["solution"]):
             raise ValueError("the decision was made on another archive (its genomes differ from the elites)")
         self.decisions.append(decision)
-        if decision.variant in ("seeding", "combined"):
+        if decision.seeds:
             self.archive.replace_contents({k: v[decision.selected] for k, v in d.items()})
         self._rescore()
         return decision
@@ -229,12 +233,14 @@ class DesignSession:
     def _meta(self) -> dict:
         return {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
                 "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
-                "decisions": len(self.decisions), "task": task_spec(self.task)}
+                "decisions": len(self.decisions), "task": task_spec(self.task), "notes": self.notes}
 
     @classmethod
-    def load(cls, directory, task) -> "DesignSession":
-        """Open a session saved with :meth:`save`; ``task`` must be the task
-        it was saved with (checked).
+    def load(cls, directory, task=None) -> "DesignSession":
+        """Open a session saved with :meth:`save`. Without ``task`` the task
+        is rebuilt from the spec saved with the session
+        (:func:`udqd.tasks.registry.from_spec`); a given ``task`` must be the
+        task it was saved with (checked).
 
         Raises ``FileNotFoundError`` when there is no ``session.npz`` and
         ``ValueError`` (naming the file and the problem) for a damaged or
@@ -258,7 +264,12 @@ class DesignSession:
             raise ValueError(f"not a udqd design session (format {meta.get('format')!r}, expected {_FORMAT!r})")
         if "task" not in meta:
             raise ValueError(f"{where}: meta has no task spec")
-        check_task(meta["task"], task)
+        if task is None:
+            from .tasks.registry import from_spec
+
+            task = from_spec(meta["task"])
+        else:
+            check_task(meta["task"], task)
         m = f"{where} meta"
         seed = _checks.json_number(meta, "seed", m, integer_only=True)
         iteration = _checks.json_number(meta, "iteration", m, integer_only=True, minimum=0)
@@ -281,6 +292,10 @@ class DesignSession:
                                  f"the task has {task.solution_dim}")
             s.decisions.append(dec)
         s.iteration = iteration
+        notes = meta.get("notes") or {}
+        if not isinstance(notes, dict):
+            raise ValueError(f"{where}: meta notes must be a JSON object, got {type(notes).__name__}")
+        s.notes = dict(notes)
         return s
 
     def _refresh_summary(self, directory: Path) -> None:

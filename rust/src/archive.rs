@@ -81,7 +81,7 @@ pub struct GridArchive {
     batch: u32,
 }
 
-fn zeros<T: crate::memory::Zeroable>(n: usize, _zero: T, what: &str) -> Result<Vec<T>> {
+fn zeros<T: crate::memory::Zeroable>(n: usize, what: &str) -> Result<Vec<T>> {
     // Lazily zeroed: an empty archive over a big grid costs no time.
     crate::memory::zeroed(n, &format!("the archive's {what} ({n} entries)"))
 }
@@ -123,6 +123,23 @@ fn check_finite(v: &[f64], width: usize, name: &str) -> Result<()> {
         };
     }
     Ok(())
+}
+
+/// `values` holds `n` rows of `width` (the objective's row count).
+fn check_rows(values: &[f64], n: usize, width: usize, name: &str) -> Result<()> {
+    if values.len() == n * width {
+        return Ok(());
+    }
+    if values.len().is_multiple_of(width) {
+        return invalid(format!(
+            "{name} has {} rows but objective has {n}",
+            values.len() / width
+        ));
+    }
+    invalid(format!(
+        "{name} must have {width} columns, got {} values",
+        values.len()
+    ))
 }
 
 /// pyribs's bin of one measure value: `(d · (v − lo) + eps) / iv` truncated
@@ -211,13 +228,13 @@ impl GridArchive {
             minimize,
             cells,
             num_elites: 0,
-            occupied: zeros(cells, false, "occupancy")?,
-            objective: zeros(cells, 0.0, "objectives")?,
-            measures: zeros(n_meas, 0.0, "measures")?,
-            solutions: zeros(n_sol, 0.0, "solutions")?,
-            stamp: zeros(cells, 0u32, "scratch")?,
-            pending_obj: zeros(cells, 0.0, "scratch")?,
-            pending_row: zeros(cells, 0u32, "scratch")?,
+            occupied: zeros(cells, "occupancy")?,
+            objective: zeros(cells, "objectives")?,
+            measures: zeros(n_meas, "measures")?,
+            solutions: zeros(n_sol, "solutions")?,
+            stamp: zeros(cells, "scratch")?,
+            pending_obj: zeros(cells, "scratch")?,
+            pending_row: zeros(cells, "scratch")?,
             batch: 0,
         })
     }
@@ -325,20 +342,8 @@ impl GridArchive {
 
     /// Shape and finiteness of a batch's solutions (`n` rows).
     pub fn check_solutions(&self, solutions: &[f64], n: usize) -> Result<()> {
-        let d = self.solution_dim;
-        if solutions.len() != n * d {
-            if solutions.len().is_multiple_of(d) {
-                return invalid(format!(
-                    "solution has {} rows but objective has {n}",
-                    solutions.len() / d
-                ));
-            }
-            return invalid(format!(
-                "solution must have {d} columns, got {} values",
-                solutions.len()
-            ));
-        }
-        check_finite(solutions, d, "solution")
+        check_rows(solutions, n, self.solution_dim, "solution")?;
+        check_finite(solutions, self.solution_dim, "solution")
     }
 
     /// The first half of [`add`](Self::add): checks objective and measures
@@ -349,18 +354,7 @@ impl GridArchive {
     pub fn decide(&mut self, objective: &[f64], measures: &[f64]) -> Result<AddResult> {
         let m = self.measure_dim();
         let n = objective.len();
-        if measures.len() != n * m {
-            if measures.len().is_multiple_of(m) {
-                return invalid(format!(
-                    "measures has {} rows but objective has {n}",
-                    measures.len() / m
-                ));
-            }
-            return invalid(format!(
-                "measures must have {m} columns, got {} values",
-                measures.len()
-            ));
-        }
+        check_rows(measures, n, m, "measures")?;
         check_finite(objective, 0, "objective")?;
         check_finite(measures, m, "measures")?;
         if n > u32::MAX as usize {
@@ -496,7 +490,7 @@ impl GridArchive {
         check_finite(objective, 0, "objective")?;
         check_finite(measures, m, "measures")?;
         check_finite(solutions, d, "solution")?;
-        let mut seen = zeros(self.cells, false, "occupancy")?;
+        let mut seen = zeros::<bool>(self.cells, "occupancy")?;
         for &c in cells {
             if c < 0 || c as u64 >= self.cells as u64 {
                 return invalid(format!("cell index {c} is outside 0..{}", self.cells));
@@ -591,6 +585,9 @@ mod tests {
             (0.0, 0.125),
             (-1.0, 1.0),
             (10.0, 10.5),
+            // and widths that are not powers of two: the division path
+            (0.0, 0.3),
+            (-1.0, 2.0),
         ] {
             let a = GridArchive::new(1, &[30, 7], &[(lo, hi); 2], false, 1e-6).unwrap();
             let mut m = Vec::new();

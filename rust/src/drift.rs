@@ -1,4 +1,4 @@
-//! User selection drift of a batch (paper §3, DESIGN §6 step 4).
+//! User selection drift of a batch (paper §3, docs/design.md §6 step 4).
 //!
 //! [`ProjectionGp`] is the mean of the projection model T̂: two GP regressions
 //! (genome → each t-SNE coordinate) with an isotropic Matérn ν = 3/2 kernel,
@@ -401,31 +401,26 @@ fn kernel_row_impl<const FMA: bool>(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn kernel_row_avx512(
-    b_sq: f64,
-    x_sq: &[f64],
-    g: &[f64],
-    s: [f64; 2],
-    k0: &mut [f64],
-    k1: &mut [f64],
-) {
-    kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
+/// The fused kernel compiled for a target feature set (one function per set).
+macro_rules! kernel_row_for {
+    ($name:ident, $features:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $name(
+            b_sq: f64,
+            x_sq: &[f64],
+            g: &[f64],
+            s: [f64; 2],
+            k0: &mut [f64],
+            k1: &mut [f64],
+        ) {
+            kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn kernel_row_avx2(
-    b_sq: f64,
-    x_sq: &[f64],
-    g: &[f64],
-    s: [f64; 2],
-    k0: &mut [f64],
-    k1: &mut [f64],
-) {
-    kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
-}
+kernel_row_for!(kernel_row_avx512, "avx512f,avx2,fma");
+kernel_row_for!(kernel_row_avx2, "avx2,fma");
 
 /// The widest of the variants this CPU runs (detected once per call; the
 /// detection is cached by std).
@@ -522,10 +517,34 @@ mod tests {
             let one = gp.predict(row).unwrap();
             assert_eq!(one[0], all[i]);
         }
-        crate::parallel::set_num_threads(1).unwrap();
-        let single = gp.predict(&q).unwrap();
-        crate::parallel::set_num_threads(0).unwrap();
-        assert_eq!(single, all);
+        for threads in [1, 2, 3] {
+            let got = crate::parallel::with_threads(threads, || gp.predict(&q).unwrap());
+            assert_eq!(got, all, "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn nearest_is_the_plain_minimum() {
+        // Sets of 1 to 20 points: the eight-lane loop and its remainder.
+        let mut rng = Rng(13);
+        for m in 1..=20 {
+            let pts: Vec<[f64; 2]> = (0..m)
+                .map(|_| [rng.next() * 10.0 - 5.0, rng.next() * 10.0 - 5.0])
+                .collect();
+            let set = Points::new(pts.iter().copied());
+            for _ in 0..50 {
+                let q = [rng.next() * 14.0 - 7.0, rng.next() * 14.0 - 7.0];
+                let want = pts
+                    .iter()
+                    .map(|p| ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt())
+                    .fold(f64::INFINITY, f64::min);
+                let got = set.nearest(&q);
+                assert!(
+                    (got - want).abs() <= 1e-12 * (1.0 + want),
+                    "{m}: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]
@@ -647,32 +666,15 @@ mod tests {
         assert!(DriftModel::new(gp.clone(), &c, &[false, false]).is_err());
         assert!(DriftModel::new(gp.clone(), &c, &[true]).is_err());
         let x = vec![0.0; 6];
-        assert!(ProjectionGp::new(
-            &x,
-            3,
-            [vec![0.0; 2], vec![0.0; 3]],
-            [0.0; 2],
-            [1.0; 2],
-            [1.0; 2]
-        )
-        .is_err());
-        assert!(ProjectionGp::new(
-            &x,
-            3,
-            [vec![0.0; 2], vec![0.0; 2]],
-            [0.0; 2],
-            [1.0; 2],
-            [0.0, 1.0]
-        )
-        .is_err());
-        assert!(ProjectionGp::new(
-            &x,
-            4,
-            [vec![0.0; 2], vec![0.0; 2]],
-            [0.0; 2],
-            [1.0; 2],
-            [1.0; 2]
-        )
-        .is_err());
+        // (dim, alpha, length scales): alpha of another length, a zero length scale, a dim
+        // that does not divide the genomes
+        let cases = [
+            (3, [vec![0.0; 2], vec![0.0; 3]], [1.0; 2]),
+            (3, [vec![0.0; 2], vec![0.0; 2]], [0.0, 1.0]),
+            (4, [vec![0.0; 2], vec![0.0; 2]], [1.0; 2]),
+        ];
+        for (dim, alpha, length) in cases {
+            assert!(ProjectionGp::new(&x, dim, alpha, [0.0; 2], [1.0; 2], length).is_err());
+        }
     }
 }
