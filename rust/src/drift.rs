@@ -526,7 +526,7 @@ mod tests {
     #[test]
     fn nearest_is_the_plain_minimum() {
         // Sets of 1 to 20 points: the eight-lane loop and its remainder.
-        let mut rng = Rng(13);
+        let mut rng = Rng::new(13);
         for m in 1..=20 {
             let pts: Vec<[f64; 2]> = (0..m)
                 .map(|_| [rng.next() * 10.0 - 5.0, rng.next() * 10.0 - 5.0])

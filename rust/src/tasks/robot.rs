@@ -463,16 +463,9 @@ mod tests {
         let m = multimodal();
         let p = RobotParams::paper(&m);
         let r = Robot::new(&m, &p);
-        let mut seed = 5u64;
+        let mut rng = crate::rng::Rng::new(5);
         for _ in 0..12 {
-            let g: Vec<f64> = (0..N_WEIGHTS)
-                .map(|_| {
-                    seed ^= seed << 13;
-                    seed ^= seed >> 7;
-                    seed ^= seed << 17;
-                    3.0 * (2.0 * ((seed >> 11) as f64 / (1u64 << 53) as f64) - 1.0)
-                })
-                .collect();
+            let g = rng.vec(N_WEIGHTS, -3.0, 3.0);
             let mut traj = vec![];
             let out = r.rollout(&g, |q| traj.push(q));
             let mut net = Elman::new(&g, p.gain);
