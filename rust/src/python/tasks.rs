@@ -70,11 +70,21 @@ impl PyTask {
         py: Python<'py>,
         solutions: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (_, g) = rows(&solutions, self.task.solution_dim(), "solutions")?;
         let task = self.task.clone();
-        let ev = py.detach(move || task.evaluate(&g))?;
+        let (_, ev) = on_batch(py, &solutions, task.solution_dim(), move |g| task.evaluate(g))?;
         evaluation_dict(py, ev)
     }
+}
+
+/// Copy an (N, dim) solution batch and run `f` on it with the GIL released.
+fn on_batch<T: Send>(
+    py: Python<'_>,
+    solutions: &PyReadonlyArray2<'_, f64>,
+    dim: usize,
+    f: impl FnOnce(&[f64]) -> crate::Result<T> + Send,
+) -> PyResult<(usize, T)> {
+    let (n, g) = rows(solutions, dim, "solutions")?;
+    Ok((n, py.detach(move || f(&g))?))
 }
 
 fn with_base<T: BatchTask + 'static, S: pyo3::PyClass<BaseType = PyTask>>(
@@ -103,9 +113,8 @@ impl PyPathPlanning {
         py: Python<'py>,
         solutions: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (n, g) = rows(&solutions, self.inner.solution_dim(), "solutions")?;
         let task = self.inner.clone();
-        let p = py.detach(move || task.paths(&g))?;
+        let (n, p) = on_batch(py, &solutions, task.solution_dim(), move |g| task.paths(g))?;
         array(py, p, &[n, self.inner.n_nodes + 1, 2])
     }
 }
@@ -168,9 +177,9 @@ impl PyNeurocontrol {
         py: Python<'py>,
         solutions: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (n, g) = rows(&solutions, self.inner.solution_dim(), "solutions")?;
         let task = self.inner.clone();
-        let t = py.detach(move || task.trajectories(&g))?;
+        let dim = task.solution_dim();
+        let (n, t) = on_batch(py, &solutions, dim, move |g| task.trajectories(g))?;
         array(py, t, &[n, self.inner.params.steps + 1, 2])
     }
 
