@@ -278,6 +278,10 @@ def main(argv=None) -> int:
     t1.add_argument("--quiet", action="store_true")
     t1.set_defaults(func=_table1)
 
+    from .ui.cli import add_parser as add_ui_parser
+
+    add_ui_parser(sub)
+
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
         argv = ["loop", *argv]  # plain `udqd [options]` runs the whole loop

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Colours of ring-1 exits 0 (none), 1, 2, 3.
-EXIT_COLORS = ("#9e9e9e", "#d62728", "#2ca02c", "#1f77b4")
+from .palette import EXIT_COLORS, SELECTION_COLORS, WALL_COLOR  # one colour per meaning, shared with the UI
 
 
 def _axes(ax, figsize=(6, 6)):
@@ -31,9 +30,9 @@ def maze(maze, paths=None, color_by="exit", ax=None, *, linewidth=0.8, alpha=0.7
     for wall in maze.walls:
         closed = len(wall) > 2 and np.allclose(wall[0], wall[-1])
         if closed:
-            ax.fill(wall[:, 0], wall[:, 1], color="0.15", lw=0)
+            ax.fill(wall[:, 0], wall[:, 1], color=WALL_COLOR, lw=0)
         else:
-            ax.plot(wall[:, 0], wall[:, 1], color="0.15", lw=1.5)
+            ax.plot(wall[:, 0], wall[:, 1], color=WALL_COLOR, lw=1.5)
     if number_exits:
         for k, ring in enumerate(maze.rings):
             for e, (a0, a1) in enumerate(ring.exits):
@@ -122,10 +121,6 @@ def elite_paths(task, archive, every=5):
     """Paths (or robot trajectories) of every ``every``-th elite."""
     sol = archive.data("dict")["solution"][::every]
     return task.trajectories(sol) if len(sol) else np.zeros((0, 2, 2))
-
-
-#: Colours of a selection: deselected, selected, no exit.
-SELECTION_COLORS = {"selected": "#2ca02c", "deselected": "#d62728", "none": "#9e9e9e"}
 
 
 def selection_classes(exits_ring1, exit):

@@ -49,6 +49,9 @@ class DesignSession:
         self.penalty_weight = float(penalty_weight)
         self.perplexity = float(perplexity)
         self.decisions: list[Decision] = []
+        #: Free JSON-able notes saved with the session (the UI keeps its
+        #: decision history metrics here, so one atomic file holds it all).
+        self.notes: dict = {}
         self.iteration = 0
         self._map_cache = None
         if map_elites is None:
@@ -108,7 +111,7 @@ class DesignSession:
             return
         d["objective"], d["penalty"] = self._penalize(d["raw_objective"], d["solution"])
         a.replace_contents(d)
-        self._map_cache = None
+        # The map cache is keyed by the solutions, which re-scoring keeps.
 
     # -- the loop --------------------------------------------------------------
 
@@ -215,7 +218,7 @@ class DesignSession:
             arrays.update({f"decision{i:03d}__{k}": v for k, v in dec.to_arrays().items()})
         meta = {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
                 "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
-                "decisions": len(self.decisions), "task": task_spec(self.task)}
+                "decisions": len(self.decisions), "task": task_spec(self.task), "notes": self.notes}
         arrays["meta"] = np.array(json.dumps(meta))
         atomic_savez(directory / "session.npz", **arrays)
         summary = dict(meta, elites=len(self.archive), generation=self.map_elites.generation,
@@ -224,9 +227,10 @@ class DesignSession:
         return directory
 
     @classmethod
-    def load(cls, directory, task) -> "DesignSession":
-        """Open a session saved with :meth:`save`; ``task`` must be the task
-        it was saved with (checked)."""
+    def load(cls, directory, task=None) -> "DesignSession":
+        """Open a session saved with :meth:`save`. Without ``task`` the task
+        is rebuilt from the spec saved with the session (the paper's tasks);
+        a ``task`` passed in must be the task it was saved with (checked)."""
         path = Path(directory) / "session.npz"
         if not path.exists():
             raise FileNotFoundError(f"no session at {directory} (missing session.npz)")
@@ -235,6 +239,8 @@ class DesignSession:
         meta = json.loads(str(arrays.get("meta", "{}")))
         if meta.get("format") != _FORMAT:
             raise ValueError(f"{path} is not a udqd design session")
+        if task is None:
+            task = task_from_spec(meta.get("task", {}))
         me = MapElites.from_state({k[4:]: v for k, v in arrays.items() if k.startswith("me__")}, task)
         s = cls(task, map_elites=me, seed=meta["seed"], penalty_weight=meta["penalty_weight"],
                 perplexity=meta["perplexity"])
@@ -242,8 +248,31 @@ class DesignSession:
             pre = f"decision{i:03d}__"
             s.decisions.append(Decision.from_arrays({k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}))
         s.iteration = meta["iteration"]
+        s.notes = dict(meta.get("notes") or {})
         return s
 
     def __repr__(self) -> str:
         return (f"DesignSession(task={type(self.task).__name__}, iteration={self.iteration}, "
                 f"elites={len(self.archive)}, decisions={len(self.decisions)})")
+
+
+def task_from_spec(spec: dict):
+    """Rebuild one of the paper's tasks from its saved ``spec()``; raises
+    ``ValueError`` for any other task (then pass the task yourself)."""
+    # TODO(merge): use tasks.registry.from_spec
+    from .map_elites import check_task
+    from .presets import make_task
+
+    names = {"PathPlanning": "planning", "Neurocontrol": "control"}
+    if not isinstance(spec, dict) or spec.get("type") not in names:
+        raise ValueError(f"cannot rebuild the task {spec!r} from its spec: pass the task to load()")
+    kwargs = {k: v for k, v in spec.items() if k not in ("type", "maze")}
+    for k in ("start", "beacon"):
+        if k in kwargs:
+            kwargs[k] = tuple(kwargs[k])
+    try:
+        task = make_task(names[spec["type"]], **kwargs)
+    except TypeError as exc:
+        raise ValueError(f"cannot rebuild the task from its spec {spec!r}: {exc}") from None
+    check_task(spec, task)  # e.g. another maze than the default: pass the task
+    return task

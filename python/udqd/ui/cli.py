@@ -1,0 +1,89 @@
+"""``udqd ui``: start the local design-session server."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+LOCAL = ("127.0.0.1", "localhost", "::1")
+
+
+def add_parser(subparsers):
+    """Register ``udqd ui`` on the ``udqd`` command's subparsers."""
+    p = subparsers.add_parser("ui", help="select by hand in the browser: a local server over a design session")
+    p.add_argument("--task", default=None,
+                   help="planning, control or MODULE:FACTORY (default: the saved session's task, else planning)")
+    p.add_argument("--session", default="udqd-out/session",
+                   help="session folder: opened if it holds a session, else a new one is saved there "
+                        "(default: udqd-out/session)")
+    p.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=int, default=8765)
+    p.add_argument("--open", action="store_true", help="open the page in the web browser")
+    p.add_argument("--seed", type=int, default=0, help="seed of a new session")
+    p.add_argument("--dims", type=int, nargs=2, default=(30, 30), metavar=("X", "Y"),
+                   help="archive grid of a new session (default 30 30)")
+    p.add_argument("--heading", type=float, default=30.0, help="robot start heading in degrees (control)")
+    p.set_defaults(func=run)
+    return p
+
+
+def make_task(name: str, heading: float = 30.0):
+    """``planning``, ``control`` or ``module:factory`` (a callable returning a task)."""
+    # TODO(merge): use tasks.registry.make
+    from .. import presets
+
+    if ":" in name:
+        import importlib
+
+        mod, _, attr = name.partition(":")
+        try:
+            factory = getattr(importlib.import_module(mod), attr)
+        except (ImportError, AttributeError) as exc:
+            raise ValueError(f"cannot load task factory {name!r}: {exc}") from None
+        return factory()
+    presets.check_name(name)
+    return presets.make_task(name, **({"heading_deg": heading} if name == "control" else {}))
+
+
+def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30.0):
+    """The session in ``directory`` (checked against ``task_name`` if given),
+    or a new one on ``task_name`` (default planning). Returns (session, name)."""
+    from ..session import DesignSession
+
+    directory = Path(directory)
+    if (directory / "session.npz").exists():
+        task = make_task(task_name, heading) if task_name else None
+        s = DesignSession.load(directory, task)
+        return s, task_name or {"PathPlanning": "planning", "Neurocontrol": "control"}.get(
+            s.task.spec().get("type") if hasattr(s.task, "spec") else "", type(s.task).__name__)
+    name = task_name or "planning"
+    s = DesignSession(make_task(name, heading), seed=seed, dims=tuple(dims))
+    s.save(directory)
+    return s, name
+
+
+def run(args) -> int:
+    import uvicorn
+
+    from .server import create_app
+    from .service import SessionService
+
+    session, name = open_session(args.session, args.task, seed=args.seed, dims=args.dims, heading=args.heading)
+    service = SessionService(session, args.session, task_name=name)
+    app = create_app(service)
+    host = args.host
+    if host not in LOCAL:
+        print(f"udqd ui: warning: binding to {host}: anyone who can reach this machine on port {args.port} "
+              "can drive the session (there is no login)", file=sys.stderr)
+    shown = f"[{host}]" if ":" in host else host
+    url = f"http://{shown}:{args.port}/"
+    print(f"udqd ui: {name} session in {args.session} ({len(session.archive)} elites, "
+          f"{len(session.decisions)} decisions)", flush=True)
+    print(f"udqd ui: serving {url}  (API docs: {url}docs; Ctrl-C stops)", flush=True)
+    if args.open:
+        import threading
+        import webbrowser
+
+        threading.Timer(1.0, webbrowser.open, args=(url,)).start()
+    uvicorn.run(app, host=host, port=args.port, log_level="warning")
+    return 0

@@ -1,0 +1,615 @@
+"""The state behind the UI: one :class:`~udqd.DesignSession`, its hand-made
+selection, a worker thread for the long jobs and an immutable snapshot of the
+archive that requests read.
+
+Concurrency: ``lock`` is held around every access to the session (the
+archive is not thread-safe). Long jobs (illumination, the similarity map) run
+in one worker thread per session, one at a time; while one runs, requests
+that would change the session are refused (:class:`Busy`) instead of
+waiting, and reading requests are served from the last :class:`Snapshot`,
+which the worker replaces about every 0.5 s during an illumination. The Rust
+evaluation releases the GIL, so the server stays responsive.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..metrics import selection_metrics
+from ..session import DesignSession
+from ..udhm import VARIANTS
+
+#: Seconds between snapshots while an illumination runs.
+SNAPSHOT_EVERY = 0.5
+#: Most generations one request may ask for.
+MAX_GENERATIONS = 1_000_000
+#: Most elites whose paths one request may ask for.
+MAX_PATHS = 1000
+
+
+class Busy(RuntimeError):
+    """The session is running a job; try again when it is done (HTTP 409)."""
+
+
+class Stale(RuntimeError):
+    """The request refers to an archive version that has been replaced (HTTP 409)."""
+
+
+class NotFound(LookupError):
+    """An unknown decision or resource (HTTP 404)."""
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The archive as the views show it, in ``archive.data()`` (cell) order.
+
+    ``version`` changes when the elites change (a selection refers to one
+    version); ``view`` changes on any change of what is drawn (scores,
+    coordinates). ``provisional``: the map coordinates are a placement of new
+    elites at their nearest old elite (during an illumination), not yet the
+    t-SNE of this archive.
+    """
+
+    version: int
+    view: int
+    cells: np.ndarray
+    genomes: np.ndarray
+    objective: np.ndarray
+    raw_objective: np.ndarray
+    penalty: np.ndarray
+    coords: np.ndarray
+    provisional: bool
+    exits: np.ndarray | None
+    drift: np.ndarray | None
+    membership: list = field(default_factory=list)  # per decision: 2 selected, 1 deselected, 0 not a member
+    generation: int = 0
+    iteration: int = 0
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+    def rows_of(self, cells) -> np.ndarray:
+        """Rows of ``cells`` (int array); ``ValueError`` naming unknown cells."""
+        cells = np.asarray(cells, dtype=np.int64)
+        rows = np.searchsorted(self.cells, cells)
+        rows = np.minimum(rows, max(len(self.cells) - 1, 0))
+        bad = cells[(len(self.cells) == 0) | (self.cells[rows] != cells)] if len(cells) else cells[:0]
+        if len(bad):
+            shown = ", ".join(str(int(c)) for c in bad[:5])
+            raise ValueError(f"{len(bad)} cell(s) hold no elite in archive version {self.version}: {shown}"
+                             + (" ..." if len(bad) > 5 else ""))
+        return rows
+
+
+def _pca2(x: np.ndarray) -> np.ndarray:
+    """A quick 2-D placement (PCA) for a first archive that has no map yet."""
+    if len(x) < 2:
+        return np.zeros((len(x), 2))
+    c = x - x.mean(axis=0)
+    _, _, vt = np.linalg.svd(c, full_matrices=False)
+    out = c @ vt[:2].T
+    if out.shape[1] < 2:
+        out = np.column_stack([out, np.zeros(len(out))])
+    return out
+
+
+def _majority_exit(exits: np.ndarray) -> int:
+    """The most common ring-1 exit other than 0 (none), else 0."""
+    e = exits[exits > 0]
+    if not len(e):
+        return 0
+    vals, counts = np.unique(e, return_counts=True)
+    return int(vals[np.argmax(counts)])
+
+
+def _finite_or_none(v):
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def _clean_metrics(m: dict | None) -> dict | None:
+    if m is None:
+        return None
+    return {k: _finite_or_none(m[k]) for k in ("correct", "incorrect", "drift")} | {"elites": int(m["elites"])}
+
+
+class SessionService:
+    """A design session served to the browser and to scripts.
+
+    Args:
+        session: the :class:`~udqd.DesignSession`.
+        directory: where the session is saved (atomically, after every
+            decision, retraction and illumination).
+        task_name: how the task was named (``planning``, ``control`` or
+            ``module:factory``), for display.
+    """
+
+    def __init__(self, session: DesignSession, directory, *, task_name: str | None = None):
+        self.session = session
+        self.directory = Path(directory)
+        self.task_name = task_name or type(session.task).__name__
+        self.lock = threading.Lock()
+        self._sel_lock = threading.Lock()
+        self._job: dict | None = None
+        self._job_thread: threading.Thread | None = None
+        self._cancel = threading.Event()
+        self._error: str | None = None
+        self._version = 0
+        self._view = 0
+        self._selection = np.zeros(0, np.int64)
+        self._undo: list[np.ndarray] = []
+        self._ui = session.notes.setdefault("ui", {"decisions": [], "pending_after": []})
+        self._ui.setdefault("decisions", [])
+        self._ui.setdefault("pending_after", [])
+        # Decisions made outside the UI (e.g. `udqd select`) get history rows without metrics.
+        while len(self._ui["decisions"]) < len(session.decisions):
+            self._ui["decisions"].append({"exit": None, "before": None, "after": None})
+        with self.lock:
+            self.snapshot = self._build_snapshot(final=len(session.archive) >= 4, bump=True)
+
+    # -- facts about the task ----------------------------------------------------
+
+    @property
+    def has_exits(self) -> bool:
+        return "exits" in self.session.archive.extra_fields
+
+    @property
+    def has_maze(self) -> bool:
+        return hasattr(self.session.task, "maze") and hasattr(self.session.task, "trajectories")
+
+    def task_info(self) -> dict:
+        from ..map_elites import task_spec
+
+        a = self.session.archive
+        return {
+            "name": self.task_name,
+            "type": type(self.session.task).__name__,
+            "spec": task_spec(self.session.task),
+            "has_exits": self.has_exits,
+            "has_maze": self.has_maze,
+            "minimize": a.minimize,
+            "dims": list(a.dims),
+            "ranges": [list(r) for r in a.ranges],
+            "cells": int(a.cells),
+            "variants": list(VARIANTS),
+            "default_penalty_weight": self.session.penalty_weight,
+            "directory": str(self.directory),
+        }
+
+    def maze_info(self) -> dict:
+        if not self.has_maze:
+            raise NotFound("this task has no maze")
+        m = self.session.task.maze
+        walls = []
+        for w in m.walls:
+            w = np.asarray(w, dtype=float)
+            walls.append({"points": np.round(w, 2).tolist(), "closed": bool(len(w) > 2 and np.allclose(w[0], w[-1]))})
+        exits = []
+        for k, ring in enumerate(m.rings):
+            for e, (a0, a1) in enumerate(ring.exits):
+                mid = np.deg2rad(a0 + ((a1 - a0) % 360) / 2)
+                exits.append({"ring": k + 1, "exit": e + 1,
+                              "x": ring.center[0] + ring.radius * np.cos(mid),
+                              "y": ring.center[1] + ring.radius * np.sin(mid)})
+        return {"size": list(m.size), "start": list(m.start), "walls": walls, "exits": exits}
+
+    # -- snapshots ---------------------------------------------------------------
+
+    def _build_snapshot(self, *, final: bool, bump: bool) -> Snapshot:
+        """Read the session into a new snapshot (caller holds ``lock``).
+        ``final``: compute the t-SNE map (slow); else place new elites at
+        their nearest elite of the previous snapshot. ``bump``: the elites
+        changed (a new version; the selection is cleared)."""
+        s = self.session
+        d = s.archive.data("dict")
+        n = len(d["index"])
+        prev = getattr(self, "snapshot", None)
+        provisional = True
+        if final and n >= 4:
+            coords = s.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
+            provisional = False
+        elif prev is not None and len(prev) and n:
+            from scipy.spatial import cKDTree
+
+            _, nn = cKDTree(prev.genomes).query(d["solution"])
+            coords = prev.coords[nn]
+        else:
+            coords = _pca2(d["solution"])
+        exits = d["exits"][:, 0].astype(np.int64) if "exits" in d and d["exits"].ndim == 2 else None
+        active = s.active_decisions
+        drift = None
+        if active and n:
+            drift = np.mean([dec.drift(d["solution"]) for dec in active], axis=0)
+        membership = []
+        for dec in s.decisions:
+            code = np.zeros(n, np.int8)
+            if n:
+                r, i = dec._member_rows(d["solution"])
+                if len(r):
+                    code[r] = np.where(dec.selected[i], 2, 1)
+            membership.append(code)
+        if bump:
+            self._version += 1
+            with self._sel_lock:
+                self._selection = np.zeros(0, np.int64)
+                self._undo.clear()
+        self._view += 1
+        return Snapshot(version=self._version, view=self._view, cells=d["index"].astype(np.int64),
+                        genomes=d["solution"], objective=d["objective"],
+                        raw_objective=d.get("raw_objective", d["objective"]), penalty=d.get("penalty", np.zeros(n)),
+                        coords=np.asarray(coords, dtype=float), provisional=provisional, exits=exits, drift=drift,
+                        membership=membership, generation=s.map_elites.generation, iteration=s.iteration)
+
+    def archive_payload(self) -> dict:
+        """The current snapshot as JSON-able columns."""
+        snap = self.snapshot
+        dims = self.session.archive.dims
+        cells = snap.cells
+        r4 = lambda a: np.round(np.asarray(a, dtype=float), 6).tolist()  # noqa: E731
+        cols = {
+            "cell": cells.tolist(),
+            "col": (cells // dims[1]).tolist() if len(dims) == 2 else cells.tolist(),
+            "row": (cells % dims[1]).tolist() if len(dims) == 2 else [0] * len(cells),
+            "x": r4(snap.coords[:, 0]) if len(cells) else [],
+            "y": r4(snap.coords[:, 1]) if len(cells) else [],
+            "objective": r4(snap.objective),
+            "raw_objective": r4(snap.raw_objective),
+            "penalty": r4(snap.penalty),
+            "exit": snap.exits.tolist() if snap.exits is not None else None,
+            "drift": r4(snap.drift) if snap.drift is not None else None,
+        }
+        return {"version": snap.version, "view": snap.view, "provisional": snap.provisional,
+                "generation": snap.generation, "iteration": snap.iteration, "elites": len(snap),
+                "columns": cols, "membership": [m.tolist() for m in snap.membership]}
+
+    # -- status and jobs ---------------------------------------------------------
+
+    def status(self) -> dict:
+        snap = self.snapshot
+        job = dict(self._job) if self._job else None
+        sel = self._selection
+        return {"busy": job is not None, "job": job, "error": self._error, "version": snap.version,
+                "view": snap.view, "provisional": snap.provisional, "elites": len(snap),
+                "generation": snap.generation, "iteration": snap.iteration,
+                "decisions": len(self.session.decisions), "selected": int(len(sel)),
+                "deselected": int(len(snap) - len(sel))}
+
+    def _start(self, kind: str, target, total: int = 0):
+        """Run ``target`` in the worker thread; ``Busy`` if a job runs."""
+        with self._sel_lock:
+            if self._job is not None:
+                raise Busy(f"the session is busy ({self._job['kind']}, {self._job['phase']}); "
+                           "wait for it or cancel it")
+            self._job = {"kind": kind, "phase": "starting", "done": 0, "total": int(total),
+                         "started": time.time(), "cancelling": False}
+            self._cancel.clear()
+            self._error = None
+
+        def run():
+            try:
+                target()
+            except Exception as exc:  # shown in the page; the server keeps running
+                self._error = f"{kind} failed: {type(exc).__name__}: {exc}"
+            finally:
+                with self._sel_lock:
+                    self._job = None
+
+        self._job_thread = threading.Thread(target=run, name=f"udqd-ui-{kind}", daemon=True)
+        self._job_thread.start()
+
+    def wait(self, timeout=None) -> bool:
+        """Wait for the running job (tests, scripts); True when idle."""
+        t = self._job_thread
+        if t is not None:
+            t.join(timeout)
+        return self._job is None
+
+    def illuminate(self, generations: int) -> dict:
+        """Start ``generations`` generations of MAP-Elites in the worker."""
+        if isinstance(generations, bool) or not isinstance(generations, (int, np.integer)):
+            raise TypeError(f"generations must be an integer, got {generations!r}")
+        if not 1 <= generations <= MAX_GENERATIONS:
+            raise ValueError(f"generations must be between 1 and {MAX_GENERATIONS}, got {generations}")
+        self._start("illuminate", lambda: self._illuminate(int(generations)), total=generations)
+        return self.status()
+
+    def _illuminate(self, generations: int):
+        job = self._job
+        with self.lock:
+            start_gen = self.session.map_elites.generation
+            last = [time.monotonic()]
+            job["phase"] = "running"
+
+            def callback(me):
+                job["done"] = me.generation - start_gen
+                if time.monotonic() - last[0] >= SNAPSHOT_EVERY:
+                    self.snapshot = self._build_snapshot(final=False, bump=True)
+                    last[0] = time.monotonic()
+                return not self._cancel.is_set()
+
+            self.session.illuminate(generations, progress=False, callback=callback)
+            job["done"] = self.session.map_elites.generation - start_gen
+            self.snapshot = self._build_snapshot(final=False, bump=True)
+            self._fill_after()
+            self.session.save(self.directory)
+            job["phase"] = "similarity map"
+            if len(self.session.archive) >= 4:
+                self.snapshot = self._build_snapshot(final=True, bump=False)
+
+    def cancel(self) -> dict:
+        job = self._job
+        if job is None or job["kind"] != "illuminate":
+            raise Busy("no illumination is running") if job else NotFound("no illumination is running")
+        self._cancel.set()
+        job["cancelling"] = True
+        return self.status()
+
+    # -- selection ---------------------------------------------------------------
+
+    def selection(self) -> dict:
+        snap = self.snapshot
+        sel = self._selection
+        return {"version": snap.version, "cells": sel.tolist(), "selected": int(len(sel)),
+                "deselected": int(len(snap) - len(sel)), "can_undo": bool(self._undo)}
+
+    def edit_selection(self, op: str, version: int, cells=None) -> dict:
+        """``op``: ``set``, ``add``, ``remove`` (with ``cells``), ``invert``,
+        ``clear``; ``version``: the archive version the cells refer to."""
+        if op not in ("set", "add", "remove", "invert", "clear"):
+            raise ValueError(f"op must be set, add, remove, invert or clear, got {op!r}")
+        with self._sel_lock:
+            snap = self.snapshot
+            if self._job is not None and self._job["kind"] == "illuminate":
+                raise Busy("the archive is changing (illumination running): select when it is done")
+            if version != snap.version:
+                raise Stale(f"the selection refers to archive version {version}, the archive is now version "
+                            f"{snap.version}: reload")
+            needs_cells = op in ("set", "add", "remove")
+            if needs_cells and cells is None:
+                raise ValueError(f"op {op!r} needs cells")
+            if not needs_cells and cells:
+                raise ValueError(f"op {op!r} takes no cells")
+            c = np.unique(np.asarray(cells if cells is not None else [], dtype=np.int64))
+            if len(c):
+                snap.rows_of(c)
+            cur = self._selection
+            if op == "set":
+                new = c
+            elif op == "add":
+                new = np.union1d(cur, c)
+            elif op == "remove":
+                new = np.setdiff1d(cur, c)
+            elif op == "invert":
+                new = np.setdiff1d(snap.cells, cur)
+            else:
+                new = np.zeros(0, np.int64)
+            if not np.array_equal(new, cur):
+                self._undo.append(cur)
+                del self._undo[:-200]
+                self._selection = new.astype(np.int64)
+        return self.selection()
+
+    def undo_selection(self) -> dict:
+        with self._sel_lock:
+            if not self._undo:
+                raise ValueError("nothing to undo")
+            self._selection = self._undo.pop()
+        return self.selection()
+
+    def _selected_rows(self) -> tuple[Snapshot, np.ndarray]:
+        snap = self.snapshot
+        if not len(self._selection):
+            raise ValueError("nothing is selected")
+        return snap, snap.rows_of(self._selection)
+
+    # -- decisions ---------------------------------------------------------------
+
+    def decide(self, variant: str, penalty_weight=None, version=None, cells=None) -> dict:
+        """Apply the selection (or ``cells``) as a decision; returns its history row."""
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+        if penalty_weight is not None:
+            w = float(penalty_weight)
+            if not (np.isfinite(w) and 0 <= w <= 1e6):
+                raise ValueError(f"penalty_weight must be between 0 and 1e6, got {penalty_weight!r}")
+        if self._job is not None:
+            raise Busy(f"the session is busy ({self._job['kind']}): apply when it is done")
+        if not self.lock.acquire(blocking=False):
+            raise Busy("the session is busy: try again in a moment")
+        try:
+            snap = self.snapshot
+            if version is not None and version != snap.version:
+                raise Stale(f"the decision refers to archive version {version}, the archive is now version "
+                            f"{snap.version}: reload")
+            chosen = np.asarray(self._selection if cells is None else np.unique(np.asarray(cells, dtype=np.int64)))
+            n = len(snap)
+            if len(chosen) == 0:
+                raise ValueError("the selection is empty: select some elites first")
+            if len(chosen) >= n:
+                raise ValueError(f"the selection holds all {n} elites: leave some deselected")
+            rows = snap.rows_of(chosen)
+            mask = np.zeros(n, bool)
+            mask[rows] = True
+            s = self.session
+            exit_ = before = None
+            if self.has_exits:
+                exit_ = _majority_exit(snap.exits[mask])
+                before = selection_metrics(s.archive, exit_)
+            dec = s.select(mask, variant=variant, penalty_weight=penalty_weight)
+            if before is not None:
+                before["drift"] = float(np.median(dec.drift(dec.genomes)))
+            self._ui["decisions"].append({"exit": exit_, "before": _clean_metrics(before), "after": None})
+            self._ui["pending_after"].append(len(s.decisions) - 1)
+            changed = variant in ("seeding", "combined")
+            # Seeding keeps the selected elites: they keep their place on the map
+            # (provisional) until the worker has the new map.
+            self.snapshot = self._build_snapshot(final=False, bump=changed)
+            s.save(self.directory)
+        finally:
+            self.lock.release()
+        if changed:
+            self._start("similarity map", self._refresh_map)
+        return self.decision_rows()[-1]
+
+    def _refresh_map(self):
+        self._job["phase"] = "t-SNE"
+        with self.lock:
+            if len(self.session.archive) >= 4:
+                self.snapshot = self._build_snapshot(final=True, bump=False)
+
+    def _fill_after(self):
+        """The first illumination after a decision gives its "after" metrics."""
+        s = self.session
+        if self.has_exits:
+            for k in self._ui["pending_after"]:
+                row = self._ui["decisions"][k]
+                if row.get("exit") is not None:
+                    row["after"] = _clean_metrics(selection_metrics(s.archive, row["exit"], s.decisions[k]))
+        self._ui["pending_after"] = []
+
+    def retract(self, k: int) -> dict:
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise TypeError(f"decision index must be an integer, got {k!r}")
+        if not 0 <= k < len(self.session.decisions):
+            raise NotFound(f"no decision {k} (the session has {len(self.session.decisions)})")
+        if self._job is not None:
+            raise Busy(f"the session is busy ({self._job['kind']}): retract when it is done")
+        if not self.lock.acquire(blocking=False):
+            raise Busy("the session is busy: try again in a moment")
+        try:
+            dec = self.session.decisions[k]
+            if not dec.active:
+                raise ValueError(f"decision {k} is already retracted")
+            self.session.retract(dec)
+            self.snapshot = self._build_snapshot(final=not self.snapshot.provisional, bump=False)
+            self.session.save(self.directory)
+        finally:
+            self.lock.release()
+        return self.decision_rows()[k]
+
+    def decision_rows(self) -> list[dict]:
+        rows = []
+        for k, (dec, ui) in enumerate(zip(self.session.decisions, self._ui["decisions"])):
+            rows.append({"k": k, "iteration": dec.iteration, "selected": int(dec.selected.sum()),
+                         "members": int(len(dec.selected)), "variant": dec.variant,
+                         "penalty_weight": dec.penalty_weight, "active": dec.active,
+                         "exit": ui.get("exit"), "before": ui.get("before"), "after": ui.get("after")})
+        return rows
+
+    # -- saving and export -------------------------------------------------------
+
+    def save(self) -> dict:
+        if not self.lock.acquire(timeout=5):
+            raise Busy("the session is busy: it is saved when the job ends")
+        try:
+            self.session.save(self.directory)
+        finally:
+            self.lock.release()
+        return {"directory": str(self.directory), "files": ["session.npz", "session.json"]}
+
+    def paths(self, cells, max_points: int = 200) -> dict:
+        """Paths (planning) or trajectories (control) of the elites in
+        ``cells`` of the current snapshot, each thinned to ``max_points``."""
+        if not self.has_maze:
+            raise NotFound("this task draws no paths")
+        snap = self.snapshot
+        cells = np.asarray(cells, dtype=np.int64)
+        if len(cells) > MAX_PATHS:
+            raise ValueError(f"ask for at most {MAX_PATHS} paths at once, got {len(cells)}")
+        if not 2 <= max_points <= 5000:
+            raise ValueError(f"max_points must be between 2 and 5000, got {max_points}")
+        rows = snap.rows_of(cells)
+        if not len(rows):
+            return {"version": snap.version, "cells": [], "paths": []}
+        p = self.session.task.trajectories(snap.genomes[rows])
+        if p.shape[1] > max_points:
+            idx = np.unique(np.linspace(0, p.shape[1] - 1, max_points).round().astype(int))
+            p = p[:, idx]
+        return {"version": snap.version, "cells": cells.tolist(), "paths": np.round(p, 2).tolist()}
+
+    def export_csv(self) -> str:
+        import io
+
+        snap, rows = self._selected_rows()
+        df = _snapshot_frame(self, snap).iloc[rows]
+        buf = io.StringIO()
+        df.to_csv(buf, index=False)
+        return buf.getvalue()
+
+    def export_npy(self) -> bytes:
+        import io
+
+        snap, rows = self._selected_rows()
+        buf = io.BytesIO()
+        np.save(buf, snap.genomes[rows], allow_pickle=False)
+        return buf.getvalue()
+
+    def export_png(self) -> bytes:
+        snap, rows = self._selected_rows()
+        return _selection_picture(self, snap, rows)
+
+
+def _snapshot_frame(svc: SessionService, snap: Snapshot):
+    """The snapshot's elites as a table: cell, map coordinates, scores, exit, genome."""
+    import pandas as pd
+
+    cols = {"index": snap.cells, "tsne_0": snap.coords[:, 0], "tsne_1": snap.coords[:, 1],
+            "objective": snap.objective, "raw_objective": snap.raw_objective, "penalty": snap.penalty}
+    if snap.exits is not None:
+        cols["exit_ring1"] = snap.exits
+    if snap.drift is not None:
+        cols["drift"] = snap.drift
+    for j in range(snap.genomes.shape[1]):
+        cols[f"solution_{j}"] = snap.genomes[:, j]
+    return pd.DataFrame(cols)
+
+
+def _selection_picture(svc: SessionService, snap: Snapshot, rows: np.ndarray) -> bytes:
+    """Maze with the selected paths, the archive and the map, coloured
+    selected / deselected with the shared palette."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    from .. import plot
+    from ..palette import SELECTION_COLORS
+
+    sel = np.zeros(len(snap), bool)
+    sel[rows] = True
+    colors = np.where(sel, SELECTION_COLORS["selected"], SELECTION_COLORS["deselected"])
+    ncols = 3 if svc.has_maze else 2
+    fig, axes = plt.subplots(1, ncols, figsize=(4.4 * ncols, 4.6))
+    if svc.has_maze:
+        paths = svc.session.task.trajectories(snap.genomes[rows[:300]])
+        plot.maze(svc.session.task.maze, paths, color_by=SELECTION_COLORS["selected"], ax=axes[0])
+        axes[0].set_title(f"{len(rows)} selected elites" + (" (first 300)" if len(rows) > 300 else ""))
+    a = svc.session.archive
+    ax = axes[-2]
+    dims = a.dims
+    if len(dims) == 2:
+        ax.scatter(snap.cells // dims[1] + 0.5, snap.cells % dims[1] + 0.5, c=list(colors), marker="s",
+                   s=max(2.0, 9000.0 / (dims[0] * dims[1]) * 4), linewidths=0)
+        ax.set_xlim(0, dims[0])
+        ax.set_ylim(dims[1], 0)
+        ax.set_aspect("equal")
+    ax.set_title("archive")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    plot.similarity_map(snap.coords, np.where(sel, "selected", "deselected"), ax=axes[-1], s=8,
+                        title="similarity map" + (" (provisional)" if snap.provisional else ""))
+    fig.legend(handles=[Patch(color=SELECTION_COLORS[k], label=k) for k in ("selected", "deselected")],
+               loc="lower center", ncol=2)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()

@@ -1,0 +1,154 @@
+"""End to end in headless Chromium: illuminate, lasso one exit's region of the
+similarity map with the mouse, apply a combined decision, illuminate again;
+the archive then holds more of that exit than before."""
+
+import json
+import shutil
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("fastapi")
+playwright_sync = pytest.importorskip("playwright.sync_api")
+httpx = pytest.importorskip("httpx")
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (apt-get install chromium)")
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture()
+def server(tmp_path):
+    import uvicorn
+
+    from udqd.ui.cli import open_session
+    from udqd.ui.server import create_app
+    from udqd.ui.service import SessionService
+
+    session, name = open_session(tmp_path / "session", "planning", seed=3)
+    service = SessionService(session, tmp_path / "session", task_name=name)
+    port = _free_port()
+    srv = uvicorn.Server(uvicorn.Config(create_app(service), host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=srv.run, daemon=True)
+    thread.start()
+    for _ in range(100):
+        if srv.started:
+            break
+        time.sleep(0.05)
+    yield f"http://127.0.0.1:{port}", service
+    srv.should_exit = True
+    thread.join(10)
+
+
+def _wait_idle(base, timeout=60):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        st = httpx.get(base + "/api/status").json()
+        if not st["busy"] and not st["provisional"]:
+            return st
+        time.sleep(0.2)
+    raise AssertionError(f"still busy after {timeout} s: {st}")
+
+
+def _region_of_one_exit(cols):
+    """(exit, centre, radius) of a disc on the map holding mostly one ring-1
+    exit's elites: for each exit, around each of its elites, the radius with
+    the most of that exit at >= 90 % purity."""
+    x = np.column_stack([cols["x"], cols["y"]])
+    ex = np.asarray(cols["exit"])
+    span = np.ptp(x, axis=0).max()
+    best = (0, None)
+    for e in (1, 2, 3):
+        idx = np.flatnonzero(ex == e)
+        for i in idx[:: max(1, len(idx) // 40)]:
+            d = np.linalg.norm(x - x[i], axis=1)
+            for r in span * np.array([0.04, 0.07, 0.1, 0.14, 0.2]):
+                inside = d < r
+                hit = int((ex[inside] == e).sum())
+                if hit / inside.sum() >= 0.9 and hit > best[0]:
+                    best = (hit, (e, x[i], r))
+    assert best[1] is not None, "no region of the map holds one exit's elites"
+    return best[1]
+
+
+def test_lasso_apply_illuminate(server, tmp_path):
+    base, service = server
+    with playwright_sync.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1500, "height": 1000})
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e.stack)[:600]))
+        page.goto(base + "/")
+        page.wait_for_function("window.udqd && window.udqd.ready", timeout=30000)
+
+        page.fill("#generations", "400")
+        page.click("#btn-illuminate")
+        _wait_idle(base)
+        page.wait_for_function("(v) => window.udqd.S.data && window.udqd.S.data.view >= v && !window.udqd.S.data.provisional",
+                               arg=httpx.get(base + "/api/status").json()["view"], timeout=20000)
+
+        cols = httpx.get(base + "/api/archive").json()["columns"]
+        exit_, centre, radius = _region_of_one_exit(cols)
+        before = int((np.asarray(cols["exit"]) == exit_).sum())
+
+        # The lasso polygon in screen pixels, from plotly's own axis mapping.
+        angles = np.linspace(0, 2 * np.pi, 25)
+        poly = np.column_stack([centre[0] + radius * np.cos(angles), centre[1] + radius * np.sin(angles)]).tolist()
+        pixels = page.evaluate("""(poly) => {
+            const gd = document.getElementById('map'), fl = gd._fullLayout, r = gd.getBoundingClientRect();
+            return poly.map(([x, y]) => [r.left + fl._size.l + fl.xaxis.d2p(x), r.top + fl._size.t + fl.yaxis.d2p(y)]);
+        }""", poly)
+        page.mouse.move(*pixels[0])
+        page.mouse.down()
+        for px in pixels[1:]:
+            page.mouse.move(*px, steps=3)
+        page.mouse.up()
+        try:
+            page.wait_for_function("window.udqd.S.selected.size > 0", timeout=10000)
+        except Exception:
+            page.screenshot(path=str(tmp_path / "lasso-failed.png"), full_page=True)
+            raise AssertionError(f"the lasso selected nothing; page says {page.inner_text('#msg')!r}, "
+                                 f"polygon {pixels[:3]}..., errors {errors}") from None
+        sel = httpx.get(base + "/api/selection").json()
+        assert sel["selected"] > 0 and int(page.inner_text("#n-selected")) == sel["selected"]
+        rows = {c: i for i, c in enumerate(cols["cell"])}
+        sel_exits = np.asarray(cols["exit"])[[rows[c] for c in sel["cells"]]]
+        assert (sel_exits == exit_).mean() >= 0.8, f"the lasso took other exits: {np.bincount(sel_exits)}"
+
+        page.wait_for_timeout(400)  # the maze and the thumbnails follow the selection
+        page.screenshot(path=str(tmp_path / "ui-selected.png"), full_page=True)
+
+        page.select_option("#variant", "combined")
+        assert float(page.input_value("#weight")) == service.session.penalty_weight  # the paper default
+        page.click("#btn-apply")
+        page.wait_for_function("window.udqd.timings.apply_to_view_ms !== null", timeout=30000)
+        _wait_idle(base)
+        page.fill("#generations", "400")
+        page.click("#btn-illuminate")
+        time.sleep(0.5)
+        _wait_idle(base)
+        page.wait_for_function("(v) => window.udqd.S.data.view >= v", arg=httpx.get(base + "/api/status").json()["view"],
+                               timeout=20000)
+        page.wait_for_timeout(500)
+        page.screenshot(path=str(tmp_path / "ui.png"), full_page=True)
+        timings = page.evaluate("window.udqd.timings")
+        browser.close()
+
+    after_cols = httpx.get(base + "/api/archive").json()["columns"]
+    after = int((np.asarray(after_cols["exit"]) == exit_).sum())
+    history = httpx.get(base + "/api/decisions").json()
+    print(f"\nexit {exit_}: {before} elites before, {after} after; {sel['selected']} selected; "
+          f"timings {json.dumps(timings)}; history {json.dumps(history)}; screenshot {tmp_path / 'ui.png'}")
+    assert not errors, errors
+    assert after > before
+    assert history[0]["exit"] == exit_ and history[0]["variant"] == "combined"
+    assert history[0]["after"]["correct"] > history[0]["before"]["correct"]
+    assert (tmp_path / "ui.png").stat().st_size > 10000
