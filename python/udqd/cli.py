@@ -109,10 +109,13 @@ def _fmt(m: dict) -> str:
     return f"correct {m['correct']:.1f}%  incorrect {m['incorrect']:.1f}%  drift {drift}  ({m['elites']} elites)"
 
 
-def select_and_continue(session, exit, variant, generations, penalty_weight, out: Path, progress=True) -> dict:
-    """Simulated user selects ring-1 ``exit``; the session continues for
-    ``generations``; writes the after pictures, the Fig. 6-7 figure, the drift
-    map, metrics.json and the session. Returns the metrics."""
+def select_and_continue(session, exit, variant, generations, penalty_weight, out: Path, progress=True,
+                        mask=None) -> dict:
+    """Simulated user selects ring-1 ``exit`` (or the elites in ``mask``,
+    then ``exit`` defaults to their most common ring-1 exit, for the
+    metrics); the session continues for ``generations``; writes the after
+    pictures, the Fig. 6-7 figure, the drift map, metrics.json and the
+    session. Returns the metrics."""
     import json
 
     plt = _agg()
@@ -123,10 +126,15 @@ def select_and_continue(session, exit, variant, generations, penalty_weight, out
     from .users import ExitSelector
 
     task = session.task
+    if mask is not None and exit is None:
+        from .ui.service import _majority_exit
+
+        exits = session.archive.data("dict", fields=["exits"])["exits"][:, 0]
+        exit = _majority_exit(exits[np.asarray(mask, bool)]) if len(mask) == len(exits) else 1
     before = selection_metrics(session.archive, exit)
     before_archive = GridArchive.from_state(session.archive.state())
     before_coords = session.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
-    mask = ExitSelector(exit)(session.archive)
+    mask = ExitSelector(exit)(session.archive) if mask is None else np.asarray(mask)
     print(f"selecting exit {exit}: {int(mask.sum())} of {len(mask)} elites, variant {variant}")
     dec = session.select(mask, variant=variant, penalty_weight=penalty_weight)
     before["drift"] = selection_metrics(before_archive, exit, dec)["drift"]
@@ -168,20 +176,61 @@ def _select(args) -> int:
     from .map_elites import MapElites
     from .session import DesignSession
 
-    run = Path(args.run)
-    meta_path = run / "run.json"
-    if not meta_path.exists():
-        raise FileNotFoundError(f"{run} holds no illuminate run (missing run.json); run `udqd illuminate --out {run}` first")
-    meta = json.loads(meta_path.read_text())
-    name = presets.check_name(meta["task"])
-    task = presets.make_task(name, **({"heading_deg": meta["heading_deg"]} if name == "control" else {}))
-    me = MapElites.load(run / "run.npz", task)
-    session = DesignSession.from_map_elites(me)
+    if args.session is not None:  # a further round of a saved design session
+        session = DesignSession.load(args.session)
+        name = {"PathPlanning": "planning", "Neurocontrol": "control"}.get(type(session.task).__name__, "planning")
+        run = Path(args.session)
+    else:
+        run = Path(args.run)
+        meta_path = run / "run.json"
+        if not meta_path.exists():
+            raise FileNotFoundError(f"{run} holds no illuminate run (missing run.json); run `udqd illuminate --out {run}` first")
+        meta = json.loads(meta_path.read_text())
+        name = presets.check_name(meta["task"])
+        task = presets.make_task(name, **({"heading_deg": meta["heading_deg"]} if name == "control" else {}))
+        me = MapElites.load(run / "run.npz", task)
+        session = DesignSession.from_map_elites(me)
+    if (args.mask is None) == (args.exit is None):
+        raise ValueError("give --exit or --mask (one of them)")
+    mask = _read_mask(args.mask, session.archive) if args.mask is not None else None
     gens = args.generations if args.generations is not None else presets.PAPER[name]["generations_after"]
     w = args.penalty_weight if args.penalty_weight is not None else session.penalty_weight
-    out = Path(args.out) if args.out else run / f"select-exit{args.exit}-{args.variant}"
-    select_and_continue(session, args.exit, args.variant, gens, w, out, progress=not args.quiet)
+    what = f"exit{args.exit}" if args.exit is not None else Path(args.mask).stem
+    default_out = run / (f"round{session.iteration + 1}-{what}-{args.variant}" if args.session else f"select-{what}-{args.variant}")
+    out = Path(args.out) if args.out else default_out
+    select_and_continue(session, args.exit, args.variant, gens, w, out, progress=not args.quiet, mask=mask)
+    if args.session is not None:
+        print(f"wrote {session.save(args.session)} (the session, ready for the next round)")
     return 0
+
+
+def _read_mask(path, archive) -> np.ndarray:
+    """A selection file: a ``.npy`` bool array (one entry per elite, in
+    ``archive.data()`` order) or a CSV of cell indices (one column, optional
+    header ``index`` or ``cell``)."""
+    path = Path(path)
+    cells = archive.data("dict", fields=["index"])["index"]
+    if path.suffix == ".npy":
+        mask = np.load(path, allow_pickle=False)
+        if mask.shape != cells.shape:
+            raise ValueError(f"{path}: the mask has shape {mask.shape}, the archive has {len(cells)} elites")
+        if mask.dtype != bool and not np.all(np.isin(mask, (0, 1))):
+            raise ValueError(f"{path}: the mask must be boolean (or 0/1)")
+        return mask.astype(bool)
+    import pandas as pd
+
+    df = pd.read_csv(path, header=None)
+    col = df.iloc[:, 0]
+    if len(col) and str(col.iloc[0]).strip() in ("index", "cell"):
+        col = col.iloc[1:]
+    try:
+        chosen = col.astype(np.int64).to_numpy()
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: expected one column of cell indices") from None
+    unknown = np.setdiff1d(chosen, cells)
+    if len(unknown):
+        raise ValueError(f"{path}: {len(unknown)} cell(s) hold no elite, e.g. {unknown[:5].tolist()}")
+    return np.isin(cells, chosen)
 
 
 def _loop(args) -> int:
@@ -248,12 +297,17 @@ def main(argv=None) -> int:
     ill.set_defaults(func=_illuminate)
 
     sel = sub.add_parser("select", help="continue an illuminate run after a simulated user's selection")
-    sel.add_argument("--run", required=True, help="folder written by `udqd illuminate`")
-    sel.add_argument("--exit", type=int, choices=[1, 2, 3], required=True, help="ring-1 exit the user selects")
+    src = sel.add_mutually_exclusive_group(required=True)
+    src.add_argument("--run", help="folder written by `udqd illuminate`")
+    src.add_argument("--session", help="a saved design session (`udqd ui`, or an earlier round): continue it")
+    how = sel.add_mutually_exclusive_group(required=True)
+    how.add_argument("--exit", type=int, choices=[1, 2, 3], help="ring-1 exit the simulated user selects")
+    how.add_argument("--mask", help="the selection: a .npy bool array over the elites or a CSV of cell indices")
     sel.add_argument("--variant", choices=["none", "udhm", "seeding", "combined"], default="combined")
     sel.add_argument("--generations", type=int, default=None, help="generations after selection (default 4096)")
     sel.add_argument("--penalty-weight", type=float, default=None, help="w_p (default: 10 planning, 200 control)")
-    sel.add_argument("--out", default=None, help="output folder (default: RUN/select-exitE-VARIANT)")
+    sel.add_argument("--out", default=None, help="output folder (default: RUN/select-exitE-VARIANT, "
+                     "SESSION/roundN-...)")
     sel.add_argument("--quiet", action="store_true")
     sel.set_defaults(func=_select)
 
@@ -288,7 +342,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+    except (ValueError, FileNotFoundError, RuntimeError, OSError) as exc:
         print(f"udqd: error: {exc}", file=sys.stderr)
         return 2
 
