@@ -67,7 +67,8 @@ function coloring() {
   const cmap = by === "drift" ? P.drift_cmap : P.objective_cmap;
   const scale = cmap.charAt(0).toUpperCase() + cmap.slice(1);
   return { color: values, colorscale: scale, cmin: by === "drift" ? 0 : undefined,
-           cmax: by === "drift" ? 1 : undefined, legend: [], title: $("color-by").selectedOptions[0]?.text };
+           cmax: by === "drift" ? 1 : undefined, legend: [],
+           title: { drift: "drift", objective: "penalised objective" }[by] || "raw objective" };
 }
 
 function mainTrace(x, y, col, symbol, size, showScale) {
@@ -78,20 +79,23 @@ function mainTrace(x, y, col, symbol, size, showScale) {
                             colorbar: { title: { text: col.title || "", side: "right" }, thickness: 12, len: 0.8 } });
   }
   return { type: "scattergl", mode: "markers", x, y, customdata: c.cell, marker, name: "elites",
-           showlegend: false, hovertemplate: "cell %{customdata}<extra></extra>",
+           showlegend: false, text: hoverTexts(), hovertemplate: "%{text}<extra></extra>",
            selected: { marker: { opacity: 1 } }, unselected: { marker: { opacity: 1 } } };
 }
-function overlayTraces(xOf, yOf, size, symbol) {
-  const P = S.palette, rows = selectedRows();
-  const hoverRow = S.hover === null ? undefined : S.rowOf.get(S.hover);
-  return [
-    // SVG traces: plotly's scattergl lasso breaks on gl traces restyled to no points.
-    { type: "scatter", mode: "markers", x: rows.map(xOf), y: rows.map(yOf), hoverinfo: "skip", showlegend: true,
-      name: "selected", marker: { symbol: symbol + "-open", size: size + 5, color: P.selection.selected, line: { width: 2 } } },
-    { type: "scatter", mode: "markers", x: hoverRow === undefined ? [] : [xOf(hoverRow)],
-      y: hoverRow === undefined ? [] : [yOf(hoverRow)], hoverinfo: "skip", showlegend: false,
-      marker: { symbol: symbol + "-open", size: size + 12, color: P.hover, line: { width: 3 } } },
-  ];
+// The selection overlay: open markers around the selected elites. (SVG: plotly's
+// scattergl lasso breaks on gl traces restyled to no points, and in software
+// WebGL the SVG trace is the cheaper one to restyle.) The hovered elite is shown
+// in the other views with plotly's own hover label (Fx.hover: no redraw).
+function overlayTrace(xOf, yOf, size, symbol) {
+  const rows = selectedRows();
+  return { type: "scatter", mode: "markers", x: rows.map(xOf), y: rows.map(yOf), hoverinfo: "skip", showlegend: true,
+           name: "selected", marker: { symbol: symbol + "-open", size: size + 5, color: S.palette.selection.selected,
+                                       line: { width: 2 } } };
+}
+function hoverTexts() {
+  const c = S.data.columns;
+  return c.cell.map((cell, i) => `cell ${cell} · objective ${c.raw_objective[i].toFixed(1)}` +
+    (c.exit ? ` · exit ${c.exit[i] || "none"}` : "") + (c.drift ? ` · drift ${c.drift[i].toFixed(2)}` : ""));
 }
 function legendTraces(col) {
   return col.legend.map(([name, color]) => ({ type: "scatter", mode: "markers", x: [null], y: [null], name,
@@ -116,7 +120,7 @@ function gridCellPx() {
 
 function drawMap() {
   const c = S.data.columns, col = coloring(), size = markerSize(c.cell.length);
-  const traces = [mainTrace(c.x, c.y, col, "circle", size, true), ...overlayTraces(mapX, mapY, size, "circle"),
+  const traces = [mainTrace(c.x, c.y, col, "circle", size, true), overlayTrace(mapX, mapY, size, "circle"),
                   ...legendTraces(col)];
   const layout = { margin: { l: 10, r: 10, t: 10, b: 10 }, dragmode: "lasso", uirevision: S.data.version,
                    xaxis: { showticklabels: false, zeroline: false, showgrid: false },
@@ -130,7 +134,7 @@ function drawMap() {
 function drawGrid() {
   const c = S.data.columns, col = coloring(), [dx, dy] = S.task.dims, size = gridCellPx();
   const gx = c.col.map((v) => v + 0.5), gy = c.row.map((v) => v + 0.5);
-  const traces = [mainTrace(gx, gy, col, "square", size, false), ...overlayTraces(gridX, gridY, Math.max(size, 4), "square"),
+  const traces = [mainTrace(gx, gy, col, "square", size, false), overlayTrace(gridX, gridY, Math.max(size, 4), "square"),
                   ...legendTraces(col)];
   const layout = { margin: { l: 40, r: 10, t: 10, b: 40 }, dragmode: "lasso", uirevision: S.data.version,
                    xaxis: { range: [0, dx], title: { text: "measure 0 (x)" }, showgrid: false, zeroline: false, constrain: "domain" },
@@ -162,20 +166,26 @@ function mazeBase() {
 function pathTrace(paths, color, width, opacity, name) {
   const x = [], y = [];
   for (const p of paths) { for (const [a, b] of p) { x.push(a); y.push(b); } x.push(null); y.push(null); }
-  return { type: "scattergl", mode: "lines", x, y, line: { color, width }, opacity, hoverinfo: "skip",
+  return { type: "scatter", mode: "lines", x, y, line: { color, width }, opacity, hoverinfo: "skip",
            name, showlegend: true };
+}
+function hoverShapes() {
+  const p = S.hover === null ? null : S.pathCache.get(S.hover);
+  if (!p) return [];
+  return [{ type: "path", path: "M" + p.map(([x, y]) => `${x},${y}`).join("L"), layer: "above",
+            line: { color: S.palette.hover, width: 3 } }];
 }
 async function drawMaze() {
   if (!S.task.has_maze) { $(MAZE).textContent = "this task has no maze"; return; }
   const sel = [...S.selected].slice(0, MAX_DRAWN_PATHS);
-  const want = S.hover === null ? sel : [...sel, S.hover];
-  await fetchPaths(want);
+  await fetchPaths(sel);
+  drawThumbs();
   const P = S.palette, [w, h] = S.maze.size;
   const traces = [...mazeBase(),
     pathTrace(sel.map((c) => S.pathCache.get(c)).filter(Boolean), P.selection.selected, 1, 0.6,
               S.selected.size > MAX_DRAWN_PATHS ? `selected (first ${MAX_DRAWN_PATHS})` : "selected"),
-    pathTrace(S.hover === null || !S.pathCache.get(S.hover) ? [] : [S.pathCache.get(S.hover)], P.hover, 3, 1, "hovered")];
-  const layout = { margin: { l: 5, r: 5, t: 5, b: 5 }, dragmode: "pan", uirevision: "maze",
+    { type: "scatter", mode: "lines", x: [null], y: [null], line: { color: P.hover, width: 3 }, name: "hovered" }];
+  const layout = { margin: { l: 5, r: 5, t: 5, b: 5 }, dragmode: "pan", uirevision: "maze", shapes: hoverShapes(),
                    xaxis: { range: [0, w], visible: false }, yaxis: { range: [h, 0], visible: false, scaleanchor: "x" },
                    legend: { orientation: "h", y: -0.02 }, plot_bgcolor: "#fff" };
   Plotly.react(MAZE, traces, layout, PLOT_CONFIG);
@@ -214,18 +224,18 @@ function drawCounts() {
 }
 
 function drawAll() {
-  drawMap(); drawGrid(); drawCounts(); drawThumbs(); drawMaze().catch((e) => message(e.message));
+  drawMap(); drawGrid(); drawCounts(); drawMaze().catch((e) => message(e.message));
   const d = S.data;
   $("map-note").textContent = d.provisional ? "(provisional: new elites at their nearest old elite; t-SNE follows)" : "";
   $("facts").textContent = `iteration ${d.iteration} · generation ${d.generation} · ${d.elites} of ${S.task.cells} cells`;
 }
 
-// Overlays only (selection or hover changed): cheap restyles, no full redraw.
+// The selection overlay only: one restyle per view, no full redraw.
 function drawOverlays() {
-  const size = markerSize(S.data.columns.cell.length), gsize = Math.max(gridCellPx(), 4);
-  const m = overlayTraces(mapX, mapY, size, "circle"), g = overlayTraces(gridX, gridY, gsize, "square");
-  Plotly.restyle(MAP, { x: [m[0].x, m[1].x], y: [m[0].y, m[1].y] }, [1, 2]);
-  Plotly.restyle(GRID, { x: [g[0].x, g[1].x], y: [g[0].y, g[1].y] }, [1, 2]);
+  const m = overlayTrace(mapX, mapY, markerSize(S.data.columns.cell.length), "circle");
+  const g = overlayTrace(gridX, gridY, Math.max(gridCellPx(), 4), "square");
+  Plotly.restyle(MAP, { x: [m.x], y: [m.y] }, [1]);
+  Plotly.restyle(GRID, { x: [g.x], y: [g.y] }, [1]);
 }
 
 // ---- state from the server --------------------------------------------
@@ -251,7 +261,7 @@ function applySelection(sel, redraw = true) {
   S.selected = new Set(sel.cells);
   S.version = sel.version;
   S.canUndo = sel.can_undo;
-  if (redraw) { drawOverlays(); drawCounts(); drawThumbs(); drawMaze().catch((e) => message(e.message)); }
+  if (redraw) { drawOverlays(); drawCounts(); drawMaze().catch((e) => message(e.message)); }
 }
 async function loadDecisions() {
   S.decisions = await api("GET", "/api/decisions");
@@ -303,12 +313,27 @@ async function editSelection(op, cells) {
   const sel = await api("POST", "/api/selection", body);
   applySelection(sel);
 }
-function setHover(cell) {
+// Hover is linked through plotly's hover labels (map <-> grid) and a shape on
+// the maze; changes are coalesced to one per animation frame.
+let hoverFrame = null, hoverSource = null;
+function setHover(cell, source) {
   if (cell === S.hover) return;
   S.hover = cell;
-  drawOverlays();
-  drawMaze().catch(() => {});
+  hoverSource = source;
+  if (hoverFrame === null) hoverFrame = requestAnimationFrame(showHover);
+}
+async function showHover() {
+  hoverFrame = null;
+  const cell = S.hover, row = cell === null ? undefined : S.rowOf.get(cell);
+  for (const id of [MAP, GRID]) {
+    if (id === hoverSource) continue;
+    if (row === undefined) Plotly.Fx.unhover(id);
+    else Plotly.Fx.hover(id, [{ curveNumber: 0, pointNumber: row }]);
+  }
   for (const el of $("thumbs").querySelectorAll("svg")) el.classList.toggle("hovered", +el.dataset.cell === cell);
+  if (!S.task.has_maze) return;
+  if (cell !== null) { try { await fetchPaths([cell]); } catch (e) { return; } }
+  if (cell === S.hover) Plotly.relayout(MAZE, { shapes: hoverShapes() });
 }
 function cellsOf(ev) {
   return (ev && ev.points ? ev.points : []).filter((p) => p.curveNumber === 0).map((p) => p.customdata);
@@ -329,8 +354,8 @@ function wireSelection(div) {
     const op = e.altKey ? "remove" : e.shiftKey ? "add" : "set";
     guarded(() => editSelection(op, cells));
   });
-  div.on("plotly_hover", (ev) => { const c = cellsOf(ev); if (c.length) setHover(c[0]); });
-  div.on("plotly_unhover", () => setHover(null));
+  div.on("plotly_hover", (ev) => { const c = cellsOf(ev); if (c.length) setHover(c[0], div.id); });
+  div.on("plotly_unhover", () => { if (hoverSource === div.id) setHover(null, div.id); });
 }
 
 // ---- actions -------------------------------------------------------------
@@ -374,8 +399,8 @@ function wireActions() {
     if (k === undefined) return;
     guarded(async () => { await api("POST", `/api/decisions/${k}/retract`); await loadDecisions(); await loadArchive(); });
   };
-  $("thumbs").onmouseover = (e) => { const svg = e.target.closest("svg"); if (svg) setHover(+svg.dataset.cell); };
-  $("thumbs").onmouseleave = () => setHover(null);
+  $("thumbs").onmouseover = (e) => { const svg = e.target.closest("svg"); if (svg) setHover(+svg.dataset.cell, "thumbs"); };
+  $("thumbs").onmouseleave = () => setHover(null, "thumbs");
   const keys = (e) => { S.keys.shift = e.shiftKey; S.keys.alt = e.altKey; };
   window.addEventListener("keydown", keys);
   window.addEventListener("keyup", keys);
