@@ -92,7 +92,7 @@ def test_lasso_apply_illuminate(server, tmp_path):
         page.fill("#generations", "400")
         page.click("#btn-illuminate")
         _wait_idle(base)
-        page.wait_for_function("(v) => window.udqd.S.data && window.udqd.S.data.view >= v && !window.udqd.S.data.provisional",
+        page.wait_for_function("(v) => window.udqd.S.data && window.udqd.S.data.view >= v && !window.udqd.S.data.provisional && !window.udqd.S.fetching",
                                arg=httpx.get(base + "/api/status").json()["view"], timeout=20000)
 
         cols = httpx.get(base + "/api/archive").json()["columns"]
@@ -115,8 +115,11 @@ def test_lasso_apply_illuminate(server, tmp_path):
             page.wait_for_function("window.udqd.S.selected.size > 0", timeout=10000)
         except Exception:
             page.screenshot(path=str(tmp_path / "lasso-failed.png"), full_page=True)
+            state = page.evaluate("({v: window.udqd.S.version, view: window.udqd.S.data.view, fetching: window.udqd.S.fetching,"
+                                  " n: window.udqd.S.data.columns.cell.length})")
             raise AssertionError(f"the lasso selected nothing; page says {page.inner_text('#msg')!r}, "
-                                 f"polygon {pixels[:3]}..., errors {errors}") from None
+                                 f"polygon {pixels[:3]}..., errors {errors}, page state {state}, "
+                                 f"server {httpx.get(base + '/api/status').json()}") from None
         sel = httpx.get(base + "/api/selection").json()
         assert sel["selected"] > 0 and int(page.inner_text("#n-selected")) == sel["selected"]
         rows = {c: i for i, c in enumerate(cols["cell"])}
@@ -131,13 +134,18 @@ def test_lasso_apply_illuminate(server, tmp_path):
         page.click("#btn-apply")
         page.wait_for_function("window.udqd.timings.apply_to_view_ms !== null", timeout=30000)
         _wait_idle(base)
-        page.fill("#generations", "400")
+        # the views follow the archive while it fills: record what the page shows
+        page.evaluate("""() => { window.seen = [];
+            window.seenTimer = setInterval(() => window.seen.push(window.udqd.S.data.generation), 50); }""")
+        g0 = httpx.get(base + "/api/status").json()["generation"]
+        page.fill("#generations", "1500")
         page.click("#btn-illuminate")
         time.sleep(0.5)
         _wait_idle(base)
         page.wait_for_function("(v) => window.udqd.S.data.view >= v", arg=httpx.get(base + "/api/status").json()["view"],
                                timeout=20000)
         page.wait_for_timeout(500)
+        seen = page.evaluate("clearInterval(window.seenTimer), window.seen")
         page.screenshot(path=str(tmp_path / "ui.png"), full_page=True)
         timings = page.evaluate("window.udqd.timings")
         browser.close()
@@ -145,9 +153,12 @@ def test_lasso_apply_illuminate(server, tmp_path):
     after_cols = httpx.get(base + "/api/archive").json()["columns"]
     after = int((np.asarray(after_cols["exit"]) == exit_).sum())
     history = httpx.get(base + "/api/decisions").json()
-    print(f"\nexit {exit_}: {before} elites before, {after} after; {sel['selected']} selected; "
+    print(f"\ngenerations shown while illuminating: {sorted({g for g in seen if g0 < g < g0 + 1500})}")
+    print(f"exit {exit_}: {before} elites before, {after} after; {sel['selected']} selected; "
           f"timings {json.dumps(timings)}; history {json.dumps(history)}; screenshot {tmp_path / 'ui.png'}")
     assert not errors, errors
+    during = sorted({g for g in seen if g0 < g < g0 + 1500})
+    assert during, f"the page showed no archive between generation {g0} and {g0 + 1500}: {sorted(set(seen))}"
     assert after > before
     assert history[0]["exit"] == exit_ and history[0]["variant"] == "combined"
     assert history[0]["after"]["correct"] > history[0]["before"]["correct"]
