@@ -401,3 +401,37 @@ def test_control_task_trajectories_are_thinned(tmp_path):
     assert p.shape == (3, 50, 2)
     full = task.trajectories(s.archive.data("dict")["solution"][:3])
     assert np.allclose(p[:, 0], full[:, 0], atol=0.01) and np.allclose(p[:, -1], full[:, -1], atol=0.01)
+
+
+def test_any_task_module_factory_without_maze(tmp_path, monkeypatch):
+    """A task named MODULE:FACTORY with no maze and no exits: the views that
+    need them answer 404, decisions work without exit metrics."""
+    (tmp_path / "my_tasks.py").write_text(
+        "import numpy as np\n"
+        "from udqd.tasks import FunctionTask\n"
+        "def sphere():\n"
+        "    return FunctionTask(lambda x: (np.sum(x**2, 1), (x[:, :2] + 1) / 2), 4, -1, 1)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from udqd.ui.cli import make_task, open_session
+
+    with pytest.raises(ValueError, match="cannot load"):
+        make_task("my_tasks:nothing")
+    s, name = open_session(tmp_path / "s", "my_tasks:sphere", seed=0)
+    s.illuminate(30, progress=False)
+    svc = SessionService(s, tmp_path / "s", task_name=name)
+    client = TestClient(create_app(svc), raise_server_exceptions=False)
+    t = client.get("/api/task").json()
+    assert t["name"] == "my_tasks:sphere" and not t["has_exits"] and not t["has_maze"] and t["paper_generations"] is None
+    assert client.get("/api/maze").status_code == 404
+    a = _archive(client)
+    assert a["columns"]["exit"] is None
+    assert client.post("/api/paths", json={"cells": a["columns"]["cell"][:1]}).status_code == 404
+    r = client.post("/api/decisions", json={"variant": "udhm", "cells": a["columns"]["cell"][:10]})
+    assert r.status_code == 201 and r.json()["exit"] is None and r.json()["before"] is None
+    assert client.get("/api/export/picture.png").status_code == 400  # nothing selected
+    client.post("/api/selection", json={"op": "set", "version": a["version"], "cells": a["columns"]["cell"][:5]})
+    assert client.get("/api/export/picture.png").content[:4] == b"\x89PNG"
+    # the saved session needs its task again: the spec alone cannot rebuild it
+    with pytest.raises(ValueError, match="cannot rebuild"):
+        DesignSession.load(tmp_path / "s")
+    assert len(DesignSession.load(tmp_path / "s", make_task("my_tasks:sphere")).decisions) == 1

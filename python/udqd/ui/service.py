@@ -107,6 +107,16 @@ def _majority_exit(exits: np.ndarray) -> int:
     return int(vals[np.argmax(counts)])
 
 
+def _paper_generations(task, iteration):
+    from ..presets import PAPER
+
+    name = {"PathPlanning": "planning", "Neurocontrol": "control"}.get(type(task).__name__)
+    if name is None:
+        return None
+    p = PAPER[name]
+    return [p["generations"] if iteration == 0 else p["generations_after"], p["generations_after"]]
+
+
 def _finite_or_none(v):
     v = float(v)
     return v if np.isfinite(v) else None
@@ -178,6 +188,8 @@ class SessionService:
             "cells": int(a.cells),
             "variants": list(VARIANTS),
             "default_penalty_weight": self.session.penalty_weight,
+            # the paper's first iteration and continuation, for the maze tasks
+            "paper_generations": _paper_generations(self.session.task, self.session.iteration),
             "directory": str(self.directory),
         }
 

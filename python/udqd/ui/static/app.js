@@ -134,7 +134,7 @@ function drawMap() {
 function drawGrid() {
   const c = S.data.columns, col = coloring(), [dx, dy] = S.task.dims, size = gridCellPx();
   const gx = c.col.map((v) => v + 0.5), gy = c.row.map((v) => v + 0.5);
-  const traces = [mainTrace(gx, gy, col, "square", size, false), overlayTrace(gridX, gridY, Math.max(size, 4), "square"),
+  const traces = [mainTrace(gx, gy, col, "square", size, true), overlayTrace(gridX, gridY, Math.max(size, 4), "square"),
                   ...legendTraces(col)];
   const layout = { margin: { l: 40, r: 10, t: 10, b: 40 }, dragmode: "lasso", uirevision: S.data.version,
                    xaxis: { range: [0, dx], title: { text: "measure 0 (x)" }, showgrid: false, zeroline: false, constrain: "domain" },
@@ -300,6 +300,7 @@ function follow() {
     showStatus(st);
     if (!st.busy) {
       es.close(); S.events = null;
+      if (S.task.paper_generations && st.iteration > 0) $("generations").value = S.task.paper_generations[1];
       loadDecisions().catch((e) => message(e.message));
     }
   };
@@ -413,6 +414,7 @@ async function main() {
   if (S.task.has_maze) S.maze = await api("GET", "/api/maze");
   $("task-name").textContent = `${S.task.name} (${S.task.type})`;
   $("weight").value = S.task.default_penalty_weight;
+  if (S.task.paper_generations) $("generations").value = S.task.paper_generations[0];
   wireActions();
   await loadDecisions();
   await loadArchive();
