@@ -435,3 +435,17 @@ def test_any_task_module_factory_without_maze(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="cannot rebuild"):
         DesignSession.load(tmp_path / "s")
     assert len(DesignSession.load(tmp_path / "s", make_task("my_tasks:sphere")).decisions) == 1
+
+
+def test_empty_archive(tmp_path):
+    """A new session before its first illumination: empty views, clear refusals."""
+    svc = SessionService(DesignSession(udqd.tasks.PathPlanning(), seed=0), tmp_path / "e", task_name="planning")
+    client = TestClient(create_app(svc), raise_server_exceptions=False)
+    a = _archive(client)
+    assert a["elites"] == 0 and a["columns"]["cell"] == [] and a["provisional"]
+    assert client.get("/api/task").json()["paper_generations"] == [8192, 4096]
+    r = client.post("/api/selection", json={"op": "set", "version": a["version"], "cells": [5]})
+    assert r.status_code == 400 and "hold no elite" in r.json()["detail"]
+    assert client.post("/api/paths", json={"cells": [5]}).status_code == 400
+    assert client.post("/api/decisions", json={"variant": "combined"}).status_code == 400
+    assert client.post("/api/selection", json={"op": "invert", "version": a["version"]}).json()["cells"] == []

@@ -76,9 +76,11 @@ class Snapshot:
     def rows_of(self, cells) -> np.ndarray:
         """Rows of ``cells`` (int array); ``ValueError`` naming unknown cells."""
         cells = np.asarray(cells, dtype=np.int64)
-        rows = np.searchsorted(self.cells, cells)
-        rows = np.minimum(rows, max(len(self.cells) - 1, 0))
-        bad = cells[(len(self.cells) == 0) | (self.cells[rows] != cells)] if len(cells) else cells[:0]
+        if not len(self.cells):
+            rows, bad = np.zeros(0, np.int64), cells
+        else:
+            rows = np.minimum(np.searchsorted(self.cells, cells), len(self.cells) - 1)
+            bad = cells[self.cells[rows] != cells]
         if len(bad):
             shown = ", ".join(str(int(c)) for c in bad[:5])
             raise ValueError(f"{len(bad)} cell(s) hold no elite in archive version {self.version}: {shown}"
