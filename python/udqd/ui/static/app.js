@@ -382,6 +382,7 @@ function wireActions() {
     const w = $("weight").value === "" ? null : Number($("weight").value);
     S.applyStart = performance.now();
     $("btn-apply").disabled = true;
+    message("applying: fitting the model of the selection (t-SNE map → GP) …", true);
     try {
       const row = await api("POST", "/api/decisions", { variant: $("variant").value, penalty_weight: w, version: S.version });
       message(`decision ${row.k}: ${row.selected} of ${row.members} elites, ${row.variant}, w_p ${row.penalty_weight}`, true);
