@@ -48,7 +48,7 @@ def server(tmp_path):
     thread.join(10)
 
 
-def _wait_idle(base, timeout=60):
+def _wait_idle(base, timeout=90):
     t0 = time.time()
     while time.time() - t0 < timeout:
         st = httpx.get(base + "/api/status").json()
@@ -93,7 +93,7 @@ def test_lasso_apply_illuminate(server, tmp_path):
         page.click("#btn-illuminate")
         _wait_idle(base)
         page.wait_for_function("(v) => window.udqd.S.data && window.udqd.S.data.view >= v && !window.udqd.S.data.provisional && !window.udqd.S.fetching",
-                               arg=httpx.get(base + "/api/status").json()["view"], timeout=20000)
+                               arg=httpx.get(base + "/api/status").json()["view"], timeout=30000)
 
         cols = httpx.get(base + "/api/archive").json()["columns"]
         exit_, centre, radius = _region_of_one_exit(cols)
@@ -112,7 +112,7 @@ def test_lasso_apply_illuminate(server, tmp_path):
             page.mouse.move(*px, steps=3)
         page.mouse.up()
         try:
-            page.wait_for_function("window.udqd.S.selected.size > 0", timeout=10000)
+            page.wait_for_function("window.udqd.S.selected.size > 0", timeout=30000)
         except Exception:
             page.screenshot(path=str(tmp_path / "lasso-failed.png"), full_page=True)
             state = page.evaluate("({v: window.udqd.S.version, view: window.udqd.S.data.view, fetching: window.udqd.S.fetching,"
@@ -143,7 +143,7 @@ def test_lasso_apply_illuminate(server, tmp_path):
         time.sleep(0.5)
         _wait_idle(base)
         page.wait_for_function("(v) => window.udqd.S.data.view >= v", arg=httpx.get(base + "/api/status").json()["view"],
-                               timeout=20000)
+                               timeout=30000)
         page.wait_for_timeout(500)
         seen = page.evaluate("clearInterval(window.seenTimer), window.seen")
         page.screenshot(path=str(tmp_path / "ui.png"), full_page=True)

@@ -308,11 +308,17 @@ function follow() {
 }
 
 // ---- selection edits ----------------------------------------------------
-async function editSelection(op, cells) {
-  const body = { op, version: S.version };
-  if (cells !== undefined) body.cells = cells;
-  const sel = await api("POST", "/api/selection", body);
-  applySelection(sel);
+// Edits go to the server one after the other, in the order they were made.
+let editChain = Promise.resolve();
+function editSelection(op, cells) {
+  const run = async () => {
+    const body = { op, version: S.version };
+    if (cells !== undefined) body.cells = cells;
+    applySelection(await api("POST", "/api/selection", body));
+  };
+  const next = editChain.then(run, run);
+  editChain = next.catch(() => {});
+  return next;
 }
 // Hover is linked through plotly's hover labels (map <-> grid) and a shape on
 // the maze; changes are coalesced to one per animation frame.
@@ -343,6 +349,9 @@ function wireSelection(div) {
   div.on("plotly_selected", (ev) => {
     if (!ev) return;  // a double click clears plotly's own outline only
     const cells = cellsOf(ev);
+    // An empty lasso changes nothing (and clearing plotly's outline below
+    // can report one); "clear" empties the selection.
+    if (!cells.length) return;
     const op = S.keys.alt ? "remove" : S.keys.shift ? "add" : "set";
     Plotly.restyle(div, { selectedpoints: [null] }, [0]);
     Plotly.relayout(div, { selections: [] });
