@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -423,6 +424,19 @@ class SessionService:
 
     # -- decisions ---------------------------------------------------------------
 
+    @contextmanager
+    def _exclusive(self, what: str):
+        """Hold ``lock`` for a change made on the request path; ``Busy``
+        at once (no waiting) while a job has the session."""
+        if self._job is not None:
+            raise Busy(f"the session is busy ({self._job['kind']}): {what} when it is done")
+        if not self.lock.acquire(blocking=False):
+            raise Busy("the session is busy: try again in a moment")
+        try:
+            yield
+        finally:
+            self.lock.release()
+
     def decide(self, variant: str, penalty_weight=None, version=None, cells=None) -> dict:
         """Apply the selection (or ``cells``) as a decision; returns its history row."""
         if variant not in VARIANTS:
@@ -431,11 +445,7 @@ class SessionService:
             w = float(penalty_weight)
             if not (np.isfinite(w) and 0 <= w <= 1e6):
                 raise ValueError(f"penalty_weight must be between 0 and 1e6, got {penalty_weight!r}")
-        if self._job is not None:
-            raise Busy(f"the session is busy ({self._job['kind']}): apply when it is done")
-        if not self.lock.acquire(blocking=False):
-            raise Busy("the session is busy: try again in a moment")
-        try:
+        with self._exclusive("apply"):
             snap = self.snapshot
             if version is not None and version != snap.version:
                 raise Stale(f"the decision refers to archive version {version}, the archive is now version "
@@ -464,8 +474,6 @@ class SessionService:
             # (provisional) until the worker has the new map.
             self.snapshot = self._build_snapshot(final=False, bump=changed)
             s.save(self.directory)
-        finally:
-            self.lock.release()
         if changed:
             self._start("similarity map", self._refresh_map)
         return self.decision_rows()[-1]
@@ -491,19 +499,13 @@ class SessionService:
             raise TypeError(f"decision index must be an integer, got {k!r}")
         if not 0 <= k < len(self.session.decisions):
             raise NotFound(f"no decision {k} (the session has {len(self.session.decisions)})")
-        if self._job is not None:
-            raise Busy(f"the session is busy ({self._job['kind']}): retract when it is done")
-        if not self.lock.acquire(blocking=False):
-            raise Busy("the session is busy: try again in a moment")
-        try:
+        with self._exclusive("retract"):
             dec = self.session.decisions[k]
             if not dec.active:
                 raise ValueError(f"decision {k} is already retracted")
             self.session.retract(dec)
             self.snapshot = self._build_snapshot(final=not self.snapshot.provisional, bump=False)
             self.session.save(self.directory)
-        finally:
-            self.lock.release()
         return self.decision_rows()[k]
 
     def decision_rows(self) -> list[dict]:
