@@ -38,25 +38,49 @@ def test_no_decision_means_no_penalty(first_iteration):
     assert s.iteration == 1 and len(d["index"]) > 200
 
 
-def test_similarity_map(first_iteration):
+def test_similarity_map(first_iteration, monkeypatch):
+    import udqd.session
+
     s = _fresh(first_iteration)
+    calls = []
+    real = udqd.session.project
+
+    def counting(x, **kw):
+        calls.append(len(x))
+        return real(x, **kw)
+
+    monkeypatch.setattr(udqd.session, "project", counting)
     df = s.similarity_map()
     assert len(df) == len(s.archive)
     assert {"tsne_0", "tsne_1", "objective", "exits_0"} <= set(df.columns)
-    # Cached: the same coordinates again without recomputing.
-    np.testing.assert_array_equal(df["tsne_0"], s.similarity_map()["tsne_0"])
+    # Rows in archive.data() order, the coordinates a t-SNE of the elites.
+    np.testing.assert_array_equal(df["index"], s.archive.data("dict")["index"])
+    # Cached: a second call projects nothing and gives the same map.
+    again = s.similarity_map()
+    assert calls == [len(s.archive)]
+    np.testing.assert_array_equal(df[["tsne_0", "tsne_1"]], again[["tsne_0", "tsne_1"]])
+    # A changed archive is projected again.
+    s.illuminate(5, progress=False)
+    s.similarity_map()
+    assert calls == [len(df), len(s.archive)]
 
 
-def test_seeding_leaves_exactly_the_selection(first_iteration):
+@pytest.mark.parametrize("variant", ["seeding", "combined"])
+def test_seeding_leaves_exactly_the_selection(first_iteration, variant):
     s = _fresh(first_iteration)
     d = s.archive.data("dict")
     mask = ExitSelector(1)(s.archive)
-    s.select(mask, variant="seeding")
+    dec = s.select(mask, variant=variant)
     after = s.archive.data("dict")
     np.testing.assert_array_equal(after["index"], d["index"][mask])
     np.testing.assert_array_equal(after["solution"], d["solution"][mask])
-    np.testing.assert_array_equal(after["objective"], d["objective"][mask])  # no penalty
+    np.testing.assert_array_equal(after["raw_objective"], d["objective"][mask])
     assert np.all(after["exits"][:, 0] == 1)
+    if variant == "seeding":  # no penalty
+        np.testing.assert_array_equal(after["objective"], d["objective"][mask])
+    else:  # and the penalty of the selected elites' drift
+        pen = s.penalty_weight * dec.drift(after["solution"])
+        np.testing.assert_allclose(after["objective"], d["objective"][mask] * (1 + pen), rtol=1e-12)
 
 
 def test_udhm_penalises_and_retract_removes_it(first_iteration):
@@ -84,6 +108,20 @@ def test_udhm_penalises_and_retract_removes_it(first_iteration):
     np.testing.assert_array_equal(d4["objective"], d4["raw_objective"])
     table = s.decision_table()
     assert list(table["variant"]) == ["udhm", "udhm"] and not table["active"].any()
+
+
+def test_children_inserted_under_a_decision_keep_raw_and_penalised(first_iteration):
+    s = _fresh(first_iteration)
+    dec = s.select(ExitSelector(2)(s.archive), variant="udhm", penalty_weight=10.0)
+    before = {row.tobytes() for row in s.archive.data("dict")["solution"]}
+    s.illuminate(30, progress=False)
+    d = s.archive.data("dict")
+    assert sum(row.tobytes() not in before for row in d["solution"]) > 10  # children were inserted
+    # Every elite, old or newly inserted: raw = the task's objective,
+    # penalty = w · drift, objective = raw · (1 + penalty).
+    np.testing.assert_allclose(d["raw_objective"], s.task.evaluate(d["solution"]).objective, rtol=1e-12)
+    np.testing.assert_allclose(d["penalty"], 10.0 * dec.drift(d["solution"]), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(d["objective"], d["raw_objective"] * (1 + d["penalty"]), rtol=1e-12)
 
 
 def test_combined_beats_no_selection(first_iteration):
@@ -148,6 +186,48 @@ def test_metrics_by_hand():
     assert list(ExitSelector(1)(arch)) == [e == 1 for e in arch.data("dict")["exits"][:, 0]]
 
 
+def test_metrics_drift_is_the_median_over_elites():
+    task = udqd.tasks.PathPlanning()
+    arch = udqd.map_elites.default_archive(task)
+    g = np.zeros((3, 14))
+    g[0, 7:] = -np.linspace(10, 70, 7)
+    g[1, :7] = np.linspace(5, 30, 7)
+    g[2, :7] = -np.linspace(5, 30, 7)
+    res = task.evaluate(g)
+    arch.add(g, res.objective, res.measures, **res.extras)
+    sol = arch.data("dict")["solution"]
+
+    class Fixed:
+        """A stand-in decision with known drifts per elite."""
+
+        def drift(self, x):
+            np.testing.assert_array_equal(x, sol)
+            return np.array([0.0, 0.0, 0.9])
+
+    assert selection_metrics(arch, 1, Fixed())["drift"] == 0.0  # the median, not the mean 0.3
+
+
+def test_metrics_and_selector_read_the_ring_asked_for():
+    from conftest import route
+
+    routes = [(1, 2, 3), (2, 3, 1), (3, 1, 2)]
+    pts = [route(r) for r in routes]
+    task = udqd.tasks.PathPlanning(n_nodes=len(pts[0]))
+    arch = udqd.map_elites.default_archive(task)
+    g = np.array([np.concatenate([p[:, 0] - 200, p[:, 1] - 200]) for p in pts])
+    res = task.evaluate(g)
+    assert res.valid.all() and [tuple(e) for e in res.exits] == routes
+    arch.add(g, res.objective, res.measures, **res.extras)
+    order = [routes[i] for i in np.argsort(arch.index_of(res.measures))]  # archive.data() order
+    for ring in (1, 2, 3):
+        for exit in (1, 2, 3):
+            want = [r[ring - 1] == exit for r in order]
+            assert list(ExitSelector(exit, ring=ring)(arch)) == want, (exit, ring)
+            m = selection_metrics(arch, exit, ring=ring)
+            assert m["correct"] == pytest.approx(100 * sum(want) / 900), (exit, ring)
+            assert m["incorrect"] == pytest.approx(100 * (3 - sum(want)) / 900), (exit, ring)
+
+
 def test_cli_select_and_loop(tmp_path, capsys):
     from udqd.cli import main
 
@@ -163,6 +243,16 @@ def test_cli_select_and_loop(tmp_path, capsys):
         assert (out / name).exists(), name
     back = udqd.DesignSession.load(out / "session", udqd.tasks.PathPlanning())
     assert back.decisions[0].variant == "combined"
+    # The numbers in metrics.json are the metrics of the saved archives:
+    # before = the illuminate run, after = the continued session.
+    first = udqd.MapElites.load(run / "run.npz", udqd.tasks.PathPlanning())
+    assert first.generation == 200 and back.map_elites.generation == 250
+    want_before = selection_metrics(first.archive, 2, back.decisions[0])
+    want_after = selection_metrics(back.archive, 2, back.decisions[0])
+    for got, want in [(m["before"], want_before), (m["after"], want_after)]:
+        for k in ("correct", "incorrect", "elites"):
+            assert got[k] == pytest.approx(want[k]), k
+        assert got["drift"] == pytest.approx(want["drift"], abs=1e-12)
     assert main(["select", "--run", str(tmp_path / "nothing"), "--exit", "1"]) == 2
     text = capsys.readouterr()
     assert "after:" in text.out and "missing run.json" in text.err

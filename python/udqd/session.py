@@ -9,11 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_savez, atomic_write_text
-from .archive import GridArchive
-from .map_elites import MapElites, default_archive, task_spec
-from .tasks.base import TaskResult
-from .udhm import VARIANTS, Decision, penalized_objective, project
+from . import _checks, variants
+from ._io import atomic_savez, atomic_write_text, load_npz
+from .archives import ArchiveBase
+from .map_elites import MapElites, check_task, default_archive, task_spec
+from .tasks.base import TaskResult, require_task
+from .udhm import Decision, penalized_objective, project
+from .users import check_mask
 
 _FORMAT = "udqd.DesignSession/1"
 #: Extras the session keeps per elite beside the task's own.
@@ -30,24 +32,29 @@ class DesignSession:
     >>> s.illuminate(4096)                         # continue, steered
 
     Args:
-        task: the task (any udqd task or object with the task interface).
+        task: a :class:`~udqd.tasks.Task`.
         seed: seeds MAP-Elites, t-SNE and the GP fits.
-        penalty_weight: default w_p of decisions (default: the task's
-            ``default_penalty_weight``, else 10).
-        perplexity: t-SNE perplexity of the similarity map.
-        dims: archive grid.
+        penalty_weight: default w_p of decisions (default:
+            ``task.settings.penalty_weight``).
+        perplexity: t-SNE perplexity of the similarity map (default:
+            ``task.settings.perplexity``).
+        dims: archive grid (default: ``task.settings.dims``); or pass
+            ``archive`` (any udqd archive, e.g. a :class:`~udqd.CVTArchive`).
         **map_elites_options: passed to :class:`~udqd.MapElites`
             (``batch_size``, ``mutation_rate``, ``init``, ``n_init``, ...).
     """
 
-    def __init__(self, task, *, seed=0, penalty_weight=None, perplexity=30.0, dims=(30, 30),
+    def __init__(self, task, *, seed=0, penalty_weight=None, perplexity=None, dims=None, archive=None,
                  map_elites=None, **map_elites_options):
-        self.task = task
+        self.task = require_task(task)
         self.seed = int(seed)
-        if penalty_weight is None:
-            penalty_weight = getattr(task, "default_penalty_weight", 10.0)
-        self.penalty_weight = float(penalty_weight)
-        self.perplexity = float(perplexity)
+        st = task.settings
+        self.penalty_weight = float(st.penalty_weight if penalty_weight is None else penalty_weight)
+        self.perplexity = float(st.perplexity if perplexity is None else perplexity)
+        if not (np.isfinite(self.penalty_weight) and self.penalty_weight >= 0):
+            raise ValueError(f"penalty_weight must be finite and >= 0, got {penalty_weight!r}")
+        if not (np.isfinite(self.perplexity) and self.perplexity > 0):
+            raise ValueError(f"perplexity must be finite and > 0, got {perplexity!r}")
         self.decisions: list[Decision] = []
         #: Free JSON-able notes saved with the session (the UI keeps its
         #: decision history metrics here, so one atomic file holds it all).
@@ -55,10 +62,13 @@ class DesignSession:
         self.iteration = 0
         self._map_cache = None
         if map_elites is None:
-            archive = default_archive(task, dims=dims, extra_fields=SESSION_FIELDS)
+            if archive is None:
+                archive = default_archive(task, dims=dims, extra_fields=SESSION_FIELDS)
+            elif dims is not None:
+                raise TypeError("pass dims or an archive, not both")
             map_elites = MapElites(task, archive, seed=self.seed, **map_elites_options)
-        elif map_elites_options:
-            raise TypeError("pass MapElites options or a MapElites, not both")
+        elif map_elites_options or archive is not None:
+            raise TypeError("pass MapElites options (and an archive) or a MapElites, not both")
         self.map_elites = map_elites
         self.map_elites.objective_transform = self._transform
         if not all(k in self.map_elites.archive.extra_fields for k in SESSION_FIELDS):
@@ -74,12 +84,10 @@ class DesignSession:
         return s
 
     def _adopt_archive(self):
+        """Give the archive the session's extras (same kind and settings)."""
         old = self.map_elites.archive
         d = old.data("dict")
-        fields = dict(old.extra_fields)
-        fields.update(SESSION_FIELDS)
-        new = GridArchive(old.solution_dim, old.dims, old.ranges, minimize=old.minimize,
-                          qd_score_offset=old.qd_score_offset, extra_fields=fields)
+        new = old.copy_empty(extra_fields=dict(old.extra_fields, **SESSION_FIELDS))
         extras = {k: d[k] for k in old.extra_fields}
         new.add(d["solution"], d["objective"], d["measures"], raw_objective=d["objective"],
                 penalty=np.zeros(len(d["objective"])), **extras)
@@ -116,7 +124,7 @@ class DesignSession:
     # -- the loop --------------------------------------------------------------
 
     @property
-    def archive(self) -> GridArchive:
+    def archive(self) -> ArchiveBase:
         return self.map_elites.archive
 
     def illuminate(self, generations: int, *, progress=True, callback=None):
@@ -147,22 +155,16 @@ class DesignSession:
         """Record a selection of the current archive and act on it.
 
         ``mask``: bool (or 0/1) per elite in ``archive.data()`` order, True =
-        selected. ``variant``: ``"none"`` (record only), ``"udhm"`` (drift
-        penalty), ``"seeding"`` (archive ← selection), ``"combined"`` (both).
+        selected. ``variant``: a name from :mod:`udqd.variants`: ``"none"``
+        (record only), ``"udhm"`` (drift penalty), ``"seeding"`` (archive ←
+        selection), ``"combined"`` (both).
         The model (t-SNE + GPs) is fit for every variant, so drift can be
         measured for all of them. Returns the :class:`~udqd.Decision`.
         """
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        variants.get(variant)  # ValueError naming the known variants
         d = self.archive.data("dict")
         n = len(d["index"])
-        mask = np.asarray(mask)
-        if mask.shape != (n,):
-            raise ValueError(f"mask must have one entry per elite ({n},), got shape {mask.shape}")
-        if mask.dtype != bool:
-            if not np.all(np.isin(mask, (0, 1))):
-                raise ValueError("mask must be boolean (or 0/1)")
-            mask = mask.astype(bool)
+        mask = check_mask(mask, n)
         if not mask.any() or mask.all():
             raise ValueError(f"select some but not all elites (got {int(mask.sum())} of {n})")
         coords = self.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
@@ -181,7 +183,7 @@ class DesignSession:
         if decision.genomes.shape != d["solution"].shape or not np.array_equal(decision.genomes, d["solution"]):
             raise ValueError("the decision was made on another archive (its genomes differ from the elites)")
         self.decisions.append(decision)
-        if decision.variant in ("seeding", "combined"):
+        if decision.seeds:
             self.archive.replace_contents({k: v[decision.selected] for k, v in d.items()})
         self._rescore()
         return decision
@@ -206,73 +208,111 @@ class DesignSession:
 
     # -- saving ----------------------------------------------------------------
 
+    def _summary(self, meta: dict) -> dict:
+        return dict(meta, elites=len(self.archive), generation=self.map_elites.generation,
+                    decision_table=self.decision_table().to_dict("records") if self.decisions else [])
+
     def save(self, directory) -> Path:
         """Write the whole session to ``directory``: ``session.npz`` holds
         everything (MapElites state with the RNG, archive, decisions and their
         models as plain arrays; no pickle) and is replaced atomically, so an
         interrupted save leaves the previous session intact;
-        ``session.json`` is a readable summary beside it."""
+        ``session.json`` is a readable summary written after it (and
+        rewritten by :meth:`load` when a kill between the two left it
+        describing the previous save)."""
         directory = Path(directory)
         arrays = {f"me__{k}": v for k, v in self.map_elites.state().items()}
         for i, dec in enumerate(self.decisions):
             arrays.update({f"decision{i:03d}__{k}": v for k, v in dec.to_arrays().items()})
-        meta = {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
-                "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
-                "decisions": len(self.decisions), "task": task_spec(self.task), "notes": self.notes}
+        meta = self._meta()
         arrays["meta"] = np.array(json.dumps(meta))
         atomic_savez(directory / "session.npz", **arrays)
-        summary = dict(meta, elites=len(self.archive), generation=self.map_elites.generation,
-                       decision_table=self.decision_table().to_dict("records") if self.decisions else [])
-        atomic_write_text(directory / "session.json", json.dumps(summary, indent=2))
+        atomic_write_text(directory / "session.json", json.dumps(self._summary(meta), indent=2))
         return directory
+
+    def _meta(self) -> dict:
+        return {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
+                "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
+                "decisions": len(self.decisions), "task": task_spec(self.task), "notes": self.notes}
 
     @classmethod
     def load(cls, directory, task=None) -> "DesignSession":
         """Open a session saved with :meth:`save`. Without ``task`` the task
-        is rebuilt from the spec saved with the session (the paper's tasks);
-        a ``task`` passed in must be the task it was saved with (checked)."""
+        is rebuilt from the spec saved with the session
+        (:func:`udqd.tasks.registry.from_spec`); a given ``task`` must be the
+        task it was saved with (checked).
+
+        Raises ``FileNotFoundError`` when there is no ``session.npz`` and
+        ``ValueError`` (naming the file and the problem) for a damaged or
+        edited one; every field is checked."""
         path = Path(directory) / "session.npz"
         if not path.exists():
             raise FileNotFoundError(f"no session at {directory} (missing session.npz)")
-        with np.load(path, allow_pickle=False) as f:
-            arrays = {k: f[k] for k in f.files}
-        meta = json.loads(str(arrays.get("meta", "{}")))
-        if meta.get("format") != _FORMAT:
-            raise ValueError(f"{path} is not a udqd design session")
-        if task is None:
-            task = task_from_spec(meta.get("task", {}))
-        me = MapElites.from_state({k[4:]: v for k, v in arrays.items() if k.startswith("me__")}, task)
-        s = cls(task, map_elites=me, seed=meta["seed"], penalty_weight=meta["penalty_weight"],
-                perplexity=meta["perplexity"])
-        for i in range(meta["decisions"]):
-            pre = f"decision{i:03d}__"
-            s.decisions.append(Decision.from_arrays({k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}))
-        s.iteration = meta["iteration"]
-        s.notes = dict(meta.get("notes") or {})
+        arrays = load_npz(path, "udqd design session")
+        try:
+            s = cls._from_arrays(arrays, task)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+        s._refresh_summary(Path(directory))
         return s
+
+    @classmethod
+    def _from_arrays(cls, arrays: dict, task) -> "DesignSession":
+        where = "design session"
+        meta = _checks.state_json(arrays, "meta", where)
+        if meta.get("format") != _FORMAT:
+            raise ValueError(f"not a udqd design session (format {meta.get('format')!r}, expected {_FORMAT!r})")
+        if "task" not in meta:
+            raise ValueError(f"{where}: meta has no task spec")
+        if task is None:
+            from .tasks.registry import from_spec
+
+            task = from_spec(meta["task"])
+        else:
+            check_task(meta["task"], task)
+        m = f"{where} meta"
+        seed = _checks.json_number(meta, "seed", m, integer_only=True)
+        iteration = _checks.json_number(meta, "iteration", m, integer_only=True, minimum=0)
+        penalty_weight = _checks.json_number(meta, "penalty_weight", m, minimum=0)
+        perplexity = _checks.json_number(meta, "perplexity", m, minimum=np.nextafter(0, 1))
+        n_dec = _checks.json_number(meta, "decisions", m, integer_only=True, minimum=0)
+        stored = sorted({k.split("__", 1)[0] for k in arrays if k.startswith("decision")})
+        if stored != [f"decision{i:03d}" for i in range(n_dec)]:
+            raise ValueError(f"{where}: meta says {n_dec} decisions, the file holds {len(stored)} ({stored[:5]}...)")
+        me = MapElites.from_state({k[4:]: v for k, v in arrays.items() if k.startswith("me__")}, task)
+        s = cls(task, map_elites=me, seed=seed, penalty_weight=penalty_weight, perplexity=perplexity)
+        for i in range(n_dec):
+            pre = f"decision{i:03d}__"
+            try:
+                dec = Decision.from_arrays({k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)})
+            except (TypeError, ValueError, KeyError) as exc:
+                raise ValueError(f"{where}: decision {i}: {exc}") from None
+            if dec.genomes.shape[1:] != (task.solution_dim,):
+                raise ValueError(f"{where}: decision {i} holds genomes of width {dec.genomes.shape[1:]}, "
+                                 f"the task has {task.solution_dim}")
+            s.decisions.append(dec)
+        s.iteration = iteration
+        notes = meta.get("notes") or {}
+        if not isinstance(notes, dict):
+            raise ValueError(f"{where}: meta notes must be a JSON object, got {type(notes).__name__}")
+        s.notes = dict(notes)
+        return s
+
+    def _refresh_summary(self, directory: Path) -> None:
+        """Rewrite ``session.json`` when it does not describe the loaded
+        data (a kill between writing the data and the summary)."""
+        summary = self._summary(self._meta())
+        path = directory / "session.json"
+        try:
+            current = json.loads(path.read_text())
+        except (OSError, ValueError):
+            current = None
+        if current != json.loads(json.dumps(summary)):
+            try:
+                atomic_write_text(path, json.dumps(summary, indent=2))
+            except OSError:
+                pass  # a read-only session still loads
 
     def __repr__(self) -> str:
         return (f"DesignSession(task={type(self.task).__name__}, iteration={self.iteration}, "
                 f"elites={len(self.archive)}, decisions={len(self.decisions)})")
-
-
-def task_from_spec(spec: dict):
-    """Rebuild one of the paper's tasks from its saved ``spec()``; raises
-    ``ValueError`` for any other task (then pass the task yourself)."""
-    # TODO(merge): use tasks.registry.from_spec
-    from .map_elites import check_task
-    from .presets import make_task
-
-    names = {"PathPlanning": "planning", "Neurocontrol": "control"}
-    if not isinstance(spec, dict) or spec.get("type") not in names:
-        raise ValueError(f"cannot rebuild the task {spec!r} from its spec: pass the task to load()")
-    kwargs = {k: v for k, v in spec.items() if k not in ("type", "maze")}
-    for k in ("start", "beacon"):
-        if k in kwargs:
-            kwargs[k] = tuple(kwargs[k])
-    try:
-        task = make_task(names[spec["type"]], **kwargs)
-    except TypeError as exc:
-        raise ValueError(f"cannot rebuild the task from its spec {spec!r}: {exc}") from None
-    check_task(spec, task)  # e.g. another maze than the default: pass the task
-    return task

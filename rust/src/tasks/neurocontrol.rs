@@ -1,4 +1,4 @@
-//! Task 2, neurocontrol (DESIGN §4): a genome of 92 Elman weights drives the
+//! Task 2, neurocontrol (docs/design.md §4): a genome of 92 Elman weights drives the
 //! robot for `steps` steps from the start. Every solution is valid; the
 //! objective is the trajectory's length, the measures its final position /
 //! world size (clipped to [0, 1]), plus the ring exits of the trajectory.
@@ -128,15 +128,7 @@ mod tests {
     }
 
     fn genomes(n: usize, scale: f64, seed: u64) -> Vec<f64> {
-        let mut s = seed;
-        (0..n * N_WEIGHTS)
-            .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                scale * (2.0 * ((s >> 11) as f64 / (1u64 << 53) as f64) - 1.0)
-            })
-            .collect()
+        crate::rng::Rng::new(seed).vec(n * N_WEIGHTS, -scale, scale)
     }
 
     #[test]
@@ -162,13 +154,9 @@ mod tests {
     fn trajectories_match_evaluation_and_threads_do_not_matter() {
         let t = task(300);
         let g = genomes(24, 3.0, 7);
-        crate::parallel::set_num_threads(1).unwrap();
-        let ev1 = t.evaluate(&g).unwrap();
-        let tr1 = t.trajectories(&g).unwrap();
-        crate::parallel::set_num_threads(2).unwrap();
-        let ev2 = t.evaluate(&g).unwrap();
-        let tr2 = t.trajectories(&g).unwrap();
-        crate::parallel::set_num_threads(0).unwrap();
+        let run = || (t.evaluate(&g).unwrap(), t.trajectories(&g).unwrap());
+        let (ev1, tr1) = crate::parallel::with_threads(1, run);
+        let (ev2, tr2) = crate::parallel::with_threads(2, run);
         assert_eq!(ev1, ev2);
         assert_eq!(tr1, tr2);
         assert_eq!(tr1.len(), 24 * 301 * 2);
