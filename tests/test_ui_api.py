@@ -13,7 +13,8 @@ from fastapi.testclient import TestClient  # noqa: E402
 
 import udqd  # noqa: E402
 from udqd import palette, plot  # noqa: E402
-from udqd.session import DesignSession, task_from_spec  # noqa: E402
+from udqd.session import DesignSession  # noqa: E402
+from udqd.tasks.registry import from_spec  # noqa: E402
 from udqd.ui.server import create_app  # noqa: E402
 from udqd.ui.service import SessionService  # noqa: E402
 
@@ -84,7 +85,7 @@ def test_task_palette_maze(app):
     t = client.get("/api/task").json()
     assert t["type"] == "PathPlanning" and t["has_exits"] and t["has_maze"] and t["minimize"]
     assert t["dims"] == [30, 30] and t["cells"] == 900
-    assert t["default_penalty_weight"] == udqd.tasks.PathPlanning.default_penalty_weight == 10.0
+    assert t["default_penalty_weight"] == udqd.tasks.PathPlanning.settings.penalty_weight == 10.0
     assert t["variants"] == ["none", "udhm", "seeding", "combined"]
     pal = client.get("/api/palette").json()
     assert pal == json.loads(json.dumps(palette.as_dict()))
@@ -372,14 +373,14 @@ def test_garbage_never_gives_a_server_error(app):
 
 
 def test_task_from_spec_and_load_checks():
-    t = task_from_spec(udqd.tasks.PathPlanning(n_nodes=5).spec())
+    t = from_spec(udqd.tasks.PathPlanning(n_nodes=5).spec())
     assert t.n_nodes == 5
-    c = task_from_spec(udqd.tasks.Neurocontrol(heading_deg=90.0, steps=50).spec())
+    c = from_spec(udqd.tasks.Neurocontrol(heading_deg=90.0, steps=50).spec())
     assert c.heading_deg == 90.0 and c.steps == 50
-    with pytest.raises(ValueError, match="cannot rebuild"):
-        task_from_spec({"type": "Mystery"})
-    with pytest.raises(ValueError, match="cannot rebuild"):
-        task_from_spec("PathPlanning")
+    with pytest.raises(ValueError, match="no registered task"):
+        from_spec({"type": "Mystery"})
+    with pytest.raises(ValueError):
+        from_spec("PathPlanning")
 
 
 def test_load_without_task(saved):
@@ -414,14 +415,15 @@ def test_any_task_module_factory_without_maze(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     from udqd.ui.cli import make_task, open_session
 
-    with pytest.raises(ValueError, match="cannot load"):
+    with pytest.raises(ValueError, match="has no"):
         make_task("my_tasks:nothing")
     s, name = open_session(tmp_path / "s", "my_tasks:sphere", seed=0)
     s.illuminate(30, progress=False)
     svc = SessionService(s, tmp_path / "s", task_name=name)
     client = TestClient(create_app(svc), raise_server_exceptions=False)
     t = client.get("/api/task").json()
-    assert t["name"] == "my_tasks:sphere" and not t["has_exits"] and not t["has_maze"] and t["paper_generations"] is None
+    assert t["name"] == "my_tasks:sphere" and not t["has_exits"] and not t["has_maze"]
+    assert t["default_generations"] == [1024, 1024]  # the default TaskSettings
     assert client.get("/api/maze").status_code == 404
     a = _archive(client)
     assert a["columns"]["exit"] is None
@@ -431,9 +433,9 @@ def test_any_task_module_factory_without_maze(tmp_path, monkeypatch):
     assert client.get("/api/export/picture.png").status_code == 400  # nothing selected
     client.post("/api/selection", json={"op": "set", "version": a["version"], "cells": a["columns"]["cell"][:5]})
     assert client.get("/api/export/picture.png").content[:4] == b"\x89PNG"
-    # the saved session needs its task again: the spec alone cannot rebuild it
-    with pytest.raises(ValueError, match="cannot rebuild"):
-        DesignSession.load(tmp_path / "s")
+    # the spec records the factory: the session reopens without the task
+    back = DesignSession.load(tmp_path / "s")
+    assert len(back.decisions) == 1 and back.task.factory == "my_tasks:sphere"
     assert len(DesignSession.load(tmp_path / "s", make_task("my_tasks:sphere")).decisions) == 1
 
 
@@ -443,7 +445,7 @@ def test_empty_archive(tmp_path):
     client = TestClient(create_app(svc), raise_server_exceptions=False)
     a = _archive(client)
     assert a["elites"] == 0 and a["columns"]["cell"] == [] and a["provisional"]
-    assert client.get("/api/task").json()["paper_generations"] == [8192, 4096]
+    assert client.get("/api/task").json()["default_generations"] == [8192, 4096]
     r = client.post("/api/selection", json={"op": "set", "version": a["version"], "cells": [5]})
     assert r.status_code == 400 and "hold no elite" in r.json()["detail"]
     assert client.post("/api/paths", json={"cells": [5]}).status_code == 400

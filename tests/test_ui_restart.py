@@ -152,5 +152,4 @@ def test_select_session_with_masks_runs_further_rounds(tmp_path):
     assert main(["select", "--session", str(d), "--mask", str(tmp_path / "round1.npy"), "--quiet"]) == 2
     (tmp_path / "bad.csv").write_text("index\n-5\n")
     assert main(["select", "--session", str(d), "--mask", str(tmp_path / "bad.csv"), "--quiet"]) == 2
-    with pytest.raises(SystemExit):
-        main(["select", "--session", str(d), "--mask", str(tmp_path / "bad.csv"), "--exit", "1"])
+    assert main(["select", "--session", str(d), "--mask", str(tmp_path / "bad.csv"), "--exit", "1"]) == 2

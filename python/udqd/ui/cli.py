@@ -29,20 +29,9 @@ def add_parser(subparsers):
 
 def make_task(name: str, heading: float = 30.0):
     """``planning``, ``control`` or ``module:factory`` (a callable returning a task)."""
-    # TODO(merge): use tasks.registry.make
-    from .. import presets
+    from ..tasks import registry
 
-    if ":" in name:
-        import importlib
-
-        mod, _, attr = name.partition(":")
-        try:
-            factory = getattr(importlib.import_module(mod), attr)
-        except (ImportError, AttributeError) as exc:
-            raise ValueError(f"cannot load task factory {name!r}: {exc}") from None
-        return factory()
-    presets.check_name(name)
-    return presets.make_task(name, **({"heading_deg": heading} if name == "control" else {}))
+    return registry.make(name, **({"heading_deg": heading} if name == "control" else {}))
 
 
 def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30.0):
@@ -54,12 +43,21 @@ def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30
     if (directory / "session.npz").exists():
         task = make_task(task_name, heading) if task_name else None
         s = DesignSession.load(directory, task)
-        return s, task_name or {"PathPlanning": "planning", "Neurocontrol": "control"}.get(
-            s.task.spec().get("type") if hasattr(s.task, "spec") else "", type(s.task).__name__)
+        return s, task_name or _task_name(s.task)
     name = task_name or "planning"
     s = DesignSession(make_task(name, heading), seed=seed, dims=tuple(dims))
     s.save(directory)
     return s, name
+
+
+def _task_name(task) -> str:
+    """The registry name of a task (or the factory it was made by, or its type)."""
+    from ..tasks import registry
+
+    for name in registry.names():
+        if type(task) is registry.factory(name):
+            return name
+    return getattr(task, "factory", None) or type(task).__name__
 
 
 def run(args) -> int:

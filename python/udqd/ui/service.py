@@ -110,14 +110,12 @@ def _majority_exit(exits: np.ndarray) -> int:
     return int(vals[np.argmax(counts)])
 
 
-def _paper_generations(task, iteration):
-    from ..presets import PAPER
+def _default_generations(task, iteration):
+    """[this illumination, later ones]: the task's settings (the paper's for the maze tasks)."""
+    from ..tasks.base import DEFAULT_SETTINGS
 
-    name = {"PathPlanning": "planning", "Neurocontrol": "control"}.get(type(task).__name__)
-    if name is None:
-        return None
-    p = PAPER[name]
-    return [p["generations"] if iteration == 0 else p["generations_after"], p["generations_after"]]
+    st = getattr(task, "settings", DEFAULT_SETTINGS)
+    return [st.generations if iteration == 0 else st.generations_after, st.generations_after]
 
 
 def _finite_or_none(v):
@@ -191,8 +189,8 @@ class SessionService:
             "cells": int(a.cells),
             "variants": list(VARIANTS),
             "default_penalty_weight": self.session.penalty_weight,
-            # the paper's first iteration and continuation, for the maze tasks
-            "paper_generations": _paper_generations(self.session.task, self.session.iteration),
+            # first iteration and continuation from the task's settings (the paper's for the maze tasks)
+            "default_generations": _default_generations(self.session.task, self.session.iteration),
             "directory": str(self.directory),
         }
 

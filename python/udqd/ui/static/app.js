@@ -300,7 +300,7 @@ function follow() {
     showStatus(st);
     if (!st.busy) {
       es.close(); S.events = null;
-      if (S.task.paper_generations && st.iteration > 0) $("generations").value = S.task.paper_generations[1];
+      if (S.task.default_generations && st.iteration > 0) $("generations").value = S.task.default_generations[1];
       loadDecisions().catch((e) => message(e.message));
     }
   };
@@ -424,7 +424,7 @@ async function main() {
   if (S.task.has_maze) S.maze = await api("GET", "/api/maze");
   $("task-name").textContent = `${S.task.name} (${S.task.type})`;
   $("weight").value = S.task.default_penalty_weight;
-  if (S.task.paper_generations) $("generations").value = S.task.paper_generations[0];
+  if (S.task.default_generations) $("generations").value = S.task.default_generations[0];
   wireActions();
   await loadDecisions();
   await loadArchive();
