@@ -3,6 +3,7 @@ similarity map with the mouse, apply a combined decision, illuminate again;
 the archive then holds more of that exit than before."""
 
 import json
+import os
 import shutil
 import socket
 import threading
@@ -16,7 +17,10 @@ playwright_sync = pytest.importorskip("playwright.sync_api")
 httpx = pytest.importorskip("httpx")
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (apt-get install chromium)")
+# CI sets UDQD_REQUIRE_BROWSER=1: there a missing Chromium fails instead of skipping.
+REQUIRED = os.environ.get("UDQD_REQUIRE_BROWSER") == "1"
+pytestmark = pytest.mark.skipif(CHROMIUM is None and not REQUIRED,
+                                reason="Chromium is not installed (apt-get install chromium)")
 
 
 def _free_port():
@@ -80,6 +84,7 @@ def _region_of_one_exit(cols):
 
 
 def test_lasso_apply_illuminate(server, tmp_path):
+    assert CHROMIUM is not None, "UDQD_REQUIRE_BROWSER=1 but Chromium is not installed (apt-get install chromium)"
     base, service = server
     with playwright_sync.sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
