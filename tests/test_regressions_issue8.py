@@ -83,6 +83,26 @@ def test_maze_of_2097153_segments_builds():
     assert r.stdout.split() == ["2097153", "True", "False"]
 
 
+def test_ctrl_c_during_big_maze_builds_is_a_keyboard_interrupt(tmp_path):
+    import signal
+    import time
+
+    p = checker_pbm(tmp_path / "checker.pbm")
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "python"))
+    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import udqd
+        print("go", flush=True)
+        while True:
+            m = udqd.Maze.from_pbm({str(p)!r})
+            m.walls  # millions of arrays, built with the GIL held
+    """)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.readline().strip() == b"go"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode != 0 and b"KeyboardInterrupt" in err, err[-2000:]
+
+
 # -- 2. an allocation too big for memory is a MemoryError naming the size ----------------
 
 
@@ -379,3 +399,29 @@ def test_path_planning_arguments(kwargs, exc):
 def test_maze_start_outside_the_world_is_refused(start):
     with pytest.raises(ValueError, match="start"):
         udqd.Maze((10, 10), start, [np.array([[0.0, 0.0], [1.0, 1.0]])])
+
+
+@pytest.mark.parametrize("content", [b"", b"PK\x03\x04 truncated", None])
+def test_cli_select_on_a_damaged_run_prints_one_error_line(tmp_path, capsys, content):
+    from udqd import cli
+
+    (tmp_path / "run.json").write_text(json.dumps({"task": "planning"}))
+    if content is None:  # a valid npz without a format entry
+        np.savez(tmp_path / "run.npz", generation=np.array(3))
+    else:
+        (tmp_path / "run.npz").write_bytes(content)
+    assert cli.main(["select", "--run", str(tmp_path), "--exit", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("udqd: error:") and "run.npz" in err[0], err
+
+
+def test_rasterize_of_many_closed_walls_is_the_even_odd_fill():
+    # 40 000 unit squares on a 2-unit lattice: rasterizing used to test every
+    # pixel against every wall (160 000 x 40 000 crossings tests).
+    walls = [np.array([[x, y], [x + 1, y], [x + 1, y + 1], [x, y + 1], [x, y]], float)
+             for x in range(0, 400, 2) for y in range(0, 400, 2)]
+    m = udqd.Maze((400, 400), (1.5, 1.5), walls)
+    img = m.rasterize(1.0)
+    want = np.zeros((400, 400), bool)
+    want[::2, ::2] = True  # pixel (i, j) has its centre inside the square at (j, i) for even i, j
+    np.testing.assert_array_equal(img, want)
