@@ -676,6 +676,15 @@ register_command("table1", help="the paper's Table 1: replicates x 3 exits x the
                  setup=_setup_table1, run=_table1)
 
 
+def _ui_parser(sub):
+    from .ui.cli import add_parser  # `udqd ui`: the web app's own parser
+
+    add_parser(sub)
+
+
+register_parser(_ui_parser)
+
+
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
     """Shows each option's default, unless its help says it already or there is none."""
 

@@ -56,11 +56,11 @@ class DesignSession:
         if not (np.isfinite(self.perplexity) and self.perplexity > 0):
             raise ValueError(f"perplexity must be finite and > 0, got {perplexity!r}")
         self.decisions: list[Decision] = []
-        self.iteration = 0
-        self._map_cache = None
         #: Free JSON-able notes saved with the session (the UI keeps its
         #: decision history metrics here, so one atomic file holds it all).
         self.notes: dict = {}
+        self.iteration = 0
+        self._map_cache = None
         if map_elites is None:
             if archive is None:
                 archive = default_archive(task, dims=dims, extra_fields=SESSION_FIELDS)
@@ -119,7 +119,7 @@ class DesignSession:
             return
         d["objective"], d["penalty"] = self._penalize(d["raw_objective"], d["solution"])
         a.replace_contents(d)
-        self._map_cache = None
+        # The map cache is keyed by the solutions, which re-scoring keeps.
 
     # -- the loop --------------------------------------------------------------
 
