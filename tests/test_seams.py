@@ -31,7 +31,7 @@ def test_registry_names_and_settings():
         registry.make("nope")
     with pytest.raises(ValueError, match="does not take"):
         registry.make("planning", heading_deg=3.0)
-    with pytest.raises(ValueError, match="cannot import"):
+    with pytest.raises(ValueError, match="cannot load the task factory"):
         registry.make("no_such_module_xyz:f")
 
 
@@ -49,8 +49,13 @@ def test_make_from_module_factory_and_rebuild_from_spec():
     other = udqd.tasks.PathPlanning(udqd.Maze((100, 100), (50, 50), [np.array([[10.0, 10.0], [20.0, 10.0]])]))
     with pytest.raises(ValueError, match="cannot rebuild"):
         registry.from_spec(other.spec())
-    with pytest.raises(ValueError, match="no registered task"):
+    with pytest.raises(ValueError, match="cannot rebuild the task: no registered task"):
         registry.from_spec({"type": "Unknown"})
+    with pytest.raises(ValueError, match="cannot rebuild"):
+        registry.from_spec("PathPlanning")
+    assert registry.check_name("control") == "control"
+    with pytest.raises(ValueError, match="unknown task"):
+        registry.check_name("arm:PlanarArm")
 
 
 def test_session_load_without_the_task(tmp_path):
@@ -92,6 +97,8 @@ def test_task_settings_are_the_defaults():
     assert me.archive.dims == (4,) and not me.archive.minimize
     s = udqd.DesignSession(_Line())
     assert s.penalty_weight == 3.0 and s.perplexity == 5.0
+    assert _Line.default_penalty_weight == 3.0 and udqd.tasks.PathPlanning.default_penalty_weight == 10.0
+    assert udqd.tasks.Neurocontrol().map_elites_defaults["init"] == "sobol"
     with pytest.raises(Exception):
         _Line.settings.penalty_weight = 1.0  # frozen
 
@@ -154,9 +161,9 @@ def test_state_dispatch_and_old_import_path():
 def test_sizes_are_checked_before_allocating():
     import time
 
-    with pytest.raises(ValueError, match="cells"):
+    with pytest.raises(ValueError, match="dims.*cells"):
         udqd.GridArchive(2, dims=(2**64,))
-    with pytest.raises(MemoryError, match="would need .* GB"):
+    with pytest.raises(MemoryError, match=r"would need \d+\.\d GB"):
         udqd.GridArchive(14, dims=(10**6, 10**6))
     with pytest.raises(TypeError):
         udqd.GridArchive(2, dims=(2.5, 3))
@@ -218,7 +225,11 @@ def _imports(path: Path, modules: set) -> set:
     me = _module_name(path)
     package = me if path.name == "__init__.py" else me.rpartition(".")[0]
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    for node in list(tree.body):  # code under `if __name__ == "__main__":` runs only as a script
+        if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test):
+            tree.body.remove(node)
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names if a.name in modules}
         elif isinstance(node, ast.ImportFrom):
