@@ -152,4 +152,6 @@ def test_select_session_with_masks_runs_further_rounds(tmp_path):
     assert main(["select", "--session", str(d), "--mask", str(tmp_path / "round1.npy"), "--quiet"]) == 2
     (tmp_path / "bad.csv").write_text("index\n-5\n")
     assert main(["select", "--session", str(d), "--mask", str(tmp_path / "bad.csv"), "--quiet"]) == 2
-    assert main(["select", "--session", str(d), "--mask", str(tmp_path / "bad.csv"), "--exit", "1"]) == 2
+    with pytest.raises(SystemExit) as exc:  # the parser refuses --exit with --mask
+        main(["select", "--session", str(d), "--mask", str(tmp_path / "bad.csv"), "--exit", "1"])
+    assert exc.value.code == 2
