@@ -203,23 +203,6 @@ def _loop(args) -> int:
     return 0
 
 
-def _table1(args) -> int:
-    from ._io import atomic_write_text
-    from .experiments import run_table1, summarize
-
-    out = Path(args.out)
-    runs = out / f"table1_{args.task}_runs.csv"
-    df = run_table1(args.task, replicates=args.replicates, generations=args.generations,
-                    generations_after=args.generations_after, out=runs, progress=not args.quiet)
-    table = summarize(df)
-    text = table.to_string(float_format=lambda v: f"{v:.3g}")
-    atomic_write_text(out / f"table1_{args.task}.txt", text + "\n")
-    print(text)
-    print(f"wrote {runs}")
-    print(f"wrote {out / f'table1_{args.task}.txt'}")
-    return 0
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(
         prog="udqd",
@@ -269,14 +252,9 @@ def main(argv=None) -> int:
     loop.add_argument("--quiet", action="store_true")
     loop.set_defaults(func=_loop)
 
-    t1 = sub.add_parser("table1", help="the paper's Table 1: 6 replicates x 3 exits x 4 variants (resumable)")
-    t1.add_argument("--task", choices=["planning", "control"], default="planning")
-    t1.add_argument("--replicates", type=int, default=6)
-    t1.add_argument("--generations", type=int, default=None, help="first iteration (default: paper's)")
-    t1.add_argument("--generations-after", type=int, default=None, help="after selection (default 4096)")
-    t1.add_argument("--out", default="udqd-out/table1", help="output folder")
-    t1.add_argument("--quiet", action="store_true")
-    t1.set_defaults(func=_table1)
+    from .experiments.cli import add_parser as add_experiments
+
+    add_experiments(sub)  # `udqd experiment ...` and the `udqd table1` alias
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):

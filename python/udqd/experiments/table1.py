@@ -1,31 +1,32 @@
-"""Table 1 of the paper (DESIGN §7): per task, 6 replicates × 3 selected
-exits, each continued with the four variants (none, UDHM, seeding,
-combined); correct %, incorrect % and drift on the final archive, medians
-over the 18 runs.
+"""Table 1 of the paper (docs/design.md §7): per task, 6 replicates × 3
+selected exits, each continued with the four variants (none, UDHM, seeding,
+combined), at each of the paper's four mutation distances of the
+continuation; correct %, incorrect % and drift on the final archive.
 
-Per replicate the first MAP-Elites iteration is run once (the selected exit
-does not affect it); per exit the model (t-SNE + GPs) is fit once and shared
-by the four variants, which all continue from the same archive and random
-state. Robot replicates start at headings 30°, 90°, …, 330°. Results go to a
-CSV row by row, so an interrupted run resumes where it stopped.
+Two aggregations, both reported:
+
+* **paper** — what the authors' ``fillmytable.m`` computed: per mutation
+  distance the median over the 18 runs, then the mean of those medians over
+  the four distances (control 0.001 %, 0.01 %, 0.1 %, 1 %; planning 1.5 %,
+  2 %, 5 %, 8 % of the gene range). The headline table.
+* **single** — medians over the 18 runs at the one distance the paper's text
+  states (1 % control, 5 % planning).
+
+Per replicate the first MAP-Elites iteration is run once; per exit the model
+is fit once and shared by every variant and distance (see
+:mod:`udqd.experiments.runner`).
 """
 
 from __future__ import annotations
 
-import io
-from pathlib import Path
-
 import numpy as np
 
 from .. import presets
-from .._io import atomic_write_text
-from ..map_elites import MapElites
-from ..metrics import selection_metrics
-from ..session import DesignSession
-from ..udhm import VARIANTS, Decision
-from ..users import ExitSelector
+from ..udhm import VARIANTS
+from .runs import RunSpec, budget, check_replicates
+from .stats import METRICS, quantiles
 
-#: The paper's Table 1 (medians over 18 runs), for comparison.
+#: The paper's Table 1, for comparison.
 PAPER_TABLE1 = {
     ("planning", "correct"): {"none": 33, "udhm": 58, "seeding": 65, "combined": 72},
     ("planning", "incorrect"): {"none": 66, "udhm": 39, "seeding": 18, "combined": 7},
@@ -35,99 +36,87 @@ PAPER_TABLE1 = {
     ("control", "drift"): {"none": None, "udhm": 0.03, "seeding": 0.48, "combined": 0.02},
 }
 
-COLUMNS = ["task", "replicate", "exit", "variant", "correct", "incorrect", "drift", "elites",
-           "selected", "generations", "generations_after", "penalty_weight"]
+#: The four mutation distances (σ / gene range) Table 1 averages over.
+DISTANCES = {"planning": (0.015, 0.02, 0.05, 0.08), "control": (1e-5, 1e-4, 1e-3, 1e-2)}
+#: The distance the paper's text states (the single-distance table).
+SINGLE_DISTANCE = {"planning": 0.05, "control": 0.01}
+AGGREGATIONS = ("paper", "single")
 
 
-def _task(name: str, replicate: int):
-    if name == "control":
-        return presets.make_task(name, heading_deg=30.0 + 60.0 * replicate)
-    return presets.make_task(name)
-
-
-def run_table1(task: str = "planning", *, replicates=6, exits=(1, 2, 3), variants=VARIANTS,
-               generations=None, generations_after=None, penalty_weight=None, out=None,
-               progress=True, seed=0):
-    """Run the protocol and return one row per run as a DataFrame.
-
-    ``out``: a CSV path; rows already there (same task, replicate, exit,
-    variant) are kept and not run again. Budgets default to the paper's.
-    """
-    import pandas as pd
-    from tqdm.auto import tqdm
-
+def specs(task: str, replicates=6, *, exits=(1, 2, 3), variants=VARIANTS, distances=None, quick=False,
+          generations=None, generations_after=None, penalty_weight=None, seed=0, exit_rule="crossing"):
+    """The runs of Table 1 for one task (a list of :class:`RunSpec`)."""
     name = presets.check_name(task)
-    p = presets.PAPER[name]
-    gens = p["generations"] if generations is None else int(generations)
-    after = p["generations_after"] if generations_after is None else int(generations_after)
-    w = p["penalty_weight"] if penalty_weight is None else float(penalty_weight)
-    for v in variants:
-        if v not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {v!r}")
-    reps = range(replicates) if isinstance(replicates, int) else list(replicates)
-    done = pd.DataFrame(columns=COLUMNS)
-    if out is not None and Path(out).exists():
-        done = pd.read_csv(out)
-    have = {(r.task, r.replicate, r.exit, r.variant) for r in done.itertuples()}
-    rows = done.to_dict("records")
-    todo = [(r, e, v) for r in reps for e in exits for v in variants if (name, r, e, v) not in have]
-    bar = tqdm(total=len(todo), desc=f"Table 1 ({name})", unit="run", disable=not progress)
-    for r in reps:
-        if not any(t[0] == r for t in todo):
-            continue
-        t = _task(name, r)
-        first = MapElites(t, seed=seed + r)  # the task's paper settings
-        first.run(gens, progress=False)
-        state = first.state()
-        for e in exits:
-            runs = [v for v in variants if (name, r, e, v) not in have]
-            if not runs:
-                continue
-            base = DesignSession.from_map_elites(MapElites.from_state(state, t), penalty_weight=w)
-            mask = ExitSelector(e)(base.archive)
-            if not mask.any() or mask.all():
-                for v in runs:  # nothing (or everything) to select: record, do not fit
-                    rows.append(dict(task=name, replicate=r, exit=e, variant=v, correct=np.nan,
-                                     incorrect=np.nan, drift=np.nan, elites=len(mask),
-                                     selected=int(mask.sum()), generations=gens,
-                                     generations_after=after, penalty_weight=w))
-                    bar.update(1)
-                continue
-            fitted = base.select(mask, variant="none")
-            for v in runs:
-                s = DesignSession.from_map_elites(MapElites.from_state(state, t), penalty_weight=w)
-                dec = Decision(model=fitted.model, coords=fitted.coords, genomes=fitted.genomes,
-                               selected=fitted.selected, variant=v, penalty_weight=w, iteration=1)
-                s.apply(dec)
-                s.illuminate(after, progress=False)
-                m = selection_metrics(s.archive, e, dec)
-                rows.append(dict(task=name, replicate=r, exit=e, variant=v, correct=m["correct"],
-                                 incorrect=m["incorrect"], drift=m["drift"], elites=m["elites"],
-                                 selected=int(mask.sum()), generations=gens,
-                                 generations_after=after, penalty_weight=w))
-                bar.update(1)
-                if out is not None:
-                    buf = io.StringIO()
-                    pd.DataFrame(rows, columns=COLUMNS).to_csv(buf, index=False)
-                    atomic_write_text(out, buf.getvalue())
-    bar.close()
-    return pd.DataFrame(rows, columns=COLUMNS)
+    g, a = budget(name, quick=quick, generations=generations, generations_after=generations_after)
+    w = presets.PAPER[name]["penalty_weight"] if penalty_weight is None else float(penalty_weight)
+    rates = DISTANCES[name] if distances is None else tuple(distances)
+    return [RunSpec(name, r, e, v, g, a, rate, w, seed=seed, exit_rule=exit_rule)
+            for r in check_replicates(replicates) for e in exits for rate in rates for v in variants]
 
 
-def summarize(df):
-    """Medians per task and variant beside the paper's Table 1 (a DataFrame
-    with rows (task, metric) and columns ``<variant>`` and ``<variant> (paper)``)."""
+def summarize(df, aggregation: str = "paper"):
+    """Table 1 from run rows: rows (task, metric), columns ``<variant>``,
+    ``<variant> (paper)`` and ``runs`` (runs per variant and distance).
+
+    ``aggregation="paper"``: mean over the distances in ``df`` of the
+    per-distance medians; ``"single"``: medians at the paper's stated
+    distance (1 % control, 5 % planning)."""
     import pandas as pd
 
+    if aggregation not in AGGREGATIONS:
+        raise ValueError(f"aggregation must be one of {AGGREGATIONS}, got {aggregation!r}")
     out = []
     for (task, metric), paper in PAPER_TABLE1.items():
         sub = df[df["task"] == task]
+        if aggregation == "single":
+            sub = sub[np.isclose(sub["mutation_rate"], SINGLE_DISTANCE[task])]
         if sub.empty:
             continue
-        row = {"task": task, "metric": metric, "runs": int(sub.groupby("variant").size().max())}
+        row = {"task": task, "metric": metric,
+               "runs": int(sub.groupby(["variant", "mutation_rate"]).size().max())}
         for v in VARIANTS:
-            vals = sub.loc[sub["variant"] == v, metric].dropna()
-            row[v] = float(np.median(vals)) if len(vals) else np.nan
+            per_rate = [quantiles(g[metric])[0] for _, g in sub[sub["variant"] == v].groupby("mutation_rate")]
+            row[v] = float(np.mean(per_rate)) if per_rate and np.all(np.isfinite(per_rate)) else np.nan
             row[f"{v} (paper)"] = paper[v]
         out.append(row)
     return pd.DataFrame(out).set_index(["task", "metric"])
+
+
+def per_distance(df):
+    """Median, 25 % and 75 % per task, variant, distance and metric (the
+    numbers behind both aggregations)."""
+    import pandas as pd
+
+    rows = []
+    for (task, v, rate), g in df.groupby(["task", "variant", "mutation_rate"], sort=True):
+        row = {"task": task, "variant": v, "mutation_rate": rate, "runs": len(g)}
+        for m in METRICS:
+            row[m], row[f"{m} 25%"], row[f"{m} 75%"] = quantiles(g[m])
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    if len(out):  # the paper's variant order, not alphabetical
+        order = {v: i for i, v in enumerate(VARIANTS)}
+        out = out.sort_values(["task", "mutation_rate", "variant"], key=lambda c: c.map(order) if c.name == "variant" else c)
+    return out.reset_index(drop=True)
+
+
+def run_table1(task: str = "planning", *, out, replicates=6, client=None, progress=True, **settings):
+    """Run Table 1's missing runs for ``task`` into the store at ``out``
+    (a folder) and return the rows of exactly these settings. ``client``: a
+    Dask client (default: a LocalCluster from
+    :func:`~udqd.experiments.runner.connect`)."""
+    from .runner import close, connect, run_specs
+    from .store import RunStore
+
+    todo = specs(task, replicates, **settings)
+    store = RunStore(out)
+    with store:
+        if set(s.key for s in todo) - store.done_keys():
+            own = client is None
+            client = connect(quiet=not progress) if own else client
+            try:
+                run_specs(todo, store, client, progress=progress, desc=f"Table 1 ({task})")
+            finally:
+                if own:
+                    close(client)
+        return store.rows([s.key for s in todo])

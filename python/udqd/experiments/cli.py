@@ -1,0 +1,115 @@
+"""``udqd experiment table1|penalty-sweep|mutation-sweep`` and the
+``udqd table1`` alias."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+EXPERIMENTS = {
+    "table1": "the paper's Table 1: 4 mutation distances x 6 replicates x 3 exits x 4 variants",
+    "penalty-sweep": "the penalty-weight sweep (Fig. 8): UDHM at w_p 0..500, 6 replicates",
+    "mutation-sweep": "the mutation-distance sweep (Fig. 9) with KS tests combined vs seeding",
+}
+
+
+def _options(p: argparse.ArgumentParser):
+    p.add_argument("--task", choices=["planning", "control", "both"], default="both",
+                   help="which task (default: both)")
+    p.add_argument("--replicates", type=int, default=None, help="replicates per setting (default 6; --quick: 1)")
+    p.add_argument("--out", default="udqd-out/experiments",
+                   help="output folder; experiments in one folder share runs (default: udqd-out/experiments)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler (tcp://host:port); default: a local cluster")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local cluster: worker processes (default: one per core)")
+    p.add_argument("--quick", action="store_true",
+                   help="a first look in minutes: 1 replicate, short budgets (1024+256 planning, 128+64 control)")
+    p.add_argument("--generations", type=int, default=None, help="first iteration (default: the paper's)")
+    p.add_argument("--generations-after", type=int, default=None, help="continuation (default: 4096)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--authors-exit-rule", action="store_true",
+                   help="also measure correct/incorrect with the authors' first-goal exit rule (evalFirstGoal.m)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def add_parser(subparsers):
+    """Register ``experiment`` (with its three experiments) and the
+    ``table1`` alias on an argparse subparsers object."""
+    exp = subparsers.add_parser("experiment", help="the paper's evaluation on Dask (resumable)",
+                                description="Run one of the paper's experiments on Dask; finished runs are kept "
+                                "in OUT/runs.parquet and skipped when the command is run again.")
+    which = exp.add_subparsers(dest="experiment", required=True, metavar="{" + ",".join(EXPERIMENTS) + "}")
+    for name, help in EXPERIMENTS.items():
+        q = which.add_parser(name, help=help, description=help)
+        _options(q)
+        q.set_defaults(func=main, experiment=name)
+    t1 = subparsers.add_parser("table1", help="alias of `udqd experiment table1`",
+                               description=EXPERIMENTS["table1"])
+    _options(t1)
+    t1.set_defaults(func=main, experiment="table1")
+
+
+def _specs(args) -> list:
+    from . import mutation_sweep, penalty_sweep, table1
+
+    if args.replicates is not None and args.replicates < 1:
+        raise ValueError(f"--replicates must be 1 or more, got {args.replicates}")
+    for opt in ("generations", "generations_after"):
+        v = getattr(args, opt)
+        if v is not None and v < 0:
+            raise ValueError(f"--{opt.replace('_', '-')} must be 0 or more, got {v}")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be 1 or more, got {args.workers}")
+    if args.workers is not None and args.scheduler is not None:
+        raise ValueError("--workers sizes a local cluster; it cannot be used with --scheduler")
+    reps = args.replicates if args.replicates is not None else (1 if args.quick else 6)
+    tasks = ["planning", "control"] if args.task == "both" else [args.task]
+    module = {"table1": table1, "penalty-sweep": penalty_sweep, "mutation-sweep": mutation_sweep}[args.experiment]
+    rule = "crossing+first-goal" if args.authors_exit_rule else "crossing"
+    out = []
+    for t in tasks:
+        out += module.specs(t, reps, quick=args.quick, generations=args.generations,
+                            generations_after=args.generations_after, seed=args.seed, exit_rule=rule)
+    return out
+
+
+def main(args) -> int:
+    """Run the experiment of parsed ``args``: check everything, run the
+    missing runs, write the report."""
+    from . import report
+    from .runner import close, connect, run_specs
+    from .store import RunStore
+
+    specs = _specs(args)
+    out = Path(args.out)
+    store = RunStore(out)  # an --out that is a file fails here, before any work
+    writer = {"table1": report.write_table1, "penalty-sweep": report.write_penalty_sweep,
+              "mutation-sweep": report.write_mutation_sweep}[args.experiment]
+    with store:
+        missing = {s.key for s in specs} - store.done_keys()
+        print(f"{args.experiment}: {len(specs)} runs, {len(specs) - len(missing)} already in {store.path}")
+        if missing:
+            client = connect(args.scheduler, args.workers, quiet=args.quiet)
+            t0 = time.perf_counter()
+            try:
+                n = run_specs(specs, store, client, progress=not args.quiet, desc=args.experiment)
+            finally:
+                close(client)
+            print(f"ran {n} runs in {time.perf_counter() - t0:.0f} s")
+        df = store.rows([s.key for s in specs])
+        written = writer(df, out)
+    for p in [store.path] + written:
+        print(f"wrote {p}")
+    md = next(p for p in written if p.suffix == ".md")
+    if not args.quiet:
+        print(md.read_text().split("\n## ")[1] if args.experiment == "table1" else "", end="")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from ..cli import main as udqd_main
+
+    sys.exit(udqd_main(["experiment", *sys.argv[1:]]))

@@ -1,0 +1,313 @@
+"""Markdown reports and figures of the three experiments, laid out like the
+paper's Table 1, Fig. 8 and Fig. 9 (matplotlib, PNG + SVG)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_savefig, atomic_write_text
+from .stats import METRICS, quantiles
+
+TASK_TITLES = {"planning": "Path planning", "control": "Control"}
+VARIANT_TITLES = {"none": "none", "udhm": "UDHM", "seeding": "Seeding", "combined": "Combined"}
+METRIC_TITLES = {"correct": "correct %", "incorrect": "incorrect %", "drift": "drift $d_M$"}
+METRIC_MD = {"correct": "correct %", "incorrect": "incorrect %", "drift": "drift"}
+#: Fig. 9's line styles (the authors' ``mutationRateComparisons.m``) and colours.
+STYLE = {"udhm": ("--", "#3b4cc0"), "seeding": (":", "#1fa187"), "combined": ("-", "#e08a00")}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _num(v, metric) -> str:
+    if v is None or not np.isfinite(v):
+        return "–"
+    return f"{v:.3f}" if metric == "drift" else f"{v:.1f}"
+
+
+def _paper(v, metric) -> str:
+    if v is None or not np.isfinite(v):
+        return "–"
+    return f"{v:.2f}" if metric == "drift" else f"{v:g}"
+
+
+def pct(rate: float) -> str:
+    """A mutation distance as the paper writes it (0.0001 → ``0.01 %``)."""
+    return f"{100 * rate:.4g} %"
+
+
+def table1_markdown(table, *, title: str) -> str:
+    """A Table-1 layout: task blocks, rows correct/incorrect/drift, columns
+    the variants, cells ``ours (paper)``; drift of ``none`` is ``–`` as in
+    the paper."""
+    from ..udhm import VARIANTS
+
+    lines = [f"**{title}**", "", "| | " + " | ".join(VARIANT_TITLES[v] for v in VARIANTS) + " |",
+             "|---" * (len(VARIANTS) + 1) + "|"]
+    for task in ("planning", "control"):
+        if task not in table.index.get_level_values(0):
+            continue
+        runs = int(table.loc[task]["runs"].max())
+        lines.append(f"| **{TASK_TITLES[task]}** ({runs} runs per cell) |" + " |" * len(VARIANTS))
+        for metric in METRICS:
+            if (task, metric) not in table.index:
+                continue
+            row = table.loc[(task, metric)]
+            cells = []
+            for v in VARIANTS:
+                ours = None if (metric == "drift" and v == "none") else row[v]
+                cells.append(f"{_num(ours, metric)} ({_paper(row[f'{v} (paper)'], metric)})")
+            lines.append(f"| {METRIC_MD[metric]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def target_check(table, *, tolerance=10.0) -> str:
+    """Which cells are within ``tolerance`` percentage points of the paper
+    (drift: within 0.1), and whether combined has the lowest incorrect %."""
+    from ..udhm import VARIANTS
+
+    out = []
+    for (task, metric), row in table.iterrows():
+        for v in VARIANTS:
+            paper = row[f"{v} (paper)"]
+            if paper is None or not np.isfinite(paper) or (metric == "drift" and v == "none") or not np.isfinite(row[v]):
+                continue
+            tol = 0.1 if metric == "drift" else tolerance
+            off = row[v] - paper
+            if abs(off) > tol:
+                out.append(f"- {TASK_TITLES[task]}, {METRIC_MD[metric]}, {VARIANT_TITLES[v]}: "
+                           f"{_num(row[v], metric)} vs {_paper(paper, metric)} (off by {off:+.3g})")
+        if metric == "incorrect":
+            c = row["combined"]
+            worse = [VARIANT_TITLES[v] for v in ("udhm", "seeding") if np.isfinite(row[v]) and c > row[v]]
+            if worse:
+                out.append(f"- {TASK_TITLES[task]}: combined's incorrect % ({c:.1f}) is above "
+                           + ", ".join(worse))
+    if not out:
+        return f"Every cell is within {tolerance:g} pp (drift 0.1) of the paper; combined has the lowest incorrect %.\n"
+    return f"Cells more than {tolerance:g} pp (drift: 0.1) from the paper, and ordering misses:\n\n" + "\n".join(out) + "\n"
+
+
+def distance_markdown(per, variants) -> str:
+    """Per-distance medians with [25 %, 75 %] percentiles."""
+    lines = ["| task | distance | variant | runs | correct % | incorrect % | drift |", "|---|---|---|---|---|---|---|"]
+    for _, r in per[per["variant"].isin(variants)].iterrows():
+        cells = [f"{_num(r[m], m)} [{_num(r[f'{m} 25%'], m)}, {_num(r[f'{m} 75%'], m)}]" for m in METRICS]
+        lines.append(f"| {r['task']} | {pct(r['mutation_rate'])} | {VARIANT_TITLES[r['variant']]} | {r['runs']} | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def ks_markdown(ks) -> str:
+    lines = ["| task | distance | correct: D, p | incorrect: D, p | drift: D, p |", "|---|---|---|---|---|"]
+    for _, r in ks.iterrows():
+        cells = [f"{r[f'{m} D']:.2f}, {r[f'{m} p']:.3g} {r[f'{m} sig']}".rstrip() for m in METRICS]
+        lines.append(f"| {r['task']} | {pct(r['mutation_rate'])} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _save(fig, out: Path, stem: str) -> list[Path]:
+    plt = _plt()
+    paths = [atomic_savefig(fig, out / f"{stem}.png", dpi=110, bbox_inches="tight"),
+             atomic_savefig(fig, out / f"{stem}.svg", bbox_inches="tight")]
+    plt.close(fig)
+    return paths
+
+
+def mutation_figure(per, base, ks, tasks, *, variants=("udhm", "seeding", "combined")):
+    """Fig. 9: per task a row of three panels (correct %, incorrect %,
+    drift) against the mutation distance (log axes as the paper's); lines
+    are medians, ▼/▲ the 25/75 % percentiles, the grey dotted line the
+    no-selection baseline, asterisks the KS test combined vs seeding."""
+    plt = _plt()
+    fig, axes = plt.subplots(len(tasks), 3, figsize=(13, 3.6 * len(tasks)), squeeze=False)
+    for i, task in enumerate(tasks):
+        p = per[per["task"] == task]
+        for j, m in enumerate(METRICS):
+            ax = axes[i, j]
+            for v in variants:
+                q = p[p["variant"] == v].sort_values("mutation_rate")
+                if q.empty:
+                    continue
+                ls, c = STYLE.get(v, ("-.", "grey"))
+                x = q["mutation_rate"].to_numpy()
+                ax.plot(x, q[m], ls, color=c, lw=2.5, label=VARIANT_TITLES[v])
+                ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=28, zorder=3)
+                ax.scatter(x, q[f"{m} 75%"], marker="^", color=c, s=28, zorder=3)
+            b = base[base["task"] == task] if base is not None else None
+            if b is not None and len(b) and m != "drift":
+                ax.axhline(float(b[m].iloc[0]), ls=":", color="grey", lw=1.5, label="no selection")
+            ax.set_xscale("log")
+            if m == "drift":
+                ax.set_yscale("log")
+            else:
+                ax.set_ylim(0, 100)
+            if ks is not None and len(ks):
+                k = ks[ks["task"] == task]
+                top = ax.get_ylim()[1]
+                for _, r in k.iterrows():
+                    if r[f"{m} sig"]:
+                        ax.annotate(r[f"{m} sig"], (r["mutation_rate"], top), ha="center", va="top",
+                                    fontsize=13, annotation_clip=False)
+            rates = sorted(p["mutation_rate"].unique())
+            ax.set_xticks(rates)
+            ax.set_xticklabels([f"{100 * r:.3g}" for r in rates], rotation=45, fontsize=7)
+            ax.minorticks_off()
+            ax.grid(True, alpha=0.3)
+            ax.set_xlabel("mutation distance (% of gene range)")
+            ax.set_ylabel(METRIC_TITLES[m])
+            ax.set_title(f"{TASK_TITLES[task]}: {METRIC_MD[m]}")
+            if j == 0:
+                ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def penalty_figure(ch, tasks):
+    """Fig. 8: per task, Δ correct (pp), Δ incorrect (pp) and drift
+    against w_p > 0 (log axis): every run as a dot, the median dotted, the
+    mean solid."""
+    plt = _plt()
+    panels = [("d_correct", "Δ correct vs w_p = 0 (pp)"), ("d_incorrect", "Δ incorrect vs w_p = 0 (pp)"),
+              ("drift", "user selection drift")]
+    fig, axes = plt.subplots(len(tasks), 3, figsize=(13, 3.6 * len(tasks)), squeeze=False)
+    for i, task in enumerate(tasks):
+        c = ch[(ch["task"] == task) & (ch["penalty_weight"] > 0)]
+        for j, (col, label) in enumerate(panels):
+            ax = axes[i, j]
+            ax.scatter(c["penalty_weight"], c[col], s=14, alpha=0.7, label="runs")
+            g = c.groupby("penalty_weight")[col]
+            w = np.array(sorted(c["penalty_weight"].unique()))
+            ax.plot(w, [quantiles(g.get_group(x))[0] for x in w], "k:", lw=2, label="median")
+            ax.plot(w, g.mean().reindex(w), "k-", lw=1.5, label="mean")
+            ax.set_xscale("log")
+            ax.grid(True, alpha=0.3)
+            ax.set_xlabel("penalty weight w_p")
+            ax.set_ylabel(label)
+            ax.set_title(TASK_TITLES[task])
+            if j == 0:
+                ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _settings_md(df) -> str:
+    parts = []
+    for task, g in df.groupby("task"):
+        parts.append(f"- {TASK_TITLES[task]}: {g['replicate'].nunique()} replicates, exits "
+                     f"{sorted(g['exit'].unique().tolist())}, first iteration {int(g['generations'].iloc[0])} "
+                     f"generations, continuation {int(g['generations_after'].iloc[0])}, "
+                     f"w_p {sorted(g['penalty_weight'].unique().tolist())}, exit rule {g['exit_rule'].iloc[0]}, "
+                     f"udqd {g['version'].iloc[0]}; {len(g)} runs, {g['seconds'].sum():.0f} s of run time "
+                     f"({g['seconds'].mean():.1f} s per run)")
+    return "\n".join(parts) + "\n"
+
+
+def _first_goal_md(df, group) -> str:
+    if "correct_first_goal" not in df or df["correct_first_goal"].isna().all():
+        return ""
+    lines = ["", "### With the authors' exit rule (second metric)", "",
+             "Medians of correct / incorrect % when an elite's exit is the first ring-1 exit centre its "
+             "path comes within 30 units of after its last point inside ring 1 (`evalFirstGoal.m`).", "",
+             "| " + " | ".join(group) + " | correct % | incorrect % |", "|---" * (len(group) + 2) + "|"]
+    for key, g in df.groupby(list(group), sort=True):
+        key = key if isinstance(key, tuple) else (key,)
+        lines.append("| " + " | ".join(pct(k) if col == "mutation_rate" else f"{k:g}" if isinstance(k, float) else str(k)
+                                   for col, k in zip(group, key))
+                     + f" | {_num(quantiles(g['correct_first_goal'])[0], 'correct')} | "
+                     f"{_num(quantiles(g['incorrect_first_goal'])[0], 'incorrect')} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_table1(df, out) -> list[Path]:
+    """``table1.md`` with both aggregations beside the paper, the
+    per-distance medians and percentiles, and ``table1.png``/``.svg``."""
+    from .table1 import DISTANCES, SINGLE_DISTANCE, per_distance, summarize
+
+    out = Path(out)
+    tasks = [t for t in ("planning", "control") if t in set(df["task"])]
+    paper = summarize(df, "paper")
+    single = summarize(df, "single")
+    per = per_distance(df)
+    dist = "; ".join(f"{TASK_TITLES[t]} " + ", ".join(pct(r) for r in DISTANCES[t]) for t in tasks)
+    one = "; ".join(f"{TASK_TITLES[t]} {pct(SINGLE_DISTANCE[t])}" for t in tasks)
+    md = [
+        "# Table 1: user selection drift (ours, paper in brackets)", "",
+        _settings_md(df),
+        "## The paper's aggregation (headline)", "",
+        f"Each cell is the mean over the mutation distances ({dist}) of the medians over the runs at each "
+        "distance — how the authors' `fillmytable.m` computed the paper's Table 1.", "",
+        table1_markdown(paper, title="Mean over distances of per-distance medians"),
+        target_check(paper),
+        "## One mutation distance", "",
+        f"Medians over the runs at the distance the paper's text states ({one}).", "",
+        table1_markdown(single, title="Medians at one distance"),
+        "## Per distance: medians [25 %, 75 %]", "",
+        distance_markdown(per, ["none", "udhm", "seeding", "combined"]),
+        _first_goal_md(df, ("task", "mutation_rate", "variant")),
+        "![Table 1 per distance](table1.png)", "",
+    ]
+    written = [atomic_write_text(out / "table1.md", "\n".join(md))]
+    fig = mutation_figure(per, None, None, tasks, variants=("none", "udhm", "seeding", "combined"))
+    written += _save(fig, out, "table1")
+    return written
+
+
+def write_mutation_sweep(df, out) -> list[Path]:
+    """``mutation_sweep.md`` and ``mutation_sweep.png``/``.svg`` (Fig. 9)."""
+    from .mutation_sweep import summarize
+
+    out = Path(out)
+    tasks = [t for t in ("planning", "control") if t in set(df["task"])]
+    per, base, ks = summarize(df)
+    md = [
+        "# Mutation-distance sweep (paper Fig. 9)", "",
+        _settings_md(df),
+        "Medians over the runs with [25 %, 75 %] percentiles. The no-selection baseline (variant none at the "
+        "task's paper mutation rate) is the grey dotted line in the figure.", "",
+        distance_markdown(per, ["udhm", "seeding", "combined"]),
+        "Baseline (no selection):", "",
+        distance_markdown(base, ["none"]),
+        "## Two-sample Kolmogorov–Smirnov test, combined vs seeding", "",
+        "`scipy.stats.ks_2samp` over the runs at each distance; * p < 0.05, ** p < 0.005.", "",
+        ks_markdown(ks),
+        _first_goal_md(df, ("task", "mutation_rate", "variant")),
+        "![Fig. 9](mutation_sweep.png)", "",
+    ]
+    written = [atomic_write_text(out / "mutation_sweep.md", "\n".join(md))]
+    written += _save(mutation_figure(per, base, ks, tasks), out, "mutation_sweep")
+    return written
+
+
+def write_penalty_sweep(df, out) -> list[Path]:
+    """``penalty_sweep.md`` and ``penalty_sweep.png``/``.svg`` (Fig. 8)."""
+    from .penalty_sweep import changes, summarize
+
+    out = Path(out)
+    tasks = [t for t in ("planning", "control") if t in set(df["task"])]
+    s = summarize(df)
+    lines = ["| task | w_p | runs | Δ correct (pp) | Δ incorrect (pp) | drift |", "|---|---|---|---|---|---|"]
+    for _, r in s.iterrows():
+        cells = [f"{r[m]:.1f} [{r[f'{m} 25%']:.1f}, {r[f'{m} 75%']:.1f}]" for m in ("d_correct", "d_incorrect")]
+        cells.append(f"{_num(r['drift'], 'drift')} [{_num(r['drift 25%'], 'drift')}, {_num(r['drift 75%'], 'drift')}]")
+        lines.append(f"| {r['task']} | {r['penalty_weight']:g} | {r['runs']} | " + " | ".join(cells) + " |")
+    md = [
+        "# Penalty-weight sweep (paper Fig. 8)", "",
+        _settings_md(df),
+        "UDHM runs at mutation distance 5 %; changes against the w_p = 0 run of the same replicate "
+        "(percentage points); medians [25 %, 75 %]. The paper chose w_p = 10 (planning) and 200 (control).", "",
+        "\n".join(lines) + "\n",
+        _first_goal_md(df, ("task", "penalty_weight")),
+        "![Fig. 8](penalty_sweep.png)", "",
+    ]
+    written = [atomic_write_text(out / "penalty_sweep.md", "\n".join(md))]
+    written += _save(penalty_figure(changes(df), tasks), out, "penalty_sweep")
+    return written

@@ -1,0 +1,146 @@
+"""The experiment runner on Dask (``dask.distributed``).
+
+Every run is a task; so are the first iterations and the fitted models,
+each submitted once and shared by the runs that need them (a run's
+:attr:`~RunSpec.first_key` and :attr:`~RunSpec.model_key`). Finished runs go
+to the :class:`~udqd.experiments.store.RunStore` as they finish; runs whose
+key is already there are not submitted again.
+
+:func:`connect` gives a client: a ``LocalCluster`` with one single-threaded
+worker process per core by default, or an existing scheduler's address
+(``tcp://host:port``) — the same code path either way. Every worker runs
+Rust on one thread and BLAS on one thread (:class:`SingleThreaded`), so
+``n`` workers use ``n`` cores and no more.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from .runs import RunSpec, continue_run, fit_selection, first_iteration
+
+#: Seconds to wait for a scheduler before giving up (a clear error, not a hang).
+CONNECT_TIMEOUT = 5.0
+
+
+class SingleThreaded(WorkerPlugin):
+    """Worker initialiser: one Rust thread (``udqd.set_num_threads(1)``) and
+    one BLAS/OpenMP thread (threadpoolctl; LocalCluster's nannies also set
+    ``OMP_NUM_THREADS=1`` etc. before the worker starts)."""
+
+    name = "udqd-single-threaded"
+
+    def setup(self, worker):
+        from threadpoolctl import threadpool_limits
+
+        import udqd
+
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ[var] = "1"
+        self._limits = threadpool_limits(1)  # kept: the limits hold while it lives
+        udqd.set_num_threads(1)
+
+
+def cores() -> int:
+    """Cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def connect(scheduler: str | None = None, workers: int | None = None, *, timeout: float = CONNECT_TIMEOUT,
+            quiet: bool = False):
+    """A Dask client: on ``scheduler`` (an address such as
+    ``tcp://host:8786``) or on a new ``LocalCluster`` of ``workers``
+    single-threaded worker processes (default: one per core). Prints the
+    dashboard link. Raises ``ValueError`` when the scheduler cannot be
+    reached within ``timeout`` seconds. Close it with ``client.close()``
+    (a local cluster closes with it)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=timeout)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ValueError(f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s ({exc})") from None
+    else:
+        n = cores() if workers is None else int(workers)
+        if n < 1:
+            raise ValueError(f"workers must be 1 or more, got {workers!r}")
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=logging.ERROR)
+        client = Client(cluster)
+        client._udqd_cluster = cluster  # closed by close()
+    client.register_plugin(SingleThreaded())
+    if not quiet:
+        where = scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} workers"
+        print(f"Dask: {where}; dashboard {client.dashboard_link}", file=sys.stderr)
+    return client
+
+
+def close(client):
+    """Close a client from :func:`connect` (and its local cluster)."""
+    cluster = getattr(client, "_udqd_cluster", None)
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
+    """Run every spec whose key is not in ``store`` on ``client``; each
+    finished run is added to the store as it finishes. Returns the number
+    of runs done now. A failed run does not stop the others; afterwards a
+    ``RuntimeError`` names how many failed and the first error."""
+    from distributed import as_completed
+    from tqdm.auto import tqdm
+
+    done = store.done_keys()
+    todo, seen = [], set()
+    for s in specs:
+        if not isinstance(s, RunSpec):
+            raise TypeError(f"specs must be RunSpec, got {type(s).__name__}")
+        if s.key not in done and s.key not in seen:
+            seen.add(s.key)
+            todo.append(s)
+    if not todo:
+        return 0
+    # Runs of one first iteration together: a replicate's runs finish before
+    # the next replicate's first iteration is needed.
+    todo.sort(key=lambda s: (s.task, s.replicate, s.exit))
+    firsts, fits, futures = {}, {}, []
+    for s in todo:
+        if s.first_key not in firsts:
+            firsts[s.first_key] = client.submit(first_iteration, s.task, s.replicate, s.generations, s.seed,
+                                                key=f"first-{s.task}-r{s.replicate}-{s.first_key}")
+        if s.model_key not in fits:
+            fits[s.model_key] = client.submit(fit_selection, s.task, s.replicate, firsts[s.first_key], s.exit,
+                                              key=f"fit-{s.task}-r{s.replicate}-e{s.exit}-{s.model_key}")
+        futures.append(client.submit(continue_run, s, firsts[s.first_key], fits[s.model_key],
+                                     key=f"run-{s.task}-r{s.replicate}-e{s.exit}-{s.variant}-{s.key}"))
+    bar = tqdm(total=len(todo), desc=desc, unit="run", disable=not progress, smoothing=0.1)
+    failed = []
+    n = 0
+    try:
+        for fut in as_completed(futures):
+            if fut.status == "error":
+                failed.append((fut.key, fut.exception()))
+            else:
+                store.add(fut.result())
+                n += 1
+            fut.release()
+            bar.update(1)
+    finally:
+        bar.close()
+        for f in futures:
+            f.cancel()
+        for f in list(firsts.values()) + list(fits.values()):
+            f.cancel()
+    if failed:
+        key, exc = failed[0]
+        raise RuntimeError(f"{len(failed)} of {len(todo)} runs failed; the first ({key}): {exc!r}")
+    return n

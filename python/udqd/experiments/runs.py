@@ -1,0 +1,198 @@
+"""One run of the paper's protocol and the work it is made of.
+
+A *run* is one variant's continuation after a simulated user's selection
+(paper §4): replicate r's first MAP-Elites iteration, the user selects the
+elites leaving ring 1 through ``exit``, the model (t-SNE + GPs) is fit, and
+MAP-Elites continues for ``generations_after`` generations under
+``variant`` with the given mutation rate and penalty weight. Everything that
+defines a run is a field of :class:`RunSpec`, and its :attr:`RunSpec.key`
+hashes them all, so results of different settings never mix.
+
+The work splits into three functions the runner submits as tasks:
+:func:`first_iteration` (one per task, replicate, budget, seed: shared by
+every exit, variant, mutation rate and weight), :func:`fit_selection` (one
+per first iteration and exit: shared by every variant, mutation rate and
+weight) and :func:`continue_run` (one per run). They pass plain arrays, so
+they travel between Dask workers without pickling Rust objects.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .. import __version__, presets
+from ..udhm import VARIANTS
+
+#: ``exit_rule`` values: the crossing rule of docs/design.md §2 only, or also
+#: the authors' first-goal rule (``evalFirstGoal.m``) as a second metric.
+EXIT_RULES = ("crossing", "crossing+first-goal")
+
+
+def _task(name: str, replicate: int):
+    """The task of a replicate: robot replicates start at 30°, 90°, …, 330°
+    (paper §4.1); planning replicates differ by seed only."""
+    if name == "control":
+        return presets.make_task(name, heading_deg=30.0 + 60.0 * replicate)
+    return presets.make_task(name)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Every setting that defines one run (and so its row's key)."""
+
+    task: str
+    replicate: int
+    exit: int
+    variant: str
+    generations: int
+    generations_after: int
+    mutation_rate: float
+    penalty_weight: float
+    seed: int = 0
+    exit_rule: str = "crossing"
+    version: str = field(default=__version__)
+
+    def __post_init__(self):
+        presets.check_name(self.task)
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        if self.exit_rule not in EXIT_RULES:
+            raise ValueError(f"exit_rule must be one of {EXIT_RULES}, got {self.exit_rule!r}")
+        for name in ("replicate", "generations", "generations_after"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if int(self.exit) < 1:
+            raise ValueError(f"exit must be 1 or more, got {self.exit!r}")
+        if not (np.isfinite(self.mutation_rate) and self.mutation_rate >= 0):
+            raise ValueError(f"mutation_rate must be a finite number >= 0, got {self.mutation_rate!r}")
+        if not (np.isfinite(self.penalty_weight) and self.penalty_weight >= 0):
+            raise ValueError(f"penalty_weight must be a finite number >= 0, got {self.penalty_weight!r}")
+        # Normalise types so equal settings give equal keys (1 == 1.0 == np.int64(1)).
+        for name in ("replicate", "exit", "generations", "generations_after", "seed"):
+            object.__setattr__(self, name, int(getattr(self, name)))
+        for name in ("mutation_rate", "penalty_weight"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+
+    def settings(self) -> dict:
+        return asdict(self)
+
+    @property
+    def key(self) -> str:
+        """Hash of all settings: the run's identity in the results store."""
+        return _hash(self.settings())
+
+    @property
+    def first_key(self) -> str:
+        """Identity of the first iteration this run continues."""
+        return _hash(dict(task=self.task, replicate=self.replicate, generations=self.generations,
+                          seed=self.seed, version=self.version))
+
+    @property
+    def model_key(self) -> str:
+        """Identity of the fitted selection model this run uses."""
+        return _hash(dict(first=self.first_key, exit=self.exit))
+
+
+def _hash(d: dict) -> str:
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:20]
+
+
+# -- the work --------------------------------------------------------------
+
+
+def first_iteration(task: str, replicate: int, generations: int, seed: int) -> dict:
+    """The first MAP-Elites iteration at the task's paper settings; returns
+    the MapElites state (plain arrays)."""
+    from ..map_elites import MapElites
+
+    t = _task(task, replicate)
+    me = MapElites(t, seed=seed + replicate)
+    me.run(generations, progress=False)
+    return me.state()
+
+
+def fit_selection(task: str, replicate: int, state: dict, exit: int) -> dict | None:
+    """The simulated user selects ring-1 ``exit``; fits the model (t-SNE +
+    GPs) once. Returns the decision as plain arrays, or ``None`` when the
+    selection is empty or everything (nothing to model)."""
+    from ..map_elites import MapElites
+    from ..session import DesignSession
+    from ..users import ExitSelector
+
+    t = _task(task, replicate)
+    base = DesignSession.from_map_elites(MapElites.from_state(state, t))
+    mask = ExitSelector(exit)(base.archive)
+    if not mask.any() or mask.all():
+        return {"empty": np.array(True), "elites": np.array(len(mask)), "selected": np.array(int(mask.sum()))}
+    return base.select(mask, variant="none").to_arrays()
+
+
+def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
+    """One run: continue the first iteration under the spec's variant,
+    mutation rate and weight; returns its row (settings, key, metrics,
+    seconds)."""
+    from ..map_elites import MapElites
+    from ..metrics import selection_metrics
+    from ..session import DesignSession
+    from ..udhm import Decision
+    from .exit_rules import first_goal_metrics
+
+    t0 = time.perf_counter()
+    row = dict(spec.settings(), run_key=spec.key)
+    if "empty" in fitted:  # nothing (or everything) to select: record, do not run
+        row.update(correct=np.nan, incorrect=np.nan, drift=np.nan, elites=int(fitted["elites"]),
+                   selected=int(fitted["selected"]))
+    else:
+        t = _task(spec.task, spec.replicate)
+        me = MapElites.from_state(state, t)
+        me.mutation_rate = spec.mutation_rate
+        s = DesignSession.from_map_elites(me, penalty_weight=spec.penalty_weight)
+        fit = Decision.from_arrays(fitted)
+        dec = Decision(model=fit.model, coords=fit.coords, genomes=fit.genomes, selected=fit.selected,
+                       variant=spec.variant, penalty_weight=spec.penalty_weight, iteration=1)
+        s.apply(dec)
+        s.illuminate(spec.generations_after, progress=False)
+        m = selection_metrics(s.archive, spec.exit, dec)
+        row.update(correct=m["correct"], incorrect=m["incorrect"], drift=m["drift"], elites=m["elites"],
+                   selected=int(fit.selected.sum()))
+        if spec.exit_rule == "crossing+first-goal":
+            row.update(first_goal_metrics(t, s.archive, spec.exit))
+    if spec.exit_rule == "crossing+first-goal":
+        row.setdefault("correct_first_goal", np.nan)
+        row.setdefault("incorrect_first_goal", np.nan)
+    row["seconds"] = time.perf_counter() - t0
+    return row
+
+
+#: ``--quick`` budgets (first iteration, continuation): a first look in
+#: seconds per run instead of the paper's 8192/2048 + 4096 generations.
+QUICK_BUDGET = {"planning": (1024, 256), "control": (128, 64)}
+
+
+def budget(task: str, *, quick=False, generations=None, generations_after=None) -> tuple[int, int]:
+    """Generations of the first iteration and of the continuation: the
+    paper's (docs/design.md §5), the quick ones, or the given ones."""
+    p = presets.PAPER[presets.check_name(task)]
+    g, a = QUICK_BUDGET[task] if quick else (p["generations"], p["generations_after"])
+    g = g if generations is None else int(generations)
+    a = a if generations_after is None else int(generations_after)
+    if g < 0 or a < 0:
+        raise ValueError(f"generations must be >= 0, got {g} and {a}")
+    return g, a
+
+
+def check_replicates(replicates) -> list[int]:
+    """``replicates``: a count (``6`` → 0..5) or a list of replicate indices."""
+    if isinstance(replicates, (int, np.integer)):
+        if replicates < 1:
+            raise ValueError(f"replicates must be 1 or more, got {replicates}")
+        return list(range(int(replicates)))
+    reps = [int(r) for r in replicates]
+    if not reps or min(reps) < 0:
+        raise ValueError(f"replicates must be a count >= 1 or replicate indices >= 0, got {replicates!r}")
+    return reps
