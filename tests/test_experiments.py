@@ -1,24 +1,182 @@
+"""The experiment protocols, their summaries and reports (no cluster)."""
+
 import numpy as np
 import pandas as pd
+import pytest
+from scipy.stats import ks_2samp
 
-from udqd.experiments import run_table1, summarize
-from udqd.experiments.table1 import COLUMNS
+from udqd.experiments import report, table1
+from udqd.experiments import mutation_sweep, penalty_sweep
+from udqd.experiments.exit_rules import first_goal_exits, resample
+from udqd.experiments.runs import RunSpec, budget
+from udqd.experiments.stats import ks_table, quantiles, stars
 
 
-def test_table1_small_budget_and_resume(tmp_path):
-    out = tmp_path / "runs.csv"
-    df = run_table1("planning", replicates=1, exits=(1,), generations=150, generations_after=40,
-                    out=out, progress=False)
-    assert list(df.columns) == COLUMNS
-    assert sorted(df["variant"]) == ["combined", "none", "seeding", "udhm"]
-    assert df["correct"].between(0, 100).all() and df["drift"].between(0, 1).all()
-    seeded = df.set_index("variant")
-    # Seeding starts from the selection only: nothing incorrect is carried over.
-    assert seeded.loc["combined", "incorrect"] <= seeded.loc["none", "incorrect"]
-    # Resuming runs nothing new: the CSV rows are returned as they are.
-    again = run_table1("planning", replicates=1, exits=(1,), generations=150, generations_after=40,
-                       out=out, progress=False)
-    pd.testing.assert_frame_equal(again.reset_index(drop=True), pd.read_csv(out))
-    table = summarize(df)
-    assert table.loc[("planning", "correct"), "combined (paper)"] == 72
-    assert np.isfinite(table.loc[("planning", "correct"), "none"])
+def _spec(**kw):
+    d = dict(task="planning", replicate=0, exit=1, variant="udhm", generations=100, generations_after=20,
+             mutation_rate=0.05, penalty_weight=10.0)
+    d.update(kw)
+    return RunSpec(**d)
+
+
+def test_run_key_holds_every_setting():
+    a = _spec()
+    # Equal settings written differently are the same run.
+    assert _spec(replicate=np.int64(0), penalty_weight=10, mutation_rate=0.05).key == a.key
+    for change in [dict(generations=101), dict(generations_after=21), dict(mutation_rate=0.02),
+                   dict(penalty_weight=0.0), dict(seed=1), dict(exit=2), dict(variant="combined"),
+                   dict(replicate=1), dict(task="control"), dict(exit_rule="crossing+first-goal"),
+                   dict(version="0.0.0")]:
+        assert _spec(**change).key != a.key, change
+    # Runs of one first iteration share it; of one exit, the model too.
+    assert _spec(variant="seeding", mutation_rate=0.08).first_key == a.first_key
+    assert _spec(variant="seeding", mutation_rate=0.08).model_key == a.model_key
+    assert _spec(exit=2).model_key != a.model_key and _spec(exit=2).first_key == a.first_key
+    assert _spec(generations=50).first_key != a.first_key
+
+
+@pytest.mark.parametrize("bad", [dict(variant="both"), dict(generations=-1), dict(generations_after=-5),
+                                 dict(exit=0), dict(mutation_rate=float("nan")), dict(penalty_weight=-1),
+                                 dict(task="walking"), dict(exit_rule="mine")])
+def test_run_spec_rejects_bad_settings(bad):
+    with pytest.raises(ValueError):
+        _spec(**bad)
+
+
+def test_protocol_sizes_follow_the_paper():
+    t1 = table1.specs("control", 6)
+    assert len(t1) == 6 * 3 * 4 * 4
+    assert sorted({s.mutation_rate for s in t1}) == [1e-5, 1e-4, 1e-3, 1e-2]
+    assert {(s.generations, s.generations_after, s.penalty_weight) for s in t1} == {(2048, 4096, 200.0)}
+    assert len({s.first_key for s in t1}) == 6 and len({s.model_key for s in t1}) == 18
+    ms = mutation_sweep.specs("planning", 6)
+    assert len(ms) == 18 * (1 + 9 * 3)
+    assert {s.mutation_rate for s in ms if s.variant == "none"} == {0.05}
+    # Table 1's planning runs (except none off 5 %) are part of the sweep.
+    assert {s.key for s in table1.specs("planning", 6) if s.variant != "none"} <= {s.key for s in ms}
+    ps = penalty_sweep.specs("planning", 6)
+    assert {0.0, 10.0, 200.0} <= {s.penalty_weight for s in ps} and max(s.penalty_weight for s in ps) == 500
+    assert {s.mutation_rate for s in ps} == {0.05} and {s.variant for s in ps} == {"udhm"}
+    assert sorted(s.exit for s in ps if s.penalty_weight == 0) == [1, 1, 2, 2, 3, 3]
+    assert budget("planning", quick=True) == (1024, 256)
+    with pytest.raises(ValueError):
+        table1.specs("planning", 0)
+    with pytest.raises(ValueError):
+        penalty_sweep.specs("planning", 1, weights=(1, 2))
+
+
+def test_quantiles_match_matlab_prctile():
+    # MATLAB prctile([1 2 3 4], 25) = 1.5, median 2.5, prctile(.., 75) = 3.5.
+    assert quantiles([4, 1, 3, 2, np.nan]) == (2.5, 1.5, 3.5)
+    assert all(np.isnan(quantiles([np.nan])))
+
+
+def _rows(task, rates, values):
+    """Run rows: values[variant][rate] = list of per-run (correct, incorrect, drift)."""
+    rows = []
+    for v, per_rate in values.items():
+        for rate, runs in zip(rates, per_rate):
+            for i, (c, ic, d) in enumerate(runs):
+                rows.append(dict(task=task, replicate=i, exit=1, variant=v, generations=10, generations_after=5,
+                                 mutation_rate=rate, penalty_weight=10.0, seed=0, exit_rule="crossing",
+                                 version="x", run_key=f"{task}{v}{rate}{i}", correct=c, incorrect=ic, drift=d,
+                                 elites=100, selected=10, seconds=1.0))
+    return pd.DataFrame(rows)
+
+
+def test_table1_aggregations_by_hand():
+    rates = table1.DISTANCES["planning"]
+    # Per distance, three runs; medians 10, 20, 30, 40 for correct → paper aggregation 25;
+    # at 5 % (the third distance) the single-distance median is 30.
+    runs = lambda m: [(m - 1, 50, 0.2), (m, 60, 0.1), (m + 5, 70, 0.3)]
+    vals = {v: [runs(10), runs(20), runs(30), runs(40)] for v in ("none", "udhm", "seeding", "combined")}
+    df = _rows("planning", rates, vals)
+    paper = table1.summarize(df, "paper")
+    single = table1.summarize(df, "single")
+    assert paper.loc[("planning", "correct"), "udhm"] == pytest.approx(25.0)
+    assert single.loc[("planning", "correct"), "udhm"] == pytest.approx(30.0)
+    assert paper.loc[("planning", "incorrect"), "combined"] == pytest.approx(60.0)
+    assert paper.loc[("planning", "drift"), "seeding"] == pytest.approx(0.2)
+    assert paper.loc[("planning", "correct"), "combined (paper)"] == 72
+    assert paper.loc[("planning", "correct"), "runs"] == 3
+    with pytest.raises(ValueError):
+        table1.summarize(df, "mean")
+
+
+def test_ks_column_on_a_fixed_table():
+    sep = [(float(i), 0.0, 0.0) for i in range(6)]
+    high = [(float(10 + i), 0.0, 0.0) for i in range(6)]
+    df = _rows("planning", [0.01, 0.05], {"combined": [sep, sep], "seeding": [high, sep]})
+    ks = ks_table(df).set_index("mutation_rate")
+    # Completely separated samples of 6 and 6: D = 1, exact p = 2 / C(12, 6).
+    assert ks.loc[0.01, "correct D"] == 1.0
+    assert ks.loc[0.01, "correct p"] == pytest.approx(2 / 924)
+    assert ks.loc[0.01, "correct sig"] == "**"
+    assert ks.loc[0.05, "correct D"] == 0.0 and ks.loc[0.05, "correct sig"] == ""
+    assert ks.loc[0.05, "correct p"] == pytest.approx(ks_2samp([0, 1, 2, 3, 4, 5], [0, 1, 2, 3, 4, 5]).pvalue)
+    assert stars(0.04) == "*" and stars(0.001) == "**" and stars(0.5) == "" and stars(np.nan) == ""
+
+
+def test_penalty_changes_against_weight_zero_of_the_same_replicate():
+    df = pd.DataFrame([
+        dict(task="planning", replicate=0, penalty_weight=0.0, correct=30.0, incorrect=60.0, drift=0.5),
+        dict(task="planning", replicate=0, penalty_weight=10.0, correct=50.0, incorrect=20.0, drift=0.1),
+        dict(task="planning", replicate=1, penalty_weight=0.0, correct=20.0, incorrect=70.0, drift=0.6),
+        dict(task="planning", replicate=1, penalty_weight=10.0, correct=21.0, incorrect=69.0, drift=0.5),
+    ])
+    ch = penalty_sweep.changes(df).set_index(["replicate", "penalty_weight"])
+    assert ch.loc[(0, 10.0), "d_correct"] == 20.0 and ch.loc[(0, 10.0), "d_incorrect"] == -40.0
+    assert ch.loc[(1, 10.0), "d_correct"] == 1.0 and ch.loc[(1, 0.0), "d_correct"] == 0.0
+    s = penalty_sweep.summarize(df).set_index("penalty_weight")
+    assert s.loc[10.0, "d_correct"] == pytest.approx(10.5) and s.loc[10.0, "runs"] == 2
+
+
+def test_report_layout(tmp_path):
+    rates = table1.DISTANCES["planning"]
+    runs = [(40.0, 10.0, 0.05), (42.0, 12.0, 0.07), (44.0, 14.0, 0.09)]
+    df = _rows("planning", rates, {v: [runs] * 4 for v in ("none", "udhm", "seeding", "combined")})
+    written = report.write_table1(df, tmp_path)
+    assert {p.name for p in written} == {"table1.md", "table1.png", "table1.svg"}
+    md = (tmp_path / "table1.md").read_text()
+    heads = [l for l in md.splitlines() if l.startswith("## ")]
+    assert heads == ["## The paper's aggregation (headline)", "## One mutation distance",
+                     "## Per distance: medians [25 %, 75 %]"]
+    assert "| | none | UDHM | Seeding | Combined |" in md
+    assert "| **Path planning** (3 runs per cell) |" in md
+    # ours (paper): median 42 at every distance; drift of none is "–" as in the paper.
+    assert "| correct % | 42.0 (33) | 42.0 (58) | 42.0 (65) | 42.0 (72) |" in md
+    assert "| drift | – (–) | 0.070 (0.01) | 0.070 (0.17) | 0.070 (0.00) |" in md
+    # MATLAB prctile of 40, 42, 44: points at 16.7 %, 50 %, 83.3 %; 25 % → 40 + 2 * (25 - 16.7) / 33.3.
+    assert "| planning | 5 % | UDHM | 3 | 42.0 [40.5, 43.5] |" in md
+    assert "Combined: 42.0 vs 72 (off by -30)" in md
+    assert (tmp_path / "table1.svg").read_text().lstrip().startswith("<?xml")
+
+    sweep = _rows("planning", [0.01, 0.05], {"combined": [runs, runs], "seeding": [runs, [(90.0, 0, 0.5)] * 3],
+                                              "none": [runs, runs]})
+    report.write_mutation_sweep(sweep, tmp_path)
+    md = (tmp_path / "mutation_sweep.md").read_text()
+    assert "## Two-sample Kolmogorov–Smirnov test, combined vs seeding" in md
+    assert "| planning | 5 % | 1.00, 0.1 |" in md  # 3 vs 3 separated: p = 2 / C(6, 3) = 0.1, not < 0.05
+    assert (tmp_path / "mutation_sweep.png").stat().st_size > 0
+
+    pen = df[df["variant"] == "udhm"].copy()
+    pen["penalty_weight"] = np.repeat([0.0, 10.0, 200.0, 500.0], 3)
+    report.write_penalty_sweep(pen, tmp_path)
+    md = (tmp_path / "penalty_sweep.md").read_text()
+    assert "| task | w_p | runs | Δ correct (pp) | Δ incorrect (pp) | drift |" in md
+    assert "| planning | 10 | 3 | 0.0 [0.0, 0.0] | 0.0 [0.0, 0.0] |" in md
+
+
+def test_authors_exit_rule_by_hand():
+    c = np.array([200.0, 200.0])
+    up = np.array([c, c + [0, -40], c + [0, -60], c + [0, -120]])           # out through exit 1 (200, 150)
+    near2 = np.array([c, c + [20, 12], c + [35, 22]])                        # ends inside ring 1 by exit 2's centre
+    nowhere = np.array([c, c + [-10, 0], c + [-20, 0], c + [-21, 0]])        # stays far from every centre
+    back = np.array([c + [0, -60], c + [0, -60], c, c + [-39, 25]])          # near exit 1 first, but ends by exit 3
+    for path, want in [(up, 1), (near2, 2), (nowhere, 0), (back, 3)]:
+        assert first_goal_exits(resample(path[None], 200))[0] == want
+    r = resample(np.array([[[0, 0], [3, 0], [3, 4]]], float), 8)
+    assert np.allclose(r[0, 0], [0, 0]) and np.allclose(r[0, -1], [3, 4])
+    assert np.allclose(np.linalg.norm(np.diff(r[0], axis=0), axis=1), 1.0)
+    with pytest.raises(ValueError):
+        first_goal_exits(np.zeros((3, 2)))

@@ -53,16 +53,17 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
-def connect(scheduler: str | None = None, workers: int | None = None, *, timeout: float = CONNECT_TIMEOUT,
+def connect(scheduler: str | None = None, workers: int | None = None, *, timeout: float | None = None,
             quiet: bool = False):
     """A Dask client: on ``scheduler`` (an address such as
     ``tcp://host:8786``) or on a new ``LocalCluster`` of ``workers``
     single-threaded worker processes (default: one per core). Prints the
     dashboard link. Raises ``ValueError`` when the scheduler cannot be
-    reached within ``timeout`` seconds. Close it with ``client.close()``
+    reached within ``timeout`` seconds (default :data:`CONNECT_TIMEOUT`). Close it with ``client.close()``
     (a local cluster closes with it)."""
     from distributed import Client, LocalCluster
 
+    timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=timeout)
