@@ -11,11 +11,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from udqd.cli import main
-from udqd.experiments import RunStore, runner, table1
-
 pytest.importorskip("distributed")
+pytest.importorskip("pyarrow")
 from distributed import LocalCluster  # noqa: E402
+
+from udqd.cli import main  # noqa: E402
+from udqd.experiments import RunStore, runner, table1  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["--generations", "200", "--generations-after", "40"]
@@ -49,6 +50,15 @@ def counted(monkeypatch):
     return calls
 
 
+def _threads():
+    from threadpoolctl import threadpool_info
+
+    import udqd
+
+    blas = {p["num_threads"] for p in threadpool_info()} or {1}
+    return udqd.num_threads(), max(blas)
+
+
 def test_quick_end_to_end_on_a_scheduler_address(cluster, tmp_path, capsys):
     out = tmp_path / "exp"
     assert main(["experiment", "table1", "--task", "planning", "--quick", "--out", str(out),
@@ -65,6 +75,12 @@ def test_quick_end_to_end_on_a_scheduler_address(cluster, tmp_path, capsys):
     assert "## The paper's aggregation (headline)" in md and "## One mutation distance" in md
     assert (out / "table1.png").exists() and (out / "table1.svg").exists()
     assert "wrote" in capsys.readouterr().out
+    # connect() left every worker on one Rust thread and one BLAS thread.
+    from distributed import Client
+
+    with Client(cluster) as c:
+        threads = c.run(_threads)
+    assert len(threads) == 2 and all(t == (1, 1) for t in threads.values())
 
     # The mutation sweep in the same folder reuses Table 1's runs at its distances.
     n_before = len(df)

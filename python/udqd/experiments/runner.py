@@ -19,7 +19,10 @@ import logging
 import os
 import sys
 
-from distributed.diagnostics.plugin import WorkerPlugin
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin
+except ImportError:  # the `experiments` extra is not installed: connect() says so
+    WorkerPlugin = object
 
 from .runs import RunSpec, continue_run, fit_selection, first_iteration
 
@@ -61,7 +64,10 @@ def connect(scheduler: str | None = None, workers: int | None = None, *, timeout
     dashboard link. Raises ``ValueError`` when the scheduler cannot be
     reached within ``timeout`` seconds (default :data:`CONNECT_TIMEOUT`). Close it with ``client.close()``
     (a local cluster closes with it)."""
-    from distributed import Client, LocalCluster
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise RuntimeError("the experiments need Dask: pip install 'udqd[experiments]'") from None
 
     timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
     if scheduler is not None:

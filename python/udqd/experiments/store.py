@@ -28,6 +28,10 @@ class RunStore:
     """
 
     def __init__(self, directory):
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise RuntimeError("the experiments' results need pyarrow: pip install 'udqd[experiments]'") from None
         self.directory = Path(directory)
         if self.directory.exists() and not self.directory.is_dir():
             raise ValueError(f"--out {self.directory} is a file, not a folder")
