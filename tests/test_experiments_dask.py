@@ -183,4 +183,4 @@ def test_bad_arguments_give_one_error_line_before_work(args, message, tmp_path, 
     assert main(["experiment", "table1", "--task", "planning", "--quick", *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("udqd: error: ") and message in err[0]
-    assert not (tmp_path / "exp" / "runs.parquet").exists()
+    assert not (tmp_path / "exp").exists()  # nothing written

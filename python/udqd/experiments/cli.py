@@ -88,19 +88,23 @@ def main(args) -> int:
     store = RunStore(out)  # an --out that is a file fails here, before any work
     writer = {"table1": report.write_table1, "penalty-sweep": report.write_penalty_sweep,
               "mutation-sweep": report.write_mutation_sweep}[args.experiment]
-    with store:
-        missing = {s.key for s in specs} - store.done_keys()
-        print(f"{args.experiment}: {len(specs)} runs, {len(specs) - len(missing)} already in {store.path}")
-        if missing:
-            client = connect(args.scheduler, args.workers, quiet=args.quiet)
-            t0 = time.perf_counter()
-            try:
+    # An unreachable scheduler is an error before anything is written; a
+    # local cluster is only started when runs are missing.
+    client = connect(args.scheduler, quiet=args.quiet) if args.scheduler else None
+    try:
+        with store:
+            missing = {s.key for s in specs} - store.done_keys()
+            print(f"{args.experiment}: {len(specs)} runs, {len(specs) - len(missing)} already in {store.path}")
+            if missing:
+                client = client or connect(None, args.workers, quiet=args.quiet)
+                t0 = time.perf_counter()
                 n = run_specs(specs, store, client, progress=not args.quiet, desc=args.experiment)
-            finally:
-                close(client)
-            print(f"ran {n} runs in {time.perf_counter() - t0:.0f} s")
-        df = store.rows([s.key for s in specs])
-        written = writer(df, out)
+                print(f"ran {n} runs in {time.perf_counter() - t0:.0f} s")
+            df = store.rows([s.key for s in specs])
+            written = writer(df, out)
+    finally:
+        if client is not None:
+            close(client)
     for p in [store.path] + written:
         print(f"wrote {p}")
     md = next(p for p in written if p.suffix == ".md")
