@@ -1,4 +1,4 @@
-//! User selection drift of a batch (paper §3, DESIGN §6 step 4).
+//! User selection drift of a batch (paper §3, docs/design.md §6 step 4).
 //!
 //! [`ProjectionGp`] is the mean of the projection model T̂: two GP regressions
 //! (genome → each t-SNE coordinate) with an isotropic Matérn ν = 3/2 kernel,
@@ -218,6 +218,13 @@ impl ProjectionGp {
         for (i, o) in out.iter_mut().enumerate() {
             let bi = &b[i * n..(i + 1) * n];
             let b_sq = dot(bi, bi);
+            if !b_sq.is_finite() {
+                // So far from every training genome (|b| > 1e154) that each
+                // kernel value is exactly 0 in f64; computing them would
+                // give inf - inf = NaN.
+                *o = self.y_mean;
+                continue;
+            }
             let gi = &g[i * m..(i + 1) * m];
             kernel_row(b_sq, &self.x_sq, gi, s, &mut k0, &mut k1);
             o[0] = self.y_mean[0] + self.signal_variance[0] * dot(&k0, &self.alpha[0]);
@@ -394,31 +401,26 @@ fn kernel_row_impl<const FMA: bool>(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn kernel_row_avx512(
-    b_sq: f64,
-    x_sq: &[f64],
-    g: &[f64],
-    s: [f64; 2],
-    k0: &mut [f64],
-    k1: &mut [f64],
-) {
-    kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
+/// The fused kernel compiled for a target feature set (one function per set).
+macro_rules! kernel_row_for {
+    ($name:ident, $features:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $name(
+            b_sq: f64,
+            x_sq: &[f64],
+            g: &[f64],
+            s: [f64; 2],
+            k0: &mut [f64],
+            k1: &mut [f64],
+        ) {
+            kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn kernel_row_avx2(
-    b_sq: f64,
-    x_sq: &[f64],
-    g: &[f64],
-    s: [f64; 2],
-    k0: &mut [f64],
-    k1: &mut [f64],
-) {
-    kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
-}
+kernel_row_for!(kernel_row_avx512, "avx512f,avx2,fma");
+kernel_row_for!(kernel_row_avx2, "avx2,fma");
 
 /// The widest of the variants this CPU runs (detected once per call; the
 /// detection is cached by std).
@@ -445,20 +447,7 @@ fn kernel_row(b_sq: f64, x_sq: &[f64], g: &[f64], s: [f64; 2], k0: &mut [f64], k
 mod tests {
     use super::*;
 
-    /// Deterministic pseudo-random numbers in [0, 1) (SplitMix64).
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        }
-        fn vec(&mut self, len: usize, lo: f64, hi: f64) -> Vec<f64> {
-            (0..len).map(|_| lo + (hi - lo) * self.next()).collect()
-        }
-    }
+    use crate::rng::Rng;
 
     fn matern(r: f64, l: f64) -> f64 {
         let u = SQRT3 * r / l;
@@ -500,7 +489,7 @@ mod tests {
 
     #[test]
     fn predict_matches_direct_sum() {
-        let mut rng = Rng(7);
+        let mut rng = Rng::new(7);
         let (m, n) = (150, 23);
         let (x, alpha, gp) = model(&mut rng, m, n);
         let mut q = rng.vec(40 * n, -1.2, 1.2);
@@ -519,7 +508,7 @@ mod tests {
 
     #[test]
     fn rows_are_independent_of_the_batch_and_threads() {
-        let mut rng = Rng(11);
+        let mut rng = Rng::new(11);
         let (m, n) = (400, 92);
         let (_, _, gp) = model(&mut rng, m, n);
         let q = rng.vec(200 * n, -1.0, 1.0); // 200·400·92 > PARALLEL_WORK
@@ -528,15 +517,39 @@ mod tests {
             let one = gp.predict(row).unwrap();
             assert_eq!(one[0], all[i]);
         }
-        crate::parallel::set_num_threads(1).unwrap();
-        let single = gp.predict(&q).unwrap();
-        crate::parallel::set_num_threads(0).unwrap();
-        assert_eq!(single, all);
+        for threads in [1, 2, 3] {
+            let got = crate::parallel::with_threads(threads, || gp.predict(&q).unwrap());
+            assert_eq!(got, all, "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn nearest_is_the_plain_minimum() {
+        // Sets of 1 to 20 points: the eight-lane loop and its remainder.
+        let mut rng = Rng::new(13);
+        for m in 1..=20 {
+            let pts: Vec<[f64; 2]> = (0..m)
+                .map(|_| [rng.next() * 10.0 - 5.0, rng.next() * 10.0 - 5.0])
+                .collect();
+            let set = Points::new(pts.iter().copied());
+            for _ in 0..50 {
+                let q = [rng.next() * 14.0 - 7.0, rng.next() * 14.0 - 7.0];
+                let want = pts
+                    .iter()
+                    .map(|p| ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt())
+                    .fold(f64::INFINITY, f64::min);
+                let got = set.nearest(&q);
+                assert!(
+                    (got - want).abs() <= 1e-12 * (1.0 + want),
+                    "{m}: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]
     fn drift_is_zero_on_selected_one_on_deselected() {
-        let mut rng = Rng(3);
+        let mut rng = Rng::new(3);
         let (_, _, gp) = model(&mut rng, 20, 4);
         let coords: Vec<[f64; 2]> = (0..6).map(|i| [i as f64, (i * i) as f64]).collect();
         let sel = [true, true, false, false, true, false];
@@ -564,7 +577,7 @@ mod tests {
     #[test]
     #[ignore]
     fn timing() {
-        let mut rng = Rng(1);
+        let mut rng = Rng::new(1);
         let (m, n) = (900, 92);
         let (_, _, gp) = model(&mut rng, m, n);
         let q = rng.vec(32 * n, -1.0, 1.0);
@@ -643,7 +656,7 @@ mod tests {
 
     #[test]
     fn bad_input_is_an_error() {
-        let mut rng = Rng(5);
+        let mut rng = Rng::new(5);
         let (_, _, gp) = model(&mut rng, 10, 3);
         assert!(gp.predict(&[0.0; 4]).is_err());
         assert!(gp.predict(&[0.0, f64::NAN, 0.0]).is_err());
@@ -653,32 +666,15 @@ mod tests {
         assert!(DriftModel::new(gp.clone(), &c, &[false, false]).is_err());
         assert!(DriftModel::new(gp.clone(), &c, &[true]).is_err());
         let x = vec![0.0; 6];
-        assert!(ProjectionGp::new(
-            &x,
-            3,
-            [vec![0.0; 2], vec![0.0; 3]],
-            [0.0; 2],
-            [1.0; 2],
-            [1.0; 2]
-        )
-        .is_err());
-        assert!(ProjectionGp::new(
-            &x,
-            3,
-            [vec![0.0; 2], vec![0.0; 2]],
-            [0.0; 2],
-            [1.0; 2],
-            [0.0, 1.0]
-        )
-        .is_err());
-        assert!(ProjectionGp::new(
-            &x,
-            4,
-            [vec![0.0; 2], vec![0.0; 2]],
-            [0.0; 2],
-            [1.0; 2],
-            [1.0; 2]
-        )
-        .is_err());
+        // (dim, alpha, length scales): alpha of another length, a zero length scale, a dim
+        // that does not divide the genomes
+        let cases = [
+            (3, [vec![0.0; 2], vec![0.0; 3]], [1.0; 2]),
+            (3, [vec![0.0; 2], vec![0.0; 2]], [0.0, 1.0]),
+            (4, [vec![0.0; 2], vec![0.0; 2]], [1.0; 2]),
+        ];
+        for (dim, alpha, length) in cases {
+            assert!(ProjectionGp::new(&x, dim, alpha, [0.0; 2], [1.0; 2], length).is_err());
+        }
     }
 }

@@ -11,8 +11,7 @@ are reused here.
 
 from __future__ import annotations
 
-from .. import presets
-from .runs import RunSpec, budget, check_replicates
+from .runs import RunSpec, budget, check_replicates, check_task, paper_settings
 from .stats import ks_table
 from .table1 import per_distance
 
@@ -27,15 +26,15 @@ VARIANTS = ("udhm", "seeding", "combined")
 def specs(task: str, replicates=6, *, exits=(1, 2, 3), rates=None, quick=False, generations=None,
           generations_after=None, penalty_weight=None, seed=0, exit_rule="crossing"):
     """The sweep's runs for one task, the baseline's included."""
-    name = presets.check_name(task)
+    name = check_task(task)
     g, a = budget(name, quick=quick, generations=generations, generations_after=generations_after)
-    p = presets.PAPER[name]
-    w = p["penalty_weight"] if penalty_weight is None else float(penalty_weight)
+    p = paper_settings(name)
+    w = p.penalty_weight if penalty_weight is None else float(penalty_weight)
     rates = RATES[name] if rates is None else tuple(rates)
     out = []
     for r in check_replicates(replicates):
         for e in exits:
-            out.append(RunSpec(name, r, e, "none", g, a, p["mutation_rate"], w, seed=seed, exit_rule=exit_rule))
+            out.append(RunSpec(name, r, e, "none", g, a, p.mutation_rate, w, seed=seed, exit_rule=exit_rule))
             out += [RunSpec(name, r, e, v, g, a, rate, w, seed=seed, exit_rule=exit_rule)
                     for rate in rates for v in VARIANTS]
     return out

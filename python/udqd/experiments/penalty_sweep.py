@@ -14,8 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import presets
-from .runs import RunSpec, budget, check_replicates
+from .runs import RunSpec, budget, check_replicates, check_task
 from .stats import quantiles
 
 WEIGHTS = (0.0, 0.5, 1.0, 2.5, 5.0, 10.0, 25.0, 50.0, 75.0, 100.0, 150.0, 200.0, 250.0, 500.0)
@@ -32,7 +31,7 @@ def exit_of(replicate: int) -> int:
 def specs(task: str, replicates=6, *, weights=None, quick=False, generations=None, generations_after=None,
           mutation_rate=MUTATION_RATE, seed=0, exit_rule="crossing"):
     """The sweep's runs for one task."""
-    name = presets.check_name(task)
+    name = check_task(task)
     g, a = budget(name, quick=quick, generations=generations, generations_after=generations_after)
     weights = (QUICK_WEIGHTS if quick else WEIGHTS) if weights is None else tuple(float(w) for w in weights)
     if 0.0 not in weights:

@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .. import __version__, presets
+from .. import __version__
 from ..udhm import VARIANTS
 
 #: ``exit_rule`` values: the crossing rule of docs/design.md §2 only, or also
@@ -33,12 +33,31 @@ from ..udhm import VARIANTS
 EXIT_RULES = ("crossing", "crossing+first-goal")
 
 
+#: The paper's two tasks, the ones its protocols are defined for.
+PAPER_TASKS = ("planning", "control")
+
+
+def check_task(name: str) -> str:
+    if name not in PAPER_TASKS:
+        raise ValueError(f"the paper's experiments cover the tasks {PAPER_TASKS}, got {name!r}")
+    return name
+
+
+def paper_settings(name: str):
+    """The task's paper settings (a :class:`~udqd.tasks.base.TaskSettings`)."""
+    from ..tasks import registry
+
+    return registry.settings(check_task(name))
+
+
 def _task(name: str, replicate: int):
     """The task of a replicate: robot replicates start at 30°, 90°, …, 330°
     (paper §4.1); planning replicates differ by seed only."""
+    from ..tasks import registry
+
     if name == "control":
-        return presets.make_task(name, heading_deg=30.0 + 60.0 * replicate)
-    return presets.make_task(name)
+        return registry.make(name, heading_deg=30.0 + 60.0 * replicate)
+    return registry.make(check_task(name))
 
 
 @dataclass(frozen=True)
@@ -58,7 +77,7 @@ class RunSpec:
     version: str = field(default=__version__)
 
     def __post_init__(self):
-        presets.check_name(self.task)
+        check_task(self.task)
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
         if self.exit_rule not in EXIT_RULES:
@@ -177,8 +196,8 @@ QUICK_BUDGET = {"planning": (1024, 256), "control": (128, 64)}
 def budget(task: str, *, quick=False, generations=None, generations_after=None) -> tuple[int, int]:
     """Generations of the first iteration and of the continuation: the
     paper's (docs/design.md §5), the quick ones, or the given ones."""
-    p = presets.PAPER[presets.check_name(task)]
-    g, a = QUICK_BUDGET[task] if quick else (p["generations"], p["generations_after"])
+    p = paper_settings(task)
+    g, a = QUICK_BUDGET[task] if quick else (p.generations, p.generations_after)
     g = g if generations is None else int(generations)
     a = a if generations_after is None else int(generations_after)
     if g < 0 or a < 0:

@@ -21,9 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import presets
 from ..udhm import VARIANTS
-from .runs import RunSpec, budget, check_replicates
+from .runs import RunSpec, budget, check_replicates, check_task, paper_settings
 from .stats import METRICS, quantiles
 
 #: The paper's Table 1, for comparison.
@@ -46,9 +45,9 @@ AGGREGATIONS = ("paper", "single")
 def specs(task: str, replicates=6, *, exits=(1, 2, 3), variants=VARIANTS, distances=None, quick=False,
           generations=None, generations_after=None, penalty_weight=None, seed=0, exit_rule="crossing"):
     """The runs of Table 1 for one task (a list of :class:`RunSpec`)."""
-    name = presets.check_name(task)
+    name = check_task(task)
     g, a = budget(name, quick=quick, generations=generations, generations_after=generations_after)
-    w = presets.PAPER[name]["penalty_weight"] if penalty_weight is None else float(penalty_weight)
+    w = paper_settings(name).penalty_weight if penalty_weight is None else float(penalty_weight)
     rates = DISTANCES[name] if distances is None else tuple(distances)
     return [RunSpec(name, r, e, v, g, a, rate, w, seed=seed, exit_rule=exit_rule)
             for r in check_replicates(replicates) for e in exits for rate in rates for v in variants]

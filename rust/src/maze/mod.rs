@@ -12,8 +12,80 @@ use parry2d_f64::math::Vector;
 
 pub use exits::Ring;
 use grid::SegmentGrid;
+pub use grid::MAX_SEGMENTS;
 
 use crate::error::{invalid, Result};
+use crate::memory;
+
+/// Wall polylines stored flat: all points in one buffer, and where each
+/// polyline ends (a maze from a big bitmap has millions of two-point walls;
+/// one allocation per wall would dominate its memory).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Walls {
+    points: Vec<[f64; 2]>,
+    ends: Vec<usize>,
+}
+
+impl Walls {
+    /// Room for `walls` polylines of `points` points in all, or
+    /// [`crate::Error::Memory`].
+    pub fn with_capacity(walls: usize, points: usize) -> Result<Walls> {
+        Ok(Walls {
+            points: memory::with_capacity(points, "the maze's wall points")?,
+            ends: memory::with_capacity(walls, "the maze's walls")?,
+        })
+    }
+
+    /// Append one polyline.
+    pub fn push(&mut self, polyline: &[[f64; 2]]) {
+        self.points.extend_from_slice(polyline);
+        self.ends.push(self.points.len());
+    }
+
+    pub fn len(&self) -> usize {
+        self.ends.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ends.is_empty()
+    }
+
+    /// Number of points of all polylines together.
+    pub fn num_points(&self) -> usize {
+        self.points.len()
+    }
+
+    /// The polylines, in order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = &[[f64; 2]]> + '_ {
+        (0..self.ends.len()).map(move |i| {
+            let a = if i == 0 { 0 } else { self.ends[i - 1] };
+            &self.points[a..self.ends[i]]
+        })
+    }
+
+    /// Every segment (consecutive points of a polyline).
+    fn segments(&self) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + '_ {
+        self.iter().flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
+    }
+}
+
+impl<'a> IntoIterator for &'a Walls {
+    type Item = &'a [[f64; 2]];
+    type IntoIter = Box<dyn Iterator<Item = &'a [[f64; 2]]> + 'a>;
+    fn into_iter(self) -> Self::IntoIter {
+        Box::new(self.iter())
+    }
+}
+
+impl From<Vec<Vec<[f64; 2]>>> for Walls {
+    fn from(walls: Vec<Vec<[f64; 2]>>) -> Walls {
+        let mut w = Walls::default();
+        for p in &walls {
+            w.push(p);
+        }
+        w
+    }
+}
 
 /// A 2-D maze: world `size` (origin top-left, y down), `start` point, wall
 /// polylines and optional rings (centre, radius, exit intervals).
@@ -21,7 +93,7 @@ use crate::error::{invalid, Result};
 pub struct Maze {
     size: [f64; 2],
     start: [f64; 2],
-    walls: Vec<Vec<[f64; 2]>>,
+    walls: Walls,
     rings: Vec<Ring>,
     grid: SegmentGrid,
 }
@@ -37,20 +109,28 @@ fn finite2(p: [f64; 2]) -> bool {
 
 impl Maze {
     /// Build a maze, checking the data: finite coordinates, a positive size,
-    /// at least two points per wall polyline, sane rings.
+    /// a start inside the world, at least two points per wall polyline,
+    /// sane rings. Any number of walls up to [`MAX_SEGMENTS`] segments
+    /// builds in time linear in their number (see `grid.rs`); memory is
+    /// sized first ([`crate::Error::Memory`] when it does not fit).
     pub fn new(
         size: [f64; 2],
         start: [f64; 2],
-        walls: Vec<Vec<[f64; 2]>>,
+        walls: impl Into<Walls>,
         rings: Vec<Ring>,
     ) -> Result<Maze> {
+        let walls = walls.into();
         if !(finite2(size) && size[0] > 0.0 && size[1] > 0.0 && size[0].max(size[1]) <= MAX_COORD) {
             return invalid(format!(
                 "maze size must be two positive numbers up to {MAX_COORD:e}, got {size:?}"
             ));
         }
-        if !finite2(start) {
-            return invalid(format!("maze start must be finite, got {start:?}"));
+        let inside = (0.0..=size[0]).contains(&start[0]) && (0.0..=size[1]).contains(&start[1]);
+        if !inside {
+            return invalid(format!(
+                "maze start must lie in the world [0, {}] x [0, {}], got {start:?}",
+                size[0], size[1]
+            ));
         }
         for (i, w) in walls.iter().enumerate() {
             if w.len() < 2 {
@@ -75,13 +155,17 @@ impl Maze {
             r.check()
                 .map_err(|e| crate::Error::Invalid(format!("ring {i}: {e}")))?;
         }
-        let segments = walls
-            .iter()
-            .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
-            .collect::<Vec<_>>();
+        let n_segments = walls.num_points() - walls.len();
+        if n_segments >= MAX_SEGMENTS {
+            return invalid(format!(
+                "a maze has at most {MAX_SEGMENTS} wall segments, got {n_segments}"
+            ));
+        }
+        let mut segments = memory::with_capacity(n_segments, "the maze's wall segments")?;
+        segments.extend(walls.segments());
         // 16-unit cells: the robot's range-100 rays cross half as many cells
         // as with 8 and the narrow phase is cheap (+8% robot steps/s).
-        let grid = SegmentGrid::new(&segments, 16.0);
+        let grid = SegmentGrid::new(&segments, 16.0)?;
         Ok(Maze {
             size,
             start,
@@ -91,13 +175,39 @@ impl Maze {
         })
     }
 
+    /// A maze from walls given flat: `points` of all polylines one after
+    /// the other and the number of points of each (`lengths`).
+    pub fn from_flat(
+        size: [f64; 2],
+        start: [f64; 2],
+        points: &[[f64; 2]],
+        lengths: &[usize],
+        rings: Vec<Ring>,
+    ) -> Result<Maze> {
+        let total = lengths.iter().try_fold(0usize, |a, &l| a.checked_add(l));
+        if total != Some(points.len()) {
+            return invalid(format!(
+                "the wall lengths add up to {}, but {} points were given",
+                total.map_or("more than 2^64".into(), |t| t.to_string()),
+                points.len()
+            ));
+        }
+        let mut walls = Walls::with_capacity(lengths.len(), points.len())?;
+        let mut at = 0;
+        for &l in lengths {
+            walls.push(&points[at..at + l]);
+            at += l;
+        }
+        Maze::new(size, start, walls, rings)
+    }
+
     pub fn size(&self) -> [f64; 2] {
         self.size
     }
     pub fn start(&self) -> [f64; 2] {
         self.start
     }
-    pub fn walls(&self) -> &[Vec<[f64; 2]>] {
+    pub fn walls(&self) -> &Walls {
         &self.walls
     }
     pub fn rings(&self) -> &[Ring] {
@@ -134,12 +244,24 @@ impl Maze {
     /// Whether the segment a–b touches any wall.
     #[inline]
     pub fn segment_hits(&self, a: [f64; 2], b: [f64; 2]) -> bool {
-        let d = Vector::new(b[0] - a[0], b[1] - a[1]);
-        let len = d.length();
-        if len == 0.0 {
+        // Scaled so that no intermediate overflows: with huge (finite)
+        // coordinates `b - a` or its length would be infinite and the
+        // direction NaN, and a NaN ray hits nothing.
+        let (mut d, mut scale) = (Vector::new(b[0] - a[0], b[1] - a[1]), 1.0);
+        let mut norm = d.x.hypot(d.y);
+        if !norm.is_finite() {
+            d = Vector::new(b[0] * 0.25 - a[0] * 0.25, b[1] * 0.25 - a[1] * 0.25);
+            (norm, scale) = (d.x.hypot(d.y), 4.0);
+        }
+        if norm == 0.0 {
             return self.grid.disc_hits(Vector::new(a[0], a[1]), 0.0);
         }
-        self.grid.ray_hits(Vector::new(a[0], a[1]), d / len, len)
+        if !norm.is_finite() || !(a[0].is_finite() && a[1].is_finite()) {
+            return true; // NaN input: never report a clear path
+        }
+        // The length may overflow to infinity: the ray is then clipped to
+        // the grid's box, beyond which there are no walls.
+        self.grid.ray_hits(Vector::new(a[0], a[1]), d / norm, norm * scale)
     }
 
     /// Whether a disc of `radius` at `center` overlaps any wall (a wall at
@@ -178,6 +300,11 @@ impl Maze {
     }
 
     /// Rasterise: `true` where a pixel centre lies inside a wall, rows = y.
+    /// Scanline even-odd fill: each closed outline's segments add their
+    /// crossings to the rows they span, each row is filled from its sorted
+    /// crossings, so the cost is pixels + crossings rather than pixels ×
+    /// segments. The answer is the same as [`Maze::inside_wall`] per pixel
+    /// centre (same crossing formula, same half-open rule).
     pub fn rasterize(&self, resolution: f64) -> Result<(usize, usize, Vec<bool>)> {
         if !(resolution.is_finite() && resolution > 0.0) {
             return invalid(format!(
@@ -194,11 +321,54 @@ impl Maze {
             ));
         }
         let (w, h) = (wf as usize, hf as usize);
-        let mut img = vec![false; w * h];
-        for i in 0..h {
+        let closed = || {
+            self.walls
+                .iter()
+                .filter(|w| w.len() > 2 && w[0] == w[w.len() - 1])
+                .flat_map(|w| w.windows(2))
+        };
+        // Rows whose centre y = (i + 0.5)·res a segment may cross (checked
+        // exactly below), clamped to the image.
+        // (An empty range is i0 = i1 + 1.)
+        let rows_of = |a: [f64; 2], b: [f64; 2]| -> std::ops::Range<usize> {
+            let (lo, hi) = (a[1].min(b[1]), a[1].max(b[1]));
+            let i0 = ((lo / resolution - 0.5).floor() - 1.0).max(0.0);
+            let i1 = ((hi / resolution - 0.5).ceil() + 2.0).min(h as f64);
+            i0 as usize..(i1.max(i0) as usize)
+        };
+        let mut crossings_total = 0u128;
+        for s in closed() {
+            crossings_total += rows_of(s[0], s[1]).len() as u128;
+        }
+        if crossings_total > 4 * MAX_PIXELS as u128 {
+            return invalid(format!(
+                "rasterizing at resolution {resolution} means {crossings_total} row crossings; \
+                 use a coarser resolution"
+            ));
+        }
+        let mut rows: Vec<Vec<f64>> = vec![Vec::new(); h];
+        for s in closed() {
+            let (a, b) = (s[0], s[1]);
+            let range = rows_of(a, b);
+            for (i, row) in rows.iter_mut().enumerate().take(range.end).skip(range.start) {
+                let y = (i as f64 + 0.5) * resolution;
+                if (a[1] > y) != (b[1] > y) {
+                    row.push(a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1]));
+                }
+            }
+        }
+        let mut img: Vec<bool> = memory::zeroed(w * h, "the rasterized image")?;
+        for (i, xs) in rows.iter_mut().enumerate() {
+            xs.sort_by(f64::total_cmp);
+            // Inside when an odd number of crossings lie strictly right of
+            // the pixel centre (inside_wall's `p.x < x`).
+            let mut k = 0;
             for j in 0..w {
-                let p = [(j as f64 + 0.5) * resolution, (i as f64 + 0.5) * resolution];
-                img[i * w + j] = self.inside_wall(p);
+                let x = (j as f64 + 0.5) * resolution;
+                while k < xs.len() && xs[k] <= x {
+                    k += 1;
+                }
+                img[i * w + j] = (xs.len() - k) % 2 == 1;
             }
         }
         Ok((h, w, img))
@@ -261,6 +431,35 @@ mod tests {
         .is_err());
         assert!(m.rasterize(1e-6).is_err());
         assert!(m.rasterize(0.0).is_err());
+    }
+
+    #[test]
+    fn rasterize_agrees_with_inside_wall() {
+        let mut rng = crate::rng::Rng::new(3);
+        let mut walls = vec![];
+        for _ in 0..12 {
+            let c = [100.0 * rng.next(), 80.0 * rng.next()];
+            let k = 3 + (rng.bits() % 5) as usize;
+            let mut w: Vec<[f64; 2]> = (0..k)
+                .map(|_| [c[0] + 30.0 * rng.next() - 15.0, c[1] + 30.0 * rng.next() - 15.0])
+                .collect();
+            w.push(w[0]);
+            walls.push(w);
+        }
+        walls.push(vec![[0.0, 0.0], [50.0, 50.0]]); // open: never filled
+        let m = Maze::new([100.0, 80.0], [1.0, 1.0], walls, vec![]).unwrap();
+        for res in [1.0, 0.7, 3.0] {
+            let (h, w, img) = m.rasterize(res).unwrap();
+            let mut inside = 0;
+            for i in 0..h {
+                for j in 0..w {
+                    let p = [(j as f64 + 0.5) * res, (i as f64 + 0.5) * res];
+                    assert_eq!(img[i * w + j], m.inside_wall(p), "pixel {i} {j} at {res}");
+                    inside += img[i * w + j] as usize;
+                }
+            }
+            assert!(inside > 10, "{inside}");
+        }
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! Task 1, path planning (DESIGN §3): a genome `[x1..x7, y1..y7]` of offsets
+//! Task 1, path planning (docs/design.md §3): a genome `[x1..x7, y1..y7]` of offsets
 //! from the start; the path start → node 1 → … → node 7 must not touch a wall;
 //! the objective is its length, the measures its end point / world size.
 
@@ -7,6 +7,10 @@ use std::sync::Arc;
 use super::batch::{self, Evaluation, Slot};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
+
+/// Most way points a path may have (keeps `2 * n_nodes` and the per-path
+/// buffers sane).
+pub const MAX_NODES: usize = 1 << 20;
 
 #[derive(Debug, Clone)]
 pub struct PathPlanning {
@@ -18,6 +22,9 @@ impl PathPlanning {
     pub fn new(maze: Arc<Maze>, n_nodes: usize) -> Result<PathPlanning> {
         if n_nodes == 0 {
             return invalid("a path needs at least one node");
+        }
+        if n_nodes > MAX_NODES {
+            return invalid(format!("a path has at most {MAX_NODES} nodes, got {n_nodes}"));
         }
         Ok(PathPlanning { maze, n_nodes })
     }
@@ -46,7 +53,10 @@ impl PathPlanning {
             &mut heap
         };
         self.path(genome, pts);
-        let mut valid = true;
+        // Beyond ±MAX_COORD the wall test has no precision left: such a
+        // path is invalid (it also lies absurdly far outside the world).
+        let m = crate::maze::MAX_COORD;
+        let mut valid = pts.iter().flatten().all(|v| v.abs() <= m);
         let mut length = 0.0;
         for s in pts.windows(2) {
             // sqrt, not hypot: hypot's overflow care costs ~10% of a path evaluation.
@@ -59,7 +69,9 @@ impl PathPlanning {
         slot.write_outcome(&self.maze, valid, length, pts);
     }
 
-    /// Evaluate a flat batch of genomes (rows of `solution_dim`).
+    /// Evaluate a flat batch of genomes (rows of `solution_dim`). A path
+    /// is valid when no segment touches a wall and every node lies within
+    /// ±[`crate::maze::MAX_COORD`].
     pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
         batch::evaluate(
             genomes,
@@ -73,7 +85,10 @@ impl PathPlanning {
     pub fn paths(&self, genomes: &[f64]) -> Result<Vec<f64>> {
         let n = batch::check_genomes(genomes, self.solution_dim())?;
         let k = self.n_nodes + 1;
-        let mut out = vec![0.0; n * k * 2];
+        let total = n.checked_mul(2 * k).ok_or_else(|| {
+            crate::Error::Memory(format!("{n} paths of {k} points are too many to return at once"))
+        })?;
+        let mut out: Vec<f64> = crate::memory::zeroed(total, "the paths")?;
         let mut pts = vec![[0.0; 2]; k];
         for (g, o) in genomes
             .chunks(self.solution_dim())
@@ -121,6 +136,30 @@ mod tests {
         let ev = t.evaluate(&radial(0.0, 80.0)).unwrap();
         assert!(!ev.valid[0]);
         assert!((ev.measures[0] - 280.0 / 400.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn paths_of_any_length_are_evaluated_alike() {
+        // 15 nodes fit the stack buffer, 16 and more go to the heap: the
+        // same zig-zag inside ring 1 (valid, length by hand) for each.
+        for n in [1usize, 14, 15, 16, 17, 40] {
+            let t = PathPlanning::new(Arc::new(multimodal()), n).unwrap();
+            let mut g = vec![0.0; 2 * n];
+            for i in 0..n {
+                g[i] = if i % 2 == 0 { 10.0 } else { -10.0 };
+                g[n + i] = 20.0 * (i + 1) as f64 / n as f64;
+            }
+            let ev = t.evaluate(&g).unwrap();
+            let mut pts = vec![[200.0, 200.0]];
+            pts.extend((0..n).map(|i| [200.0 + g[i], 200.0 + g[n + i]]));
+            let len: f64 = pts
+                .windows(2)
+                .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+                .sum();
+            assert!(ev.valid[0], "{n} nodes");
+            assert!((ev.objective[0] - len).abs() < 1e-9, "{n} nodes");
+            assert_eq!(ev.measures, vec![pts[n][0] / 400.0, pts[n][1] / 400.0]);
+        }
     }
 
     #[test]

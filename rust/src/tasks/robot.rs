@@ -1,4 +1,4 @@
-//! The robot of the neurocontrol task (DESIGN §4, fastsim's model): a disc on
+//! The robot of the neurocontrol task (docs/design.md §4, fastsim's model): a disc on
 //! a differential drive, three range finders, a home beacon seen through
 //! walls, and the rollout of an Elman controller.
 //!
@@ -78,8 +78,16 @@ impl RobotParams {
                 invalid(format!("{name} must be a finite positive number, got {v}"))
             }
         };
-        fin("start x", self.start[0])?;
-        fin("start y", self.start[1])?;
+        let coord = |name: &str, v: f64| -> Result<()> {
+            let m = crate::maze::MAX_COORD;
+            if v.is_finite() && v.abs() <= m {
+                Ok(())
+            } else {
+                invalid(format!("{name} must be a finite number within ±{m:e}, got {v}"))
+            }
+        };
+        coord("start x", self.start[0])?;
+        coord("start y", self.start[1])?;
         fin("heading", self.heading)?;
         pos("radius", self.radius)?;
         pos("wheel_distance", self.wheel_distance)?;
@@ -87,8 +95,8 @@ impl RobotParams {
             fin("laser angle", a)?;
         }
         pos("laser_range", self.laser_range)?;
-        fin("beacon x", self.beacon[0])?;
-        fin("beacon y", self.beacon[1])?;
+        coord("beacon x", self.beacon[0])?;
+        coord("beacon y", self.beacon[1])?;
         fin("gain", self.gain)?;
         fin("wheel_scale", self.wheel_scale)?;
         if self.steps > 100_000_000 {
@@ -356,9 +364,20 @@ mod tests {
         let m = open(400.0);
         let p = RobotParams::paper(&m);
         let r = Robot::new(&m, &p);
-        let mut pose = Pose::new(395.0, 100.0, 0.0);
-        assert_eq!(r.step(&mut pose, 2.0, 2.0), 0.0);
-        assert_eq!(pose, Pose::new(395.0, 100.0, 0.0));
+        // Each side of the box [4, 396]^2: one step of 2 towards it from 5
+        // away is blocked and leaves the pose as it was.
+        for (x, y, th) in [
+            (395.0, 100.0, 0.0),
+            (5.0, 100.0, PI),
+            (100.0, 395.0, FRAC_PI_2),
+            (100.0, 5.0, -FRAC_PI_2),
+        ] {
+            let mut pose = Pose::new(x, y, th);
+            assert_eq!(r.step(&mut pose, 2.0, 2.0), 0.0);
+            assert_eq!(pose, Pose::new(x, y, th));
+            // Half a step fits.
+            assert!((r.step(&mut pose, 1.0, 1.0) - 1.0).abs() < 1e-12);
+        }
         let m = multimodal();
         let p = RobotParams::paper(&m);
         let r = Robot::new(&m, &p);
@@ -392,14 +411,23 @@ mod tests {
                 assert_eq!(s[3 + i], if i == k { 1.0 } else { -1.0 });
             }
         }
+        // The beacon exactly on an axis of the robot's frame (heading 0, so
+        // u and v are exact): ahead 0, left (+y) 1, behind 2, right 3; the
+        // formula puts each boundary angle in the slice it starts.
+        for (x, y, k) in [
+            (100.0, 200.0, 0),
+            (200.0, 100.0, 1),
+            (300.0, 200.0, 2),
+            (200.0, 300.0, 3),
+        ] {
+            let pose = Pose::new(x, y, 0.0);
+            let rel = (200.0f64 - y).atan2(200.0 - x).rem_euclid(TAU);
+            assert_eq!(((rel / FRAC_PI_2) as usize).min(3), k);
+            assert_eq!(r.beacon_slice(&pose), k, "beacon from ({x}, {y})");
+        }
         // Against the atan2 formula, at poses around the beacon and on it.
-        let mut seed = 11u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::rng::Rng::new(11);
+        let mut rnd = || rng.next();
         for n in 0..20_000 {
             let (x, y) = if n % 100 == 0 {
                 (200.0, 200.0)
@@ -425,6 +453,32 @@ mod tests {
         });
         assert_eq!(n, 1001);
         assert_eq!(out.length, 0.0);
+    }
+
+    #[test]
+    fn rollout_is_the_plain_loop() {
+        // The reference reads the sensors at every step; the rollout skips
+        // the read when the pose did not change. Random genomes, whose wheels
+        // depend on the sensors, must give the same trajectory.
+        let m = multimodal();
+        let p = RobotParams::paper(&m);
+        let r = Robot::new(&m, &p);
+        let mut rng = crate::rng::Rng::new(5);
+        for _ in 0..12 {
+            let g = rng.vec(N_WEIGHTS, -3.0, 3.0);
+            let mut traj = vec![];
+            let out = r.rollout(&g, |q| traj.push(q));
+            let mut net = Elman::new(&g, p.gain);
+            let mut pose = Pose::new(p.start[0], p.start[1], p.heading);
+            let mut want = vec![pose.position()];
+            for _ in 0..p.steps {
+                let y = net.step(&r.sensors(&pose));
+                r.step(&mut pose, p.wheel_scale * y[0], p.wheel_scale * y[1]);
+                want.push(pose.position());
+            }
+            assert_eq!(traj, want);
+            assert_eq!(out.end, pose);
+        }
     }
 
     #[test]
