@@ -180,3 +180,14 @@ def test_authors_exit_rule_by_hand():
     assert np.allclose(np.linalg.norm(np.diff(r[0], axis=0), axis=1), 1.0)
     with pytest.raises(ValueError):
         first_goal_exits(np.zeros((3, 2)))
+
+
+def test_replicates_differ_by_heading_and_seed():
+    import json
+
+    from udqd.experiments.runs import _task, first_iteration
+
+    # Paper §4.1: robot replicates start at 30°, 90°, …, 330°; every replicate has its own seed.
+    assert [_task("control", r).heading_deg for r in range(6)] == [30, 90, 150, 210, 270, 330]
+    seeds = [json.loads(str(first_iteration("planning", r, 2, 5)["config"]))["seed"] for r in (0, 1)]
+    assert seeds == [5, 6]

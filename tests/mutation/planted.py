@@ -52,9 +52,9 @@ class Mutant:
 
 MUTANTS = [
     # -- issue 14's table -------------------------------------------------------
-    Mutant("table1-resume-reruns", "python/udqd/experiments/table1.py",
-           [("have = {(r.task, r.replicate, r.exit, r.variant) for r in done.itertuples()}", "have = set()")],
-           EXPER, "Table 1 resume re-runs every finished run", issue_table=True),
+    Mutant("table1-resume-reruns", "python/udqd/experiments/runner.py",
+           [("done = store.done_keys()", "done = set()")],
+           ["tests/test_experiments_dask.py"], "Table 1 resume re-runs every finished run", issue_table=True),
     Mutant("me-no-periodic-checkpoint", "python/udqd/map_elites.py",
            [("if checkpoint is not None and (g + 1) % int(checkpoint_every) == 0:",
              "if False and checkpoint is not None and (g + 1) % int(checkpoint_every) == 0:")],
@@ -66,7 +66,7 @@ MUTANTS = [
            [("drift = float(np.median(decision.drift(", "drift = float(np.mean(decision.drift(")],
            SESSION, "selection_metrics drift: median -> mean", issue_table=True),
     Mutant("summarize-mean", "python/udqd/experiments/table1.py",
-           [("row[v] = float(np.median(vals))", "row[v] = float(np.mean(vals))")],
+           [("per_rate = [quantiles(g[metric])[0] for", "per_rate = [float(np.mean(g[metric])) for")],
            EXPER, "table1.summarize: median -> mean", issue_table=True),
     Mutant("me-one-parent", "python/udqd/map_elites.py",
            [('parents = self.archive.sample_elites(n, self.rng)["solution"]',
@@ -164,10 +164,10 @@ MUTANTS = [
            [("        perplexity = (m - 1) / 3.0\n", "        pass\n")],
            ["tests/test_udhm.py"], "t-SNE perplexity not reduced for small archives"),
     # -- table1.py ----------------------------------------------------------------
-    Mutant("table1-same-seed-every-replicate", "python/udqd/experiments/table1.py",
-           [("first = MapElites(t, seed=seed + r)", "first = MapElites(t, seed=seed)")],
+    Mutant("table1-same-seed-every-replicate", "python/udqd/experiments/runs.py",
+           [("me = MapElites(t, seed=seed + replicate)", "me = MapElites(t, seed=seed)")],
            EXPER, "every replicate runs with the same seed"),
-    Mutant("table1-headings", "python/udqd/experiments/table1.py",
+    Mutant("table1-headings", "python/udqd/experiments/runs.py",
            [("heading_deg=30.0 + 60.0 * replicate", "heading_deg=30.0 * (replicate + 1)")],
            EXPER, "robot replicates start at the wrong headings"),
 ]
