@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
@@ -112,8 +111,3 @@ def main(args) -> int:
         print(md.read_text().split("\n## ")[1] if args.experiment == "table1" else "", end="")
     return 0
 
-
-if __name__ == "__main__":  # pragma: no cover
-    from ..cli import main as udqd_main
-
-    sys.exit(udqd_main(["experiment", *sys.argv[1:]]))
