@@ -1,5 +1,5 @@
 """The ``udqd`` command: ``udqd loop`` (the default), ``illuminate``,
-``select``, ``demo``, ``table1``.
+``select``, ``demo``, ``experiment`` and ``table1``.
 
 Subcommands are registered with :func:`register_command` (one call each, see
 docs/design.md, "Where to extend"). Every argument is checked before any
@@ -621,39 +621,6 @@ def _loop(args) -> int:
     return 0
 
 
-# -- table1 ------------------------------------------------------------------------
-
-
-def _setup_table1(p):
-    p.add_argument("--task", choices=["planning", "control"], default="planning", help="the paper's task")
-    p.add_argument("--replicates", type=_int_at_least(1), default=6, help="replicates per exit")
-    p.add_argument("--generations", type=_generations, default=None,
-                   help="first iteration (default: the task's, 8192 planning / 2048 control)")
-    p.add_argument("--generations-after", type=_generations, default=None,
-                   help="after the selection (default: the task's, 4096)")
-    p.add_argument("--out", default="udqd-out/table1", help="output folder (an existing runs CSV is resumed)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def _table1(args) -> int:
-    from ._io import atomic_write_text
-    from .experiments import run_table1, summarize
-
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} is a file, not a folder")
-    runs = out / f"table1_{args.task}_runs.csv"
-    df = run_table1(args.task, replicates=args.replicates, generations=args.generations,
-                    generations_after=args.generations_after, out=runs, progress=not args.quiet)
-    table = summarize(df)
-    text = table.to_string(float_format=lambda v: f"{v:.3g}")
-    atomic_write_text(out / f"table1_{args.task}.txt", text + "\n")
-    print(text)
-    print(f"wrote {runs}")
-    print(f"wrote {out / f'table1_{args.task}.txt'}")
-    return 0
-
-
 register_command("loop", help="the whole loop: illuminate, select, continue (the default job)",
                  description="Run the paper's loop on a task: a first MAP-Elites iteration, a (simulated) "
                  "user's selection, and a second iteration steered by it. Writes the archives before and "
@@ -670,10 +637,15 @@ register_command("select", help="continue an illuminate run after a (simulated) 
 register_command("demo", help="draw random valid paths in the multimodal maze",
                  description="Draw random valid paths of the path-planning task in the multimodal maze, "
                  "coloured by where they leave the inner ring (maze.png).", setup=_setup_demo, run=_demo)
-register_command("table1", help="the paper's Table 1: replicates x 3 exits x the variants (resumable)",
-                 description="Run the paper's Table 1 protocol on one task and print the medians beside the "
-                 "paper's. Results go to a CSV row by row, so an interrupted run resumes.",
-                 setup=_setup_table1, run=_table1)
+
+
+def _register_experiments():
+    from .experiments.cli import add_parser
+
+    register_parser(add_parser)  # `udqd experiment ...` and the `udqd table1` alias
+
+
+_register_experiments()
 
 
 def _ui_parser(sub):
