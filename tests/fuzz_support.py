@@ -29,6 +29,8 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+import udqd
+
 PROFILE = os.environ.get("UDQD_FUZZ", "ci")
 if PROFILE not in ("ci", "long"):
     raise RuntimeError(f"UDQD_FUZZ must be 'ci' or 'long', got {PROFILE!r}")
@@ -150,7 +152,7 @@ class Sandbox:
         self.cap, self.timeout, self.proc = memory_cap_bytes, timeout, None
 
     def _start(self):
-        env = dict(os.environ, PYTHONPATH=str(ROOT / "python") + os.pathsep + os.environ.get("PYTHONPATH", ""),
+        env = dict(os.environ, PYTHONPATH=str(Path(udqd.__file__).resolve().parents[1]) + os.pathsep + os.environ.get("PYTHONPATH", ""),
                    RAYON_NUM_THREADS="2")
         self.proc = subprocess.Popen([sys.executable, "-c", _WORKER, str(self.cap)], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+import udqd
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = {
     "planar_arm.py": ["arm_selection.png", "arm_archive.png", "session/session.npz"],
@@ -19,7 +21,7 @@ EXAMPLES = {
 @pytest.mark.parametrize("script", sorted(EXAMPLES))
 def test_example_runs(script, tmp_path):
     env = dict(os.environ, MPLBACKEND="Agg")
-    env["PYTHONPATH"] = os.pathsep.join(p for p in [str(ROOT / "python"), env.get("PYTHONPATH", "")] if p)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in [str(Path(udqd.__file__).resolve().parents[1]), env.get("PYTHONPATH", "")] if p)
     r = subprocess.run([sys.executable, str(ROOT / "examples" / script), "--out", str(tmp_path)],
                        env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]

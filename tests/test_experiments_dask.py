@@ -15,6 +15,7 @@ pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 from distributed import LocalCluster  # noqa: E402
 
+import udqd  # noqa: E402
 from udqd.cli import main  # noqa: E402
 from udqd.experiments import RunStore, runner, table1  # noqa: E402
 
@@ -137,7 +138,7 @@ run_specs(specs, RunStore(sys.argv[1]), client, progress=False)
 
 def test_killed_run_resumes(tmp_path, counted):
     out = tmp_path / "exp"
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "python") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=str(Path(udqd.__file__).resolve().parents[1]) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, "-c", KILLED, str(out)], env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

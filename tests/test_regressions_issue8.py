@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def run_python(code: str, timeout: float = 240, memory_cap_gb: float | None = None):
     """Run ``code`` in a fresh interpreter (optionally under an address-space
     cap) and return the CompletedProcess; a hang fails the test."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "python") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=str(Path(udqd.__file__).resolve().parents[1]) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     pre = ""
     if memory_cap_gb is not None:
         pre = textwrap.dedent(f"""
@@ -88,7 +88,7 @@ def test_ctrl_c_during_big_maze_builds_is_a_keyboard_interrupt(tmp_path):
     import time
 
     p = checker_pbm(tmp_path / "checker.pbm")
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "python"))
+    env = dict(os.environ, PYTHONPATH=str(Path(udqd.__file__).resolve().parents[1]))
     proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
         import udqd
         print("go", flush=True)
