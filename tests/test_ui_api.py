@@ -304,7 +304,7 @@ def test_decision_udhm_keeps_the_archive_and_colours_drift(app):
 
 
 @pytest.mark.parametrize("body, status", [
-    ({"variant": "magic"}, 422), ({"variant": 3}, 422), ({"penalty_weight": -1.0}, 422),
+    ({"variant": "magic"}, 400), ({"variant": 3}, 422), ({"penalty_weight": -1.0}, 422),
     ({"penalty_weight": "ten"}, 422), ({"penalty_weight": 1e9}, 422), ({"version": 999}, 409),
     ({"cells": [-7]}, 400), ({"cells": []}, 400), ({"extra": 1}, 422),
 ])

@@ -49,7 +49,7 @@ class IlluminateRequest(_Strict):
 
 
 class DecisionRequest(_Strict):
-    variant: Literal["none", "udhm", "seeding", "combined"] = "combined"
+    variant: str = Field(default="combined", description="a registered variant (udqd.variants.names())")
     penalty_weight: Optional[float] = Field(default=None, ge=0, le=1e6,
                                             description="w_p (default: the task's paper value)")
     version: Optional[int] = Field(default=None, description="archive version the selection refers to")

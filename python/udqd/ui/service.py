@@ -23,7 +23,7 @@ import numpy as np
 
 from ..metrics import selection_metrics
 from ..session import DesignSession
-from ..udhm import VARIANTS
+from .. import variants
 
 #: Seconds between snapshots while an illumination runs.
 SNAPSHOT_EVERY = 0.5
@@ -187,7 +187,7 @@ class SessionService:
             "dims": list(a.dims),
             "ranges": [list(r) for r in a.ranges],
             "cells": int(a.cells),
-            "variants": list(VARIANTS),
+            "variants": list(variants.names()),
             "default_penalty_weight": self.session.penalty_weight,
             # first iteration and continuation from the task's settings (the paper's for the maze tasks)
             "default_generations": _default_generations(self.session.task, self.session.iteration),
@@ -437,8 +437,7 @@ class SessionService:
 
     def decide(self, variant: str, penalty_weight=None, version=None, cells=None) -> dict:
         """Apply the selection (or ``cells``) as a decision; returns its history row."""
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+        seeds = variants.get(variant).seeds  # ValueError names the known variants
         if penalty_weight is not None:
             w = float(penalty_weight)
             if not (np.isfinite(w) and 0 <= w <= 1e6):
@@ -467,7 +466,7 @@ class SessionService:
                 before["drift"] = float(np.median(dec.drift(dec.genomes)))
             self._ui["decisions"].append({"exit": exit_, "before": _clean_metrics(before), "after": None})
             self._ui["pending_after"].append(len(s.decisions) - 1)
-            changed = variant in ("seeding", "combined")
+            changed = seeds
             # Seeding keeps the selected elites: they keep their place on the map
             # (provisional) until the worker has the new map.
             self.snapshot = self._build_snapshot(final=False, bump=changed)
