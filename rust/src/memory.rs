@@ -30,7 +30,9 @@ pub fn physical_memory() -> Option<u128> {
 /// Room left under this process's address-space limit (`ulimit -v`).
 fn address_space_left() -> Option<u128> {
     let limits = std::fs::read_to_string("/proc/self/limits").ok()?;
-    let line = limits.lines().find(|l| l.starts_with("Max address space"))?;
+    let line = limits
+        .lines()
+        .find(|l| l.starts_with("Max address space"))?;
     let soft: u128 = line["Max address space".len()..]
         .split_whitespace()
         .next()?
@@ -166,7 +168,10 @@ mod tests {
         assert_eq!(b, vec![false; 3]);
         // Far more than any machine has: a clear error, no abort.
         let e = zeroed::<f64>(usize::MAX / 16, "the test buffer").unwrap_err();
-        assert!(matches!(&e, Error::Memory(m) if m.contains("the test buffer")), "{e:?}");
+        assert!(
+            matches!(&e, Error::Memory(m) if m.contains("the test buffer")),
+            "{e:?}"
+        );
         let e = with_capacity::<u64>(usize::MAX / 16, "x").unwrap_err();
         assert!(matches!(e, Error::Memory(_)));
     }

@@ -48,7 +48,10 @@ mod tests {
         let (mut a, mut b) = (Rng::new(3), Rng::new(3));
         let xs: Vec<f64> = (0..10_000).map(|_| a.next()).collect();
         assert!(xs.iter().all(|&x| (0.0..1.0).contains(&x)));
-        assert!(xs.iter().zip(std::iter::repeat_with(|| b.next())).all(|(x, y)| *x == y));
+        assert!(xs
+            .iter()
+            .zip(std::iter::repeat_with(|| b.next()))
+            .all(|(x, y)| *x == y));
         let mean = xs.iter().sum::<f64>() / xs.len() as f64;
         assert!((mean - 0.5).abs() < 0.02, "{mean}");
         assert_ne!(Rng::new(4).bits(), Rng::new(3).bits());

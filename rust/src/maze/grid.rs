@@ -117,7 +117,10 @@ impl SegmentGrid {
     #[inline]
     fn cell_range(&self, s: &Segment) -> ((usize, usize), (usize, usize)) {
         let eps = Vector::splat(1e-9);
-        (self.cell_of(s.a.min(s.b) - eps), self.cell_of(s.a.max(s.b) + eps))
+        (
+            self.cell_of(s.a.min(s.b) - eps),
+            self.cell_of(s.a.max(s.b) + eps),
+        )
     }
 
     /// Per-cell copies the current cell size gives, counting stops once
@@ -151,7 +154,8 @@ impl SegmentGrid {
             starts[c + 1] += starts[c];
         }
         let total = starts[cells] as usize;
-        let mut items: Vec<Segment> = memory::with_capacity(total, "the maze grid's segment copies")?;
+        let mut items: Vec<Segment> =
+            memory::with_capacity(total, "the maze grid's segment copies")?;
         items.resize(total, Segment::new(Vector::ZERO, Vector::ZERO));
         let mut next: Vec<u32> = starts[..cells].to_vec();
         for s in &self.segments {
@@ -164,7 +168,13 @@ impl SegmentGrid {
                 }
             }
         }
-        self.clear = clearance(&starts, self.nx, self.ny, self.cell, !self.segments.is_empty());
+        self.clear = clearance(
+            &starts,
+            self.nx,
+            self.ny,
+            self.cell,
+            !self.segments.is_empty(),
+        );
         self.starts = starts;
         self.items = items;
         Ok(())

@@ -261,7 +261,8 @@ impl Maze {
         }
         // The length may overflow to infinity: the ray is then clipped to
         // the grid's box, beyond which there are no walls.
-        self.grid.ray_hits(Vector::new(a[0], a[1]), d / norm, norm * scale)
+        self.grid
+            .ray_hits(Vector::new(a[0], a[1]), d / norm, norm * scale)
     }
 
     /// Whether a disc of `radius` at `center` overlaps any wall (a wall at
@@ -350,7 +351,12 @@ impl Maze {
         for s in closed() {
             let (a, b) = (s[0], s[1]);
             let range = rows_of(a, b);
-            for (i, row) in rows.iter_mut().enumerate().take(range.end).skip(range.start) {
+            for (i, row) in rows
+                .iter_mut()
+                .enumerate()
+                .take(range.end)
+                .skip(range.start)
+            {
                 let y = (i as f64 + 0.5) * resolution;
                 if (a[1] > y) != (b[1] > y) {
                     row.push(a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1]));
@@ -441,7 +447,12 @@ mod tests {
             let c = [100.0 * rng.next(), 80.0 * rng.next()];
             let k = 3 + (rng.bits() % 5) as usize;
             let mut w: Vec<[f64; 2]> = (0..k)
-                .map(|_| [c[0] + 30.0 * rng.next() - 15.0, c[1] + 30.0 * rng.next() - 15.0])
+                .map(|_| {
+                    [
+                        c[0] + 30.0 * rng.next() - 15.0,
+                        c[1] + 30.0 * rng.next() - 15.0,
+                    ]
+                })
                 .collect();
             w.push(w[0]);
             walls.push(w);

@@ -61,7 +61,8 @@ pub fn parse(bytes: &[u8]) -> Result<Bitmap> {
             data.len()
         ));
     }
-    let mut pixels: Vec<bool> = memory::zeroed(width * height, &format!("a {width}x{height} bitmap"))?;
+    let mut pixels: Vec<bool> =
+        memory::zeroed(width * height, &format!("a {width}x{height} bitmap"))?;
     for i in 0..height {
         for j in 0..width {
             let byte = data[i * row_bytes + j / 8];
@@ -147,7 +148,10 @@ pub fn from_pbm(
     bmp.for_each_boundary_segment(|_, _| n += 1);
     memory::check_fits(
         maze_bytes(n),
-        &format!("the maze of this {}x{} PBM ({n} wall segments)", bmp.width, bmp.height),
+        &format!(
+            "the maze of this {}x{} PBM ({n} wall segments)",
+            bmp.width, bmp.height
+        ),
     )?;
     let mut walls = Walls::with_capacity(n, 2 * n)?;
     bmp.for_each_boundary_segment(|a, b| {

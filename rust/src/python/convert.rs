@@ -15,9 +15,7 @@ use numpy::ndarray::Dimension;
 use numpy::{
     Element, PyArray1, PyArrayMethods, PyReadonlyArray, PyReadonlyArray2, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::{
-    PyMemoryError, PyOverflowError, PyRuntimeError, PyTypeError, PyValueError,
-};
+use pyo3::exceptions::{PyMemoryError, PyOverflowError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBool;
 
@@ -49,7 +47,9 @@ pub fn c_order<'a, T: Element + Copy, D: Dimension>(
 
 /// `a`'s elements in C order, read through its byte strides with unaligned
 /// loads (so any layout numpy can describe is read correctly).
-fn strided_copy<T: Element + Copy, D: Dimension>(a: &PyReadonlyArray<'_, T, D>) -> PyResult<Vec<T>> {
+fn strided_copy<T: Element + Copy, D: Dimension>(
+    a: &PyReadonlyArray<'_, T, D>,
+) -> PyResult<Vec<T>> {
     let (shape, strides, n) = (a.shape(), a.strides(), a.len());
     let mut out: Vec<T> = crate::memory::with_capacity(n, "a copy of an input array")?;
     if n == 0 {
@@ -101,7 +101,11 @@ pub fn rows_cow<'a>(
 }
 
 /// An (N, width) float64 array as an owned flat row-major buffer.
-pub fn rows(a: &PyReadonlyArray2<'_, f64>, width: usize, name: &str) -> PyResult<(usize, Vec<f64>)> {
+pub fn rows(
+    a: &PyReadonlyArray2<'_, f64>,
+    width: usize,
+    name: &str,
+) -> PyResult<(usize, Vec<f64>)> {
     let (n, v) = rows_cow(a, width, name)?;
     Ok((n, v.into_owned()))
 }
@@ -147,7 +151,11 @@ pub fn coords(v: &[f64], name: &str) -> PyResult<()> {
 /// negative, too small or beyond 2^64 are `ValueError`).
 pub fn size_arg(obj: &Bound<'_, PyAny>, name: &str, min: u64) -> PyResult<usize> {
     let not_int = || {
-        let t = obj.get_type().name().map(|t| t.to_string()).unwrap_or_default();
+        let t = obj
+            .get_type()
+            .name()
+            .map(|t| t.to_string())
+            .unwrap_or_default();
         PyTypeError::new_err(format!("{name} must be an int, got {t} {obj}"))
     };
     if obj.is_instance_of::<PyBool>() {
@@ -160,13 +168,19 @@ pub fn size_arg(obj: &Bound<'_, PyAny>, name: &str, min: u64) -> PyResult<usize>
         Err(_) => return Err(not_int()),
     };
     if v < min as i128 {
-        return Err(PyValueError::new_err(format!("{name} must be at least {min}, got {v}")));
+        return Err(PyValueError::new_err(format!(
+            "{name} must be at least {min}, got {v}"
+        )));
     }
     usize::try_from(v).map_err(|_| too_large())
 }
 
 /// A flat buffer as an array of the given shape.
-pub fn array<'py, T: Element>(py: Python<'py>, v: Vec<T>, shape: &[usize]) -> PyResult<Bound<'py, PyAny>> {
+pub fn array<'py, T: Element>(
+    py: Python<'py>,
+    v: Vec<T>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyAny>> {
     let a = PyArray1::from_vec(py, v);
     Ok(a.reshape(shape)?.into_any())
 }

@@ -71,7 +71,9 @@ impl PyTask {
         solutions: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let task = self.task.clone();
-        let (_, ev) = on_batch(py, &solutions, task.solution_dim(), move |g| task.evaluate(g))?;
+        let (_, ev) = on_batch(py, &solutions, task.solution_dim(), move |g| {
+            task.evaluate(g)
+        })?;
         evaluation_dict(py, ev)
     }
 }

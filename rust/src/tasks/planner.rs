@@ -24,7 +24,9 @@ impl PathPlanning {
             return invalid("a path needs at least one node");
         }
         if n_nodes > MAX_NODES {
-            return invalid(format!("a path has at most {MAX_NODES} nodes, got {n_nodes}"));
+            return invalid(format!(
+                "a path has at most {MAX_NODES} nodes, got {n_nodes}"
+            ));
         }
         Ok(PathPlanning { maze, n_nodes })
     }
@@ -86,7 +88,9 @@ impl PathPlanning {
         let n = batch::check_genomes(genomes, self.solution_dim())?;
         let k = self.n_nodes + 1;
         let total = n.checked_mul(2 * k).ok_or_else(|| {
-            crate::Error::Memory(format!("{n} paths of {k} points are too many to return at once"))
+            crate::Error::Memory(format!(
+                "{n} paths of {k} points are too many to return at once"
+            ))
         })?;
         let mut out: Vec<f64> = crate::memory::zeroed(total, "the paths")?;
         let mut pts = vec![[0.0; 2]; k];

@@ -83,7 +83,9 @@ impl RobotParams {
             if v.is_finite() && v.abs() <= m {
                 Ok(())
             } else {
-                invalid(format!("{name} must be a finite number within ±{m:e}, got {v}"))
+                invalid(format!(
+                    "{name} must be a finite number within ±{m:e}, got {v}"
+                ))
             }
         };
         coord("start x", self.start[0])?;
