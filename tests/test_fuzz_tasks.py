@@ -37,6 +37,11 @@ def evaluated(task, g, data):
     return res
 
 
+def polyline_lengths(points):
+    """Length of each (K, 2) polyline of a (N, K, 2) batch."""
+    return np.sqrt((np.diff(points, axis=1) ** 2).sum(-1)).sum(1)
+
+
 @fuzz(150)
 @given(g=genomes(14, -200, 200), data=st.data())
 def test_planning_results_follow_the_definition(g, data):
@@ -45,8 +50,7 @@ def test_planning_results_follow_the_definition(g, data):
         return
     paths = PLANNING.paths(g)
     with np.errstate(over="ignore", invalid="ignore"):
-        seg = np.diff(paths, axis=1)
-        length = np.sqrt((seg**2).sum(-1)).sum(1)
+        length = polyline_lengths(paths)
     far = (np.abs(paths) > 1e7).any((1, 2))
     for i in range(len(g)):
         if res.valid[i]:
@@ -70,7 +74,7 @@ def test_control_results_follow_the_definition(g, data):
         return
     traj = CONTROL.trajectories(g)
     assert np.isfinite(traj).all()
-    length = np.sqrt((np.diff(traj, axis=1) ** 2).sum(-1)).sum(1)
+    length = polyline_lengths(traj)
     assert res.valid.all()
     np.testing.assert_allclose(res.objective, length, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(res.measures, np.clip(traj[:, -1] / 400.0, 0, 1))

@@ -10,14 +10,18 @@ LOCAL = ("127.0.0.1", "localhost", "::1")
 
 def add_parser(subparsers):
     """Register ``udqd ui`` on the ``udqd`` command's subparsers."""
-    p = subparsers.add_parser("ui", help="select by hand in the browser: a local server over a design session")
+    p = subparsers.add_parser(
+        "ui", help="select by hand in the browser: a local server over a design session",
+        description="Start a local web app over a design session: the similarity map, the archive grid and "
+                    "the maze, selection by lasso, box or click, illumination with live progress, decisions "
+                    "and their history. The session is saved after every decision and illumination.")
     p.add_argument("--task", default=None,
                    help="planning, control or MODULE:FACTORY (default: the saved session's task, else planning)")
     p.add_argument("--session", default="udqd-out/session",
                    help="session folder: opened if it holds a session, else a new one is saved there "
                         "(default: udqd-out/session)")
     p.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1: this machine only)")
-    p.add_argument("--port", type=int, default=8765)
+    p.add_argument("--port", type=int, default=8765, help="port to listen on (default 8765)")
     p.add_argument("--open", action="store_true", help="open the page in the web browser")
     p.add_argument("--seed", type=int, default=0, help="seed of a new session")
     p.add_argument("--dims", type=int, nargs=2, default=(30, 30), metavar=("X", "Y"),
