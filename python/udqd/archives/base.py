@@ -85,15 +85,6 @@ def float1(x, name: str) -> np.ndarray:
     return np.ascontiguousarray(_checks.float_array(x, name, ndim=1))
 
 
-def whole(x, name: str, low: int = 1) -> int:
-    """An int argument (not a bool, not a float) of at least ``low``."""
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
-        raise TypeError(f"{name} must be an int, got {x!r}")
-    if int(x) < low:
-        raise ValueError(f"{name} must be at least {low}, got {x}")
-    return int(x)
-
-
 def parse_extra_fields(extra_fields) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
     """``{name: (shape, dtype)}`` checked: identifiers, not reserved, plain dtypes."""
     out: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
@@ -199,8 +190,9 @@ class ArchiveBase:
 
     # -- what subclasses provide ------------------------------------------------
 
-    def _core_measures(self, measures: np.ndarray) -> np.ndarray:
-        """The measures the Rust store bins (default: the measures themselves)."""
+    def _core_measures(self, measures: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
+        """The measures the Rust store bins (default: the measures themselves);
+        ``cells``: the measures' cells where they are known already."""
         return measures
 
     def index_of(self, measures) -> np.ndarray:  # pragma: no cover - interface
@@ -583,7 +575,8 @@ class ArchiveBase:
         if self._measures is not None and k and not np.array_equal(self.index_of(meas), index):
             raise ValueError("archive state: some measures do not belong to their cell")
         with self._lock:
-            self._core.restore(index, obj, self._core_measures(meas), sol)
+            # CVT: the check above showed ``index`` are the measures' cells (no second search)
+            self._core.restore(index, obj, self._core_measures(meas, index), sol)
             for name, e in extras.items():
                 self._extras[name][index] = e
             if self._measures is not None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import _checks
 from .._core import CentroidIndex, GridArchiveCore
-from .base import ArchiveBase, check_storage, float2, parse_extra_fields, whole
+from .base import ArchiveBase, check_storage, float2, parse_extra_fields
 
 __all__ = ["CVTArchive", "kmeans_centroids"]
 
@@ -61,15 +61,15 @@ class CVTArchive(ArchiveBase):
     def __init__(self, solution_dim: int, cells: int, ranges, *, minimize: bool = False,
                  qd_score_offset: float = 0.0, extra_fields=None, custom_centroids=None,
                  samples: int = 100_000, seed=None, k_means_kwargs=None) -> None:
-        solution_dim = whole(solution_dim, "solution_dim")
+        solution_dim = _checks.integer(solution_dim, "solution_dim", minimum=1)
         ranges_t = self._parse_ranges(ranges)
         if not ranges_t or not all(np.isfinite(lo) and np.isfinite(hi) and lo < hi for lo, hi in ranges_t):
             raise ValueError(f"ranges must be finite (lower, upper) pairs with lower < upper, got {ranges_t}")
         fields = parse_extra_fields(extra_fields)
         if custom_centroids is None:
-            cells = whole(cells, "cells")
+            cells = _checks.integer(cells, "cells", minimum=1)
             check_storage(cells, solution_dim, len(ranges_t), fields, "cells")
-            centroids = kmeans_centroids(cells, ranges_t, samples=whole(samples, "samples"), seed=seed,
+            centroids = kmeans_centroids(cells, ranges_t, samples=_checks.integer(samples, "samples", minimum=1), seed=seed,
                                          k_means_kwargs=k_means_kwargs)
         else:
             centroids = np.ascontiguousarray(
@@ -100,8 +100,9 @@ class CVTArchive(ArchiveBase):
         """The nearest centroid (int64) of each row of ``measures``."""
         return self._index.index_of(float2(measures, "measures", self._measure_dim))
 
-    def _core_measures(self, measures: np.ndarray) -> np.ndarray:
-        return (self.index_of(measures).astype(np.float64) + 0.5)[:, None]
+    def _core_measures(self, measures: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
+        cells = self.index_of(measures) if cells is None else cells
+        return (cells.astype(np.float64) + 0.5)[:, None]
 
     def _config_state(self) -> dict[str, np.ndarray]:
         return {

@@ -14,7 +14,7 @@ import numpy as np
 from .. import _checks
 from .._core import GridArchiveCore
 from .base import (IMPROVED, NEW, NOT_ADDED, ArchiveBase, ArchiveStats, check_storage, float2,
-                   parse_extra_fields, whole)
+                   parse_extra_fields)
 
 __all__ = ["ArchiveStats", "GridArchive", "NOT_ADDED", "IMPROVED", "NEW"]
 
@@ -48,12 +48,12 @@ class GridArchive(ArchiveBase):
         extra_fields=None,
         epsilon: float = 1e-6,
     ) -> None:
-        solution_dim = whole(solution_dim, "solution_dim")
+        solution_dim = _checks.integer(solution_dim, "solution_dim", minimum=1)
         try:
             dims_t = tuple(dims)
         except TypeError:
             raise TypeError(f"dims must be a sequence of ints, got {dims!r}") from None
-        dims_t = tuple(whole(d, "every entry of dims") for d in dims_t)
+        dims_t = tuple(_checks.integer(d, "every entry of dims", minimum=1) for d in dims_t)
         if not dims_t:
             raise ValueError("dims must have at least one entry")
         ranges_t = self._parse_ranges(ranges)

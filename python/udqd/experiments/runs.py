@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .. import __version__
-from ..udhm import VARIANTS
+from .. import variants
 
 #: ``exit_rule`` values: the crossing rule of docs/design.md §2 only, or also
 #: the authors' first-goal rule (``evalFirstGoal.m``) as a second metric.
@@ -78,8 +78,7 @@ class RunSpec:
 
     def __post_init__(self):
         check_task(self.task)
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        variants.get(self.variant)  # ValueError names the known variants
         if self.exit_rule not in EXIT_RULES:
             raise ValueError(f"exit_rule must be one of {EXIT_RULES}, got {self.exit_rule!r}")
         for name in ("replicate", "generations", "generations_after"):

@@ -3,6 +3,9 @@ conversion of the Rust results."""
 
 from __future__ import annotations
 
+import functools
+import hashlib
+
 import numpy as np
 
 from ..maze import Maze
@@ -28,14 +31,14 @@ class MazeTask(BaseTask):
         """Per-solution extras the archive keeps: ``{name: (shape, dtype)}``."""
         return {"exits": ((self.maze.n_rings,), np.int64), "escaped": ((), np.bool_)}
 
+    @functools.cached_property
+    def _maze_hash(self) -> str:
+        # The maze never changes; hashing its JSON on every checkpoint would.
+        return hashlib.sha256(self.maze._core.to_json_str().encode()).hexdigest()[:16]
+
     def spec(self) -> dict:
         """What defines this task (saved with runs and checked on resume)."""
-        import hashlib
-
-        maze = hashlib.sha256(self.maze._core.to_json_str().encode()).hexdigest()[:16]
-        out = {"type": type(self).__name__, "maze": maze}
-        out.update({k: v for k, v in self._spec_fields().items()})
-        return out
+        return {"type": type(self).__name__, "maze": self._maze_hash, **self._spec_fields()}
 
     @staticmethod
     def _result(d: dict) -> TaskResult:
