@@ -103,7 +103,7 @@ fn all_finite(v: &[f64]) -> bool {
     acc.iter().sum::<f64>() == 0.0
 }
 
-fn check_finite(v: &[f64], width: usize, name: &str) -> Result<()> {
+pub(crate) fn check_finite(v: &[f64], width: usize, name: &str) -> Result<()> {
     if all_finite(v) {
         return Ok(());
     }

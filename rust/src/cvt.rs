@@ -22,15 +22,7 @@ fn check_table(values: &[f64], width: usize, name: &str) -> Result<()> {
             values.len()
         ));
     }
-    match values.iter().position(|x| !x.is_finite()) {
-        Some(k) => invalid(format!(
-            "{name} must be finite; found {} at row {}, column {}",
-            values[k],
-            k / width,
-            k % width
-        )),
-        None => Ok(()),
-    }
+    crate::archive::check_finite(values, width, name)
 }
 
 #[derive(Debug, Clone)]

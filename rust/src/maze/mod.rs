@@ -244,9 +244,19 @@ impl Maze {
     /// Whether the segment a–b touches any wall.
     #[inline]
     pub fn segment_hits(&self, a: [f64; 2], b: [f64; 2]) -> bool {
-        // Scaled so that no intermediate overflows: with huge (finite)
-        // coordinates `b - a` or its length would be infinite and the
-        // direction NaN, and a NaN ray hits nothing.
+        let d = Vector::new(b[0] - a[0], b[1] - a[1]);
+        let len = d.length(); // sqrt, not hypot: this is the planner's hot path
+        if len > 0.0 && len.is_finite() {
+            return self.grid.ray_hits(Vector::new(a[0], a[1]), d / len, len);
+        }
+        self.segment_hits_rare(a, b)
+    }
+
+    /// [`Self::segment_hits`] for a point segment, NaN input, or a length
+    /// that overflowed (huge finite coordinates): scaled so that no
+    /// intermediate overflows; NaN never reports a clear path.
+    #[cold]
+    fn segment_hits_rare(&self, a: [f64; 2], b: [f64; 2]) -> bool {
         let (mut d, mut scale) = (Vector::new(b[0] - a[0], b[1] - a[1]), 1.0);
         let mut norm = d.x.hypot(d.y);
         if !norm.is_finite() {
@@ -257,7 +267,7 @@ impl Maze {
             return self.grid.disc_hits(Vector::new(a[0], a[1]), 0.0);
         }
         if !norm.is_finite() || !(a[0].is_finite() && a[1].is_finite()) {
-            return true; // NaN input: never report a clear path
+            return true;
         }
         // The length may overflow to infinity: the ray is then clipped to
         // the grid's box, beyond which there are no walls.
