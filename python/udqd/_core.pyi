@@ -82,6 +82,11 @@ class Task:
         """(N, solution_dim) → ``{"valid": bool (N,), "objective": (N,),
         "measures": (N, 2), "exits": uint8 (N, rings), "escaped": bool (N,)}``."""
 
+    def evaluate_with_descriptors(self, solutions: F64, k: int = 32) -> dict[str, np.ndarray]:
+        """``evaluate`` plus ``"descriptors"`` (N, 2k): each path or
+        trajectory resampled by arc length to ``k`` points (x0, y0, x1, ...),
+        divided by the world size; from the same evaluation."""
+
 class PathPlanning(Task):
     def __init__(self, maze: Maze, n_nodes: int = 7) -> None: ...
     def paths(self, solutions: F64) -> F64:

@@ -17,6 +17,7 @@ from . import _checks, _core
 from ._io import atomic_savez, load_npz
 from .archives import ArchiveBase, GridArchive, from_state
 from .tasks.base import TaskResult, require_task
+from .tasks.base import evaluate as evaluate_task
 from .tasks.registry import FACTORY_KEY, task_spec
 
 _FORMAT = "udqd.MapElites/1"
@@ -110,6 +111,10 @@ class MapElites:
         self.init_range = float(init_range)
         self.max_redraws = int(max_redraws)
         self.objective_transform = objective_transform
+        #: Evaluate with the task's behaviour descriptors (the extra
+        #: ``"descriptor"``); the design session sets it while a decision
+        #: in behaviour space steers the search.
+        self.descriptors = False
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
         self.generation = 0
@@ -123,7 +128,7 @@ class MapElites:
 
     def evaluate(self, solutions) -> TaskResult:
         """Evaluate a batch with the task (counted in ``evaluations``)."""
-        res = self.task.evaluate(solutions)
+        res = evaluate_task(self.task, solutions, descriptors=self.descriptors)
         self.evaluations += len(res)
         return res
 

@@ -1,6 +1,7 @@
 """What each way of acting on a selection does (paper Table 1's variants).
 
-One definition per variant: does it add the drift penalty to the objective,
+One definition per variant: does the drift steer the search (and by which
+rule: the paper's weighted penalty, or the weight-free feasibility rule),
 does it seed the archive with the selection? The session, the CLI and the
 experiments read these; a new variant is one :func:`register` call (see
 docs/design.md, "Where to extend").
@@ -10,7 +11,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Variant", "get", "names", "penalising", "register"]
+__all__ = ["PAPER_VARIANTS", "RULES", "Variant", "get", "names", "penalising", "register"]
+
+#: How a steering variant uses the drift d(x): ``"weighted"``, the paper's
+#: f·(1 ± w_p·d); ``"feasibility"``, Deb's constrained-domination rule with
+#: no weight (d < ½ is feasible; feasible beats infeasible; among feasible
+#: the better raw objective, among infeasible the lower drift; see
+#: :func:`udqd.udhm.penalized_objective`).
+RULES = ("weighted", "feasibility")
+#: The paper's four variants (Table 1's columns).
+PAPER_VARIANTS = ("none", "udhm", "seeding", "combined")
 
 
 @dataclass(frozen=True)
@@ -19,15 +29,23 @@ class Variant:
 
     Attributes:
         name: its name (``--variant NAME``).
-        penalizes: the drift penalty f·(1 ± w_p·drift) steers the search.
+        penalizes: the drift steers the search (by ``rule``).
         seeds: the archive is replaced by the selected elites.
         description: one line for the help texts.
+        rule: ``"weighted"`` (the paper's penalty f·(1 ± w_p·drift)) or
+            ``"feasibility"`` (weight-free: drift < ½ is feasible, see
+            :data:`RULES`); only read when ``penalizes``.
     """
 
     name: str
     penalizes: bool
     seeds: bool
     description: str
+    rule: str = "weighted"
+
+    def __post_init__(self):
+        if self.rule not in RULES:
+            raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
 
 
 _VARIANTS: dict[str, Variant] = {}
@@ -65,3 +83,7 @@ register(Variant("none", penalizes=False, seeds=False, description="record the s
 register(Variant("udhm", penalizes=True, seeds=False, description="drift penalty from the selection model"))
 register(Variant("seeding", penalizes=False, seeds=True, description="continue from the selected elites only"))
 register(Variant("combined", penalizes=True, seeds=True, description="drift penalty and seeding"))
+register(Variant("feasibility", penalizes=True, seeds=False, rule="feasibility",
+                 description="weight-free: elites nearer the selection (drift < 1/2) beat the others"))
+register(Variant("combined-feasibility", penalizes=True, seeds=True, rule="feasibility",
+                 description="weight-free feasibility rule and seeding"))

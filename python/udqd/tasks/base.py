@@ -147,7 +147,14 @@ class Task(Protocol):
             the task from it).
 
     Optional: ``trajectories(solutions)`` ((N, T, 2) paths to draw) and
-    ``maze`` (a :class:`udqd.Maze`) for the maze pictures.
+    ``maze`` (a :class:`udqd.Maze`) for the maze pictures; a behaviour
+    descriptor for selection models in behaviour space
+    (docs/design.md §8): ``descriptor_dim`` (numbers per descriptor) and
+    ``evaluate_descriptors(solutions)`` (``evaluate``'s result with the
+    extra ``"descriptor"`` (N, descriptor_dim), from the same evaluation).
+    :class:`BaseTask` builds ``evaluate_descriptors`` from a
+    ``descriptor(solutions)`` method; :class:`FunctionTask` takes a
+    ``descriptor=`` function. A task without one models in genome space.
     """
 
     solution_dim: int
@@ -161,6 +168,37 @@ class Task(Protocol):
     def evaluate(self, solutions) -> TaskResult: ...
 
     def spec(self) -> dict: ...
+
+
+#: The TaskResult extra (and archive field) that holds behaviour descriptors.
+DESCRIPTOR_FIELD = "descriptor"
+
+
+def descriptor_dim(task) -> int | None:
+    """Numbers per behaviour descriptor of ``task``, or None when it
+    declares none (then only genome-space models are possible)."""
+    dim = getattr(task, "descriptor_dim", None)
+    if dim is None or not callable(getattr(task, "evaluate_descriptors", None)):
+        return None
+    return int(dim)
+
+
+def evaluate(task, solutions, *, descriptors: bool = False) -> TaskResult:
+    """``task.evaluate(solutions)``, or with ``descriptors=True``
+    ``task.evaluate_descriptors(solutions)`` (checked: the extra
+    ``"descriptor"`` of shape (N, descriptor_dim))."""
+    if not descriptors:
+        return task.evaluate(solutions)
+    dim = descriptor_dim(task)
+    if dim is None:
+        raise ValueError(f"{type(task).__name__} declares no behaviour descriptor "
+                         "(descriptor_dim and evaluate_descriptors; see udqd.tasks.Task)")
+    res = task.evaluate_descriptors(solutions)
+    d = res.extras.get(DESCRIPTOR_FIELD)
+    if d is None or np.shape(d) != (len(res), dim):
+        raise ValueError(f"{type(task).__name__}.evaluate_descriptors must give the extra {DESCRIPTOR_FIELD!r} "
+                         f"of shape ({len(res)}, {dim}), got {None if d is None else np.shape(d)}")
+    return res
 
 
 class _FromSettings:
@@ -232,6 +270,29 @@ class BaseTask:
     def evaluate(self, solutions) -> TaskResult:  # pragma: no cover - interface
         raise NotImplementedError
 
+    #: Numbers per behaviour descriptor; None = the task has none.
+    descriptor_dim: Optional[int] = None
+
+    def descriptor(self, solutions, result: TaskResult) -> np.ndarray:
+        """Behaviour descriptors (N, descriptor_dim) of evaluated solutions
+        (override together with ``descriptor_dim``; ``result`` is their
+        evaluation, so a descriptor can be read from it)."""
+        raise NotImplementedError(f"{type(self).__name__} declares no behaviour descriptor")
+
+    def evaluate_descriptors(self, solutions) -> TaskResult:
+        """:meth:`evaluate` plus the extra ``"descriptor"`` (N,
+        descriptor_dim) from :meth:`descriptor`. Tasks that can summarise a
+        solution's behaviour while evaluating it override this (the maze
+        tasks do, in Rust)."""
+        if self.descriptor_dim is None:
+            raise ValueError(f"{type(self).__name__} declares no behaviour descriptor")
+        x = self.check_solutions(solutions)
+        res = self.evaluate(x)
+        d = float_array(self.descriptor(x, res), "descriptor", ndim=2, width=int(self.descriptor_dim)) if len(x) else np.empty((0, int(self.descriptor_dim)))
+        if len(d) != len(x):
+            raise ValueError(f"descriptor must return {len(x)} rows, got {len(d)}")
+        return TaskResult(res.objective, res.measures, res.valid, dict(res.extras, **{DESCRIPTOR_FIELD: d}))
+
 
 class FunctionTask(BaseTask):
     """A task from a plain batch function ``fn(solutions) -> (objective,
@@ -243,8 +304,14 @@ class FunctionTask(BaseTask):
     """
 
     def __init__(self, fn, solution_dim, lower_bounds, upper_bounds, *, minimize=True,
-                 measure_ranges=((0.0, 1.0), (0.0, 1.0)), settings: TaskSettings | None = None):
+                 measure_ranges=((0.0, 1.0), (0.0, 1.0)), settings: TaskSettings | None = None,
+                 descriptor=None, descriptor_dim=None):
         super().__init__(solution_dim, lower_bounds, upper_bounds)
+        if descriptor is not None and not callable(descriptor):
+            raise TypeError("descriptor must be callable: fn(solutions) -> (N, D) behaviour descriptors")
+        if descriptor is None and descriptor_dim is not None:
+            raise TypeError("descriptor_dim needs a descriptor function")
+        self.descriptor_fn = descriptor
         if settings is not None:
             if not isinstance(settings, TaskSettings):
                 raise TypeError(f"settings must be a TaskSettings, got {type(settings).__name__}")
@@ -254,6 +321,19 @@ class FunctionTask(BaseTask):
         self.fn = fn
         self.minimize = bool(minimize)
         self.measure_ranges = tuple(tuple(float(v) for v in r) for r in measure_ranges)
+        if descriptor is not None:
+            if descriptor_dim is None:  # one probe of the midpoint
+                mid = ((self.lower_bounds + self.upper_bounds) / 2)[None]
+                descriptor_dim = np.shape(descriptor(mid))[-1]
+            self.descriptor_dim = int(descriptor_dim)
+            if self.descriptor_dim < 1:
+                raise ValueError(f"descriptor_dim must be 1 or more, got {descriptor_dim!r}")
+
+    def descriptor(self, solutions, result: TaskResult) -> np.ndarray:
+        """The ``descriptor=`` function's behaviour descriptors of ``solutions``."""
+        if self.descriptor_fn is None:
+            return super().descriptor(solutions, result)
+        return self.descriptor_fn(solutions)
 
     def evaluate(self, solutions) -> TaskResult:
         x = self.check_solutions(solutions)

@@ -9,7 +9,10 @@ import hashlib
 import numpy as np
 
 from ..maze import Maze
-from .base import BaseTask, TaskResult
+from .base import DESCRIPTOR_FIELD, BaseTask, TaskResult
+
+#: Points per behaviour descriptor of the maze tasks (64 numbers).
+DESCRIPTOR_POINTS = 32
 
 
 class MazeTask(BaseTask):
@@ -18,6 +21,10 @@ class MazeTask(BaseTask):
     and ``escaped`` (N,)."""
 
     minimize = True
+    #: The behaviour descriptor: the path or trajectory resampled by arc
+    #: length to :data:`DESCRIPTOR_POINTS` points (x0, y0, x1, y1, ...),
+    #: divided by the world size like the measures.
+    descriptor_dim = 2 * DESCRIPTOR_POINTS
 
     @staticmethod
     def _maze(maze) -> Maze:
@@ -39,6 +46,20 @@ class MazeTask(BaseTask):
     def spec(self) -> dict:
         """What defines this task (saved with runs and checked on resume)."""
         return {"type": type(self).__name__, "maze": self._maze_hash, **self._spec_fields()}
+
+    def evaluate_descriptors(self, solutions) -> TaskResult:
+        """:meth:`evaluate` plus the extra ``"descriptor"`` (N, 64): each
+        path or trajectory resampled by arc length to 32 points (the first
+        and last included), divided by the world size; computed in Rust in
+        the same batched evaluation (one rollout per solution)."""
+        d = self._task.evaluate_with_descriptors(self.check_solutions(solutions), DESCRIPTOR_POINTS)
+        res = self._result(d)
+        res.extras[DESCRIPTOR_FIELD] = d["descriptors"]
+        return res
+
+    def descriptor(self, solutions, result=None) -> np.ndarray:
+        """Behaviour descriptors (N, 64) of ``solutions`` (evaluates them)."""
+        return self.evaluate_descriptors(solutions).extras[DESCRIPTOR_FIELD]
 
     @staticmethod
     def _result(d: dict) -> TaskResult:

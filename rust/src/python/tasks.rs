@@ -29,6 +29,11 @@ pub fn evaluation_dict<'py>(py: Python<'py>, ev: Evaluation) -> PyResult<Bound<'
 trait BatchTask: Send + Sync {
     fn solution_dim(&self) -> usize;
     fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation>;
+    fn evaluate_with_descriptors(
+        &self,
+        genomes: &[f64],
+        k: usize,
+    ) -> crate::Result<(Evaluation, Vec<f64>)>;
 }
 
 impl BatchTask for PathPlanning {
@@ -38,6 +43,13 @@ impl BatchTask for PathPlanning {
     fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation> {
         PathPlanning::evaluate(self, genomes)
     }
+    fn evaluate_with_descriptors(
+        &self,
+        genomes: &[f64],
+        k: usize,
+    ) -> crate::Result<(Evaluation, Vec<f64>)> {
+        PathPlanning::evaluate_with_descriptors(self, genomes, k)
+    }
 }
 
 impl BatchTask for Neurocontrol {
@@ -46,6 +58,13 @@ impl BatchTask for Neurocontrol {
     }
     fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation> {
         Neurocontrol::evaluate(self, genomes)
+    }
+    fn evaluate_with_descriptors(
+        &self,
+        genomes: &[f64],
+        k: usize,
+    ) -> crate::Result<(Evaluation, Vec<f64>)> {
+        Neurocontrol::evaluate_with_descriptors(self, genomes, k)
     }
 }
 
@@ -75,6 +94,25 @@ impl PyTask {
             task.evaluate(g)
         })?;
         evaluation_dict(py, ev)
+    }
+
+    /// `evaluate` plus `descriptors` (N, 2k): each path or trajectory
+    /// resampled by arc length to `k` points (x0, y0, x1, y1, ...), divided
+    /// by the world size; from the same evaluation (one rollout).
+    #[pyo3(signature = (solutions, k=crate::tasks::descriptor::DEFAULT_POINTS))]
+    fn evaluate_with_descriptors<'py>(
+        &self,
+        py: Python<'py>,
+        solutions: PyReadonlyArray2<'_, f64>,
+        k: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let task = self.task.clone();
+        let (n, (ev, desc)) = on_batch(py, &solutions, task.solution_dim(), move |g| {
+            task.evaluate_with_descriptors(g, k)
+        })?;
+        let d = evaluation_dict(py, ev)?;
+        d.set_item("descriptors", array(py, desc, &[n, 2 * k])?)?;
+        Ok(d)
     }
 }
 

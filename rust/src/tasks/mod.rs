@@ -1,6 +1,7 @@
 //! The tasks: genome batches in, per-solution objective, measures and exits out.
 
 pub mod batch;
+pub mod descriptor;
 pub mod elman;
 pub mod neurocontrol;
 pub mod planner;

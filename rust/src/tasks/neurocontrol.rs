@@ -9,6 +9,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use super::batch::{self, Evaluation, Slot};
+use super::descriptor;
 use super::elman::{N_IN, N_WEIGHTS};
 use super::robot::{Pose, Robot, RobotParams};
 use crate::error::{invalid, Result};
@@ -64,6 +65,36 @@ impl Neurocontrol {
         batch::evaluate(genomes, N_WEIGHTS, self.maze.rings().len(), |g, s| {
             self.evaluate_one(g, s)
         })
+    }
+
+    /// [`Neurocontrol::evaluate`] plus each trajectory's behaviour
+    /// descriptor: the positions the rollout records, resampled by arc
+    /// length to `k` points and divided by the world size (n × 2k, flat;
+    /// see [`descriptor`]). One rollout per genome, through
+    /// [`Robot::rollout`]'s record hook.
+    pub fn evaluate_with_descriptors(
+        &self,
+        genomes: &[f64],
+        k: usize,
+    ) -> Result<(Evaluation, Vec<f64>)> {
+        let size = self.maze.size();
+        descriptor::evaluate(
+            genomes,
+            N_WEIGHTS,
+            self.maze.rings().len(),
+            k,
+            |g, slot, d| {
+                let robot = self.robot();
+                TRAJ.with(|buf| {
+                    let mut traj = buf.borrow_mut();
+                    traj.clear();
+                    traj.reserve(self.params.steps + 1);
+                    let out = robot.rollout(g, |p| traj.push(p));
+                    slot.write_outcome(&self.maze, true, out.length, &traj);
+                    descriptor::resample(&traj, size, d);
+                })
+            },
+        )
     }
 
     /// The trajectories of a batch: n × (steps + 1) × 2, flat, in parallel.

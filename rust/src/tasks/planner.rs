@@ -5,6 +5,7 @@
 use std::sync::Arc;
 
 use super::batch::{self, Evaluation, Slot};
+use super::descriptor;
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
 
@@ -80,6 +81,38 @@ impl PathPlanning {
             self.solution_dim(),
             self.maze.rings().len(),
             |g, s| self.evaluate_one(g, s),
+        )
+    }
+
+    /// [`PathPlanning::evaluate`] plus each path's behaviour descriptor: the
+    /// path resampled by arc length to `k` points, divided by the world
+    /// size (n × 2k, flat; see [`descriptor`]). Same evaluation, same
+    /// results; the path is rebuilt from the genome (14 numbers), not
+    /// evaluated twice.
+    pub fn evaluate_with_descriptors(
+        &self,
+        genomes: &[f64],
+        k: usize,
+    ) -> Result<(Evaluation, Vec<f64>)> {
+        let size = self.maze.size();
+        descriptor::evaluate(
+            genomes,
+            self.solution_dim(),
+            self.maze.rings().len(),
+            k,
+            |g, s, d| {
+                self.evaluate_one(g, s);
+                let mut pts = [[0.0; 2]; 16];
+                let mut heap;
+                let pts: &mut [[f64; 2]] = if self.n_nodes < 16 {
+                    &mut pts[..self.n_nodes + 1]
+                } else {
+                    heap = vec![[0.0; 2]; self.n_nodes + 1];
+                    &mut heap
+                };
+                self.path(g, pts);
+                descriptor::resample(pts, size, d);
+            },
         )
     }
 
