@@ -116,9 +116,11 @@ def test_qd_score_is_positive_for_the_minimised_maze_tasks():
 
 
 def test_variants_are_data():
-    assert variants.names() == ("none", "udhm", "seeding", "combined")
-    assert variants.penalising() == ("udhm", "combined")
-    assert [variants.get(v).seeds for v in variants.names()] == [False, False, True, True]
+    assert variants.names() == ("none", "udhm", "seeding", "combined", "feasibility", "combined-feasibility")
+    assert variants.PAPER_VARIANTS == variants.names()[:4]
+    assert variants.penalising() == ("udhm", "combined", "feasibility", "combined-feasibility")
+    assert [variants.get(v).seeds for v in variants.names()] == [False, False, True, True, False, True]
+    assert [variants.get(v).rule for v in variants.penalising()] == ["weighted"] * 2 + ["feasibility"] * 2
     with pytest.raises(ValueError, match="variant must be one of"):
         variants.get("bogus")
     with pytest.raises(ValueError, match="exists already"):

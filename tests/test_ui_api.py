@@ -86,7 +86,8 @@ def test_task_palette_maze(app):
     assert t["type"] == "PathPlanning" and t["has_exits"] and t["has_maze"] and t["minimize"]
     assert t["dims"] == [30, 30] and t["cells"] == 900
     assert t["default_penalty_weight"] == udqd.tasks.PathPlanning.settings.penalty_weight == 10.0
-    assert t["variants"] == ["none", "udhm", "seeding", "combined"]
+    assert t["variants"] == list(udqd.variants.names())  # the registry, weight-free variants included
+    assert t["variants"][:4] == ["none", "udhm", "seeding", "combined"]
     pal = client.get("/api/palette").json()
     assert pal == json.loads(json.dumps(palette.as_dict()))
     # one palette: the matplotlib pictures use the same colours

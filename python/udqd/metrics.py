@@ -35,7 +35,9 @@ def selection_metrics(archive, matches, decision=None, *, ring: int = 1) -> dict
     hit = np.asarray(selector(archive), dtype=bool) if n else np.zeros(0, bool)
     drift = float("nan")
     if decision is not None and n:
-        drift = float(np.median(decision.drift(archive.data("dict", fields="solution"))))
+        from .udhm import archive_drift  # genome or behaviour space, as the decision's
+
+        drift = float(np.median(archive_drift(decision, archive)))
     return {
         "correct": 100.0 * int(hit.sum()) / cells,
         "incorrect": 100.0 * int((~hit).sum()) / cells,

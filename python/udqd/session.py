@@ -13,8 +13,9 @@ from . import _checks, variants
 from ._io import atomic_savez, atomic_write_text, load_npz
 from .archives import ArchiveBase
 from .map_elites import MapElites, check_task, default_archive, task_spec
-from .tasks.base import TaskResult, require_task
-from .udhm import Decision, penalized_objective, project
+from .tasks.base import DESCRIPTOR_FIELD, TaskResult, descriptor_dim, require_task
+from .tasks.base import evaluate as evaluate_task
+from .udhm import SPACES, Decision, penalized_objective, project
 from .users import check_mask
 
 _FORMAT = "udqd.DesignSession/1"
@@ -40,14 +41,26 @@ class DesignSession:
             ``task.settings.perplexity``).
         dims: archive grid (default: ``task.settings.dims``); or pass
             ``archive`` (any udqd archive, e.g. a :class:`~udqd.CVTArchive`).
+        space: what the similarity map and the selection model work on by
+            default: ``"genome"`` (the paper) or ``"behaviour"`` (the task's
+            behaviour descriptors, e.g. the maze tasks' resampled paths and
+            trajectories; docs/design.md §8). :meth:`select` can override it
+            per decision.
         **map_elites_options: passed to :class:`~udqd.MapElites`
             (``batch_size``, ``mutation_rate``, ``init``, ``n_init``, ...).
+
+    Behaviour space: the elites' descriptors are kept in the archive's extra
+    field ``"descriptor"`` (added when first needed); while a behaviour-space
+    decision steers, MAP-Elites evaluates with descriptors (one evaluation
+    gives both), and elites that were evaluated without are described once,
+    when a map or a decision needs them.
     """
 
     def __init__(self, task, *, seed=0, penalty_weight=None, perplexity=None, dims=None, archive=None,
-                 map_elites=None, **map_elites_options):
+                 map_elites=None, space="genome", **map_elites_options):
         self.task = require_task(task)
         self.seed = int(seed)
+        self.space = self._check_space(space)
         st = task.settings
         self.penalty_weight = float(st.penalty_weight if penalty_weight is None else penalty_weight)
         self.perplexity = float(st.perplexity if perplexity is None else perplexity)
@@ -74,6 +87,14 @@ class DesignSession:
         if not all(k in self.map_elites.archive.extra_fields for k in SESSION_FIELDS):
             self._adopt_archive()
 
+    def _check_space(self, space) -> str:
+        if space not in SPACES:
+            raise ValueError(f"space must be one of {SPACES}, got {space!r}")
+        if space == "behaviour" and descriptor_dim(self.task) is None:
+            raise ValueError(f"{type(self.task).__name__} declares no behaviour descriptor: use space='genome' "
+                             "(or give the task descriptor_dim and evaluate_descriptors; see udqd.tasks.Task)")
+        return space
+
     @classmethod
     def from_map_elites(cls, me: MapElites, **kwargs) -> "DesignSession":
         """Continue a plain MAP-Elites run (e.g. a ``udqd illuminate``
@@ -99,25 +120,94 @@ class DesignSession:
     def active_decisions(self) -> list[Decision]:
         return [d for d in self.decisions if d.active]
 
-    def _penalize(self, objective, solutions):
-        return penalized_objective(objective, solutions, self.decisions, minimize=self.archive.minimize)
+    def _penalize(self, objective, solutions, descriptors=None):
+        return penalized_objective(objective, solutions, self.decisions, minimize=self.archive.minimize,
+                                   descriptors=descriptors)
+
+    def _describes(self) -> bool:
+        """Whether a behaviour-space decision steers the search now."""
+        return any(d.penalizes and d.space == "behaviour" for d in self.decisions)
+
+    def describe(self, solutions) -> np.ndarray:
+        """Behaviour descriptors (N, D) of ``solutions`` (one evaluation)."""
+        return evaluate_task(self.task, solutions, descriptors=True).extras[DESCRIPTOR_FIELD]
+
+    def _sync_descriptors(self):
+        """MAP-Elites evaluates with descriptors exactly while a
+        behaviour-space decision steers; the archive keeps them then."""
+        need = self._describes()
+        if need and DESCRIPTOR_FIELD not in self.archive.extra_fields:
+            self._add_descriptor_field()
+        self.map_elites.descriptors = need
+        for d in self.decisions:
+            if d.space == "behaviour" and d.describe is None:
+                d.describe = self.describe
+
+    def _add_descriptor_field(self):
+        """Give the archive the ``descriptor`` field (NaN = not described yet)."""
+        old = self.archive
+        d = old.data("dict")
+        dim = descriptor_dim(self.task)
+        new = old.copy_empty(extra_fields=dict(old.extra_fields, **{DESCRIPTOR_FIELD: ((dim,), np.float64)}))
+        extras = {k: d[k] for k in old.extra_fields}
+        extras[DESCRIPTOR_FIELD] = np.full((len(d["objective"]), dim), np.nan)
+        new.add(d["solution"], d["objective"], d["measures"], **extras)
+        self.map_elites.archive = new
+
+    def elite_descriptors(self) -> np.ndarray:
+        """The elites' behaviour descriptors (elites, D) in ``archive.data()``
+        order; elites not described yet are evaluated once (one batch) and
+        their descriptors kept in the archive."""
+        if descriptor_dim(self.task) is None:
+            raise ValueError(f"{type(self.task).__name__} declares no behaviour descriptor")
+        if DESCRIPTOR_FIELD not in self.archive.extra_fields:
+            self._add_descriptor_field()
+        d = self.archive.data("dict")
+        desc = d[DESCRIPTOR_FIELD]
+        missing = np.isnan(desc).any(axis=1)
+        if missing.any():
+            desc = desc.copy()
+            desc[missing] = self.describe(d["solution"][missing])
+            d[DESCRIPTOR_FIELD] = desc
+            self.archive.replace_contents(d)
+        return desc
+
+    def elite_drift(self, decision: Decision) -> np.ndarray:
+        """Drift of the current elites from ``decision`` (in its space), in
+        ``archive.data()`` order."""
+        sol = self.archive.data("dict", fields="solution")
+        if not len(sol):
+            return np.zeros(0)
+        desc = self.elite_descriptors() if decision.space == "behaviour" else None
+        return decision.drift(sol, descriptors=desc)
 
     def _transform(self, solutions, res: TaskResult) -> TaskResult:
         """The penalised objective of the (valid) solutions about to be inserted."""
         raw = res.objective
         obj, pen = raw, np.zeros(len(raw))
+        desc = res.extras.get(DESCRIPTOR_FIELD)
+        if desc is None and len(raw) and self._describes():
+            # An evaluation that did not ask for descriptors (a caller's own
+            # tell()): describe these solutions now.
+            desc = self.describe(solutions)
         if len(raw) and any(d.penalizes for d in self.decisions):
-            obj, pen = self._penalize(raw, solutions)
+            obj, pen = self._penalize(raw, solutions, desc)
         extras = dict(res.extras, raw_objective=raw, penalty=pen)
+        if DESCRIPTOR_FIELD in self.archive.extra_fields:
+            extras[DESCRIPTOR_FIELD] = desc if desc is not None else np.full(
+                (len(raw), descriptor_dim(self.task)), np.nan)
+        else:
+            extras.pop(DESCRIPTOR_FIELD, None)
         return TaskResult(obj, res.measures, res.valid, extras)
 
     def _rescore(self):
         """Re-score every elite under the current decisions; they compete again."""
         a = self.archive
-        d = a.data("dict")
-        if not len(d["index"]):
+        if not len(a):
             return
-        d["objective"], d["penalty"] = self._penalize(d["raw_objective"], d["solution"])
+        desc = self.elite_descriptors() if self._describes() else None
+        d = a.data("dict")
+        d["objective"], d["penalty"] = self._penalize(d["raw_objective"], d["solution"], desc)
         a.replace_contents(d)
         # The map cache is keyed by the solutions, which re-scoring keeps.
 
@@ -134,43 +224,51 @@ class DesignSession:
         self._map_cache = None
         return self.archive
 
-    def similarity_map(self):
+    def similarity_map(self, space=None):
         """The archive's elites with their t-SNE coordinates (columns
         ``tsne_0``, ``tsne_1``), as a pandas DataFrame in ``archive.data()``
-        order; cached until the archive changes."""
-        import pandas as pd
-
-        df = self.archive.data("pandas")
+        order; cached until the archive changes. ``space``: t-SNE of the
+        genomes or of the behaviour descriptors (default: the session's
+        ``space``)."""
+        space = self.space if space is None else self._check_space(space)
         sol = self.archive.data("dict", fields=["solution"])["solution"]
-        key = (self.map_elites.generation, len(sol), hash(sol.tobytes()))
+        points = self.elite_descriptors() if space == "behaviour" else sol
+        df = self.archive.data("pandas")
+        key = (space, self.map_elites.generation, len(sol), hash(sol.tobytes()))
         if self._map_cache is None or self._map_cache[0] != key:
-            coords = project(sol, perplexity=self.perplexity, seed=self.seed + self.iteration)
+            coords = project(points, perplexity=self.perplexity, seed=self.seed + self.iteration)
             self._map_cache = (key, coords)
         coords = self._map_cache[1]
         df.insert(1, "tsne_0", coords[:, 0])
         df.insert(2, "tsne_1", coords[:, 1])
         return df
 
-    def select(self, mask, variant="combined", penalty_weight=None) -> Decision:
+    def select(self, mask, variant="combined", penalty_weight=None, space=None) -> Decision:
         """Record a selection of the current archive and act on it.
 
         ``mask``: bool (or 0/1) per elite in ``archive.data()`` order, True =
         selected. ``variant``: a name from :mod:`udqd.variants`: ``"none"``
         (record only), ``"udhm"`` (drift penalty), ``"seeding"`` (archive ←
-        selection), ``"combined"`` (both).
+        selection), ``"combined"`` (both), ``"feasibility"`` and
+        ``"combined-feasibility"`` (the weight-free rule, without and with
+        seeding). ``space``: model the genomes or the behaviour descriptors
+        (default: the session's ``space``); chained decisions may mix them.
         The model (t-SNE + GPs) is fit for every variant, so drift can be
         measured for all of them. Returns the :class:`~udqd.Decision`.
         """
         variants.get(variant)  # ValueError naming the known variants
-        d = self.archive.data("dict")
-        n = len(d["index"])
+        space = self.space if space is None else self._check_space(space)
+        n = len(self.archive)
         mask = check_mask(mask, n)
         if not mask.any() or mask.all():
             raise ValueError(f"select some but not all elites (got {int(mask.sum())} of {n})")
-        coords = self.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
+        coords = self.similarity_map(space)[["tsne_0", "tsne_1"]].to_numpy()
+        desc = self.elite_descriptors() if space == "behaviour" else None
+        d = self.archive.data("dict")
         w = self.penalty_weight if penalty_weight is None else float(penalty_weight)
         dec = Decision.fit(d["solution"], mask, variant=variant, penalty_weight=w, coords=coords,
-                           seed=self.seed + self.iteration, iteration=self.iteration)
+                           seed=self.seed + self.iteration, iteration=self.iteration, space=space,
+                           descriptors=desc)
         return self.apply(dec)
 
     def apply(self, decision: Decision) -> Decision:
@@ -182,9 +280,15 @@ class DesignSession:
         d = self.archive.data("dict")
         if decision.genomes.shape != d["solution"].shape or not np.array_equal(decision.genomes, d["solution"]):
             raise ValueError("the decision was made on another archive (its genomes differ from the elites)")
+        if decision.space == "behaviour":
+            self._check_space("behaviour")
+            if decision.descriptors.shape[1] != descriptor_dim(self.task):
+                raise ValueError(f"the decision's descriptors have {decision.descriptors.shape[1]} numbers, "
+                                 f"the task's {descriptor_dim(self.task)}")
         self.decisions.append(decision)
         if decision.seeds:
             self.archive.replace_contents({k: v[decision.selected] for k, v in d.items()})
+        self._sync_descriptors()
         self._rescore()
         return decision
 
@@ -194,15 +298,16 @@ class DesignSession:
         if not any(decision is d for d in self.decisions):
             raise ValueError("that decision is not part of this session")
         decision.active = False
+        self._sync_descriptors()
         self._rescore()
 
     def decision_table(self):
-        """The decision history as a DataFrame (iteration, |S|, variant, weight, active)."""
+        """The decision history as a DataFrame (iteration, |S|, variant, weight, active, space)."""
         import pandas as pd
 
         return pd.DataFrame([
             {"iteration": d.iteration, "selected": int(d.selected.sum()), "members": len(d.selected),
-             "variant": d.variant, "penalty_weight": d.penalty_weight, "active": d.active}
+             "variant": d.variant, "penalty_weight": d.penalty_weight, "active": d.active, "space": d.space}
             for d in self.decisions
         ])
 
@@ -233,7 +338,8 @@ class DesignSession:
     def _meta(self) -> dict:
         return {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
                 "penalty_weight": self.penalty_weight, "perplexity": self.perplexity,
-                "decisions": len(self.decisions), "task": task_spec(self.task), "notes": self.notes}
+                "decisions": len(self.decisions), "task": task_spec(self.task), "notes": self.notes,
+                "space": self.space}
 
     @classmethod
     def load(cls, directory, task=None) -> "DesignSession":
@@ -279,8 +385,11 @@ class DesignSession:
         stored = sorted({k.split("__", 1)[0] for k in arrays if k.startswith("decision")})
         if stored != [f"decision{i:03d}" for i in range(n_dec)]:
             raise ValueError(f"{where}: meta says {n_dec} decisions, the file holds {len(stored)} ({stored[:5]}...)")
+        space = meta.get("space", "genome")  # sessions from before behaviour space: genome
+        if space not in SPACES:
+            raise ValueError(f"{where}: meta space must be one of {SPACES}, got {space!r}")
         me = MapElites.from_state({k[4:]: v for k, v in arrays.items() if k.startswith("me__")}, task)
-        s = cls(task, map_elites=me, seed=seed, penalty_weight=penalty_weight, perplexity=perplexity)
+        s = cls(task, map_elites=me, seed=seed, penalty_weight=penalty_weight, perplexity=perplexity, space=space)
         for i in range(n_dec):
             pre = f"decision{i:03d}__"
             try:
@@ -290,7 +399,11 @@ class DesignSession:
             if dec.genomes.shape[1:] != (task.solution_dim,):
                 raise ValueError(f"{where}: decision {i} holds genomes of width {dec.genomes.shape[1:]}, "
                                  f"the task has {task.solution_dim}")
+            if dec.space == "behaviour" and dec.descriptors.shape[1] != descriptor_dim(task):
+                raise ValueError(f"{where}: decision {i} holds descriptors of width {dec.descriptors.shape[1]}, "
+                                 f"the task's have {descriptor_dim(task)}")
             s.decisions.append(dec)
+        s._sync_descriptors()
         s.iteration = iteration
         notes = meta.get("notes") or {}
         if not isinstance(notes, dict):

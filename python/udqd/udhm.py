@@ -10,7 +10,14 @@ the drift of any candidate genome x is
     d(x) = δ_S / (δ_S + δ_S̄) ∈ [0, 1]            (d = 0.5 when both are 0)
 
 where A'(s) is the t-SNE coordinate of archive member s (:class:`Decision`).
-Chained decisions penalise the objective (:func:`penalized_objective`).
+Chained decisions penalise the objective (:func:`penalized_objective`),
+with the paper's weight or by the weight-free feasibility rule
+(:func:`feasibility_objective`).
+
+A decision models either the genomes (``space="genome"``, the paper) or the
+elites' behaviour descriptors (``space="behaviour"``, e.g. the maze tasks'
+resampled paths and trajectories, docs/design.md §8): t-SNE, the GPs and the
+drift then all work on descriptors, and a candidate is scored by what it does.
 
 Scoring a batch is the hot path (it runs on every child), so the fitted GPs
 are exported as plain arrays (training genomes, α, mean, signal variance,
@@ -23,7 +30,7 @@ reference it is tested against.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -35,18 +42,27 @@ from .tasks.base import DEFAULT_SETTINGS as _PAPER
 __all__ = [
     "VARIANTS",
     "PENALISING_VARIANTS",
+    "SPACES",
     "Decision",
     "ProjectionModel",
+    "archive_drift",
+    "feasibility_objective",
     "mean_pairwise_distance",
     "penalized_objective",
     "project",
 ]
 
 #: The paper's variants (kept for old callers; :mod:`udqd.variants` defines
-#: them and holds any registered later).
-VARIANTS = variants.names()
+#: them and holds the ones registered later, e.g. the weight-free ones).
+VARIANTS = variants.PAPER_VARIANTS
 #: Variants whose decisions penalise the objective (likewise).
-PENALISING_VARIANTS = variants.penalising()
+PENALISING_VARIANTS = tuple(v for v in variants.penalising() if v in VARIANTS)
+#: What a decision's model is fit on: the genomes (the paper) or the
+#: elites' behaviour descriptors (docs/design.md §8).
+SPACES = ("genome", "behaviour")
+#: Drift below this is feasible for the weight-free rule: nearer the
+#: selection than the deselection.
+FEASIBLE_DRIFT = 0.5
 
 _FORMAT_MODEL = "udqd.projection_model/1"
 _FORMAT_DECISION = "udqd.decision/1"
@@ -335,6 +351,12 @@ class Decision:
     the selection is a coherent region of the map, not exact.
     ``drift(x, exact_members=True)`` uses the stored t-SNE coordinate for rows
     that equal an archive member exactly, which makes those 0 and 1 exactly.
+
+    ``space="behaviour"``: the map and T̂ were made from the members'
+    ``descriptors`` (m, D) instead of their genomes; :meth:`drift` then needs
+    the candidates' descriptors (``descriptors=``, or the ``describe``
+    function a design session attaches: genomes → descriptors). ``genomes``
+    still names the members (the archive the decision was made on).
     """
 
     model: ProjectionModel
@@ -345,6 +367,10 @@ class Decision:
     penalty_weight: float = _PAPER.penalty_weight
     iteration: int = 0
     active: bool = True
+    space: str = "genome"
+    descriptors: Optional[np.ndarray] = None
+    #: genomes (k, n) → descriptors (k, D); not saved (the session attaches its task's).
+    describe: Optional[Callable] = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):
@@ -353,8 +379,19 @@ class Decision:
         self.coords = float_array(self.coords, "coords", ndim=2, width=2)
         if self.coords.shape[0] != m:
             raise ValueError(f"coords has {self.coords.shape[0]} rows but genomes has {m}")
-        if self.model.dim != n:
-            raise ValueError(f"the model maps {self.model.dim}-D genomes but genomes are {n}-D")
+        if self.space not in SPACES:
+            raise ValueError(f"space must be one of {SPACES}, got {self.space!r}")
+        if self.space == "behaviour":
+            if self.descriptors is None:
+                raise ValueError("a behaviour-space decision needs the members' descriptors")
+            self.descriptors = float_array(self.descriptors, "descriptors", ndim=2)
+            if self.descriptors.shape[0] != m:
+                raise ValueError(f"descriptors has {self.descriptors.shape[0]} rows but genomes has {m}")
+        elif self.descriptors is not None:
+            raise ValueError("descriptors belong to behaviour-space decisions (space='behaviour')")
+        if self.model.dim != self.inputs.shape[1]:
+            raise ValueError(f"the model maps {self.model.dim}-D points but the members' "
+                             f"{'descriptors' if self.space == 'behaviour' else 'genomes'} are {self.inputs.shape[1]}-D")
         self.selected = _mask(self.selected, m)
         variants.get(self.variant)  # ValueError naming the known variants
         w = float(self.penalty_weight)
@@ -365,21 +402,46 @@ class Decision:
         self.active = bool(self.active)
 
     @classmethod
-    def fit(cls, genomes, selected, *, variant: str = "combined", penalty_weight: float = _PAPER.penalty_weight, coords=None, perplexity: float = _PAPER.perplexity, seed: int = 0, iteration: int = 0, method: str = "auto") -> "Decision":
+    def fit(cls, genomes, selected, *, variant: str = "combined", penalty_weight: float = _PAPER.penalty_weight, coords=None, perplexity: float = _PAPER.perplexity, seed: int = 0, iteration: int = 0, method: str = "auto", space: str = "genome", descriptors=None) -> "Decision":
         """Project ``genomes`` (m, n) with t-SNE (unless ``coords`` (m, 2) are
-        given), fit T̂ and record the selection mask ``selected`` (m,)."""
+        given), fit T̂ and record the selection mask ``selected`` (m,).
+        ``space="behaviour"``: project and fit the members' ``descriptors``
+        (m, D) instead."""
         x = float_array(genomes, "genomes", ndim=2, allow_empty=False)
         m = x.shape[0]
         s = _mask(selected, m)
         variants.get(variant)
+        if space not in SPACES:
+            raise ValueError(f"space must be one of {SPACES}, got {space!r}")
+        inputs = x
+        if space == "behaviour":
+            if descriptors is None:
+                raise ValueError("a behaviour-space decision needs the members' descriptors")
+            inputs = descriptors = float_array(descriptors, "descriptors", ndim=2)
+            if inputs.shape[0] != m:
+                raise ValueError(f"descriptors has {inputs.shape[0]} rows but genomes has {m}")
+        elif descriptors is not None:
+            raise ValueError("descriptors belong to behaviour-space decisions (space='behaviour')")
         if coords is None:
-            coords = project(x, perplexity=perplexity, seed=seed, method=method)
+            coords = project(inputs, perplexity=perplexity, seed=seed, method=method)
         else:
             coords = float_array(coords, "coords", ndim=2, width=2)
             if coords.shape[0] != m:
                 raise ValueError(f"coords has {coords.shape[0]} rows but genomes has {m}")
-        model = ProjectionModel.fit(x, coords, seed=seed)
-        return cls(model=model, coords=coords, genomes=x, selected=s, variant=variant, penalty_weight=penalty_weight, iteration=iteration)
+        model = ProjectionModel.fit(inputs, coords, seed=seed)
+        return cls(model=model, coords=coords, genomes=x, selected=s, variant=variant, penalty_weight=penalty_weight,
+                   iteration=iteration, space=space, descriptors=descriptors)
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """What the model was fit on: the members' genomes, or their
+        descriptors in behaviour space."""
+        return self.descriptors if self.space == "behaviour" else self.genomes
+
+    @property
+    def rule(self) -> str:
+        """How the drift steers: ``"weighted"`` or ``"feasibility"`` (:data:`udqd.variants.RULES`)."""
+        return variants.get(self.variant).rule
 
     # -- scoring -----------------------------------------------------------
 
@@ -417,33 +479,50 @@ class Decision:
     def _solutions(self, solutions) -> np.ndarray:
         return float_array(solutions, "solutions", ndim=2, width=self.genomes.shape[1])
 
-    def drift(self, solutions, *, exact_members: bool = False) -> np.ndarray:
+    def _points(self, x: np.ndarray, descriptors) -> np.ndarray:
+        """The model-space points of genomes ``x``: ``x`` itself, or in
+        behaviour space their descriptors (given, or from ``describe``)."""
+        if self.space == "genome":
+            return x
+        if descriptors is None:
+            if self.describe is None:
+                raise ValueError("a behaviour-space decision scores descriptors: pass descriptors= "
+                                 "(or use the decision through its DesignSession, which describes genomes)")
+            descriptors = self.describe(x) if len(x) else np.empty((0, self.descriptors.shape[1]))
+        p = float_array(descriptors, "descriptors", ndim=2, width=self.descriptors.shape[1])
+        if p.shape[0] != x.shape[0]:
+            raise ValueError(f"{p.shape[0]} descriptors for {x.shape[0]} solutions")
+        return p
+
+    def drift(self, solutions, *, descriptors=None, exact_members: bool = False) -> np.ndarray:
         """d ∈ [0, 1] of each row of ``solutions`` (k, n) → (k,), in Rust
         (GP mean of both coordinates on one distance matrix, then nearest
         selected / deselected coordinates). d = 0.5 where both distances are
         0. ``exact_members``: see the class docstring. Agrees with
         :meth:`drift_sklearn` to ~1e-13 and is about ten times faster
-        (docs/design.md §6, "Measurements")."""
+        (docs/design.md §6, "Measurements"). In behaviour space the model
+        scores ``descriptors`` (k, D) of the solutions (ignored in genome
+        space)."""
         x = self._solutions(solutions)
-        d = self._core().drift(x)
+        d = self._core().drift(self._points(x, descriptors))
         if exact_members and len(x):
             r, i = self._member_rows(x)
             if len(r):
                 d[r] = self._core().drift_of_points(self.coords[i])
         return d
 
-    def drift_sklearn(self, solutions, *, exact_members: bool = False) -> np.ndarray:
+    def drift_sklearn(self, solutions, *, descriptors=None, exact_members: bool = False) -> np.ndarray:
         """:meth:`drift` via scikit-learn ``predict`` and scipy (reference)."""
         x = self._solutions(solutions)
-        p = self.model.predict_sklearn(x)
+        p = self.model.predict_sklearn(self._points(x, descriptors))
         if exact_members and len(x):
             r, i = self._member_rows(x)
             p[r] = self.coords[i]
         return _drift_of_points(p, self.coords, self.selected)
 
-    def predict(self, solutions) -> np.ndarray:
-        """T̂ of each row (k, n) → (k, 2)."""
-        return self.model.predict(solutions)
+    def predict(self, points) -> np.ndarray:
+        """T̂ of each row (k, n) → (k, 2): genomes, or in behaviour space descriptors."""
+        return self.model.predict(points)
 
     # -- plain-array export ------------------------------------------------
 
@@ -459,9 +538,12 @@ class Decision:
             "penalty_weight": np.array(self.penalty_weight),
             "iteration": np.array(self.iteration),
             "active": np.array(self.active),
+            "space": np.array(self.space),
         }
+        if self.space == "behaviour":
+            out["descriptors"] = self.descriptors.copy()
         for k, v in self.model.to_arrays().items():
-            if k == "training_genomes" and np.array_equal(v, self.genomes):
+            if k == "training_genomes" and np.array_equal(v, self.inputs):
                 continue  # the same data as `genomes`: stored once
             if k == "training_coords" and np.array_equal(v, self.coords):
                 continue
@@ -473,17 +555,43 @@ class Decision:
         """Inverse of :meth:`to_arrays` (a dict or an ``np.load`` result)."""
         _check_format(d, _FORMAT_DECISION, "a decision")
         try:
+            # Files from before behaviour space hold no "space": genome.
+            space = str(np.asarray(d["space"])) if "space" in d.keys() else "genome"
+            if space not in SPACES:
+                raise ValueError(f"decision space must be one of {SPACES}, got {space!r}")
+            desc = d["descriptors"] if space == "behaviour" else None
             md = {k[len("model_"):]: d[k] for k in d.keys() if k.startswith("model_")}
-            md.setdefault("training_genomes", d["genomes"])
+            md.setdefault("training_genomes", desc if desc is not None else d["genomes"])
             md.setdefault("training_coords", d["coords"])
             model = ProjectionModel.from_arrays(md)
-            return cls(model=model, coords=d["coords"], genomes=d["genomes"], selected=np.asarray(d["selected"]), variant=str(np.asarray(d["variant"])), penalty_weight=float(np.asarray(d["penalty_weight"])), iteration=int(np.asarray(d["iteration"])), active=bool(np.asarray(d["active"])))
+            return cls(model=model, coords=d["coords"], genomes=d["genomes"], selected=np.asarray(d["selected"]), variant=str(np.asarray(d["variant"])), penalty_weight=float(np.asarray(d["penalty_weight"])), iteration=int(np.asarray(d["iteration"])), active=bool(np.asarray(d["active"])), space=space, descriptors=desc)
         except KeyError as exc:
             raise ValueError(f"decision arrays lack {exc.args[0]!r}") from None
 
     def __repr__(self) -> str:
         m, n = self.genomes.shape
-        return f"Decision(m={m}, n={n}, selected={int(self.selected.sum())}, variant={self.variant!r}, penalty_weight={self.penalty_weight}, iteration={self.iteration}, active={self.active})"
+        return f"Decision(m={m}, n={n}, selected={int(self.selected.sum())}, variant={self.variant!r}, penalty_weight={self.penalty_weight}, iteration={self.iteration}, active={self.active}, space={self.space!r})"
+
+
+def archive_drift(decision: Decision, archive, *, exact_members: bool = False) -> np.ndarray:
+    """Drift of ``archive``'s elites (``archive.data()`` order) from
+    ``decision``, in the decision's space: a behaviour-space decision reads
+    the elites' descriptors from the archive's ``"descriptor"`` field when
+    every elite has one, and describes the elites otherwise (its
+    ``describe``)."""
+    from .tasks.base import DESCRIPTOR_FIELD
+
+    sol = archive.data("dict", fields="solution")
+    if not len(sol):
+        return np.zeros(0)
+    if getattr(decision, "space", "genome") == "genome":  # any object with drift(genomes)
+        return decision.drift(sol, exact_members=True) if exact_members else decision.drift(sol)
+    desc = None
+    if DESCRIPTOR_FIELD in archive.extra_fields:
+        desc = archive.data("dict", fields=DESCRIPTOR_FIELD)
+        if np.isnan(desc).any():
+            desc = None
+    return decision.drift(sol, descriptors=desc, exact_members=exact_members)
 
 
 def _drift_of_points(p: np.ndarray, coords: np.ndarray, selected: np.ndarray) -> np.ndarray:
@@ -501,20 +609,31 @@ def _drift_of_points(p: np.ndarray, coords: np.ndarray, selected: np.ndarray) ->
 # --------------------------------------------------------------------------
 
 
-def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, minimize: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, minimize: bool = True,
+                        descriptors=None) -> tuple[np.ndarray, np.ndarray]:
     """The objective adjusted by the chained decisions (docs/design.md §6 step 5).
 
-    penalty p(x) = Σ_i w_i · d_i(x) over the decisions that are ``active``
-    and of variant ``"udhm"`` or ``"combined"``, with w_i each decision's
+    **Weighted** decisions (variants ``"udhm"``, ``"combined"``): penalty
+    p(x) = Σ_i w_i · d_i(x) over the active ones, with w_i each decision's
     ``penalty_weight``; then
 
         minimised: f'(x) = f(x) · (1 + p(x)),   maximised: f'(x) = f(x) · (1 − p(x)).
 
     With one weight w for all decisions this is docs/design.md's f·(1 ± w·Σ d_i) and,
-    for one decision, the paper's f·(1 − w_p·d). Retracting a decision
-    (``active = False``) removes its term. The scaling assumes f ≥ 0 (as in
-    the paper's tasks); for a negative f it rewards drift. Returns
-    ``(new_objective (k,), penalty (k,))``.
+    for one decision, the paper's f·(1 − w_p·d). The scaling assumes f ≥ 0
+    (as in the paper's tasks); for a negative f it rewards drift.
+
+    **Weight-free** decisions (rule ``"feasibility"``): x is feasible when
+    it is nearer every such decision's selection than its deselection
+    (worst d_j(x) < ½); the objective becomes
+    :func:`feasibility_objective` of f' (feasible beats infeasible, among
+    feasible the better f', among infeasible the smaller violation
+    Σ_j max(0, d_j − ½)).
+
+    Retracting a decision (``active = False``) removes its term.
+    ``descriptors`` (k, D): the solutions' behaviour descriptors, for
+    behaviour-space decisions (else they describe the genomes themselves).
+    Returns ``(new_objective (k,), penalty (k,))``, penalty = p + violation.
     """
     f = float_array(objective, "objective", ndim=1)
     k = f.shape[0]
@@ -522,10 +641,50 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
     if x.ndim != 2 or x.shape[0] != k:
         raise ValueError(f"solutions must have shape ({k}, n) to match objective, got {x.shape}")
     p = np.zeros(k)
+    worst, violation = None, np.zeros(k)
     for dec in decisions:
         if not isinstance(dec, Decision):
             raise TypeError(f"decisions must be Decision objects, got {type(dec).__name__}")
-        if dec.penalizes and dec.penalty_weight != 0.0 and k:
-            p += dec.penalty_weight * dec.drift(x)
+        if not (dec.penalizes and k):
+            continue
+        if dec.rule == "feasibility":
+            d = dec.drift(x, descriptors=descriptors)
+            worst = d if worst is None else np.maximum(worst, d)
+            violation += np.maximum(0.0, d - FEASIBLE_DRIFT)
+        elif dec.penalty_weight != 0.0:
+            p += dec.penalty_weight * dec.drift(x, descriptors=descriptors)
     new = f * (1.0 + p) if minimize else f * (1.0 - p)
-    return new, p
+    if worst is not None:
+        new = feasibility_objective(new, worst < FEASIBLE_DRIFT, violation, minimize=minimize)
+    return new, p + violation
+
+
+def _squash(f: np.ndarray) -> np.ndarray:
+    """A strictly increasing map of the reals onto (−1, 1): t/(1 + |t|) with
+    t = sign(f)·log(1 + |f|). The log keeps the relative resolution about
+    1e-16·(1 + |t|)² (≈ 1e-14 at |f| = 4000, ≈ 5e-11 at the largest
+    double), where f/(1 + |f|) alone would lose it as |f|² grows."""
+    t = np.sign(f) * np.log1p(np.abs(f))
+    return t / (1.0 + np.abs(t))
+
+
+def feasibility_objective(objective, feasible, violation, *, minimize: bool = True) -> np.ndarray:
+    """Deb's constrained-domination rule as one number the archive compares
+    (Deb 2000, "An efficient constraint handling method for genetic
+    algorithms"): no weight to tune.
+
+    A feasible solution gets a strictly monotone squash of its objective into
+    (−1, 1) (:func:`_squash`: the better objective stays the better number);
+    an infeasible one gets 2 + violation (minimised) or −2 − violation
+    (maximised), beyond every feasible value. So within a cell a feasible
+    elite beats an infeasible one, two feasible ones compare by objective,
+    two infeasible ones by violation (the smaller wins); equal inputs give
+    equal numbers (a tie keeps the incumbent, as for any objective).
+    """
+    f = float_array(objective, "objective", ndim=1)
+    ok = np.asarray(feasible, dtype=bool)
+    v = float_array(violation, "violation", ndim=1)
+    if ok.shape != f.shape or v.shape != f.shape:
+        raise ValueError(f"feasible and violation must have shape {f.shape}, got {ok.shape} and {v.shape}")
+    bad = 2.0 + v
+    return np.where(ok, _squash(f), bad if minimize else -bad)

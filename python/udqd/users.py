@@ -112,10 +112,9 @@ class LikeSelection:
         self.decision, self.label, self.threshold = decision, str(label), float(threshold)
 
     def __call__(self, archive) -> np.ndarray:
-        sol = archive.data("dict", fields="solution")
-        if not len(sol):
-            return np.zeros(0, bool)
-        return self.decision.drift(sol, exact_members=True) < self.threshold
+        from .udhm import archive_drift  # genome or behaviour space, as the decision's
+
+        return archive_drift(self.decision, archive, exact_members=True) < self.threshold
 
     def __repr__(self) -> str:
         return f"LikeSelection({self.label!r}, threshold={self.threshold})"
