@@ -1,4 +1,4 @@
-"""``udqd experiment table1|penalty-sweep|mutation-sweep`` and the
+"""``udqd experiment table1|penalty-sweep|mutation-sweep|behaviour`` and the
 ``udqd table1`` alias."""
 
 from __future__ import annotations
@@ -11,6 +11,8 @@ EXPERIMENTS = {
     "table1": "the paper's Table 1: 4 mutation distances x 6 replicates x 3 exits x 4 variants",
     "penalty-sweep": "the penalty-weight sweep (Fig. 8): UDHM at w_p 0..500, 6 replicates",
     "mutation-sweep": "the mutation-distance sweep (Fig. 9) with KS tests combined vs seeding",
+    "behaviour": "beyond the paper: genome vs behaviour model x weighted vs weight-free penalty (combined), "
+                 "4 mutation distances x 6 replicates x 3 exits",
 }
 
 
@@ -31,6 +33,9 @@ def _options(p: argparse.ArgumentParser):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--authors-exit-rule", action="store_true",
                    help="also measure correct/incorrect with the authors' first-goal exit rule (evalFirstGoal.m)")
+    p.add_argument("--distances", type=float, nargs="+", default=None, metavar="RATE",
+                   help="behaviour: mutation distances of the continuation, as fractions of the gene range "
+                   "(default: Table 1's four per task)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -52,7 +57,7 @@ def add_parser(subparsers):
 
 
 def _specs(args) -> list:
-    from . import mutation_sweep, penalty_sweep, table1
+    from . import behaviour, mutation_sweep, penalty_sweep, table1
 
     if args.replicates is not None and args.replicates < 1:
         raise ValueError(f"--replicates must be 1 or more, got {args.replicates}")
@@ -66,12 +71,20 @@ def _specs(args) -> list:
         raise ValueError("--workers sizes a local cluster; it cannot be used with --scheduler")
     reps = args.replicates if args.replicates is not None else (1 if args.quick else 6)
     tasks = ["planning", "control"] if args.task == "both" else [args.task]
-    module = {"table1": table1, "penalty-sweep": penalty_sweep, "mutation-sweep": mutation_sweep}[args.experiment]
+    module = {"table1": table1, "penalty-sweep": penalty_sweep, "mutation-sweep": mutation_sweep,
+              "behaviour": behaviour}[args.experiment]
     rule = "crossing+first-goal" if args.authors_exit_rule else "crossing"
+    extra = {}
+    if getattr(args, "distances", None) is not None:
+        if args.experiment != "behaviour":
+            raise ValueError("--distances is an option of `udqd experiment behaviour`")
+        if any(not (d > 0 and d < 1) for d in args.distances):
+            raise ValueError(f"--distances must be fractions of the gene range in (0, 1), got {args.distances}")
+        extra["distances"] = args.distances
     out = []
     for t in tasks:
         out += module.specs(t, reps, quick=args.quick, generations=args.generations,
-                            generations_after=args.generations_after, seed=args.seed, exit_rule=rule)
+                            generations_after=args.generations_after, seed=args.seed, exit_rule=rule, **extra)
     return out
 
 
@@ -86,7 +99,7 @@ def main(args) -> int:
     out = Path(args.out)
     store = RunStore(out)  # an --out that is a file fails here, before any work
     writer = {"table1": report.write_table1, "penalty-sweep": report.write_penalty_sweep,
-              "mutation-sweep": report.write_mutation_sweep}[args.experiment]
+              "mutation-sweep": report.write_mutation_sweep, "behaviour": report.write_behaviour}[args.experiment]
     # An unreachable scheduler is an error before anything is written; a
     # local cluster is only started when runs are missing.
     client = connect(args.scheduler, quiet=args.quiet) if args.scheduler else None
@@ -108,6 +121,6 @@ def main(args) -> int:
         print(f"wrote {p}")
     md = next(p for p in written if p.suffix == ".md")
     if not args.quiet:
-        print(md.read_text().split("\n## ")[1] if args.experiment == "table1" else "", end="")
+        print(md.read_text().split("\n## ")[1] if args.experiment in ("table1", "behaviour") else "", end="")
     return 0
 

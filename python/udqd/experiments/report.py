@@ -311,3 +311,115 @@ def write_penalty_sweep(df, out) -> list[Path]:
     written = [atomic_write_text(out / "penalty_sweep.md", "\n".join(md))]
     written += _save(penalty_figure(changes(df), tasks), out, "penalty_sweep")
     return written
+
+
+# -- beyond the paper: behaviour space x weight-free ------------------------------
+
+
+def behaviour_markdown(table, *, title: str) -> str:
+    """Table 1's layout for the comparison: task blocks, rows
+    correct/incorrect/drift, a column per combination, the paper's combined
+    figure last."""
+    from .behaviour import COMBINATIONS, label
+
+    cols = [label(*c) for c in COMBINATIONS]
+    lines = [f"**{title}**", "", "| | " + " | ".join(cols) + " | paper, combined |", "|---" * (len(cols) + 2) + "|"]
+    for task in ("planning", "control"):
+        if task not in table.index.get_level_values(0):
+            continue
+        runs = int(table.loc[task]["runs"].max())
+        lines.append(f"| **{TASK_TITLES[task]}** ({runs} runs per cell) |" + " |" * (len(cols) + 1))
+        for metric in METRICS:
+            if (task, metric) not in table.index:
+                continue
+            row = table.loc[(task, metric)]
+            cells = [_num(row[c], metric) for c in cols] + [_paper(row["paper combined"], metric)]
+            lines.append(f"| {METRIC_MD[metric]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+#: Line styles of the four combinations: colour by space, dash by rule.
+BEHAVIOUR_STYLE = {"genome, weighted": ("-", "#3b4cc0"), "behaviour, weighted": ("-", "#e08a00"),
+                   "genome, weight-free": ("--", "#3b4cc0"), "behaviour, weight-free": ("--", "#e08a00")}
+
+
+def behaviour_figure(per, tasks):
+    """Correct % and incorrect % against the mutation distance (log axis)
+    for the four combinations: medians as lines, ▼/▲ the 25/75 %
+    percentiles."""
+    plt = _plt()
+    fig, axes = plt.subplots(len(tasks), 2, figsize=(10, 3.6 * len(tasks)), squeeze=False)
+    for i, task in enumerate(tasks):
+        p = per[per["task"] == task]
+        for j, m in enumerate(("correct", "incorrect")):
+            ax = axes[i, j]
+            for combo, (ls, c) in BEHAVIOUR_STYLE.items():
+                q = p[p["combination"] == combo].sort_values("mutation_rate")
+                if q.empty:
+                    continue
+                x = q["mutation_rate"].to_numpy()
+                ax.plot(x, q[m], ls, marker="o", color=c, lw=2, label=combo)
+                ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=22, zorder=3)
+                ax.scatter(x, q[f"{m} 75%"], marker="^", color=c, s=22, zorder=3)
+            rates = sorted(p["mutation_rate"].unique())
+            ax.set_xscale("log")
+            ax.set_ylim(0, 100)
+            ax.set_xticks(rates)
+            ax.set_xticklabels([f"{100 * r:.3g}" for r in rates], rotation=45, fontsize=7)
+            ax.minorticks_off()
+            ax.grid(True, alpha=0.3)
+            ax.set_xlabel("mutation distance (% of gene range)")
+            ax.set_ylabel(METRIC_TITLES[m])
+            ax.set_title(f"{TASK_TITLES[task]}: {METRIC_MD[m]}")
+            if j == 0:
+                ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def _behaviour_distance_md(per) -> str:
+    lines = ["| task | distance | model, penalty | runs | correct % | incorrect % | drift | s per run |",
+             "|---|---|---|---|---|---|---|---|"]
+    for _, r in per.iterrows():
+        cells = [f"{_num(r[m], m)} [{_num(r[f'{m} 25%'], m)}, {_num(r[f'{m} 75%'], m)}]" for m in METRICS]
+        lines.append(f"| {r['task']} | {pct(r['mutation_rate'])} | {r['combination']} | {r['runs']} | "
+                     + " | ".join(cells) + f" | {r['seconds']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_behaviour(df, out) -> list[Path]:
+    """``behaviour.md`` (both aggregations beside the paper's combined
+    figures, per-distance medians, the issue's targets) and
+    ``behaviour.png``/``.svg`` (correct/incorrect against the distance)."""
+    from .behaviour import per_distance, summarize, targets
+    from .table1 import SINGLE_DISTANCE
+
+    out = Path(out)
+    tasks = [t for t in ("planning", "control") if t in set(df["task"])]
+    per = per_distance(df)
+    dists = "; ".join(f"{TASK_TITLES[t]} " + ", ".join(pct(r) for r in sorted(df[df["task"] == t]["mutation_rate"].unique()))
+                      for t in tasks)
+    one = "; ".join(f"{TASK_TITLES[t]} {pct(SINGLE_DISTANCE[t])}" for t in tasks)
+    md = [
+        "# Behaviour space and the weight-free penalty (beyond the paper)", "",
+        _settings_md(df),
+        "Every run is the paper's combined variant (drift steering + seeding): the selection model fit on the "
+        "**genome** (the paper) or the **behaviour** descriptor (path or trajectory resampled by arc length to "
+        "32 points), with the paper's **weighted** penalty f·(1 + w_p·d) or the **weight-free** feasibility rule "
+        "(d < ½ feasible; feasible beats infeasible; among feasible the shorter, among infeasible the lower "
+        "drift). The last column is the paper's Table 1 combined figure (its own aggregation).", "",
+        "## The paper's aggregation", "",
+        f"Mean over the mutation distances in these runs ({dists}) of the per-distance medians.", "",
+        behaviour_markdown(summarize(df, "paper"), title="Mean over distances of per-distance medians"),
+        "## One mutation distance", "",
+        f"Medians over the runs at the paper's stated distance ({one}).", "",
+        behaviour_markdown(summarize(df, "single"), title="Medians at one distance"),
+        "## Targets (issue 13, at one distance)", "",
+        "\n".join(f"- {t}" for t in targets(df)) + "\n",
+        "## Per distance: medians [25 %, 75 %]", "",
+        _behaviour_distance_md(per),
+        "![correct and incorrect against the mutation distance](behaviour.png)", "",
+    ]
+    written = [atomic_write_text(out / "behaviour.md", "\n".join(md))]
+    written += _save(behaviour_figure(per, tasks), out, "behaviour")
+    return written

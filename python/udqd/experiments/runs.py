@@ -75,9 +75,15 @@ class RunSpec:
     seed: int = 0
     exit_rule: str = "crossing"
     version: str = field(default=__version__)
+    #: What the selection model is fit on: "genome" (the paper) or "behaviour".
+    space: str = "genome"
 
     def __post_init__(self):
         check_task(self.task)
+        from ..udhm import SPACES
+
+        if self.space not in SPACES:
+            raise ValueError(f"space must be one of {SPACES}, got {self.space!r}")
         variants.get(self.variant)  # ValueError names the known variants
         if self.exit_rule not in EXIT_RULES:
             raise ValueError(f"exit_rule must be one of {EXIT_RULES}, got {self.exit_rule!r}")
@@ -97,7 +103,10 @@ class RunSpec:
             object.__setattr__(self, name, float(getattr(self, name)))
 
     def settings(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if d["space"] == "genome":  # the paper's runs keep the keys they had before behaviour space
+            del d["space"]
+        return d
 
     @property
     def key(self) -> str:
@@ -113,7 +122,9 @@ class RunSpec:
     @property
     def model_key(self) -> str:
         """Identity of the fitted selection model this run uses."""
-        return _hash(dict(first=self.first_key, exit=self.exit))
+        if self.space == "genome":
+            return _hash(dict(first=self.first_key, exit=self.exit))
+        return _hash(dict(first=self.first_key, exit=self.exit, space=self.space))
 
 
 def _hash(d: dict) -> str:
@@ -134,10 +145,11 @@ def first_iteration(task: str, replicate: int, generations: int, seed: int) -> d
     return me.state()
 
 
-def fit_selection(task: str, replicate: int, state: dict, exit: int) -> dict | None:
+def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str = "genome") -> dict | None:
     """The simulated user selects ring-1 ``exit``; fits the model (t-SNE +
-    GPs) once. Returns the decision as plain arrays, or ``None`` when the
-    selection is empty or everything (nothing to model)."""
+    GPs, on the genomes or the behaviour descriptors by ``space``) once.
+    Returns the decision as plain arrays, or ``None`` when the selection is
+    empty or everything (nothing to model)."""
     from ..map_elites import MapElites
     from ..session import DesignSession
     from ..users import ExitSelector
@@ -147,7 +159,10 @@ def fit_selection(task: str, replicate: int, state: dict, exit: int) -> dict | N
     mask = ExitSelector(exit)(base.archive)
     if not mask.any() or mask.all():
         return {"empty": np.array(True), "elites": np.array(len(mask)), "selected": np.array(int(mask.sum()))}
-    return base.select(mask, variant="none").to_arrays()
+    t0 = time.perf_counter()
+    out = base.select(mask, variant="none", space=space).to_arrays()
+    out["fit_seconds"] = np.array(time.perf_counter() - t0)
+    return out
 
 
 def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
@@ -161,7 +176,7 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
     from .exit_rules import first_goal_metrics
 
     t0 = time.perf_counter()
-    row = dict(spec.settings(), run_key=spec.key)
+    row = dict(spec.settings(), space=spec.space, run_key=spec.key)
     if "empty" in fitted:  # nothing (or everything) to select: record, do not run
         row.update(correct=np.nan, incorrect=np.nan, drift=np.nan, elites=int(fitted["elites"]),
                    selected=int(fitted["selected"]))
@@ -172,12 +187,15 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
         s = DesignSession.from_map_elites(me, penalty_weight=spec.penalty_weight)
         fit = Decision.from_arrays(fitted)
         dec = Decision(model=fit.model, coords=fit.coords, genomes=fit.genomes, selected=fit.selected,
-                       variant=spec.variant, penalty_weight=spec.penalty_weight, iteration=1)
+                       variant=spec.variant, penalty_weight=spec.penalty_weight, iteration=1,
+                       space=fit.space, descriptors=fit.descriptors)
         s.apply(dec)
         s.illuminate(spec.generations_after, progress=False)
         m = selection_metrics(s.archive, spec.exit, dec)
         row.update(correct=m["correct"], incorrect=m["incorrect"], drift=m["drift"], elites=m["elites"],
                    selected=int(fit.selected.sum()))
+        if "fit_seconds" in fitted:
+            row["fit_seconds"] = float(fitted["fit_seconds"])
         if spec.exit_rule == "crossing+first-goal":
             row.update(first_goal_metrics(t, s.archive, spec.exit))
     if spec.exit_rule == "crossing+first-goal":

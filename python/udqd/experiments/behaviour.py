@@ -1,0 +1,161 @@
+"""Beyond the paper (docs/design.md §8): the selection model on behaviour,
+and a penalty with no weight to tune, compared in the paper's protocol.
+
+Per task, 6 replicates × 3 selected exits, each continued under the
+combined variant (drift steering + seeding) in four ways: the model fit on
+the **genome** (the paper) or on the **behaviour** descriptor (the path or
+trajectory resampled to 32 points), × the paper's **weighted** penalty
+f·(1 + w_p·d) or the **weight-free** feasibility rule (variant
+``combined-feasibility``: d < ½ is feasible, feasible beats infeasible).
+At each of the paper's four mutation distances of the continuation
+(Table 1's); reported in Table 1's two aggregations beside the paper's
+combined figures, and as correct/incorrect against the mutation distance.
+
+The genome/weighted runs are Table 1's combined runs (same keys), so in one
+output folder they are shared with ``udqd experiment table1``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .runs import RunSpec, budget, check_replicates, check_task, paper_settings
+from .stats import METRICS, quantiles
+from .table1 import DISTANCES, PAPER_TABLE1, SINGLE_DISTANCE
+
+#: The four ways to act on a selection compared here: (space, variant).
+COMBINATIONS = (
+    ("genome", "combined"),
+    ("behaviour", "combined"),
+    ("genome", "combined-feasibility"),
+    ("behaviour", "combined-feasibility"),
+)
+#: Column titles of the four combinations.
+TITLES = {
+    ("genome", "combined"): "genome, weighted",
+    ("behaviour", "combined"): "behaviour, weighted",
+    ("genome", "combined-feasibility"): "genome, weight-free",
+    ("behaviour", "combined-feasibility"): "behaviour, weight-free",
+}
+AGGREGATIONS = ("paper", "single")
+
+
+def label(space: str, variant: str) -> str:
+    """A combination's column title."""
+    return TITLES.get((space, variant), f"{space}, {variant}")
+
+
+def specs(task: str, replicates=6, *, exits=(1, 2, 3), combinations=COMBINATIONS, distances=None, quick=False,
+          generations=None, generations_after=None, penalty_weight=None, seed=0, exit_rule="crossing"):
+    """The comparison's runs for one task (a list of :class:`RunSpec`).
+
+    ``distances``: the continuation's mutation distances (default: Table
+    1's four for the task); ``penalty_weight``: w_p of the weighted runs
+    (default: the task's paper weight; the weight-free runs record it but
+    do not use it)."""
+    name = check_task(task)
+    g, a = budget(name, quick=quick, generations=generations, generations_after=generations_after)
+    w = paper_settings(name).penalty_weight if penalty_weight is None else float(penalty_weight)
+    rates = DISTANCES[name] if distances is None else tuple(float(r) for r in distances)
+    return [RunSpec(name, r, e, v, g, a, rate, w, seed=seed, exit_rule=exit_rule, space=sp)
+            for r in check_replicates(replicates) for e in exits for rate in rates for sp, v in combinations]
+
+
+def _combination(df):
+    space = df["space"] if "space" in df else "genome"
+    return list(zip(np.broadcast_to(np.asarray(space, dtype=object), len(df)), df["variant"]))
+
+
+def summarize(df, aggregation: str = "paper"):
+    """The comparison in Table 1's layout: rows (task, metric), a column per
+    combination (its title), ``paper combined`` (the paper's Table 1
+    combined figure, from the paper's aggregation) and ``runs``.
+
+    ``"paper"``: mean over the distances in ``df`` of the per-distance
+    medians; ``"single"``: medians at the paper's stated distance."""
+    import pandas as pd
+
+    if aggregation not in AGGREGATIONS:
+        raise ValueError(f"aggregation must be one of {AGGREGATIONS}, got {aggregation!r}")
+    if not len(df):
+        return pd.DataFrame()
+    df = df.assign(combination=_combination(df))
+    out = []
+    for task in ("planning", "control"):
+        sub = df[df["task"] == task]
+        if aggregation == "single":
+            sub = sub[np.isclose(sub["mutation_rate"], SINGLE_DISTANCE[task])]
+        if sub.empty:
+            continue
+        for metric in METRICS:
+            row = {"task": task, "metric": metric,
+                   "runs": int(sub.groupby(["combination", "mutation_rate"]).size().max())}
+            for combo in COMBINATIONS:
+                c = sub[sub["combination"] == combo]
+                per_rate = [quantiles(g[metric])[0] for _, g in c.groupby("mutation_rate")]
+                ok = per_rate and np.all(np.isfinite(per_rate))
+                row[label(*combo)] = float(np.mean(per_rate)) if ok else np.nan
+            row["paper combined"] = PAPER_TABLE1[(task, metric)]["combined"]
+            out.append(row)
+    return pd.DataFrame(out).set_index(["task", "metric"])
+
+
+def per_distance(df):
+    """Median, 25 % and 75 % per task, combination, distance and metric."""
+    import pandas as pd
+
+    if not len(df):
+        return pd.DataFrame()
+    df = df.assign(combination=[label(*c) for c in _combination(df)])
+    rows = []
+    order = {label(*c): i for i, c in enumerate(COMBINATIONS)}
+    for (task, rate, combo), g in df.groupby(["task", "mutation_rate", "combination"], sort=True):
+        row = {"task": task, "mutation_rate": rate, "combination": combo, "runs": len(g),
+               "seconds": float(g["seconds"].median())}
+        for m in METRICS:
+            row[m], row[f"{m} 25%"], row[f"{m} 75%"] = quantiles(g[m])
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    out["_o"] = out["combination"].map(order)
+    return out.sort_values(["task", "mutation_rate", "_o"]).drop(columns="_o").reset_index(drop=True)
+
+
+def targets(df) -> list[str]:
+    """Issue 13's targets checked on the rows (at the single distances),
+    one line each: met / not met / not measured, with the numbers."""
+    single = summarize(df, "single")
+    lines = []
+
+    def cell(task, metric, combo):
+        try:
+            return float(single.loc[(task, metric), label(*combo)])
+        except KeyError:
+            return np.nan
+
+    gb, bb = ("genome", "combined"), ("behaviour", "combined")
+    gf, bf = ("genome", "combined-feasibility"), ("behaviour", "combined-feasibility")
+    c, i, d = (cell("control", m, bb) for m in METRICS)
+    if np.isfinite(c):
+        ok = c >= 75 and i <= 15 and d <= 0.05
+        lines.append(f"Control, behaviour, weighted, 1 %: correct {c:.1f} % (≥ 75), incorrect {i:.1f} % (≤ 15), "
+                     f"drift {d:.3f} (≤ 0.05): {'met' if ok else 'not met'}")
+    else:
+        lines.append("Control, behaviour, weighted, 1 %: not measured")
+    g, b = cell("planning", "correct", gb), cell("planning", "correct", bb)
+    if np.isfinite(g) and np.isfinite(b):
+        lines.append(f"Planning, 5 %: behaviour {b:.1f} % vs genome {g:.1f} % correct (within 3 pp or better): "
+                     f"{'met' if b >= g - 3 else 'not met'}")
+    else:
+        lines.append("Planning, behaviour vs genome: not measured")
+    def best(*combos):
+        v = [x for x in (cell(task, "correct", c) for c in combos) if np.isfinite(x)]
+        return max(v) if v else np.nan
+
+    for task in ("planning", "control"):
+        best_w, best_f = best(gb, bb), best(gf, bf)
+        if np.isfinite(best_w) and np.isfinite(best_f):
+            lines.append(f"{task.capitalize()}: best weight-free {best_f:.1f} % vs best weighted {best_w:.1f} % "
+                         f"correct (within 5 pp): {'met' if best_f >= best_w - 5 else 'not met'}")
+        else:
+            lines.append(f"{task.capitalize()}: weight-free vs weighted not measured")
+    return lines
