@@ -1,0 +1,320 @@
+"""Issue 13: the selection model on behaviour descriptors, and the
+weight-free feasibility rule (docs/design.md §8)."""
+
+import numpy as np
+import pytest
+
+import udqd
+from udqd import variants
+from udqd.archives import GridArchive
+from udqd.tasks import FunctionTask
+from udqd.tasks.base import DESCRIPTOR_FIELD, descriptor_dim
+from udqd.udhm import Decision, feasibility_objective, penalized_objective
+
+K = 32
+
+
+def _genome(nodes):
+    """PathPlanning genome [x1..x7, y1..y7] of the given offsets from the start."""
+    nodes = np.asarray(nodes, float)
+    return np.concatenate([nodes[:, 0], nodes[:, 1]])[None]
+
+
+def _resample_reference(points, k):
+    """Independent reference: numpy interpolation along the cumulative arc length."""
+    p = np.asarray(points, float)
+    seg = np.hypot(*np.diff(p, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] == 0:
+        return np.repeat(p[:1], k, axis=0)
+    keep = np.concatenate([[True], seg > 0])  # np.interp needs increasing x
+    t = np.linspace(0, s[-1], k)
+    return np.column_stack([np.interp(t, s[keep], p[keep, 0]), np.interp(t, s[keep], p[keep, 1])])
+
+
+# -- descriptors -------------------------------------------------------------
+
+
+def test_straight_path_descriptor_is_evenly_spaced_points():
+    t = udqd.tasks.PathPlanning()
+    # Seven nodes on the way from the start (200, 200) to (200, 138): straight up, in ring 1.
+    nodes = [(0.0, -62.0 * (i + 1) / 7) for i in range(7)]
+    d = t.evaluate_descriptors(_genome(nodes)).extras[DESCRIPTOR_FIELD]
+    assert d.shape == (1, 2 * K) == (1, t.descriptor_dim)
+    pts = d[0].reshape(K, 2) * 400.0
+    np.testing.assert_allclose(pts[:, 0], 200.0, atol=1e-9)
+    np.testing.assert_allclose(pts[:, 1], 200.0 - 62.0 * np.arange(K) / (K - 1), atol=1e-9)
+
+
+def test_l_shaped_path_descriptor_turns_at_equal_arc_length():
+    t = udqd.tasks.PathPlanning()
+    # 31 units right in 3 nodes, then 31 units down in 4: total 62 = 31 steps of 2 units.
+    nodes = [(31.0 * (i + 1) / 3, 0.0) for i in range(3)] + [(31.0, 31.0 * (i + 1) / 4) for i in range(4)]
+    pts = t.evaluate_descriptors(_genome(nodes)).extras[DESCRIPTOR_FIELD][0].reshape(K, 2) * 400.0
+    s = 2.0 * np.arange(K)  # arc length of each point
+    want = np.where(s[:, None] <= 31.0, np.column_stack([s, 0 * s]), np.column_stack([31.0 + 0 * s, s - 31.0]))
+    np.testing.assert_allclose(pts, want + 200.0, atol=1e-9)
+    assert np.allclose(pts[15], [230.0, 200.0]) and np.allclose(pts[16], [231.0, 201.0])
+
+
+def test_zero_length_path_descriptor_is_the_start_repeated():
+    t = udqd.tasks.PathPlanning()
+    res = t.evaluate_descriptors(np.zeros((2, 14)))
+    np.testing.assert_array_equal(res.extras[DESCRIPTOR_FIELD], np.full((2, 2 * K), 0.5))
+    # Nodes that go out and come back to the same point: a path of length 0 between repeats.
+    nodes = [(0.0, 0.0)] * 3 + [(10.0, 0.0)] * 4
+    pts = t.evaluate_descriptors(_genome(nodes)).extras[DESCRIPTOR_FIELD][0].reshape(K, 2) * 400.0
+    np.testing.assert_allclose(pts[:, 0], 200.0 + 10.0 * np.arange(K) / (K - 1), atol=1e-9)
+
+
+def test_descriptors_come_with_the_plain_evaluation():
+    rng = np.random.default_rng(0)
+    for t, x in ((udqd.tasks.PathPlanning(), rng.normal(0, 40, (25, 14))),
+                 (udqd.tasks.Neurocontrol(heading_deg=150.0, steps=300), rng.uniform(-1, 1, (10, 92)))):
+        plain, desc = t.evaluate(x), t.evaluate_descriptors(x)
+        np.testing.assert_array_equal(plain.objective, desc.objective)
+        np.testing.assert_array_equal(plain.measures, desc.measures)
+        np.testing.assert_array_equal(plain.valid, desc.valid)
+        np.testing.assert_array_equal(plain.exits, desc.exits)
+        assert set(desc.extras) == set(plain.extras) | {DESCRIPTOR_FIELD}  # only when asked
+        traj = t.trajectories(x)
+        for i in range(len(x)):
+            np.testing.assert_allclose(desc.extras[DESCRIPTOR_FIELD][i].reshape(K, 2),
+                                       _resample_reference(traj[i], K) / 400.0, atol=1e-9)
+
+
+def test_task_protocol_descriptor_is_optional():
+    plain = FunctionTask(lambda x: (np.sum(x**2, 1), (x[:, :2] + 1) / 2), 3, -1, 1)
+    assert descriptor_dim(plain) is None
+    with pytest.raises(ValueError, match="declares no behaviour descriptor"):
+        udqd.DesignSession(plain, space="behaviour")
+    with pytest.raises(ValueError, match="space must be one of"):
+        udqd.DesignSession(plain, space="phenotype")
+    described = FunctionTask(lambda x: (np.sum(x**2, 1), (x[:, :2] + 1) / 2), 3, -1, 1,
+                             descriptor=lambda x: np.abs(x))
+    assert descriptor_dim(described) == 3
+    x = np.array([[0.5, -0.25, 1.0]])
+    np.testing.assert_array_equal(described.evaluate_descriptors(x).extras[DESCRIPTOR_FIELD], np.abs(x))
+    with pytest.raises(TypeError, match="callable"):
+        FunctionTask(lambda x: x, 3, -1, 1, descriptor=3)
+
+
+# -- behaviour-space sessions --------------------------------------------------
+
+
+def _left(archive):
+    return archive.data("dict", fields="measures")[:, 0] < 0.5
+
+
+def _session(**kw):
+    task = FunctionTask(lambda x: (np.sum(x**2, 1) + 1.0, (x[:, :2] + 1) / 2), 4, -1, 1,
+                        descriptor=lambda x: np.column_stack([x[:, :2] ** 3, np.sin(3 * x[:, 2:])]))
+    s = udqd.DesignSession(task, seed=1, dims=(8, 8), n_init=120, **kw)
+    s.illuminate(15, progress=False)
+    return s
+
+
+def test_behaviour_decision_is_fit_on_descriptors_and_round_trips(tmp_path):
+    s = _session(space="behaviour")
+    dec = s.select(_left(s.archive), variant="udhm")
+    assert dec.space == "behaviour" and dec.model.dim == 4
+    d = s.archive.data("dict")
+    np.testing.assert_allclose(d[DESCRIPTOR_FIELD], s.task.evaluate_descriptors(d["solution"]).extras[DESCRIPTOR_FIELD])
+    assert s.map_elites.descriptors  # the steering decision needs every child's descriptor
+    s.illuminate(5, progress=False)
+    d = s.archive.data("dict")
+    assert not np.isnan(d[DESCRIPTOR_FIELD]).any()
+    pen = d["raw_objective"] * (1 + s.penalty_weight * dec.drift(d["solution"], descriptors=d[DESCRIPTOR_FIELD]))
+    np.testing.assert_allclose(d["objective"], pen, rtol=1e-12)
+    s.save(tmp_path)
+    back = udqd.DesignSession.load(tmp_path, task=s.task)
+    assert back.space == "behaviour" and back.map_elites.descriptors
+    b = back.decisions[0]
+    assert (b.space, b.variant) == ("behaviour", "udhm")
+    np.testing.assert_array_equal(b.descriptors, dec.descriptors)
+    np.testing.assert_array_equal(b.drift(d["solution"], descriptors=d[DESCRIPTOR_FIELD]),
+                                  dec.drift(d["solution"], descriptors=d[DESCRIPTOR_FIELD]))
+    # Without descriptors the loaded decision describes the genomes through its session's task.
+    np.testing.assert_allclose(b.drift(d["solution"]), dec.drift(d["solution"], descriptors=d[DESCRIPTOR_FIELD]))
+    assert list(back.decision_table()["space"]) == ["behaviour"]
+    back.illuminate(3, progress=False)  # and goes on
+
+
+def test_chained_decisions_may_mix_spaces_and_retraction_stops_describing():
+    s = _session()
+    assert s.space == "genome" and DESCRIPTOR_FIELD not in s.archive.extra_fields
+    g = s.select(_left(s.archive), variant="udhm")
+    assert not s.map_elites.descriptors
+    b = s.select(~_left(s.archive), variant="udhm", space="behaviour")
+    assert (g.space, b.space) == ("genome", "behaviour") and s.map_elites.descriptors
+    s.illuminate(4, progress=False)
+    d = s.archive.data("dict")
+    p = s.penalty_weight * (g.drift(d["solution"]) + b.drift(d["solution"], descriptors=d[DESCRIPTOR_FIELD]))
+    np.testing.assert_allclose(d["penalty"], p, rtol=1e-12)
+    s.retract(b)
+    assert not s.map_elites.descriptors
+    d = s.archive.data("dict")
+    np.testing.assert_allclose(d["penalty"], s.penalty_weight * g.drift(d["solution"]), rtol=1e-12)
+    with pytest.raises(ValueError, match="pass descriptors"):
+        Decision.from_arrays(b.to_arrays()).drift(d["solution"])  # no session, no describe
+
+
+# -- the weight-free rule --------------------------------------------------------
+
+
+def test_feasibility_objective_orders_hand_made_cells():
+    f = np.array([10.0, 3.0, 500.0, 1.0, 1.0])
+    feasible = np.array([True, True, True, False, False])
+    violation = np.array([0.0, 0.0, 0.0, 0.3, 0.1])
+    lo = feasibility_objective(f, feasible, violation, minimize=True)
+    # Minimised: feasible by raw objective (3 < 10 < 500), then infeasible by violation (0.1 < 0.3).
+    assert list(np.argsort(lo)) == [1, 0, 2, 4, 3]
+    assert lo[:3].max() < lo[3:].min()
+    hi = feasibility_objective(f, feasible, violation, minimize=False)
+    # Maximised: feasible by raw objective (500 > 10 > 3), then infeasible by violation.
+    assert list(np.argsort(-hi)) == [2, 0, 1, 4, 3]
+    assert hi[:3].min() > hi[3:].max()
+    # Ties stay ties; nearby objectives stay ordered at the maze tasks' scale.
+    t = feasibility_objective(np.array([3677.0, 3677.0, 3677.0 + 1e-9, -2.0, -1.0]), np.ones(5, bool), np.zeros(5))
+    assert t[0] == t[1] < t[2] and t[3] < t[4] < t[0]
+
+
+@pytest.mark.parametrize("minimize", [True, False])
+def test_feasible_elite_wins_its_cell_in_the_archive(minimize):
+    a = GridArchive(2, dims=(2, 2), ranges=((0, 1), (0, 1)), minimize=minimize)
+    same_cell = np.array([[0.2, 0.2]] * 3)
+    good = 1.0 if minimize else 100.0  # the better raw objective in this direction
+    worse = 100.0 if minimize else 1.0
+    # An infeasible elite with the better raw objective is beaten by a feasible worse one...
+    key = feasibility_objective([good, worse], [False, True], [0.2, 0.0], minimize=minimize)
+    a.add(np.zeros((2, 2)) + [[0, 0], [1, 1]], key, same_cell[:2])
+    assert a.data("dict")["solution"].tolist() == [[1.0, 1.0]]
+    # ...and a feasible better one beats that.
+    a.add([[2.0, 2.0]], feasibility_objective([good], [True], [0.0], minimize=minimize), same_cell[:1])
+    assert a.data("dict")["solution"].tolist() == [[2.0, 2.0]]
+
+
+def test_weight_free_variants_are_registered_for_every_front_end(capsys):
+    assert {"feasibility", "combined-feasibility"} <= set(variants.names())
+    assert variants.get("combined-feasibility").seeds and variants.get("feasibility").rule == "feasibility"
+    from udqd.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["select", "--help"])
+    assert "combined-feasibility" in capsys.readouterr().out  # the CLI's --variant choices
+
+
+def test_chained_weight_free_decisions_use_the_worst_drift_and_retract():
+    s = _session()
+    d1 = s.select(_left(s.archive), variant="feasibility")
+    d2 = s.select(s.archive.data("dict", fields="measures")[:, 1] < 0.5, variant="feasibility", space="behaviour")
+    s.illuminate(4, progress=False)
+    d = s.archive.data("dict")
+    r1 = d1.drift(d["solution"])
+    r2 = d2.drift(d["solution"], descriptors=d[DESCRIPTOR_FIELD])
+    worst = np.maximum(r1, r2)
+    violation = np.maximum(0, r1 - 0.5) + np.maximum(0, r2 - 0.5)
+    np.testing.assert_array_equal(d["objective"], feasibility_objective(d["raw_objective"], worst < 0.5, violation))
+    np.testing.assert_array_equal(d["penalty"], violation)
+    # The archive keeps the raw objective for the maps.
+    np.testing.assert_allclose(d["raw_objective"], np.sum(d["solution"] ** 2, 1) + 1.0)
+    s.retract(d2)
+    d = s.archive.data("dict")
+    r1 = d1.drift(d["solution"])
+    np.testing.assert_array_equal(d["objective"], feasibility_objective(d["raw_objective"], r1 < 0.5,
+                                                                        np.maximum(0, r1 - 0.5)))
+    s.retract(d1)
+    d = s.archive.data("dict")
+    np.testing.assert_array_equal(d["objective"], d["raw_objective"])  # re-scored: no decision left
+
+
+def test_weighted_and_weight_free_decisions_compose():
+    s = _session()
+    w = s.select(_left(s.archive), variant="udhm")
+    f = s.select(~_left(s.archive), variant="feasibility")
+    d = s.archive.data("dict")
+    x = d["solution"]
+    weighted = d["raw_objective"] * (1 + w.penalty_weight * w.drift(x))
+    obj, pen = penalized_objective(d["raw_objective"], x, [w, f])
+    df = f.drift(x)
+    np.testing.assert_array_equal(obj, feasibility_objective(weighted, df < 0.5, np.maximum(0, df - 0.5)))
+    np.testing.assert_array_equal(d["objective"], obj)
+
+
+def test_planning_session_in_behaviour_space_round_trips(tmp_path):
+    s = udqd.DesignSession(udqd.tasks.PathPlanning(), seed=0, n_init=200, space="behaviour")
+    s.illuminate(20, progress=False)
+    dec = s.select(udqd.users.ExitSelector(1)(s.archive), variant="combined-feasibility")
+    s.illuminate(10, progress=False)
+    s.save(tmp_path)
+    back = udqd.DesignSession.load(tmp_path)  # the task is rebuilt from its spec
+    d, b = s.archive.data("dict"), back.archive.data("dict")
+    np.testing.assert_array_equal(d[DESCRIPTOR_FIELD], b[DESCRIPTOR_FIELD])
+    np.testing.assert_array_equal(back.decisions[0].drift(b["solution"]), dec.drift(d["solution"]))
+    m = udqd.metrics.selection_metrics(back.archive, 1, back.decisions[0])
+    assert m["drift"] == pytest.approx(float(np.median(dec.drift(d["solution"], descriptors=d[DESCRIPTOR_FIELD]))))
+
+
+# -- the comparison experiment ---------------------------------------------------
+
+
+def test_comparison_specs_share_table1s_genome_runs_and_key_the_space():
+    from udqd.experiments import behaviour, table1
+
+    runs = behaviour.specs("planning", 2, quick=True)
+    assert len(runs) == 2 * 3 * 4 * 4  # replicates x exits x distances x combinations
+    t1 = {s.key for s in table1.specs("planning", 2, quick=True, variants=("combined",))}
+    genome_weighted = {s.key for s in runs if s.space == "genome" and s.variant == "combined"}
+    assert genome_weighted == t1  # the paper's runs keep their keys: one folder shares them
+    assert len({s.key for s in runs}) == len(runs)
+    beh = next(s for s in runs if s.space == "behaviour")
+    assert beh.settings()["space"] == "behaviour" and beh.model_key != next(
+        s for s in runs if s.space == "genome" and s.first_key == beh.first_key and s.exit == beh.exit).model_key
+    with pytest.raises(ValueError, match="space must be one of"):
+        udqd.experiments.RunSpec("planning", 0, 1, "combined", 1, 1, 0.05, 10.0, space="phenotype")
+
+
+def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
+    import pandas as pd
+
+    from udqd.experiments import behaviour, report
+
+    rows = []
+    for i, (space, variant) in enumerate(behaviour.COMBINATIONS):
+        for rate in (0.01, 0.05):
+            for r, correct in enumerate((10.0 * i, 10.0 * i + 2, 10.0 * i + 4)):
+                rows.append(dict(task="planning", replicate=r, exit=1, variant=variant, space=space,
+                                 generations=1, generations_after=1, mutation_rate=rate, penalty_weight=10.0,
+                                 seed=0, exit_rule="crossing", version="t", run_key=f"{i}{rate}{r}",
+                                 correct=correct + (rate == 0.05), incorrect=50.0, drift=0.1, elites=9,
+                                 selected=3, seconds=1.0))
+    df = pd.DataFrame(rows)
+    single = behaviour.summarize(df, "single")
+    assert single.loc[("planning", "correct"), "behaviour, weighted"] == 13.0  # median of 11, 13, 15 at 5 %
+    paper = behaviour.summarize(df, "paper")
+    assert paper.loc[("planning", "correct"), "genome, weight-free"] == 22.5  # mean of 22 (1 %) and 23 (5 %)
+    assert paper.loc[("planning", "correct"), "paper combined"] == 72
+    lines = behaviour.targets(df)
+    assert "behaviour 13.0 % vs genome 3.0 %" in lines[1] and lines[1].endswith("met")
+    written = report.write_behaviour(df, tmp_path)
+    md = (tmp_path / "behaviour.md").read_text()
+    assert "| correct % | 2.5 | 12.5 | 22.5 | 32.5 | 72 |" in md
+    assert {p.name for p in written} == {"behaviour.md", "behaviour.png", "behaviour.svg"}
+
+
+def test_comparison_cli_checks_its_options():
+    import argparse
+
+    from udqd.experiments import cli
+
+    p = argparse.ArgumentParser()
+    cli.add_parser(p.add_subparsers())
+    args = p.parse_args(["experiment", "behaviour", "--quick", "--task", "control", "--distances", "0.01"])
+    specs = cli._specs(args)
+    assert {s.mutation_rate for s in specs} == {0.01} and len(specs) == 3 * 4
+    bad = p.parse_args(["experiment", "behaviour", "--distances", "2"])
+    with pytest.raises(ValueError, match="fractions"):
+        cli._specs(bad)
+    other = p.parse_args(["experiment", "table1", "--distances", "0.01"])
+    with pytest.raises(ValueError, match="--distances is an option"):
+        cli._specs(other)
