@@ -169,21 +169,28 @@ def test_callback_can_stop_and_ask_tell():
         me.tell(task.evaluate(x))
 
 
-def test_invalid_children_are_redrawn_to_a_full_batch():
+@pytest.mark.parametrize("use_core", [True, False])
+def test_invalid_children_are_redrawn_to_a_full_batch(use_core):
     task = udqd.tasks.PathPlanning()
     me = udqd.MapElites(task, seed=0, n_init=50, mutation_rate=0.05)
+    me._use_core = use_core
     me.ask()  # initialise
     seen = []
-    orig = me._insert
+    orig = me.archive.add
 
-    def spy(x, res):
-        seen.append(res.valid.all() and len(x))
-        return orig(x, res)
+    def spy(*args, **kw):
+        seen.append(len(args[1]))
+        return orig(*args, **kw)
 
-    me._insert = spy
+    me.archive.add = spy  # the Python path inserts through add()
+    before = me.evaluations
     for _ in range(5):
-        me.step()
-    assert seen == [32] * 5
+        out = me.step()
+        # 32 children, all valid (only valid ones are inserted)
+        assert len(out["status"]) == len(out["index"]) == 32
+    assert seen == ([] if use_core else [32] * 5)
+    # Most random children hit a wall: many more than 5 x 32 were evaluated.
+    assert me.evaluations - before > 2 * 5 * 32
 
 
 def test_bad_arguments():
@@ -296,3 +303,156 @@ def test_task_defaults_are_the_papers():
     assert (me.mutation_rate, me.init, me.n_init) == (0.05, "normal", 2000)
     s = udqd.DesignSession(udqd.tasks.Neurocontrol())
     assert s.penalty_weight == 200.0
+
+
+# -- the generation in one Rust call -----------------------------------------------------------
+
+
+def _small_control():
+    return udqd.tasks.Neurocontrol(steps=60)
+
+
+def _cvt_archive(task):
+    lo, hi = np.meshgrid(np.linspace(0.05, 0.95, 8), np.linspace(0.05, 0.95, 8))
+    return udqd.CVTArchive(task.solution_dim, 64, task.measure_ranges, minimize=True,
+                           custom_centroids=np.column_stack([lo.ravel(), hi.ravel()]),
+                           extra_fields=task.extra_fields)
+
+
+def _make(kind, seed, use_core=True, **kw):
+    task = _small_control() if kind == "control" else udqd.tasks.PathPlanning()
+    archive = _cvt_archive(task) if kind == "cvt" else None
+    n_init = 20 if kind == "control" else 100
+    me = udqd.MapElites(task, archive, seed=seed, n_init=n_init, **kw)
+    me._use_core = use_core
+    return me
+
+
+@pytest.mark.parametrize("kind", ["planning", "control", "cvt"])
+@pytest.mark.parametrize("use_core", [True, False])
+def test_split_run_equals_whole_run(kind, use_core, tmp_path):
+    whole = _make(kind, 11, use_core)
+    whole.run(30, progress=False)
+    first = _make(kind, 11, use_core)
+    first.run(12, progress=False)
+    resumed = udqd.MapElites.load(first.save(tmp_path / "ck.npz"), first.task)
+    resumed._use_core = use_core
+    resumed.run(18, progress=False)
+    _same_archive(whole.archive, resumed.archive)
+    assert (resumed.generation, resumed.evaluations) == (whole.generation, whole.evaluations)
+    assert resumed._valid_rate == whole._valid_rate
+    assert len(whole.archive) > 10
+
+
+@pytest.mark.parametrize("kind", ["planning", "control", "cvt"])
+def test_core_generation_same_seed_same_archive_any_thread_count(kind):
+    runs = []
+    try:
+        for n in (1, 2, 1):
+            udqd.set_num_threads(n)
+            me = _make(kind, 5)
+            me.run(20, progress=False)
+            runs.append(me)
+    finally:
+        udqd.set_num_threads(0)
+    _same_archive(runs[0].archive, runs[1].archive)
+    _same_archive(runs[0].archive, runs[2].archive)
+    other = _make(kind, 6)
+    other.run(20, progress=False)
+    assert not np.array_equal(other.archive.data(fields="solution"), runs[0].archive.data(fields="solution"))
+
+
+@pytest.mark.parametrize("kind", ["planning", "control", "cvt"])
+def test_core_generation_stores_true_elites(kind):
+    """Every elite is its solution's own evaluation, in its own cell, and
+    the archive holds the best of everything inserted (checked against the
+    Python path's archive of the same initial samples: both only ever keep
+    better elites, so each cell's objective can only improve)."""
+    me = _make(kind, 2)
+    me.initialize()
+    start = me.archive.data("dict")
+    me.run(40, progress=False)
+    d = me.archive.data("dict")
+    res = me.task.evaluate(d["solution"])
+    assert res.valid.all()
+    np.testing.assert_array_equal(res.objective, d["objective"])
+    np.testing.assert_array_equal(res.measures, d["measures"])
+    np.testing.assert_array_equal(res.exits, d["exits"])
+    np.testing.assert_array_equal(res.escaped, d["escaped"])
+    np.testing.assert_array_equal(me.archive.index_of(res.measures), d["index"])
+    assert np.all(d["solution"] >= me.task.lower_bounds) and np.all(d["solution"] <= me.task.upper_bounds)
+    before = dict(zip(start["index"], start["objective"]))
+    after = dict(zip(d["index"], d["objective"]))
+    assert set(before) <= set(after) and len(after) > len(before)
+    assert all(after[c] <= before[c] for c in before)  # minimised
+    assert me.evaluations >= len(start["index"]) + 40 * 32
+
+
+def test_core_generation_hands_valid_children_to_the_transform():
+    task = udqd.tasks.PathPlanning()
+    seen = []
+
+    def double(x, res):
+        seen.append((x.copy(), res))
+        return udqd.tasks.TaskResult(2 * res.objective, res.measures, res.valid, res.extras)
+
+    me = udqd.MapElites(task, seed=0, n_init=50, objective_transform=double)
+    me.initialize()
+    seen.clear()
+    me.run(6, progress=False)
+    assert len(seen) == 6  # one call per generation
+    for x, res in seen:
+        assert x.shape == (32, 14) and res.valid.all()
+        again = task.evaluate(x)
+        assert again.valid.all()
+        np.testing.assert_array_equal(again.objective, res.objective)
+        np.testing.assert_array_equal(again.exits, res.exits)
+    d = me.archive.data("dict")
+    np.testing.assert_allclose(d["objective"], 2 * task.evaluate(d["solution"]).objective)
+
+
+def test_python_path_for_tasks_without_a_rust_core():
+    from udqd.map_elites import _core_task
+
+    class Shifted(udqd.tasks.PathPlanning):
+        def evaluate(self, solutions):
+            return super().evaluate(solutions)
+
+    plain = udqd.tasks.PathPlanning()
+    assert _core_task(plain) is plain._task
+    assert _core_task(udqd.tasks.Neurocontrol(steps=5)) is not None
+    assert _core_task(Shifted()) is None
+    patched = udqd.tasks.PathPlanning()
+    patched.evaluate = lambda x: udqd.tasks.PathPlanning.evaluate(patched, x)
+    assert _core_task(patched) is None
+    task = FunctionTask(lambda x: (x[:, 0], (x[:, :2] + 1) / 2), 3, -1.0, 1.0)
+    assert _core_task(task) is None
+    me = udqd.MapElites(task, udqd.GridArchive(3, (5, 5), minimize=True), n_init=10, seed=0)
+    assert me._generation_core is None
+    me.run(3, progress=False)
+    assert me.generation == 3
+    # A subclass's own evaluation is the one used.
+    calls = []
+
+    class Counted(udqd.tasks.PathPlanning):
+        def evaluate(self, solutions):
+            calls.append(len(solutions))
+            return super().evaluate(solutions)
+
+    me = udqd.MapElites(Counted(), seed=0, n_init=20)
+    me.run(2, progress=False)
+    assert sum(calls) == me.evaluations
+
+
+def test_both_paths_find_alike_archives():
+    """The two paths draw differently from the seed but do the same thing:
+    after the same generations their archives are alike in size and quality."""
+    cov = {}
+    for use_core in (True, False):
+        me = _make("planning", 3, use_core)
+        me.run(300, progress=False)
+        st = me.archive.stats
+        cov[use_core] = (st.num_elites, st.obj_mean)
+    (n1, m1), (n0, m0) = cov[True], cov[False]
+    assert abs(n1 - n0) < 0.25 * max(n1, n0), cov
+    assert abs(m1 - m0) < 0.25 * max(m1, m0), cov

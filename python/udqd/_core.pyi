@@ -133,6 +133,8 @@ class GridArchiveCore:
     def occupied_indices(self) -> I64: ...
     def gather(self, cells: I64) -> tuple[F64, F64, F64]:
         """(objective, measures, solution) of occupied cells."""
+    def solutions(self, cells: I64) -> F64:
+        """(K, solution_dim) solutions of occupied cells."""
     def data(self) -> tuple[I64, tuple[F64, F64, F64]]: ...
     def clear(self) -> None: ...
     def restore(self, cells: I64, objective: F64, measures: F64, solution: F64) -> None:
@@ -176,3 +178,27 @@ class CentroidIndex:
         """(cells, measure_dim)."""
     def index_of(self, measures: F64) -> I64:
         """(N, measure_dim) → (N,) cell of the nearest centroid (GIL released)."""
+
+class Generation:
+    """One MAP-Elites generation of a Rust task in one call
+    (``rust/src/generation.rs``): parents drawn uniformly from the filled
+    cells, Gaussian mutation clipped to the bounds, evaluation, up to
+    ``max_redraws`` rounds of redraws of invalid children, insertion."""
+
+    def __init__(self, task: Task, batch_size: int, max_redraws: int, sigma: F64, lower: F64,
+                 upper: F64) -> None: ...
+    def step(
+        self,
+        archive: GridArchiveCore,
+        seed: int,
+        valid_rate: float,
+        insert: bool,
+        centroids: Optional[CentroidIndex] = None,
+    ) -> tuple[int, float, Optional[F64], F64, F64, I64, Bool, Optional[npt.NDArray[np.int32]],
+               Optional[I64], Optional[I64]]:
+        """``(evaluated, valid_rate, solution, objective, measures, exits,
+        escaped, status, index, kept)`` of the valid children, the draws from
+        xoshiro256++ seeded with ``seed`` (GIL released). With ``insert`` they
+        go into ``archive`` (binned by ``centroids`` for a CVT archive),
+        ``solution`` is None and ``status``, ``index``, ``kept`` are the add
+        result; without, ``archive`` is only read and the last three are None."""

@@ -2,7 +2,13 @@
 filled cells, Gaussian mutation clipped to the bounds, any udqd archive
 (a 30 x 30 grid by default).
 
-The loop is Python; evaluation and insertion are Rust, one call per batch.
+The loop is Python. For the tasks that live in Rust (path planning,
+neurocontrol) a whole generation (parent sampling, mutation, evaluation,
+redraws of invalid children, insertion) is one Rust call,
+:class:`udqd._core.Generation`; for other tasks (``FunctionTask``, your own)
+evaluation is the task's and insertion one Rust call per batch. Both paths
+follow the same rules (below) and are reproducible from the seed, but they
+use the random stream differently, so their runs differ.
 """
 
 from __future__ import annotations
@@ -15,11 +21,33 @@ import numpy as np
 
 from . import _checks, _core
 from ._io import atomic_savez, load_npz
-from .archives import ArchiveBase, GridArchive, from_state
+from .archives import ArchiveBase, CVTArchive, GridArchive, from_state
 from .tasks.base import TaskResult, require_task
 from .tasks.registry import FACTORY_KEY, task_spec
 
 _FORMAT = "udqd.MapElites/1"
+#: Archives whose insertion the Rust generation knows (binning included).
+_CORE_ARCHIVES = (GridArchive, CVTArchive)
+
+
+def _core_task(task):
+    """The Rust core (a ``udqd._core.Task``) a generation of ``task`` can
+    run on without Python: a udqd maze task whose evaluation is its core's
+    and whose extras are exactly the ones the core reports. None otherwise
+    (a subclass or instance that evaluates its own way keeps the Python
+    path)."""
+    from .tasks.neurocontrol import Neurocontrol
+    from .tasks.planning import PathPlanning
+
+    core = getattr(task, "_task", None)
+    if not isinstance(core, _core.Task) or "evaluate" in vars(task):
+        return None
+    if type(task).evaluate not in (PathPlanning.evaluate, Neurocontrol.evaluate):
+        return None
+    want = {"exits": ((task.maze.n_rings,), np.dtype(np.int64)), "escaped": ((), np.dtype(np.bool_))}
+    if task.extra_fields != want or core.solution_dim != task.solution_dim:
+        return None
+    return core
 
 
 def default_archive(task, dims=None, extra_fields=None) -> GridArchive:
@@ -118,6 +146,15 @@ class MapElites:
         self._hi = np.asarray(task.upper_bounds, dtype=np.float64)
         self._pending = None
         self._valid_rate = 1.0
+        #: Run generations of Rust tasks in Rust (False: the Python loop,
+        #: e.g. to compare the two in a benchmark).
+        self._use_core = True
+        self._generation_core = None
+        core = _core_task(self.task)
+        if core is not None:
+            sigma = self.mutation_rate * (self._hi - self._lo)
+            self._generation_core = _core.Generation(core, self.batch_size, self.max_redraws, sigma,
+                                                     self._lo, self._hi)
 
     # -- evaluation ------------------------------------------------------------
 
@@ -173,7 +210,7 @@ class MapElites:
     # -- ask / tell ------------------------------------------------------------
 
     def _mutants(self, n):
-        parents = self.archive.sample_elites(n, self.rng)["solution"]
+        parents = self.archive.sample_solutions(n, self.rng)
         # The normal draws run in Rust, seeded from this run's generator.
         seed = int(self.rng.integers(0, 2**63))
         sigma = self.mutation_rate * (self._hi - self._lo)
@@ -204,7 +241,41 @@ class MapElites:
         return out
 
     def step(self):
-        """One generation: ask, evaluate, redraw invalid children, tell."""
+        """One generation: ask, evaluate, redraw invalid children, tell.
+
+        Returns the add result of the valid children
+        (``{"status", "index"}``)."""
+        if self._use_core and self._generation_core is not None:
+            return self._core_step()
+        return self._python_step()
+
+    def _core_step(self):
+        """:meth:`step` in one Rust call. With an objective transform, the
+        valid children come back to Python once, to be transformed and
+        inserted here."""
+        arch = self.archive
+        if len(arch) == 0:
+            self.initialize()
+            if len(arch) == 0:
+                raise RuntimeError("the archive is still empty after initialisation")
+        insert = self.objective_transform is None and type(arch) in _CORE_ARCHIVES and \
+            arch.extra_fields == self.task.extra_fields
+        seed = int(self.rng.integers(0, 2**63))
+        with arch._lock:
+            evaluated, rate, x, obj, meas, exits, escaped, status, index, kept = self._generation_core.step(
+                arch._core, seed, self._valid_rate, insert, arch._core_centroids() if insert else None)
+            self.evaluations += evaluated
+            self._valid_rate = rate
+            if insert:
+                arch._store_kept(index, kept, meas, {"exits": exits, "escaped": escaped})
+                out = {"status": status, "index": index}
+        if not insert:
+            res = TaskResult(obj, meas, np.ones(len(obj), dtype=bool), {"exits": exits, "escaped": escaped})
+            out = self._insert(x, res)
+        self.generation += 1
+        return out
+
+    def _python_step(self):
         x = self.ask()
         res = self.evaluate(x)
         redraws = 0

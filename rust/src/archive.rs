@@ -68,6 +68,9 @@ pub struct GridArchive {
     cells: usize,
     num_elites: usize,
     occupied: Vec<bool>,
+    /// The occupied cells, ascending: parents are drawn from it without a
+    /// scan of the whole grid.
+    filled: Vec<usize>,
     objective: Vec<f64>,
     /// `cells × measure_dim`, row-major.
     measures: Vec<f64>,
@@ -229,6 +232,7 @@ impl GridArchive {
             cells,
             num_elites: 0,
             occupied: zeros(cells, "occupancy")?,
+            filled: Vec::new(),
             objective: zeros(cells, "objectives")?,
             measures: zeros(n_meas, "measures")?,
             solutions: zeros(n_sol, "solutions")?,
@@ -416,11 +420,13 @@ impl GridArchive {
         solutions: &[f64],
     ) {
         let (d, m) = (self.solution_dim, self.measure_dim());
+        let before = self.filled.len();
         for &row in &r.kept {
             let cell = r.index[row] as usize;
             if !self.occupied[cell] {
                 self.occupied[cell] = true;
                 self.num_elites += 1;
+                self.filled.push(cell);
             }
             self.objective[cell] = objective[row];
             self.measures[cell * m..(cell + 1) * m]
@@ -428,25 +434,55 @@ impl GridArchive {
             self.solutions[cell * d..(cell + 1) * d]
                 .copy_from_slice(&solutions[row * d..(row + 1) * d]);
         }
+        let new = self.filled.len() - before;
+        if new > 0 && new <= 8 {
+            // A generation fills a few cells: move each into place.
+            for k in before..self.filled.len() {
+                let cell = self.filled[k];
+                let at = self.filled[..k].partition_point(|&c| c < cell);
+                self.filled[at..=k].rotate_right(1);
+            }
+        } else if new > 8 {
+            self.filled.sort_unstable();
+        }
     }
 
     /// Removes every elite.
     pub fn clear(&mut self) {
         self.occupied.iter_mut().for_each(|o| *o = false);
+        self.filled.clear();
         self.num_elites = 0;
     }
 
     /// Occupied cells, ascending.
     pub fn occupied_indices(&self) -> Vec<i64> {
-        let mut v = Vec::with_capacity(self.num_elites);
-        v.extend(
-            self.occupied
-                .iter()
-                .enumerate()
-                .filter(|(_, &o)| o)
-                .map(|(i, _)| i as i64),
-        );
-        v
+        self.filled.iter().map(|&c| c as i64).collect()
+    }
+
+    /// Occupied cells, ascending.
+    pub fn filled(&self) -> &[usize] {
+        &self.filled
+    }
+
+    /// The elite solution of occupied cell `cell` (an entry of
+    /// [`filled`](Self::filled)).
+    #[inline]
+    pub fn solution(&self, cell: usize) -> &[f64] {
+        let d = self.solution_dim;
+        &self.solutions[cell * d..(cell + 1) * d]
+    }
+
+    /// The solutions (row-major) of the given occupied cells, in that order:
+    /// what parent sampling needs, without objectives and measures.
+    pub fn solutions_of(&self, cells: &[i64]) -> Result<Vec<f64>> {
+        let mut sol = Vec::with_capacity(cells.len() * self.solution_dim);
+        for &c in cells {
+            if c < 0 || c as u64 >= self.cells as u64 || !self.occupied[c as usize] {
+                return invalid(format!("cell {c} holds no elite"));
+            }
+            sol.extend_from_slice(self.solution(c as usize));
+        }
+        Ok(sol)
     }
 
     /// Objective, measures and solutions (row-major) of the given cells, in
@@ -501,6 +537,8 @@ impl GridArchive {
         }
         self.occupied = seen;
         self.num_elites = k;
+        self.filled = cells.iter().map(|&c| c as usize).collect();
+        self.filled.sort_unstable();
         for (r, &c) in cells.iter().enumerate() {
             let c = c as usize;
             self.objective[c] = objective[r];

@@ -7,6 +7,7 @@ pub mod cvt;
 pub mod drift;
 pub mod error;
 pub mod fastmath;
+pub mod generation;
 pub mod maze;
 pub mod memory;
 pub mod mutation;

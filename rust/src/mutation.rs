@@ -7,18 +7,15 @@
 use crate::error::{invalid, Result};
 use crate::rng::Rng;
 
-/// Mutate `parents` (rows of `sigma.len()`) in place.
-pub fn mutate(
-    parents: &mut [f64],
-    sigma: &[f64],
-    lower: &[f64],
-    upper: &[f64],
-    seed: u64,
-) -> Result<()> {
+/// Check the mutation's settings: `sigma`, `lower`, `upper` of one length
+/// `d ≥ 1`, sigma finite and ≥ 0, `lower ≤ upper`.
+pub fn check(sigma: &[f64], lower: &[f64], upper: &[f64]) -> Result<()> {
     let d = sigma.len();
-    if d == 0 || lower.len() != d || upper.len() != d || parents.len() % d != 0 {
+    if d == 0 || lower.len() != d || upper.len() != d {
         return invalid(format!(
-            "mutation needs parents of width {d} and sigma, lower, upper of length {d}"
+            "mutation needs sigma, lower and upper of one length, got {d}, {} and {}",
+            lower.len(),
+            upper.len()
         ));
     }
     if sigma.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
@@ -27,13 +24,39 @@ pub fn mutate(
     if lower.iter().zip(upper).any(|(l, u)| !(l <= u)) {
         return invalid("every lower bound must be <= its upper bound");
     }
-    let mut rng = Rng::new(seed);
-    for row in parents.chunks_mut(d) {
+    Ok(())
+}
+
+/// Mutate `rows` (rows of `sigma.len()`, settings [`check`]ed) in place
+/// with draws from `rng`, gene by gene in row-major order.
+pub fn mutate_with(rows: &mut [f64], sigma: &[f64], lower: &[f64], upper: &[f64], rng: &mut Rng) {
+    let d = sigma.len();
+    for row in rows.chunks_exact_mut(d) {
         for j in 0..d {
             let z = rng.normal();
             row[j] = (row[j] + sigma[j] * z).clamp(lower[j], upper[j]);
         }
     }
+}
+
+/// Mutate `parents` (rows of `sigma.len()`) in place, the draws from a
+/// stream seeded with `seed`.
+pub fn mutate(
+    parents: &mut [f64],
+    sigma: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    seed: u64,
+) -> Result<()> {
+    check(sigma, lower, upper)?;
+    let d = sigma.len();
+    if parents.len() % d != 0 {
+        return invalid(format!(
+            "mutation needs parents of width {d}, got {} values",
+            parents.len()
+        ));
+    }
+    mutate_with(parents, sigma, lower, upper, &mut Rng::new(seed));
     Ok(())
 }
 

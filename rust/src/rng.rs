@@ -1,6 +1,6 @@
 //! The crate's one pseudo-random generator: xoshiro256++ (`rand_xoshiro`)
 //! seeded with SplitMix64 from a `u64`, used by the mutation operator, the
-//! tests and the benches.
+//! tests and the benches, and the MAP-Elites generation.
 
 use rand::{Rng as _, RngCore, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
@@ -25,6 +25,12 @@ impl Rng {
     #[inline]
     pub fn bits(&mut self) -> u64 {
         self.0.next_u64()
+    }
+
+    /// Uniform in `0..n` (unbiased; `n ≥ 1`).
+    #[inline]
+    pub fn below(&mut self, n: usize) -> usize {
+        self.0.random_range(0..n)
     }
 
     /// Standard normal.

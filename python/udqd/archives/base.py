@@ -331,13 +331,23 @@ class ArchiveBase:
             raise ValueError(f"this archive has no extra fields; got {sorted(extras)}")
         ex = self._extras_for(o.shape[0], extras) if self._extra_fields else {}
         status, index, kept = self._core.add(s, o, self._core_measures(m))
+        self._store_kept(index, kept, m, ex)
+        return {"status": status, "index": index}
+
+    def _store_kept(self, index, kept, measures, extras) -> None:
+        """After the Rust store took a batch: keep the extras (and, when kept
+        here, the true measures) of its ``kept`` rows. Call with the lock held."""
         if kept.size:
             cells = index[kept]
-            for name, a in ex.items():
+            for name, a in extras.items():
                 self._extras[name][cells] = a[kept]
             if self._measures is not None:
-                self._measures[cells] = m[kept]
-        return {"status": status, "index": index}
+                self._measures[cells] = measures[kept]
+
+    def _core_centroids(self):
+        """What the Rust generation bins with besides the store's grid: None
+        for a grid, the :class:`udqd._core.CentroidIndex` of a CVT archive."""
+        return None
 
     @_locked
     def clear(self) -> None:
@@ -462,6 +472,17 @@ class ArchiveBase:
             rng = np.random.default_rng(rng)
         cells = occ[rng.integers(0, occ.shape[0], n)]
         return self._dict(cells, *self._core.gather(cells))
+
+    @_locked
+    def sample_solutions(self, n: int, rng) -> np.ndarray:
+        """The ``solution`` of :meth:`sample_elites` (same draw, same
+        ``rng`` use) without building the rest of the elite records."""
+        occ = self._core.occupied_indices()
+        if occ.shape[0] == 0:
+            raise ValueError("cannot sample elites from an empty archive")
+        if not isinstance(rng, np.random.Generator):
+            rng = np.random.default_rng(rng)
+        return self._core.solutions(occ[rng.integers(0, occ.shape[0], n)])
 
     def __iter__(self) -> Iterator[dict[str, Any]]:
         d = self.data("dict")

@@ -100,6 +100,9 @@ class CVTArchive(ArchiveBase):
         """The nearest centroid (int64) of each row of ``measures``."""
         return self._index.index_of(float2(measures, "measures", self._measure_dim))
 
+    def _core_centroids(self):
+        return self._index
+
     def _core_measures(self, measures: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
         cells = self.index_of(measures) if cells is None else cells
         return (cells.astype(np.float64) + 0.5)[:, None]

@@ -26,8 +26,8 @@ use crate::memory;
 /// decided detached, on owned copies.
 const DETACH_VALUES: usize = 1 << 13;
 
-struct State {
-    inner: GridArchive,
+pub(crate) struct State {
+    pub(crate) inner: GridArchive,
     /// Owned copies of a big batch, kept between calls so that their pages
     /// are not faulted in again for every batch.
     scratch: [Vec<f64>; 2],
@@ -71,7 +71,7 @@ fn archive_bytes(cells: usize, measure_dim: usize, solution_dim: usize) -> u128 
 }
 
 impl PyGridArchive {
-    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, State> {
+    pub(crate) fn lock(&self, py: Python<'_>) -> MutexGuard<'_, State> {
         // A panic inside the archive cannot leave it half-written (each
         // batch is checked before it is committed), so a poisoned lock is
         // still safe to use.
@@ -199,6 +199,18 @@ impl PyGridArchive {
     ) -> PyResult<Gathered<'py>> {
         let c = c_order(&cells)?;
         gathered(py, &self.lock(py).inner, &c)
+    }
+
+    /// The solutions `(K, solution_dim)` of the given occupied cells (what
+    /// parent sampling needs, without the rest of the elite records).
+    fn solutions<'py>(
+        &self,
+        py: Python<'py>,
+        cells: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let c = c_order(&cells)?;
+        let s = self.lock(py).inner.solutions_of(&c)?;
+        array(py, s, &[c.len(), self.solution_dim])
     }
 
     /// `(index, objective, measures, solution)` of all elites, by cell, all

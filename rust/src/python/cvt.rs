@@ -8,7 +8,7 @@ use crate::cvt::Centroids;
 
 #[pyclass(name = "CentroidIndex", module = "udqd._core", frozen)]
 pub struct PyCentroidIndex {
-    inner: Centroids,
+    pub(crate) inner: Centroids,
 }
 
 #[pymethods]

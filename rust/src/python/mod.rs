@@ -7,6 +7,7 @@ mod archive;
 mod convert;
 mod cvt;
 mod drift;
+mod generation;
 mod maze;
 mod tasks;
 
@@ -54,5 +55,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     drift::register(m)?;
     tasks::register(m)?;
     cvt::register(m)?;
+    generation::register(m)?;
     Ok(())
 }

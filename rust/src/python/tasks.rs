@@ -26,7 +26,7 @@ pub fn evaluation_dict<'py>(py: Python<'py>, ev: Evaluation) -> PyResult<Bound<'
 }
 
 /// What the shared `evaluate` needs from a task.
-trait BatchTask: Send + Sync {
+pub(crate) trait BatchTask: Send + Sync {
     fn solution_dim(&self) -> usize;
     fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation>;
 }
@@ -53,7 +53,7 @@ impl BatchTask for Neurocontrol {
 /// written once for both.
 #[pyclass(name = "Task", module = "udqd._core", subclass, frozen)]
 pub struct PyTask {
-    task: Arc<dyn BatchTask>,
+    pub(crate) task: Arc<dyn BatchTask>,
 }
 
 #[pymethods]

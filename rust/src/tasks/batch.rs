@@ -48,6 +48,18 @@ impl Slot<'_> {
         }
         *self.escaped = exits::escaped(maze.rings(), end);
     }
+
+    /// The row of a solution found invalid before its outcome was computed
+    /// (a path that hits a wall): not valid, objective and measures NaN, no
+    /// exits, not escaped. NaN, not a number that looks like a result: such
+    /// a row can never be inserted by mistake (archives refuse NaN).
+    pub fn write_invalid(self) {
+        *self.valid = false;
+        *self.objective = f64::NAN;
+        self.measures.fill(f64::NAN);
+        self.exits.fill(0);
+        *self.escaped = false;
+    }
 }
 
 /// Check a flat genome batch: a whole number of rows of `dim`, all finite.

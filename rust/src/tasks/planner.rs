@@ -58,22 +58,27 @@ impl PathPlanning {
         // Beyond ±MAX_COORD the wall test has no precision left: such a
         // path is invalid (it also lies absurdly far outside the world).
         let m = crate::maze::MAX_COORD;
-        let mut valid = pts.iter().flatten().all(|v| v.abs() <= m);
+        if !pts.iter().flatten().all(|v| v.abs() <= m) {
+            return slot.write_invalid();
+        }
+        // Most children of a run are invalid: stop at the first wall hit,
+        // before the length, the measures and the exits.
         let mut length = 0.0;
         for s in pts.windows(2) {
+            if self.maze.segment_hits(s[0], s[1]) {
+                return slot.write_invalid();
+            }
             // sqrt, not hypot: hypot's overflow care costs ~10% of a path evaluation.
             let (dx, dy) = (s[1][0] - s[0][0], s[1][1] - s[0][1]);
             length += (dx * dx + dy * dy).sqrt();
-            if valid && self.maze.segment_hits(s[0], s[1]) {
-                valid = false;
-            }
         }
-        slot.write_outcome(&self.maze, valid, length, pts);
+        slot.write_outcome(&self.maze, true, length, pts);
     }
 
     /// Evaluate a flat batch of genomes (rows of `solution_dim`). A path
     /// is valid when no segment touches a wall and every node lies within
-    /// ±[`crate::maze::MAX_COORD`].
+    /// ±[`crate::maze::MAX_COORD`]; an invalid path's row is
+    /// [`Slot::write_invalid`]'s (NaN objective and measures, no exits).
     pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
         batch::evaluate(
             genomes,
@@ -136,10 +141,13 @@ mod tests {
         assert!((ev.objective[0] - 80.0).abs() < 1e-9);
         assert_eq!(ev.exits, vec![1, 0, 0]);
         assert!(!ev.escaped[0]);
-        // Into the ring-1 wall at 0 degrees.
+        // Into the ring-1 wall at 0 degrees: invalid, and nothing else is
+        // computed for it (NaN objective and measures, no exits).
         let ev = t.evaluate(&radial(0.0, 80.0)).unwrap();
         assert!(!ev.valid[0]);
-        assert!((ev.measures[0] - 280.0 / 400.0).abs() < 1e-12);
+        assert!(ev.objective[0].is_nan() && ev.measures.iter().all(|v| v.is_nan()));
+        assert_eq!(ev.exits, vec![0, 0, 0]);
+        assert!(!ev.escaped[0]);
     }
 
     #[test]
