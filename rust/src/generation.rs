@@ -131,7 +131,8 @@ impl Children {
         self.solutions[slot * d..(slot + 1) * d].copy_from_slice(&cand[row * d..(row + 1) * d]);
         self.valid[slot] = ev.valid[row];
         self.objective[slot] = ev.objective[row];
-        self.measures[slot * m..(slot + 1) * m].copy_from_slice(&ev.measures[row * m..(row + 1) * m]);
+        self.measures[slot * m..(slot + 1) * m]
+            .copy_from_slice(&ev.measures[row * m..(row + 1) * m]);
         self.exits[slot * r..(slot + 1) * r].copy_from_slice(&ev.exits[row * r..(row + 1) * r]);
         self.escaped[slot] = ev.escaped[row];
     }
@@ -251,13 +252,19 @@ mod tests {
     }
 
     fn settings(batch: usize, redraws: usize) -> Settings {
-        Settings::new(batch, redraws, vec![20.0; 14], vec![-200.0; 14], vec![200.0; 14]).unwrap()
+        Settings::new(
+            batch,
+            redraws,
+            vec![20.0; 14],
+            vec![-200.0; 14],
+            vec![200.0; 14],
+        )
+        .unwrap()
     }
 
     /// A 30 × 30 archive holding the valid rows of some short random paths.
     fn seeded_archive(t: &PathPlanning) -> GridArchive {
-        let mut a =
-            GridArchive::new(14, &[30, 30], &[(0.0, 1.0), (0.0, 1.0)], true, 1e-6).unwrap();
+        let mut a = GridArchive::new(14, &[30, 30], &[(0.0, 1.0), (0.0, 1.0)], true, 1e-6).unwrap();
         let mut rng = Rng::new(5);
         let g: Vec<f64> = (0..14 * 500).map(|_| 20.0 * rng.normal()).collect();
         let ev = t.evaluate(&g).unwrap();
@@ -322,7 +329,10 @@ mod tests {
         let one = crate::parallel::with_threads(1, run);
         let two = crate::parallel::with_threads(2, run);
         assert_eq!(one, two);
-        assert_ne!(one, children(&a, &s, |g| t.evaluate(g), &mut Rng::new(10), 0.2).unwrap());
+        assert_ne!(
+            one,
+            children(&a, &s, |g| t.evaluate(g), &mut Rng::new(10), 0.2).unwrap()
+        );
     }
 
     #[test]
@@ -330,15 +340,28 @@ mod tests {
         let t = planning();
         let mut a = seeded_archive(&t);
         let mut b = a.clone();
-        let ch = children(&a, &settings(64, 0), |g| t.evaluate(g), &mut Rng::new(3), 0.2).unwrap();
+        let ch = children(
+            &a,
+            &settings(64, 0),
+            |g| t.evaluate(g),
+            &mut Rng::new(3),
+            0.2,
+        )
+        .unwrap();
         assert!(ch.valid.iter().any(|&v| !v), "some invalid rows stay");
         let (v, r) = insert(&mut a, &ch, None).unwrap();
         assert_eq!(v.len(), ch.valid.iter().filter(|&&x| x).count());
         // The same as adding the valid rows by hand.
         let rows: Vec<usize> = (0..ch.len()).filter(|&i| ch.valid[i]).collect();
-        let sol: Vec<f64> = rows.iter().flat_map(|&i| ch.solutions[i * 14..(i + 1) * 14].to_vec()).collect();
+        let sol: Vec<f64> = rows
+            .iter()
+            .flat_map(|&i| ch.solutions[i * 14..(i + 1) * 14].to_vec())
+            .collect();
         let obj: Vec<f64> = rows.iter().map(|&i| ch.objective[i]).collect();
-        let meas: Vec<f64> = rows.iter().flat_map(|&i| ch.measures[2 * i..2 * i + 2].to_vec()).collect();
+        let meas: Vec<f64> = rows
+            .iter()
+            .flat_map(|&i| ch.measures[2 * i..2 * i + 2].to_vec())
+            .collect();
         assert_eq!(b.add(&sol, &obj, &meas).unwrap(), r);
         assert_eq!(a.occupied_indices(), b.occupied_indices());
         let occ = a.occupied_indices();

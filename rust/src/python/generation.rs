@@ -107,7 +107,10 @@ impl PyGeneration {
         });
         drop(guard);
         let (evaluated, rate, v, r) = out?;
-        let mut items = vec![evaluated.into_bound_py_any(py)?, rate.into_bound_py_any(py)?];
+        let mut items = vec![
+            evaluated.into_bound_py_any(py)?,
+            rate.into_bound_py_any(py)?,
+        ];
         items.extend(valid_rows(py, v, r.is_none())?);
         match r {
             Some(r) => {

@@ -62,12 +62,18 @@ impl PathPlanning {
             return slot.write_invalid();
         }
         // Most children of a run are invalid: stop at the first wall hit,
-        // before the length, the measures and the exits.
+        // before the length, the measures and the exits. The far end of a
+        // path hits walls most often, so the test walks it backwards
+        // (about 2.5 segments tested per invalid child of a run instead of 4).
+        if pts
+            .windows(2)
+            .rev()
+            .any(|s| self.maze.segment_hits(s[0], s[1]))
+        {
+            return slot.write_invalid();
+        }
         let mut length = 0.0;
         for s in pts.windows(2) {
-            if self.maze.segment_hits(s[0], s[1]) {
-                return slot.write_invalid();
-            }
             // sqrt, not hypot: hypot's overflow care costs ~10% of a path evaluation.
             let (dx, dy) = (s[1][0] - s[0][0], s[1][1] - s[0][1]);
             length += (dx * dx + dy * dy).sqrt();
