@@ -403,3 +403,19 @@ def test_empty_archive_reads():
     assert d["solution"].shape == (0, 3) and d["exits"].shape == (0, 3) and d["escaped"].dtype == bool
     assert list(a) == [] and a.occupied_indices().shape == (0,)
     assert a.rescore(lambda s, d: s[:, 0])["status"].shape == (0,)
+
+
+def test_sample_solutions_is_sample_elites_solutions():
+    a = udqd.GridArchive(3, (4, 4))
+    rng = np.random.default_rng(0)
+    a.add(rng.normal(size=(40, 3)), rng.normal(size=40), rng.uniform(size=(40, 2)))
+    want = a.sample_elites(25, np.random.default_rng(7))["solution"]
+    got = a.sample_solutions(25, np.random.default_rng(7))
+    np.testing.assert_array_equal(got, want)
+    # solutions of each drawn cell, by the cells' own data
+    d = a.data("dict")
+    assert all(any(np.array_equal(r, s) for s in d["solution"]) for r in got)
+    with pytest.raises(ValueError, match="empty"):
+        udqd.GridArchive(3, (4, 4)).sample_solutions(2, 0)
+    with pytest.raises(ValueError, match="no elite"):
+        a._core.solutions(np.array([999], dtype=np.int64))

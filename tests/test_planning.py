@@ -21,7 +21,7 @@ def test_batch_matches_single_rows_and_threads():
     for i in [0, 17, 499]:
         one = t.evaluate(x[i : i + 1])
         assert one.valid[0] == full.valid[i]
-        assert one.objective[0] == full.objective[i]
+        np.testing.assert_array_equal(one.objective[0], full.objective[i])  # NaN when invalid
     before = udqd.num_threads()
     try:
         udqd.set_num_threads(1)
@@ -38,12 +38,37 @@ def test_batch_matches_single_rows_and_threads():
 
 
 def test_measures_are_clipped_end_points():
-    t = udqd.tasks.PathPlanning()
+    # One short wall far from the path: the path leaves the world, stays valid.
+    m = udqd.Maze((400, 400), (200, 200), [np.array([[0.0, 390.0], [10.0, 390.0]])])
+    t = udqd.tasks.PathPlanning(m)
     g = np.zeros((1, 14))
-    g[0, 6], g[0, 13] = 200, -200
+    g[0, 6], g[0, 13] = 250, -250
     res = t.evaluate(g)
+    assert res.valid[0]
     np.testing.assert_allclose(res.measures[0], [1.0, 0.0])
-    np.testing.assert_allclose(res.objective[0], np.hypot(200, 200))
+    np.testing.assert_allclose(res.objective[0], np.hypot(250, 250))
+
+
+def test_invalid_paths_get_nan_and_no_exits():
+    """A path that hits a wall is thrown away before its outcome is computed:
+    NaN objective and measures, no exits, not escaped; valid rows in the same
+    batch are evaluated as if alone."""
+    t = udqd.tasks.PathPlanning()
+    x = np.random.default_rng(4).normal(0, 30, (300, 14))
+    res = t.evaluate(x)
+    bad, good = ~res.valid, res.valid
+    assert bad.sum() > 50 and good.sum() > 10
+    assert np.isnan(res.objective[bad]).all() and np.isnan(res.measures[bad]).all()
+    assert (res.exits[bad] == 0).all() and not res.escaped[bad].any()
+    # each invalid path does touch a wall
+    p = t.paths(x[bad])
+    assert all(t.maze.segments_hit(q[:-1], q[1:]).any() for q in p)
+    # valid rows: the length by hand, finite measures in [0, 1]
+    q = t.paths(x[good])
+    np.testing.assert_allclose(res.objective[good], np.linalg.norm(np.diff(q, axis=1), axis=2).sum(1), rtol=1e-12)
+    assert np.isfinite(res.measures[good]).all()
+    with pytest.raises(ValueError, match="finite"):
+        udqd.GridArchive(14, minimize=True).add(x, res.objective, res.measures)
 
 
 @pytest.mark.parametrize(
@@ -92,8 +117,11 @@ def test_plot_draws(tmp_path, maze):
     assert len(segs) == 50
     for seg, path in zip(segs, t.paths(x)):
         np.testing.assert_array_equal(seg, path)
-    # Coloured by ring-1 exit (grey = none).
-    ex = t.evaluate(x).exits[:, 0]
+    # Coloured by ring-1 exit of each drawn path (grey = none), valid or not;
+    # for valid paths that is the task's exit.
+    ex = np.array([maze.exits(p).exits[0] for p in t.paths(x)])
+    res = t.evaluate(x)
+    np.testing.assert_array_equal(ex[res.valid], res.exits[res.valid, 0])
     assert len(set(ex)) > 1
     want = np.array([to_rgba(udqd.plot.EXIT_COLORS[e], alpha=0.7) for e in ex])
     np.testing.assert_allclose(lcs[0].get_colors(), want)

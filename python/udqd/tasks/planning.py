@@ -22,8 +22,9 @@ class PathPlanning(MazeTask):
     A path is valid when none of its segments touches a wall; the objective
     (minimised) is its length; the measures are its end point divided by the
     world size, clipped to [0, 1]. Extras: ``exits`` (N, rings), ``escaped``.
-    Evaluation runs in Rust on all cores with the GIL released. Objective and
-    measures are computed for invalid paths too; they are just never inserted.
+    Evaluation runs in Rust on all cores with the GIL released. An invalid
+    path is thrown away at its first wall hit: its objective and measures are
+    NaN, its exits 0 and ``escaped`` False (it can never be inserted by mistake).
     """
 
     #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8;
