@@ -151,6 +151,7 @@ class MapElites:
         self._use_core = True
         self._generation_core = None
         core = _core_task(self.task)
+        self._core_fields = self.task.extra_fields if core is not None else None
         if core is not None:
             sigma = self.mutation_rate * (self._hi - self._lo)
             self._generation_core = _core.Generation(core, self.batch_size, self.max_redraws, sigma,
@@ -258,8 +259,10 @@ class MapElites:
             self.initialize()
             if len(arch) == 0:
                 raise RuntimeError("the archive is still empty after initialisation")
+        # Rust inserts when the archive stores exactly what it reports (the
+        # task's extras); otherwise (a transform, other extras) Python does.
         insert = self.objective_transform is None and type(arch) in _CORE_ARCHIVES and \
-            arch.extra_fields == self.task.extra_fields
+            arch._extra_fields == self._core_fields
         seed = int(self.rng.integers(0, 2**63))
         with arch._lock:
             evaluated, rate, x, obj, meas, exits, escaped, status, index, kept = self._generation_core.step(
