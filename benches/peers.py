@@ -38,6 +38,7 @@ import platform
 import time
 
 import numpy as np
+from scipy.stats import qmc  # noqa: F401  imported here, not inside the first timed run
 
 import udqd
 from udqd.tasks import PathPlanning
