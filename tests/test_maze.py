@@ -92,7 +92,9 @@ def test_path_into_a_wall_is_invalid(maze):
     res = task.evaluate(g)
     assert list(res.valid) == [False, True]
     assert res.exits[1, 0] == 1
-    np.testing.assert_allclose(res.measures[0], [270 / 400, 0.5])
+    # thrown away at the wall: nothing computed for it
+    assert np.isnan(res.objective[0]) and np.isnan(res.measures[0]).all() and res.exits[0, 0] == 0
+    np.testing.assert_allclose(res.measures[1], [0.5, 130 / 400])
     assert task.paths(g).shape == (2, 8, 2)
     np.testing.assert_allclose(task.paths(g)[1, -1], [200, 130])
 
