@@ -80,7 +80,9 @@ class Task:
     def solution_dim(self) -> int: ...
     def evaluate(self, solutions: F64) -> dict[str, np.ndarray]:
         """(N, solution_dim) → ``{"valid": bool (N,), "objective": (N,),
-        "measures": (N, 2), "exits": uint8 (N, rings), "escaped": bool (N,)}``."""
+        "measures": (N, 2), "exits": uint8 (N, rings), "escaped": bool (N,)}``.
+        A path found invalid (a wall hit) has NaN objective and measures,
+        exits 0 and escaped False."""
 
 class PathPlanning(Task):
     def __init__(self, maze: Maze, n_nodes: int = 7) -> None: ...

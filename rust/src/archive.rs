@@ -739,6 +739,9 @@ mod tests {
         let occ = a.occupied_indices();
         let (o, m, s) = a.gather(&occ).unwrap();
         b.restore(&occ, &o, &m, &s).unwrap();
+        assert_eq!(b.filled(), a.filled());
+        assert_eq!(b.solutions_of(&occ).unwrap(), s);
+        assert!(b.solutions_of(&[0]).is_err() || occ.contains(&0));
         assert_eq!(b.gather(&occ).unwrap(), (o, m, s));
         assert_eq!(b.stats(0.0), a.stats(0.0));
         assert!(b
@@ -746,7 +749,7 @@ mod tests {
             .is_err());
         assert!(b.restore(&[9], &[0.0], &[0.0], &[0.0; 2]).is_err());
         a.clear();
-        assert!(a.is_empty());
+        assert!(a.is_empty() && a.filled().is_empty());
         assert_eq!(a.stats(0.0).obj_max, None);
         a.batch = u32::MAX;
         let r = a.add(&[0.0; 4], &[1.0, 0.0], &[0.3, 0.3]).unwrap();
@@ -795,6 +798,9 @@ mod tests {
                 }
             }
             let occ = a.occupied_indices();
+            // the sorted list of filled cells is the scan of the occupancy
+            let scan: Vec<usize> = (0..20).filter(|&c| a.is_occupied(c)).collect();
+            assert_eq!(a.filled(), &scan[..]);
             let want: Vec<i64> = (0..20)
                 .filter(|&c| best[c].is_some())
                 .map(|c| c as i64)
