@@ -210,10 +210,16 @@ class MapElites:
 
     # -- ask / tell ------------------------------------------------------------
 
+    def _seed(self) -> int:
+        """A 64-bit seed for a Rust stream, the next raw draw of this run's
+        generator (``rng.integers(0, 2**63)`` costs up to 30 µs; a raw draw
+        under 1 µs)."""
+        return int(self.rng.bit_generator.random_raw())
+
     def _mutants(self, n):
         parents = self.archive.sample_solutions(n, self.rng)
         # The normal draws run in Rust, seeded from this run's generator.
-        seed = int(self.rng.integers(0, 2**63))
+        seed = self._seed()
         sigma = self.mutation_rate * (self._hi - self._lo)
         return _core.mutate(parents, sigma, self._lo, self._hi, seed)
 
@@ -263,7 +269,7 @@ class MapElites:
         # task's extras); otherwise (a transform, other extras) Python does.
         insert = self.objective_transform is None and type(arch) in _CORE_ARCHIVES and \
             arch._extra_fields == self._core_fields
-        seed = int(self.rng.integers(0, 2**63))
+        seed = self._seed()
         with arch._lock:
             evaluated, rate, x, obj, meas, exits, escaped, status, index, kept = self._generation_core.step(
                 arch._core, seed, self._valid_rate, insert, arch._core_centroids() if insert else None)

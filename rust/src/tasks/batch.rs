@@ -85,6 +85,24 @@ pub fn evaluate<F>(genomes: &[f64], dim: usize, n_rings: usize, f: F) -> Result<
 where
     F: Fn(&[f64], Slot<'_>) + Sync,
 {
+    evaluate_from(genomes, dim, n_rings, 1, f)
+}
+
+/// [`evaluate`], but batches of fewer than `min_parallel` rows (and every
+/// batch when batched work has one thread) run on the calling thread:
+/// handing a batch to the pool and waiting for it costs several µs, more
+/// than a small batch of cheap rows (paths) takes. The rows are the same
+/// either way.
+pub fn evaluate_from<F>(
+    genomes: &[f64],
+    dim: usize,
+    n_rings: usize,
+    min_parallel: usize,
+    f: F,
+) -> Result<Evaluation>
+where
+    F: Fn(&[f64], Slot<'_>) + Sync,
+{
     let n = check_genomes(genomes, dim)?;
     let mut ev = Evaluation {
         n,
@@ -96,6 +114,21 @@ where
         escaped: vec![false; n],
     };
     let nr = n_rings.max(1);
+    if n < min_parallel || crate::parallel::num_threads() == 1 {
+        for (i, g) in genomes.chunks(dim).enumerate() {
+            f(
+                g,
+                Slot {
+                    valid: &mut ev.valid[i],
+                    objective: &mut ev.objective[i],
+                    measures: &mut ev.measures[2 * i..2 * i + 2],
+                    exits: &mut ev.exits[i * n_rings..(i + 1) * n_rings],
+                    escaped: &mut ev.escaped[i],
+                },
+            );
+        }
+        return Ok(ev);
+    }
     crate::parallel::install(|| {
         // Dummy one-byte rows keep the zip aligned when there are no rings.
         let mut no_exits = vec![0u8; if n_rings == 0 { n } else { 0 }];

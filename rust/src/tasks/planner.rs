@@ -12,6 +12,11 @@ use crate::maze::Maze;
 /// buffers sane).
 pub const MAX_NODES: usize = 1 << 20;
 
+/// Batches of fewer path segments than this are evaluated on the calling
+/// thread (see [`batch::evaluate_from`]): below it, the pool's hand-off
+/// costs more than a second thread saves.
+const MIN_PARALLEL_SEGMENTS: usize = 2048;
+
 #[derive(Debug, Clone)]
 pub struct PathPlanning {
     pub maze: Arc<Maze>,
@@ -86,10 +91,12 @@ impl PathPlanning {
     /// ±[`crate::maze::MAX_COORD`]; an invalid path's row is
     /// [`Slot::write_invalid`]'s (NaN objective and measures, no exits).
     pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
-        batch::evaluate(
+        // A path costs well under a µs: small batches stay on this thread.
+        batch::evaluate_from(
             genomes,
             self.solution_dim(),
             self.maze.rings().len(),
+            (MIN_PARALLEL_SEGMENTS / self.n_nodes).max(2),
             |g, s| self.evaluate_one(g, s),
         )
     }
