@@ -428,7 +428,7 @@ def test_python_path_for_tasks_without_a_rust_core():
     task = FunctionTask(lambda x: (x[:, 0], (x[:, :2] + 1) / 2), 3, -1.0, 1.0)
     assert _core_task(task) is None
     me = udqd.MapElites(task, udqd.GridArchive(3, (5, 5), minimize=True), n_init=10, seed=0)
-    assert me._generation_core is None
+    assert me._core_task is None
     me.run(3, progress=False)
     assert me.generation == 3
     # A subclass's own evaluation is the one used.
@@ -456,3 +456,23 @@ def test_both_paths_find_alike_archives():
     (n1, m1), (n0, m0) = cov[True], cov[False]
     assert abs(n1 - n0) < 0.25 * max(n1, n0), cov
     assert abs(m1 - m0) < 0.25 * max(m1, m0), cov
+
+
+@pytest.mark.parametrize("use_core", [True, False])
+def test_settings_changed_after_construction_are_used(use_core):
+    me = _make("planning", 4, use_core)
+    me.run(20, progress=False)
+    before = me.archive.data("dict")
+    me.mutation_rate = 0.0  # children are copies of elites: nothing is better
+    me.run(5, progress=False)
+    _same_archive_dict(before, me.archive.data("dict"))
+    me.mutation_rate, me.batch_size = 0.05, 4
+    n = me.evaluations
+    out = me.step()
+    assert len(out["status"]) == 4 and me.evaluations > n
+
+
+def _same_archive_dict(da, db):
+    assert da.keys() == db.keys()
+    for k in da:
+        np.testing.assert_array_equal(da[k], db[k])

@@ -149,13 +149,10 @@ class MapElites:
         #: Run generations of Rust tasks in Rust (False: the Python loop,
         #: e.g. to compare the two in a benchmark).
         self._use_core = True
+        self._core_task = _core_task(self.task)
+        self._core_fields = self.task.extra_fields if self._core_task is not None else None
+        self._generation_key = None
         self._generation_core = None
-        core = _core_task(self.task)
-        self._core_fields = self.task.extra_fields if core is not None else None
-        if core is not None:
-            sigma = self.mutation_rate * (self._hi - self._lo)
-            self._generation_core = _core.Generation(core, self.batch_size, self.max_redraws, sigma,
-                                                     self._lo, self._hi)
 
     # -- evaluation ------------------------------------------------------------
 
@@ -252,9 +249,20 @@ class MapElites:
 
         Returns the add result of the valid children
         (``{"status", "index"}``)."""
-        if self._use_core and self._generation_core is not None:
+        if self._use_core and self._core_task is not None:
             return self._core_step()
         return self._python_step()
+
+    def _generation(self):
+        """The Rust generation for the current settings (built again when
+        ``batch_size``, ``mutation_rate`` or ``max_redraws`` were changed)."""
+        key = (self.batch_size, self.mutation_rate, self.max_redraws)
+        if key != self._generation_key:
+            sigma = self.mutation_rate * (self._hi - self._lo)
+            self._generation_core = _core.Generation(self._core_task, self.batch_size, self.max_redraws, sigma,
+                                                     self._lo, self._hi)
+            self._generation_key = key
+        return self._generation_core
 
     def _core_step(self):
         """:meth:`step` in one Rust call. With an objective transform, the
@@ -271,7 +279,7 @@ class MapElites:
             arch._extra_fields == self._core_fields
         seed = self._seed()
         with arch._lock:
-            evaluated, rate, x, obj, meas, exits, escaped, status, index, kept = self._generation_core.step(
+            evaluated, rate, x, obj, meas, exits, escaped, status, index, kept = self._generation().step(
                 arch._core, seed, self._valid_rate, insert, arch._core_centroids() if insert else None)
             self.evaluations += evaluated
             self._valid_rate = rate
