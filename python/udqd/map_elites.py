@@ -278,6 +278,7 @@ class MapElites:
         insert = self.objective_transform is None and type(arch) in _CORE_ARCHIVES and \
             arch._extra_fields == self._core_fields
         seed = self._seed()
+        self._pending = None  # as ask() would: a tell() now has no batch of its own
         with arch._lock:
             evaluated, rate, x, obj, meas, exits, escaped, status, index, kept = self._generation().step(
                 arch._core, seed, self._valid_rate, insert, arch._core_centroids() if insert else None)

@@ -85,7 +85,7 @@ pub fn evaluate<F>(genomes: &[f64], dim: usize, n_rings: usize, f: F) -> Result<
 where
     F: Fn(&[f64], Slot<'_>) + Sync,
 {
-    evaluate_from(genomes, dim, n_rings, 1, f)
+    evaluate_min_parallel(genomes, dim, n_rings, 1, f)
 }
 
 /// [`evaluate`], but batches of fewer than `min_parallel` rows (and every
@@ -93,7 +93,7 @@ where
 /// handing a batch to the pool and waiting for it costs several µs, more
 /// than a small batch of cheap rows (paths) takes. The rows are the same
 /// either way.
-pub fn evaluate_from<F>(
+pub fn evaluate_min_parallel<F>(
     genomes: &[f64],
     dim: usize,
     n_rings: usize,

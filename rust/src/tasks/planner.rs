@@ -13,7 +13,7 @@ use crate::maze::Maze;
 pub const MAX_NODES: usize = 1 << 20;
 
 /// Batches of fewer path segments than this are evaluated on the calling
-/// thread (see [`batch::evaluate_from`]): below it, the pool's hand-off
+/// thread (see [`batch::evaluate_min_parallel`]): below it, the pool's hand-off
 /// costs more than a second thread saves.
 const MIN_PARALLEL_SEGMENTS: usize = 2048;
 
@@ -92,7 +92,7 @@ impl PathPlanning {
     /// [`Slot::write_invalid`]'s (NaN objective and measures, no exits).
     pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
         // A path costs well under a µs: small batches stay on this thread.
-        batch::evaluate_from(
+        batch::evaluate_min_parallel(
             genomes,
             self.solution_dim(),
             self.maze.rings().len(),
