@@ -1,5 +1,8 @@
 """Tasks for the CLI tests, loaded as ``--task cli_tasks:NAME``."""
 
+import os
+import signal
+
 import numpy as np
 
 from udqd.tasks import BaseTask, TaskResult, TaskSettings
@@ -27,10 +30,12 @@ class Sphere(BaseTask):
 
 
 class Interrupted(Sphere):
-    """Like Sphere, but the ``stop_at``-th evaluation raises KeyboardInterrupt
-    (Ctrl-C), once per process."""
+    """Like Sphere, but during the ``stop_at``-th evaluation the process
+    gets a SIGINT (a Ctrl-C), once per process."""
 
     done = False
+    #: When set, replaces ``stop_at`` (for tasks a command rebuilds itself).
+    stop_at_override = None
 
     def __init__(self, dim: int = 3, stop_at: int = 12):
         super().__init__(dim)
@@ -38,9 +43,10 @@ class Interrupted(Sphere):
 
     def evaluate(self, solutions):
         self.calls += 1
-        if self.calls == self.stop_at and not Interrupted.done:
+        stop_at = self.stop_at if Interrupted.stop_at_override is None else Interrupted.stop_at_override
+        if self.calls == stop_at and not Interrupted.done:
             Interrupted.done = True
-            raise KeyboardInterrupt
+            os.kill(os.getpid(), signal.SIGINT)
         return super().evaluate(solutions)
 
 

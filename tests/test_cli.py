@@ -167,3 +167,85 @@ def test_select_by_mask_and_a_second_round_of_a_session(tmp_path, capsys):
     np.save(tmp_path / "short.npy", mask[:-1])
     code, text = _run(capsys, "select", "--run", str(run), "--mask", str(tmp_path / "short.npy"), "--force")
     assert code == 2 and "one entry per elite" in text.err
+
+
+def _same_sessions(a, b):
+    assert a.map_elites.generation == b.map_elites.generation and a.iteration == b.iteration
+    for k, v in b.archive.data().items():
+        np.testing.assert_array_equal(a.archive.data()[k], v)
+
+
+def test_ctrl_c_after_the_selection_saves_and_resume_equals_an_uninterrupted_loop(tmp_path, capsys):
+    import cli_tasks
+
+    common = ["--selector", "cli_tasks:right_half", "--variant", "combined", "--quiet"]
+    code, text = _run(capsys, "loop", "--task", "cli_tasks:Sphere", "--out", str(tmp_path / "whole"), *common)
+    assert code == 0, text.err
+    cli_tasks.Interrupted.done = False
+    out = tmp_path / "cut"
+    # The first iteration takes about 32 evaluations: the 36th is in the continuation.
+    code, text = _run(capsys, "loop", "--task", "cli_tasks:Interrupted", "--task-arg", "stop_at=36",
+                      "--out", str(out), *common)
+    assert code == 130 and "resume with: udqd loop --resume --out" in text.err, text.err
+    assert (out / "checkpoint" / "continue.json").exists() and not (out / "metrics.json").exists()
+    assert (out / "before_archive.csv").exists()  # the first iteration's outputs are written
+    code, text = _run(capsys, "loop", "--resume", "--out", str(out), "--quiet")
+    assert code == 0, text.err
+    assert "resuming the continuation" in text.out and not (out / "checkpoint").exists()
+    a = udqd.DesignSession.load(out / "session", cli_tasks.Interrupted())
+    b = udqd.DesignSession.load(tmp_path / "whole" / "session", cli_tasks.Sphere())
+    _same_sessions(a, b)
+    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (out, tmp_path / "whole"))
+    assert ma == mb
+
+
+def test_ctrl_c_in_select_prints_the_resume_command_and_resumes(tmp_path, capsys):
+    import cli_tasks
+
+    run = tmp_path / "run"
+    code, text = _run(capsys, "illuminate", "--task", "cli_tasks:Interrupted", "--task-arg", "stop_at=1000",
+                      "--out", str(run), "--quiet")
+    assert code == 0, text.err
+    cli_tasks.Interrupted.done = False
+    mask = tmp_path / "mine.npy"
+    n = len(udqd.MapElites.load(run / "run.npz", cli_tasks.Interrupted()).archive)
+    np.save(mask, np.arange(n) % 3 == 0)
+    cli_tasks.Interrupted.stop_at_override = 4  # the 4th evaluation after loading: in the continuation
+    argv = ["select", "--run", str(run), "--mask", str(mask), "--out", str(tmp_path / "sel"), "--quiet"]
+    try:
+        code, text = _run(capsys, *argv)
+    finally:
+        cli_tasks.Interrupted.stop_at_override = None
+    assert code == 130 and "resume with: udqd select --run" in text.err and "--resume" in text.err
+    code, text = _run(capsys, *argv)
+    assert code == 2 and "--force" in text.err  # the interrupted select is not overwritten
+    code, text = _run(capsys, *argv, "--resume")
+    assert code == 0, text.err
+    m = json.loads((tmp_path / "sel" / "metrics.json").read_text())
+    assert m["selection"] == "mine" and m["generations_after"] == 10
+    s = udqd.DesignSession.load(tmp_path / "sel" / "session", cli_tasks.Interrupted())
+    assert s.iteration == 2 and s.map_elites.generation == 30 + 10 and len(s.decisions) == 1
+
+
+def test_a_real_ctrl_c_stops_at_a_generation_and_resumes(tmp_path):
+    """SIGINT to a running `udqd illuminate` process: exit 130 with a
+    checkpoint at a generation boundary; --resume finishes the run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    env = dict(os.environ, PYTHONPATH=str(Path(udqd.__file__).resolve().parents[1]))
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "udqd.cli", "illuminate", "--generations", "200000", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.readline().startswith(b"illuminating planning")
+    time.sleep(1.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err[-2000:]
+    assert b"resume with: udqd illuminate --resume" in err
+    me = udqd.MapElites.load(out / "checkpoint.npz", udqd.tasks.registry.make("planning"))
+    assert 0 < me.generation < 200000 and len(me.archive) > 0

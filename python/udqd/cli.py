@@ -4,8 +4,9 @@
 Subcommands are registered with :func:`register_command` (one call each, see
 docs/design.md, "Where to extend"). Every argument is checked before any
 work starts; outputs that exist are never overwritten without ``--force``;
-Ctrl-C during an illumination saves a checkpoint and prints the command that
-resumes it.
+Ctrl-C during an illumination or the continuation after a selection stops at
+the end of the generation, saves a checkpoint and prints the command that
+resumes it (``--resume``).
 """
 
 from __future__ import annotations
@@ -166,16 +167,6 @@ def _has_exits(task) -> bool:
     return "exits" in (task.extra_fields or {})
 
 
-def _check_variant(name: str) -> str:
-    from . import variants
-
-    try:
-        variants.get(name)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    return name
-
-
 def _selector(args, task):
     """The selection of ``select``/``loop``: ``--exit`` (maze tasks) or
     ``--selector MODULE:NAME`` (a callable archive -> mask, any task)."""
@@ -194,26 +185,51 @@ def _selector(args, task):
     return ExitSelector(1 if exit_ is None else exit_)
 
 
+class _StopOnCtrlC:
+    """While active, Ctrl-C (SIGINT) asks the run to stop after the
+    generation in progress instead of raising in the middle of it, so the
+    saved checkpoint is a generation boundary and costs nothing until then.
+    A second Ctrl-C raises ``KeyboardInterrupt`` at once (nothing saved)."""
+
+    def __init__(self):
+        self.asked = False
+        self._old = None
+
+    def _handler(self, signum, frame):
+        if self.asked:
+            raise KeyboardInterrupt
+        self.asked = True
+        print("\nstopping after this generation to save a checkpoint (Ctrl-C again to quit without saving)",
+              file=sys.stderr)
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():  # signal handlers live in the main thread
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+
 def run_interruptible(me, generations: int, *, progress: bool, on_interrupt) -> bool:
-    """Run ``me`` (a MapElites) for ``generations``; on Ctrl-C restore the
-    state after the last complete generation, call ``on_interrupt(me)`` and
-    return False (True when all ran). Snapshots cost one state copy per
-    generation, so a resumed run equals an uninterrupted one."""
-    from .map_elites import MapElites
-
-    snap = {"state": me.state()}
-
-    def keep(m):
-        snap["state"] = m.state()
-
-    try:
-        me.run(generations, progress=progress, callback=keep)
-        return True
-    except KeyboardInterrupt:
-        back = MapElites.from_state(snap["state"], me.task, me.objective_transform)
-        me.__dict__.update(back.__dict__)
+    """Run ``me`` (a MapElites) for ``generations``. A Ctrl-C stops it after
+    the generation in progress: ``on_interrupt(me)`` is called (to save a
+    checkpoint) and False returned; True when all generations ran. A run
+    resumed from that checkpoint equals an uninterrupted one."""
+    target = me.generation + int(generations)
+    with _StopOnCtrlC() as ctrl_c:
+        me.run(generations, progress=progress, callback=lambda m: not ctrl_c.asked)
+    if me.generation < target:
         on_interrupt(me)
         return False
+    return True
 
 
 def _interrupted(what: str, path: Path, resume: str) -> int:
@@ -369,7 +385,7 @@ def _illuminate(args) -> int:
 
 # -- select ------------------------------------------------------------------------
 
-_SELECT_OUTPUTS = ["metrics.json", "selection.png", "session"]
+_SELECT_OUTPUTS = ["metrics.json", "selection.png", "session", "checkpoint"]
 
 
 def _fmt(m: dict) -> str:
@@ -377,20 +393,23 @@ def _fmt(m: dict) -> str:
     return f"correct {m['correct']:.1f}%  incorrect {m['incorrect']:.1f}%  drift {drift}  ({m['elites']} elites)"
 
 
-def select_and_continue(session, selector, variant, generations, penalty_weight, out: Path, progress=True) -> dict:
+_CHECKPOINT = "checkpoint"  # OUT/checkpoint/: the session, the before archive and continue.json
+
+
+def select_and_continue(session, selector, variant, generations, penalty_weight, out: Path, progress=True,
+                        resume_command=None) -> dict | None:
     """Select the elites that match ``selector`` (a selector or, for the maze
     tasks, an exit number); the session continues for ``generations``;
     writes the after pictures, the Fig. 6-7 figure, the drift map,
-    metrics.json and the session. Returns the metrics."""
-    plt = _agg()
-    from . import plot
-    from ._io import atomic_savefig, atomic_write_text
+    metrics.json and the session. Returns the metrics.
+
+    A Ctrl-C during the continuation saves ``OUT/checkpoint`` (resumed by
+    :func:`resume_continuation`), prints ``resume_command`` and returns None."""
     from .archives import from_state
     from .metrics import selection_metrics
-    from .users import ExitSelector, LikeSelection, Mask, as_selector
+    from .users import LikeSelection, Mask, as_selector
 
     selector = as_selector(selector)
-    task = session.task
     before_archive = from_state(session.archive.state())
     before_coords = session.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
     mask = selector(session.archive)
@@ -399,8 +418,67 @@ def select_and_continue(session, selector, variant, generations, penalty_weight,
     if isinstance(selector, Mask):  # a fixed mask fits one archive: measure by the decision's model
         selector = LikeSelection(dec, selector.label)
     before = selection_metrics(before_archive, selector, dec)
-    print(f"continuing for {generations} generations")
-    session.illuminate(generations, progress=progress)
+    plan = {"generations": int(generations), "target": session.map_elites.generation + int(generations),
+            "variant": variant, "before": before}
+    return _continue(session, selector, plan, before_archive, before_coords, out, progress, resume_command)
+
+
+def resume_continuation(out: Path, selector, task, progress=True, resume_command=None) -> dict | None:
+    """Finish a continuation that a Ctrl-C stopped (``OUT/checkpoint``).
+    ``selector`` is the one of the first call; a hand mask is replaced by
+    the decision's model, as there."""
+    from ._io import load_npz
+    from .archives import from_state
+    from .session import DesignSession
+    from .users import LikeSelection, Mask, as_selector
+
+    ckpt = Path(out) / _CHECKPOINT
+    plan = json.loads((ckpt / "continue.json").read_text())
+    session = DesignSession.load(ckpt, task)
+    before = load_npz(ckpt / "before.npz", "before-selection archive")
+    before_archive = from_state({k[len("archive__"):]: v for k, v in before.items() if k.startswith("archive__")})
+    if selector is None or isinstance(selector, Mask):
+        selector = LikeSelection(session.decisions[-1], plan.get("selection", "hand selection"))
+    print(f"resuming the continuation at generation {session.map_elites.generation} of {plan['target']}")
+    return _continue(session, selector, plan, before_archive, before["coords"], Path(out), progress, resume_command)
+
+
+def _continue(session, selector, plan, before_archive, before_coords, out, progress, resume_command):
+    from ._io import atomic_savez, atomic_write_text
+
+    me = session.map_elites
+    ckpt = out / _CHECKPOINT
+
+    def save(_):
+        session.save(ckpt)
+        atomic_savez(ckpt / "before.npz", coords=before_coords,
+                     **{f"archive__{k}": v for k, v in before_archive.state().items()})
+        atomic_write_text(ckpt / "continue.json", json.dumps(dict(plan, selection=selector.label), indent=2))
+
+    print(f"continuing for {plan['target'] - me.generation} generations")
+    if not run_interruptible(me, plan["target"] - me.generation, progress=progress, on_interrupt=save):
+        _interrupted(f"the continuation at generation {me.generation} of {plan['target']}", ckpt,
+                     resume_command or "the same command with --resume")
+        return None
+    session.iteration += 1
+    session._map_cache = None
+    metrics = _write_after(session, selector, plan, before_archive, before_coords, out)
+    if ckpt.exists():
+        import shutil
+
+        shutil.rmtree(ckpt)
+    return metrics
+
+
+def _write_after(session, selector, plan, before_archive, before_coords, out: Path) -> dict:
+    """The outputs of a finished continuation: pictures, metrics.json, the session."""
+    plt = _agg()
+    from . import plot
+    from ._io import atomic_savefig, atomic_write_text
+    from .metrics import selection_metrics
+    from .users import ExitSelector
+
+    task, dec, before = session.task, session.decisions[-1], plan["before"]
     after = selection_metrics(session.archive, selector, dec)
     sol = session.archive.data("dict", fields="solution")
     after_coords = dec.predict(sol)
@@ -432,8 +510,8 @@ def select_and_continue(session, selector, variant, generations, penalty_weight,
                      cmap=plot.DRIFT_CMAP, vmin=0, vmax=1, title="after: drift of each cell's elite")
         written.append(atomic_savefig(fig, out / "after_archive_drift.png", dpi=120, bbox_inches="tight"))
         plt.close(fig)
-    metrics = {"selection": selector.label, "variant": variant, "penalty_weight": dec.penalty_weight,
-               "generations_after": generations, "before": before, "after": after}
+    metrics = {"selection": selector.label, "variant": plan["variant"], "penalty_weight": dec.penalty_weight,
+               "generations_after": plan["generations"], "before": before, "after": after}
     if isinstance(selector, ExitSelector):
         metrics["exit"] = selector.exit
     # NaN (no drift without a model) is not JSON: write null.
@@ -476,8 +554,18 @@ def _setup_select(p):
                    help="generations after the selection (default: the task's, 4096)")
     p.add_argument("--out", default=None, help="output folder (default: RUN/select-<selection>-<variant>, "
                    "SESSION/round<N>-<selection>-<variant>)")
+    p.add_argument("--resume", action="store_true",
+                   help="finish the continuation that a Ctrl-C stopped (the same command plus --resume)")
     p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier select in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _resume_command(args) -> str:
+    """The command line that resumes this one (``--resume`` added)."""
+    import shlex
+
+    argv = list(getattr(args, "command_line", None) or [args.command])
+    return "udqd " + shlex.join(argv if "--resume" in argv else argv + ["--resume"])
 
 
 def read_mask(path, archive):
@@ -531,23 +619,33 @@ def _select(args) -> int:
         task = _make_task(meta["task"], meta.get("task_kwargs") or (
             {"heading_deg": meta["heading_deg"]} if meta.get("heading_deg") is not None else {}))
         session = None
-    if args.mask is not None:
-        if args.exit is not None or args.selector is not None:
-            raise UsageError("pass one of --mask, --exit and --selector")
+    if args.mask is not None:  # argparse keeps --mask, --exit and --selector apart
         selector, tag = None, Path(args.mask).stem
     else:
         selector = _selector(args, task)
         tag = f"exit{selector.exit}" if hasattr(selector, "exit") else "selector"
-    _check_variant(args.variant)
-    if session is None:
-        session = DesignSession.from_map_elites(MapElites.load(base / "run.npz", task))
-    if selector is None:
-        selector = read_mask(args.mask, session.archive)
-    name = f"round{session.iteration + 1}-{tag}-{args.variant}" if args.session else f"select-{tag}-{args.variant}"
-    out = _out_dir(args.out or base / name, _SELECT_OUTPUTS, args.force)
-    gens = args.generations if args.generations is not None else task.settings.generations_after
-    w = args.penalty_weight if args.penalty_weight is not None else session.penalty_weight
-    select_and_continue(session, selector, args.variant, gens, w, out, progress=not args.quiet)
+    name = f"select-{tag}-{args.variant}"
+    if args.session is not None:
+        name = f"round{session.iteration + 1}-{tag}-{args.variant}"
+    out = Path(args.out or base / name)
+    resume = _resume_command(args)
+    if args.resume:
+        if not (out / _CHECKPOINT / "continue.json").exists():
+            raise UsageError(f"{out} holds no interrupted select (needs {_CHECKPOINT}/continue.json)")
+        metrics = resume_continuation(out, selector, task, progress=not args.quiet, resume_command=resume)
+        session = None if metrics is None else DesignSession.load(out / "session", task)
+    else:
+        out = _out_dir(out, _SELECT_OUTPUTS, args.force)
+        if session is None:
+            session = DesignSession.from_map_elites(MapElites.load(base / "run.npz", task))
+        if selector is None:
+            selector = read_mask(args.mask, session.archive)
+        gens = args.generations if args.generations is not None else task.settings.generations_after
+        w = args.penalty_weight if args.penalty_weight is not None else session.penalty_weight
+        metrics = select_and_continue(session, selector, args.variant, gens, w, out, progress=not args.quiet,
+                                      resume_command=resume)
+    if metrics is None:
+        return EXIT_INTERRUPTED
     if args.session is not None:
         print(f"wrote {session.save(args.session)} (the session, ready for the next round)")
     return 0
@@ -577,14 +675,18 @@ def _loop(args) -> int:
     from .session import DesignSession
 
     out = Path(args.out)
-    ckpt = out / "checkpoint"
+    ckpt = out / _CHECKPOINT
+    resume = f"udqd loop --resume --out {out}"
     if args.resume:
         if not (out / "loop.json").exists() or not (ckpt / "session.npz").exists():
-            raise UsageError(f"{out} holds no interrupted loop (needs loop.json and checkpoint/session.npz)")
+            raise UsageError(f"{out} holds no interrupted loop (needs loop.json and {_CHECKPOINT}/session.npz)")
         meta = json.loads((out / "loop.json").read_text())
         task = _make_task(meta["task"], meta["task_kwargs"])
         args.task, args.exit, args.selector = meta["task"], meta["exit"], meta["selector"]
         selector = _selector(args, task)
+        if (ckpt / "continue.json").exists():  # stopped after the selection
+            metrics = resume_continuation(out, selector, task, progress=not args.quiet, resume_command=resume)
+            return 0 if metrics is not None else EXIT_INTERRUPTED
         session = DesignSession.load(ckpt, task)
         print(f"resuming the first iteration at generation {session.map_elites.generation} of {meta['generations']}")
     else:
@@ -592,7 +694,6 @@ def _loop(args) -> int:
         kwargs = _task_kwargs(args)
         task = _make_task(args.task, kwargs)
         selector = _selector(args, task)
-        _check_variant(args.variant)
         st = task.settings
         meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "exit": args.exit,
                 "selector": args.selector, "variant": args.variant, "penalty_weight": args.penalty_weight,
@@ -606,25 +707,21 @@ def _loop(args) -> int:
     ok = run_interruptible(me, meta["generations"] - me.generation, progress=not args.quiet,
                            on_interrupt=lambda m: session.save(ckpt))
     if not ok:
-        return _interrupted(f"generation {me.generation} of {meta['generations']}", ckpt,
-                            f"udqd loop --resume --out {out}")
+        return _interrupted(f"generation {me.generation} of {meta['generations']}", ckpt, resume)
     session.iteration = 1
     for path in write_archive_outputs(task, session.archive, out, "before_", f"{meta['task']}, first iteration"):
         print(f"wrote {path}")
     w = meta["penalty_weight"] if meta["penalty_weight"] is not None else session.penalty_weight
-    select_and_continue(session, selector, meta["variant"], meta["generations_after"], w, out,
-                        progress=not args.quiet)
-    if ckpt.exists():
-        import shutil
-
-        shutil.rmtree(ckpt)
-    return 0
+    metrics = select_and_continue(session, selector, meta["variant"], meta["generations_after"], w, out,
+                                  progress=not args.quiet, resume_command=resume)
+    return 0 if metrics is not None else EXIT_INTERRUPTED
 
 
 register_command("loop", help="the whole loop: illuminate, select, continue (the default job)",
                  description="Run the paper's loop on a task: a first MAP-Elites iteration, a (simulated) "
                  "user's selection, and a second iteration steered by it. Writes the archives before and "
-                 "after, the pictures, metrics.json and the session.", setup=_setup_loop, run=_loop)
+                 "after, the pictures, metrics.json and the session. Ctrl-C saves a checkpoint to resume "
+                 "with --resume.", setup=_setup_loop, run=_loop)
 register_command("illuminate", help="run MAP-Elites on a task and write the archive and pictures",
                  description="Run MAP-Elites on a task. Writes run.npz (the resumable run), run.json, "
                  "archive.csv and pictures of the archive. Ctrl-C saves a checkpoint to resume with "
@@ -632,7 +729,8 @@ register_command("illuminate", help="run MAP-Elites on a task and write the arch
 register_command("select", help="continue an illuminate run after a (simulated) user's selection",
                  description="Load a `udqd illuminate` run, select elites (a ring-1 exit for the maze tasks, "
                  "or your own selector), act on the selection with a variant and continue MAP-Elites. "
-                 "Writes the after pictures, selection.png, metrics.json and the session.",
+                 "Writes the after pictures, selection.png, metrics.json and the session. Ctrl-C saves a "
+                 "checkpoint to resume with --resume.",
                  setup=_setup_select, run=_select)
 register_command("demo", help="draw random valid paths in the multimodal maze",
                  description="Draw random valid paths of the path-planning task in the multimodal maze, "
@@ -695,6 +793,7 @@ def main(argv=None) -> int:
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
         argv = ["loop", *argv]  # plain `udqd [options]` runs the whole loop
     args = p.parse_args(argv)
+    args.command_line = argv  # for the resume command printed after a Ctrl-C
     try:
         return args.func(args)
     except KeyboardInterrupt:
