@@ -253,3 +253,12 @@ def test_far_flung_walls_and_tiny_pixels_are_refused_not_fatal(tmp_path):
         udqd.Maze.from_pbm(tmp_path / "m.pbm", size=(1e9, 1e9))
     big = udqd.Maze.from_pbm(tmp_path / "m.pbm", size=(1e6, 1e6))
     assert len(big.walls) == 4
+
+
+def test_ring_exit_points_are_the_middle_of_each_exit_even_past_360():
+    from udqd.maze import Ring
+
+    ring = Ring((50.0, 40.0), 10.0, [(350.0, 10.0), (80.0, 100.0)])
+    (x0, y0), (x1, y1) = ring.exit_points()
+    assert (x0, y0) == pytest.approx((60.0, 40.0))  # the interval wraps: its middle is 0 degrees
+    assert (x1, y1) == pytest.approx((50.0, 50.0), abs=1e-12)

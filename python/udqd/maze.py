@@ -31,6 +31,15 @@ class Ring(NamedTuple):
     radius: float
     exits: list
 
+    def exit_points(self) -> list[tuple[float, float]]:
+        """The middle of each exit on the ring's centre line, as (x, y):
+        where pictures put the exit numbers."""
+        points = []
+        for a0, a1 in self.exits:
+            mid = np.deg2rad(a0 + ((a1 - a0) % 360) / 2)  # the middle of an interval that may wrap past 360
+            points.append((self.center[0] + self.radius * np.cos(mid), self.center[1] + self.radius * np.sin(mid)))
+        return points
+
 
 class Maze:
     """A 2-D maze: world ``size`` (origin top-left, x right, y down), a

@@ -94,10 +94,7 @@ def maze(maze, paths=None, color_by="exit", ax=None, *, linewidth=0.8, alpha=0.7
             ax.plot(wall[:, 0], wall[:, 1], color=PALETTE["wall"], lw=1.5)
     if number_exits:
         for ring in maze.rings:
-            for e, (a0, a1) in enumerate(ring.exits):
-                mid = np.deg2rad(a0 + ((a1 - a0) % 360) / 2)
-                x = ring.center[0] + ring.radius * np.cos(mid)
-                y = ring.center[1] + ring.radius * np.sin(mid)
+            for e, (x, y) in enumerate(ring.exit_points()):
                 ax.text(x, y, str(e + 1), ha="center", va="center", fontsize=8,
                         color="k", bbox=dict(boxstyle="circle,pad=0.15", fc="w", ec="0.5", lw=0.5))
     if paths is not None:

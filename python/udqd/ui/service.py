@@ -204,11 +204,8 @@ class SessionService:
             walls.append({"points": np.round(w, 2).tolist(), "closed": bool(len(w) > 2 and np.allclose(w[0], w[-1]))})
         exits = []
         for k, ring in enumerate(m.rings):
-            for e, (a0, a1) in enumerate(ring.exits):
-                mid = np.deg2rad(a0 + ((a1 - a0) % 360) / 2)
-                exits.append({"ring": k + 1, "exit": e + 1,
-                              "x": ring.center[0] + ring.radius * np.cos(mid),
-                              "y": ring.center[1] + ring.radius * np.sin(mid)})
+            for e, (x, y) in enumerate(ring.exit_points()):
+                exits.append({"ring": k + 1, "exit": e + 1, "x": float(x), "y": float(y)})
         return {"size": list(m.size), "start": list(m.start), "walls": walls, "exits": exits}
 
     # -- snapshots ---------------------------------------------------------------
@@ -549,7 +546,7 @@ class SessionService:
         import io
 
         snap, rows = self._selected_rows()
-        df = _snapshot_frame(self, snap).iloc[rows]
+        df = _snapshot_frame(snap).iloc[rows]
         buf = io.StringIO()
         df.to_csv(buf, index=False)
         return buf.getvalue()
@@ -567,7 +564,7 @@ class SessionService:
         return _selection_picture(self, snap, rows)
 
 
-def _snapshot_frame(svc: SessionService, snap: Snapshot):
+def _snapshot_frame(snap: Snapshot):
     """The snapshot's elites as a table: cell, map coordinates, scores, exit, genome."""
     import pandas as pd
 
