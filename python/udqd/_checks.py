@@ -1,15 +1,22 @@
-"""Input checks shared by the public API: clear errors before Rust sees data."""
+"""Input checks shared by the public API: clear errors before Rust sees data.
+
+One layer per check: Python checks what data *is* (numbers, dimensions,
+widths) where it converts it; the values (finite, in range) are checked once,
+by Rust where the data goes to Rust (its messages name the argument, row and
+column) and here only for data that stays in Python (``finite=True``)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 
-def float_array(x, name: str, *, ndim: int, width: int | None = None, allow_empty: bool = True) -> np.ndarray:
-    """``x`` as a C-contiguous float64 array of ``ndim`` dimensions, all finite.
+def float_array(x, name: str, *, ndim: int, width: int | None = None, allow_empty: bool = True,
+                finite: bool = True) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array of ``ndim`` dimensions.
 
     ``width`` fixes the size of the last axis. Raises ``TypeError`` for data
-    that is not numeric and ``ValueError`` for a wrong shape or NaN/inf.
+    that is not numeric and ``ValueError`` for a wrong shape or, with
+    ``finite`` (for data Rust will not check), NaN/inf.
     """
     try:
         arr = np.asarray(x)
@@ -27,7 +34,7 @@ def float_array(x, name: str, *, ndim: int, width: int | None = None, allow_empt
     if not allow_empty and arr.size == 0:
         raise ValueError(f"{name} must not be empty")
     arr = np.ascontiguousarray(arr, dtype=np.float64)
-    if not np.all(np.isfinite(arr)):
+    if finite and not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(f"{name} must be finite; found NaN or inf at index {tuple(int(i) for i in bad)}")
     return arr

@@ -150,8 +150,8 @@ class Maze:
         """Distance from each origin (N, 2) along each angle (N,) (radians,
         maze frame) to the first wall; ``inf`` where nothing is hit within
         ``max_range``."""
-        o = float_array(origins, "origins", ndim=2, width=2)
-        a = float_array(angles, "angles", ndim=1)
+        o = float_array(origins, "origins", ndim=2, width=2, finite=False)
+        a = float_array(angles, "angles", ndim=1, finite=False)
         r = float(max_range)
         if not r > 0:
             raise ValueError(f"max_range must be positive, got {max_range!r}")
@@ -160,23 +160,25 @@ class Maze:
     def segments_hit(self, a, b) -> np.ndarray:
         """Whether each segment a[i]–b[i] touches a wall (bool (N,))."""
         return self._core.segments_hit(
-            float_array(a, "a", ndim=2, width=2), float_array(b, "b", ndim=2, width=2)
+            float_array(a, "a", ndim=2, width=2, finite=False),
+            float_array(b, "b", ndim=2, width=2, finite=False),
         )
 
     def discs_hit(self, centers, radius) -> np.ndarray:
         """Whether a disc of ``radius`` at each centre overlaps a wall."""
-        return self._core.discs_hit(float_array(centers, "centers", ndim=2, width=2), positive(radius, "radius"))
+        centers = float_array(centers, "centers", ndim=2, width=2, finite=False)
+        return self._core.discs_hit(centers, positive(radius, "radius"))
 
     def exits(self, trajectory) -> RingExits:
         """Exit of each ring for one trajectory (T, 2): the exit of the last
         outward crossing of the ring's circle, 0 when it ends inside."""
-        t = float_array(trajectory, "trajectory", ndim=2, width=2)
+        t = float_array(trajectory, "trajectory", ndim=2, width=2, finite=False)
         ex, esc = self._core.exits(t[None])
         return RingExits(ex[0], bool(esc[0]))
 
     def exits_batch(self, trajectories):
         """Exits for a batch (N, T, 2): ``(exits (N, rings), escaped (N,))``."""
-        return self._core.exits(float_array(trajectories, "trajectories", ndim=3, width=2))
+        return self._core.exits(float_array(trajectories, "trajectories", ndim=3, width=2, finite=False))
 
     def rasterize(self, resolution=1.0) -> np.ndarray:
         """Bool image (rows = y), ``True`` where a pixel centre is inside a wall."""

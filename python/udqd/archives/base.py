@@ -71,18 +71,19 @@ class ArchiveStats:
 def float2(x, name: str, width: int) -> np.ndarray:
     """``x`` as a C-ordered (N, width) float64 array. C-ordered float64 input
     is passed as is (widths, row counts and finiteness are then checked in
-    Rust, with clear messages); anything else goes through the full checks."""
+    Rust, with clear messages); anything else is converted and its kind and
+    shape checked here (its values in Rust)."""
     if type(x) is np.ndarray and x.dtype == _F64 and x.ndim == 2 and x.flags.c_contiguous:
         return x
     if (isinstance(x, (list, tuple)) and len(x) == 0) or (type(x) is np.ndarray and x.shape == (0,)):
         return np.empty((0, width), dtype=np.float64)  # an empty batch given as []
-    return np.ascontiguousarray(_checks.float_array(x, name, ndim=2, width=width))
+    return _checks.float_array(x, name, ndim=2, width=width, finite=False)
 
 
 def float1(x, name: str) -> np.ndarray:
     if type(x) is np.ndarray and x.dtype == _F64 and x.ndim == 1 and x.flags.c_contiguous:
         return x
-    return np.ascontiguousarray(_checks.float_array(x, name, ndim=1))
+    return _checks.float_array(x, name, ndim=1, finite=False)
 
 
 def parse_extra_fields(extra_fields) -> dict[str, tuple[tuple[int, ...], np.dtype]]:

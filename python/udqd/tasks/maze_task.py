@@ -8,6 +8,7 @@ import hashlib
 
 import numpy as np
 
+from .._checks import float_array
 from ..maze import Maze
 from .base import BaseTask, TaskResult
 
@@ -25,6 +26,11 @@ class MazeTask(BaseTask):
         if not isinstance(maze, Maze):
             raise TypeError(f"maze must be a udqd.Maze, got {type(maze).__name__}")
         return maze
+
+    def check_solutions(self, solutions) -> np.ndarray:
+        """``solutions`` as a float64 (N, solution_dim) array; Rust checks
+        that every value is finite."""
+        return float_array(solutions, "solutions", ndim=2, width=self.solution_dim, finite=False)
 
     @property
     def extra_fields(self) -> dict:
