@@ -167,6 +167,29 @@ def test_report_layout(tmp_path):
     assert "| planning | 10 | 3 | 0.0 [0.0, 0.0] | 0.0 [0.0, 0.0] |" in md
 
 
+def test_a_single_distance_table_has_no_paper_aggregation(tmp_path):
+    runs = [(40.0, 10.0, 0.05), (42.0, 12.0, 0.07), (44.0, 14.0, 0.09)]
+    df = _rows("planning", [table1.SINGLE_DISTANCE["planning"]],
+               {v: [runs] for v in ("none", "udhm", "seeding", "combined")})
+    report.write_table1(df, tmp_path)
+    md = (tmp_path / "table1.md").read_text()
+    assert "## The paper's aggregation" not in md and "the paper's aggregation" in md
+    assert "| correct % | 42.0 (33) | 42.0 (58) | 42.0 (65) | 42.0 (72) |" in md
+
+
+def test_table1_distances_single_runs_a_quarter_of_the_runs():
+    import argparse
+
+    from udqd.experiments.cli import _specs, add_parser
+
+    p = argparse.ArgumentParser()
+    add_parser(p.add_subparsers())
+    full = _specs(p.parse_args(["table1", "--task", "both"]))
+    one = _specs(p.parse_args(["experiment", "table1", "--distances", "single"]))
+    assert len(one) * 4 == len(full) == 2 * 4 * 6 * 3 * 4
+    assert {(s.task, s.mutation_rate) for s in one} == {("planning", 0.05), ("control", 0.01)}
+
+
 def test_authors_exit_rule_by_hand():
     c = np.array([200.0, 200.0])
     up = np.array([c, c + [0, -40], c + [0, -60], c + [0, -120]])           # out through exit 1 (200, 150)

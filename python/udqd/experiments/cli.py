@@ -14,7 +14,11 @@ EXPERIMENTS = {
 }
 
 
-def _options(p: argparse.ArgumentParser):
+def _options(p: argparse.ArgumentParser, *, table1=False):
+    if table1:
+        p.add_argument("--distances", choices=["paper", "single"], default="paper",
+                       help="paper: the four mutation distances Table 1 averages over; single: only the one "
+                       "the paper's text states (1 %% control, 5 %% planning), a quarter of the runs")
     p.add_argument("--task", choices=["planning", "control", "both"], default="both",
                    help="which task (default: both)")
     p.add_argument("--replicates", type=int, default=None, help="replicates per setting (default 6; --quick: 1)")
@@ -43,11 +47,11 @@ def add_parser(subparsers):
     which = exp.add_subparsers(dest="experiment", required=True, metavar="{" + ",".join(EXPERIMENTS) + "}")
     for name, help in EXPERIMENTS.items():
         q = which.add_parser(name, help=help, description=help)
-        _options(q)
+        _options(q, table1=name == "table1")
         q.set_defaults(func=main, experiment=name)
     t1 = subparsers.add_parser("table1", help="alias of `udqd experiment table1`",
                                description=EXPERIMENTS["table1"])
-    _options(t1)
+    _options(t1, table1=True)
     t1.set_defaults(func=main, experiment="table1")
 
 
@@ -70,8 +74,11 @@ def _specs(args) -> list:
     rule = "crossing+first-goal" if args.authors_exit_rule else "crossing"
     out = []
     for t in tasks:
+        extra = {}
+        if getattr(args, "distances", "paper") == "single":
+            extra["distances"] = (table1.SINGLE_DISTANCE[t],)
         out += module.specs(t, reps, quick=args.quick, generations=args.generations,
-                            generations_after=args.generations_after, seed=args.seed, exit_rule=rule)
+                            generations_after=args.generations_after, seed=args.seed, exit_rule=rule, **extra)
     return out
 
 

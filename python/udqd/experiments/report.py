@@ -239,14 +239,22 @@ def write_table1(df, out) -> list[Path]:
     per = per_distance(df)
     dist = "; ".join(f"{TASK_TITLES[t]} " + ", ".join(pct(r) for r in DISTANCES[t]) for t in tasks)
     one = "; ".join(f"{TASK_TITLES[t]} {pct(SINGLE_DISTANCE[t])}" for t in tasks)
-    md = [
-        "# Table 1: user selection drift (ours, paper in brackets)", "",
-        _settings_md(df),
-        "## The paper's aggregation (headline)", "",
-        f"Each cell is the mean over the mutation distances ({dist}) of the medians over the runs at each "
-        "distance — how the authors' `fillmytable.m` computed the paper's Table 1.", "",
-        table1_markdown(paper, title="Mean over distances of per-distance medians"),
-        target_check(paper),
+    # The paper's aggregation needs the four distances; a --distances single run has one.
+    complete = all(set(DISTANCES[t]) <= set(df.loc[df["task"] == t, "mutation_rate"]) for t in tasks)
+    md = ["# Table 1: user selection drift (ours, paper in brackets)", "", _settings_md(df)]
+    if complete:
+        md += [
+            "## The paper's aggregation (headline)", "",
+            f"Each cell is the mean over the mutation distances ({dist}) of the medians over the runs at each "
+            "distance — how the authors' `fillmytable.m` computed the paper's Table 1.", "",
+            table1_markdown(paper, title="Mean over distances of per-distance medians"),
+            target_check(paper),
+        ]
+    else:
+        md += [f"Only part of the paper's mutation distances ({dist}) were run, so the paper's aggregation "
+               "(the mean of the per-distance medians) is not given; the paper's numbers are beside the "
+               "one-distance medians below.", ""]
+    md += [
         "## One mutation distance", "",
         f"Medians over the runs at the distance the paper's text states ({one}).", "",
         table1_markdown(single, title="Medians at one distance"),
