@@ -130,7 +130,7 @@ KILLED = """
 import sys
 from udqd.experiments import RunStore, connect, run_specs, table1
 specs = table1.specs("planning", 1, exits=(1,), variants=("none", "combined"), generations=150,
-                     generations_after=600)
+                     generations_after=2000)
 client = connect(workers=1, quiet=True)
 run_specs(specs, RunStore(sys.argv[1]), client, progress=False)
 """
@@ -152,8 +152,10 @@ def test_killed_run_resumes(tmp_path, counted):
         proc.wait()
     kept_keys = pd.read_parquet(out / "runs.parquet")["run_key"].tolist()  # still a whole, readable file
     kept = len(kept_keys)
+    # long enough runs (2000 generations after the selection) that the kill
+    # lands while some are still to do
     specs = table1.specs("planning", 1, exits=(1,), variants=("none", "combined"), generations=150,
-                         generations_after=600)
+                         generations_after=2000)
     total = len(specs)  # 4 distances x 2 variants
     assert 2 <= kept < total
     client = runner.connect(workers=1, quiet=True)
