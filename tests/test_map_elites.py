@@ -476,3 +476,33 @@ def _same_archive_dict(da, db):
     assert da.keys() == db.keys()
     for k in da:
         np.testing.assert_array_equal(da[k], db[k])
+
+
+def test_core_generation_refuses_bad_input():
+    from udqd import _core
+
+    task = udqd.tasks.PathPlanning()
+    lo, hi, sig = task.lower_bounds, task.upper_bounds, np.full(14, 20.0)
+    with pytest.raises(ValueError, match="batch_size"):
+        _core.Generation(task._task, 0, 10, sig, lo, hi)
+    with pytest.raises(ValueError, match="genes"):
+        _core.Generation(task._task, 8, 10, sig[:3], lo[:3], hi[:3])
+    with pytest.raises(ValueError, match="sigma"):
+        _core.Generation(task._task, 8, 10, np.full(14, np.nan), lo, hi)
+    with pytest.raises(TypeError):
+        _core.Generation(object(), 8, 10, sig, lo, hi)
+    g = _core.Generation(task._task, 8, 10, sig, lo, hi)
+    empty = udqd.GridArchive(14, minimize=True, extra_fields=task.extra_fields)
+    with pytest.raises(ValueError, match="empty"):
+        g.step(empty._core, 1, 0.5, True)
+    me = udqd.MapElites(task, seed=0, n_init=20)
+    me.initialize()
+    before = me.archive.data("dict")
+    for rate in (np.nan, -0.1, 1.5):
+        with pytest.raises(ValueError, match="valid_rate"):
+            g.step(me.archive._core, 1, rate, True)
+    with pytest.raises(ValueError, match="width"):
+        g.step(udqd.GridArchive(3)._core, 1, 0.5, True)
+    with pytest.raises(OverflowError):
+        g.step(me.archive._core, -1, 0.5, True)
+    _same_archive_dict(before, me.archive.data("dict"))  # nothing above changed the archive
