@@ -92,7 +92,9 @@ def test_path_into_a_wall_is_invalid(maze):
     res = task.evaluate(g)
     assert list(res.valid) == [False, True]
     assert res.exits[1, 0] == 1
-    np.testing.assert_allclose(res.measures[0], [270 / 400, 0.5])
+    # thrown away at the wall: nothing computed for it
+    assert np.isnan(res.objective[0]) and np.isnan(res.measures[0]).all() and res.exits[0, 0] == 0
+    np.testing.assert_allclose(res.measures[1], [0.5, 130 / 400])
     assert task.paths(g).shape == (2, 8, 2)
     np.testing.assert_allclose(task.paths(g)[1, -1], [200, 130])
 
@@ -253,3 +255,12 @@ def test_far_flung_walls_and_tiny_pixels_are_refused_not_fatal(tmp_path):
         udqd.Maze.from_pbm(tmp_path / "m.pbm", size=(1e9, 1e9))
     big = udqd.Maze.from_pbm(tmp_path / "m.pbm", size=(1e6, 1e6))
     assert len(big.walls) == 4
+
+
+def test_ring_exit_points_are_the_middle_of_each_exit_even_past_360():
+    from udqd.maze import Ring
+
+    ring = Ring((50.0, 40.0), 10.0, [(350.0, 10.0), (80.0, 100.0)])
+    (x0, y0), (x1, y1) = ring.exit_points()
+    assert (x0, y0) == pytest.approx((60.0, 40.0))  # the interval wraps: its middle is 0 degrees
+    assert (x1, y1) == pytest.approx((50.0, 50.0), abs=1e-12)

@@ -13,6 +13,11 @@ use crate::maze::Maze;
 /// buffers sane).
 pub const MAX_NODES: usize = 1 << 20;
 
+/// Batches of fewer path segments than this are evaluated on the calling
+/// thread (see [`batch::evaluate_min_parallel`]): below it, the pool's hand-off
+/// costs more than a second thread saves.
+const MIN_PARALLEL_SEGMENTS: usize = 2048;
+
 #[derive(Debug, Clone)]
 pub struct PathPlanning {
     pub maze: Arc<Maze>,
@@ -59,27 +64,40 @@ impl PathPlanning {
         // Beyond ±MAX_COORD the wall test has no precision left: such a
         // path is invalid (it also lies absurdly far outside the world).
         let m = crate::maze::MAX_COORD;
-        let mut valid = pts.iter().flatten().all(|v| v.abs() <= m);
+        if !pts.iter().flatten().all(|v| v.abs() <= m) {
+            return slot.write_invalid();
+        }
+        // Most children of a run are invalid: stop at the first wall hit,
+        // before the length, the measures and the exits. The far end of a
+        // path hits walls most often, so the test walks it backwards
+        // (about 2.5 segments tested per invalid child of a run instead of 4).
+        if pts
+            .windows(2)
+            .rev()
+            .any(|s| self.maze.segment_hits(s[0], s[1]))
+        {
+            return slot.write_invalid();
+        }
         let mut length = 0.0;
         for s in pts.windows(2) {
             // sqrt, not hypot: hypot's overflow care costs ~10% of a path evaluation.
             let (dx, dy) = (s[1][0] - s[0][0], s[1][1] - s[0][1]);
             length += (dx * dx + dy * dy).sqrt();
-            if valid && self.maze.segment_hits(s[0], s[1]) {
-                valid = false;
-            }
         }
-        slot.write_outcome(&self.maze, valid, length, pts);
+        slot.write_outcome(&self.maze, true, length, pts);
     }
 
     /// Evaluate a flat batch of genomes (rows of `solution_dim`). A path
     /// is valid when no segment touches a wall and every node lies within
-    /// ±[`crate::maze::MAX_COORD`].
+    /// ±[`crate::maze::MAX_COORD`]; an invalid path's row is
+    /// [`Slot::write_invalid`]'s (NaN objective and measures, no exits).
     pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
-        batch::evaluate(
+        // A path costs well under a µs: small batches stay on this thread.
+        batch::evaluate_min_parallel(
             genomes,
             self.solution_dim(),
             self.maze.rings().len(),
+            (MIN_PARALLEL_SEGMENTS / self.n_nodes).max(2),
             |g, s| self.evaluate_one(g, s),
         )
     }
@@ -169,10 +187,13 @@ mod tests {
         assert!((ev.objective[0] - 80.0).abs() < 1e-9);
         assert_eq!(ev.exits, vec![1, 0, 0]);
         assert!(!ev.escaped[0]);
-        // Into the ring-1 wall at 0 degrees.
+        // Into the ring-1 wall at 0 degrees: invalid, and nothing else is
+        // computed for it (NaN objective and measures, no exits).
         let ev = t.evaluate(&radial(0.0, 80.0)).unwrap();
         assert!(!ev.valid[0]);
-        assert!((ev.measures[0] - 280.0 / 400.0).abs() < 1e-12);
+        assert!(ev.objective[0].is_nan() && ev.measures.iter().all(|v| v.is_nan()));
+        assert_eq!(ev.exits, vec![0, 0, 0]);
+        assert!(!ev.escaped[0]);
     }
 
     #[test]
