@@ -315,6 +315,22 @@ def test_comparison_cli_checks_its_options():
     bad = p.parse_args(["experiment", "behaviour", "--distances", "2"])
     with pytest.raises(ValueError, match="fractions"):
         cli._specs(bad)
-    other = p.parse_args(["experiment", "table1", "--distances", "0.01"])
-    with pytest.raises(ValueError, match="--distances is an option"):
-        cli._specs(other)
+    one = cli._specs(p.parse_args(["experiment", "behaviour", "--quick", "--distances", "single"]))
+    assert {(s.task, s.mutation_rate) for s in one} == {("planning", 0.05), ("control", 0.01)}
+    with pytest.raises(ValueError, match="paper, single or fractions"):
+        cli._specs(p.parse_args(["experiment", "behaviour", "--distances", "many"]))
+
+
+def test_behaviour_steered_generations_describe_each_child_in_its_own_evaluation():
+    t = udqd.tasks.PathPlanning()
+    s = udqd.DesignSession(t, seed=0, n_init=200)
+    s.illuminate(5, progress=False)  # a Rust task: whole generations in Rust
+    s.select(udqd.users.ExitSelector(1)(s.archive), variant="udhm", space="behaviour")
+
+    def second_evaluation(x):
+        raise AssertionError("a child was evaluated a second time for its descriptor")
+
+    s.describe = second_evaluation
+    s.illuminate(5, progress=False)
+    d = s.archive.data("dict")
+    np.testing.assert_array_equal(d[DESCRIPTOR_FIELD], t.evaluate_descriptors(d["solution"]).extras[DESCRIPTOR_FIELD])

@@ -254,7 +254,10 @@ class MapElites:
 
         Returns the add result of the valid children
         (``{"status", "index"}``)."""
-        if self._use_core and self._core_task is not None:
+        # The Rust generation reports no behaviour descriptors: while they are
+        # asked for (a behaviour-space decision steers), the Python loop
+        # evaluates with them, so no child is evaluated twice.
+        if self._use_core and self._core_task is not None and not self.descriptors:
             return self._core_step()
         return self._python_step()
 

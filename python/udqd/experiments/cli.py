@@ -16,11 +16,16 @@ EXPERIMENTS = {
 }
 
 
-def _options(p: argparse.ArgumentParser, *, table1=False):
+def _options(p: argparse.ArgumentParser, *, table1=False, behaviour=False):
     if table1:
         p.add_argument("--distances", choices=["paper", "single"], default="paper",
                        help="paper: the four mutation distances Table 1 averages over; single: only the one "
                        "the paper's text states (1 %% control, 5 %% planning), a quarter of the runs")
+    if behaviour:
+        p.add_argument("--distances", nargs="+", default=["paper"], metavar="RATE",
+                       help="mutation distances of the continuation: paper (Table 1's four per task, the "
+                       "default), single (the one the paper's text states: 1 %% control, 5 %% planning) or "
+                       "fractions of the gene range (0.01 = 1 %%)")
     p.add_argument("--task", choices=["planning", "control", "both"], default="both",
                    help="which task (default: both)")
     p.add_argument("--replicates", type=int, default=None, help="replicates per setting (default 6; --quick: 1)")
@@ -37,9 +42,6 @@ def _options(p: argparse.ArgumentParser, *, table1=False):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--authors-exit-rule", action="store_true",
                    help="also measure correct/incorrect with the authors' first-goal exit rule (evalFirstGoal.m)")
-    p.add_argument("--distances", type=float, nargs="+", default=None, metavar="RATE",
-                   help="behaviour: mutation distances of the continuation, as fractions of the gene range "
-                   "(default: Table 1's four per task)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -52,7 +54,7 @@ def add_parser(subparsers):
     which = exp.add_subparsers(dest="experiment", required=True, metavar="{" + ",".join(EXPERIMENTS) + "}")
     for name, help in EXPERIMENTS.items():
         q = which.add_parser(name, help=help, description=help)
-        _options(q, table1=name == "table1")
+        _options(q, table1=name == "table1", behaviour=name == "behaviour")
         q.set_defaults(func=main, experiment=name)
     t1 = subparsers.add_parser("table1", help="alias of `udqd experiment table1`",
                                description=EXPERIMENTS["table1"])
@@ -78,21 +80,33 @@ def _specs(args) -> list:
     module = {"table1": table1, "penalty-sweep": penalty_sweep, "mutation-sweep": mutation_sweep,
               "behaviour": behaviour}[args.experiment]
     rule = "crossing+first-goal" if args.authors_exit_rule else "crossing"
-    extra = {}
-    if getattr(args, "distances", None) is not None:
-        if args.experiment != "behaviour":
-            raise ValueError("--distances is an option of `udqd experiment behaviour`")
-        if any(not (d > 0 and d < 1) for d in args.distances):
-            raise ValueError(f"--distances must be fractions of the gene range in (0, 1), got {args.distances}")
-        extra["distances"] = args.distances
+    rates = _rates(getattr(args, "distances", "paper"))
     out = []
     for t in tasks:
         extra = {}
-        if getattr(args, "distances", "paper") == "single":
+        if rates == "single":
             extra["distances"] = (table1.SINGLE_DISTANCE[t],)
+        elif rates != "paper":
+            extra["distances"] = rates
         out += module.specs(t, reps, quick=args.quick, generations=args.generations,
                             generations_after=args.generations_after, seed=args.seed, exit_rule=rule, **extra)
     return out
+
+
+def _rates(distances):
+    """``--distances``: "paper", "single", or (behaviour) mutation distances
+    as fractions of the gene range."""
+    if isinstance(distances, str):
+        return distances
+    if distances in (["paper"], ["single"]):
+        return distances[0]
+    try:
+        rates = tuple(float(d) for d in distances)
+    except ValueError:
+        raise ValueError(f"--distances takes paper, single or fractions of the gene range, got {distances}") from None
+    if any(not (0 < r < 1) for r in rates):
+        raise ValueError(f"--distances must be fractions of the gene range in (0, 1), got {list(rates)}")
+    return rates
 
 
 def main(args) -> int:
