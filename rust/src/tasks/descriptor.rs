@@ -236,7 +236,8 @@ mod task_tests {
         let t = PathPlanning::new(Arc::new(multimodal()), 7).unwrap();
         let g = crate::rng::Rng::new(3).vec(20 * 14, -60.0, 60.0);
         let (ev, d) = t.evaluate_with_descriptors(&g, 8).unwrap();
-        assert_eq!(ev, t.evaluate(&g).unwrap());
+        // Invalid paths report NaN objectives, so compare as printed (NaN == NaN there).
+        assert_eq!(format!("{ev:?}"), format!("{:?}", t.evaluate(&g).unwrap()));
         let paths = t.paths(&g).unwrap();
         for (i, p) in paths.chunks(16).enumerate() {
             let pts: Vec<[f64; 2]> = p.chunks(2).map(|c| [c[0], c[1]]).collect();
