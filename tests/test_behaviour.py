@@ -334,3 +334,15 @@ def test_behaviour_steered_generations_describe_each_child_in_its_own_evaluation
     s.illuminate(5, progress=False)
     d = s.archive.data("dict")
     np.testing.assert_array_equal(d[DESCRIPTOR_FIELD], t.evaluate_descriptors(d["solution"]).extras[DESCRIPTOR_FIELD])
+
+
+def test_partial_blocks_are_left_out_of_the_comparison():
+    import pandas as pd
+
+    from udqd.experiments import behaviour
+
+    rows = [dict(task="control", replicate=r, exit=1, mutation_rate=0.01, space=sp, variant=v)
+            for r in (0, 1) for sp, v in behaviour.COMBINATIONS]
+    df = pd.DataFrame(rows[:-1])  # replicate 1 lacks one combination
+    kept = behaviour.complete_blocks(df)
+    assert len(kept) == 4 and set(kept["replicate"]) == {0}

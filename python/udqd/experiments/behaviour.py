@@ -66,6 +66,22 @@ def _combination(df):
     return list(zip(np.broadcast_to(np.asarray(space, dtype=object), len(df)), df["variant"]))
 
 
+def complete_blocks(df):
+    """The rows of the (task, replicate, exit, distance) blocks that hold
+    every combination: a stopped run leaves some blocks part-done, and
+    medians over different blocks would compare different selections."""
+    if not len(df):
+        return df
+    combo = _combination(df)
+    want = set(COMBINATIONS)
+    keys = list(zip(df["task"], df["replicate"], df["exit"], df["mutation_rate"]))
+    have: dict = {}
+    for k, c in zip(keys, combo):
+        have.setdefault(k, set()).add(tuple(c))
+    keep = [want <= have[k] for k in keys]
+    return df[keep].reset_index(drop=True)
+
+
 def summarize(df, aggregation: str = "paper"):
     """The comparison in Table 1's layout: rows (task, metric), a column per
     combination (its title), ``paper combined`` (the paper's Table 1

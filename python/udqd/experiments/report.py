@@ -399,10 +399,15 @@ def write_behaviour(df, out) -> list[Path]:
     """``behaviour.md`` (both aggregations beside the paper's combined
     figures, per-distance medians, the issue's targets) and
     ``behaviour.png``/``.svg`` (correct/incorrect against the distance)."""
-    from .behaviour import per_distance, summarize, targets
+    from .behaviour import complete_blocks, per_distance, summarize, targets
     from .table1 import SINGLE_DISTANCE
 
     out = Path(out)
+    full = complete_blocks(df)
+    partial = len(df) - len(full)
+    note = (f"{partial} runs of (replicate, exit) blocks that lack a combination (a stopped run) are left out: "
+            "every cell compares the same selections.\n" if partial else "")
+    df = full
     tasks = [t for t in ("planning", "control") if t in set(df["task"])]
     per = per_distance(df)
     dists = "; ".join(f"{TASK_TITLES[t]} " + ", ".join(pct(r) for r in sorted(df[df["task"] == t]["mutation_rate"].unique()))
@@ -411,6 +416,7 @@ def write_behaviour(df, out) -> list[Path]:
     md = [
         "# Behaviour space and the weight-free penalty (beyond the paper)", "",
         _settings_md(df),
+        note,
         "Every run is the paper's combined variant (drift steering + seeding): the selection model fit on the "
         "**genome** (the paper) or the **behaviour** descriptor (path or trajectory resampled by arc length to "
         "32 points), with the paper's **weighted** penalty f·(1 + w_p·d) or the **weight-free** feasibility rule "
