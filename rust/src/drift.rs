@@ -226,7 +226,13 @@ impl ProjectionGp {
                 continue;
             }
             let gi = &g[i * m..(i + 1) * m];
-            kernel_row(b_sq, &self.x_sq, gi, s, &mut k0, &mut k1);
+            let row = KernelRow {
+                b_sq,
+                x_sq: &self.x_sq,
+                g: gi,
+                s,
+            };
+            kernel_row(row, &mut k0, &mut k1);
             o[0] = self.y_mean[0] + self.signal_variance[0] * dot(&k0, &self.alpha[0]);
             o[1] = self.y_mean[1] + self.signal_variance[1] * dot(&k1, &self.alpha[1]);
         }
@@ -377,18 +383,23 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
+/// One batch row's inputs to [`kernel_row`]: its squared norm `b_sq`, the
+/// training rows' squared norms `x_sq`, the cross products `g` and the two
+/// inverse length scales `s` (times √3).
+#[derive(Clone, Copy)]
+struct KernelRow<'a> {
+    b_sq: f64,
+    x_sq: &'a [f64],
+    g: &'a [f64],
+    s: [f64; 2],
+}
+
 /// Matérn 3/2 kernels of one batch row against every training row, both
 /// coordinates: `k_c[j] = (1 + u)e^(−u)`, u = s_c ‖x − x_j‖, from the cross
 /// products `g` and squared norms.
 #[inline(always)]
-fn kernel_row_impl<const FMA: bool>(
-    b_sq: f64,
-    x_sq: &[f64],
-    g: &[f64],
-    s: [f64; 2],
-    k0: &mut [f64],
-    k1: &mut [f64],
-) {
+fn kernel_row_impl<const FMA: bool>(row: KernelRow<'_>, k0: &mut [f64], k1: &mut [f64]) {
+    let KernelRow { b_sq, x_sq, g, s } = row;
     for (((k0j, k1j), &xs), &gj) in k0.iter_mut().zip(k1.iter_mut()).zip(x_sq).zip(g) {
         let r2 = madd::<FMA>(-2.0, gj, b_sq + xs).max(0.0);
         let r = r2.sqrt();
@@ -406,15 +417,8 @@ macro_rules! kernel_row_for {
     ($name:ident, $features:literal) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
-        unsafe fn $name(
-            b_sq: f64,
-            x_sq: &[f64],
-            g: &[f64],
-            s: [f64; 2],
-            k0: &mut [f64],
-            k1: &mut [f64],
-        ) {
-            kernel_row_impl::<true>(b_sq, x_sq, g, s, k0, k1)
+        unsafe fn $name(row: KernelRow<'_>, k0: &mut [f64], k1: &mut [f64]) {
+            kernel_row_impl::<true>(row, k0, k1)
         }
     };
 }
@@ -424,23 +428,23 @@ kernel_row_for!(kernel_row_avx2, "avx2,fma");
 
 /// The widest of the variants this CPU runs (detected once per call; the
 /// detection is cached by std).
-fn kernel_row(b_sq: f64, x_sq: &[f64], g: &[f64], s: [f64; 2], k0: &mut [f64], k1: &mut [f64]) {
+fn kernel_row(row: KernelRow<'_>, k0: &mut [f64], k1: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("fma") {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the CPU has AVX-512F and FMA.
-                unsafe { kernel_row_avx512(b_sq, x_sq, g, s, k0, k1) };
+                unsafe { kernel_row_avx512(row, k0, k1) };
                 return;
             }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has AVX2 and FMA.
-                unsafe { kernel_row_avx2(b_sq, x_sq, g, s, k0, k1) };
+                unsafe { kernel_row_avx2(row, k0, k1) };
                 return;
             }
         }
     }
-    kernel_row_impl::<false>(b_sq, x_sq, g, s, k0, k1)
+    kernel_row_impl::<false>(row, k0, k1)
 }
 
 #[cfg(test)]
@@ -597,14 +601,13 @@ mod tests {
         let t = std::time::Instant::now();
         for _ in 0..reps {
             for r in 0..32 {
-                kernel_row(
-                    40.0,
-                    &u[r * 900..(r + 1) * 900],
-                    &g[r * 900..(r + 1) * 900],
-                    [0.3, 0.4],
-                    &mut k0[..900],
-                    &mut k1[..900],
-                );
+                let row = KernelRow {
+                    b_sq: 40.0,
+                    x_sq: &u[r * 900..(r + 1) * 900],
+                    g: &g[r * 900..(r + 1) * 900],
+                    s: [0.3, 0.4],
+                };
+                kernel_row(row, &mut k0[..900], &mut k1[..900]);
             }
             s += k0[7];
         }
