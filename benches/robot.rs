@@ -12,15 +12,25 @@
 //! (turning in place also re-reads the sensors but does not count as moved;
 //! random genomes practically never do it exactly).
 //!
+//! Two paths are timed side by side: the scalar reference (`Robot::rollout`,
+//! one robot at a time) and the lane path (`Robot::rollout_lanes`, 8 robots
+//! side by side in SIMD lanes, what `Neurocontrol::evaluate` runs), each as
+//! bare rollouts; then the whole `evaluate` (rollouts, trajectory buffers,
+//! exits) on 1 and 2 threads.
+//!
 //! Criterion's "thrpt" line is steps per second; the summary printed last
-//! gives steps/s, the moved share and the 1 -> 2 thread scaling.
+//! gives steps/s of each path, the lane/scalar ratio, the moved share and
+//! the 1 -> 2 thread scaling, with the load average (the figures are per
+//! core only on an otherwise idle machine).
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+use rayon::prelude::*;
 use udqd::maze::multimodal::multimodal;
 use udqd::tasks::neurocontrol::Neurocontrol;
+use udqd::tasks::robot::{Robot, LANES};
 
 const DIM: usize = 92;
 const N: usize = 64;
@@ -171,32 +181,93 @@ fn genomes() -> (Vec<f64>, Vec<f64>) {
     (random, sobol)
 }
 
+/// Bare rollouts of every genome on the configured threads, by the scalar
+/// reference or by the lanes; returns the summed lengths (kept alive).
+fn rollouts(task: &Neurocontrol, gs: &[f64], lanes: bool) -> f64 {
+    let robot = Robot::new(&task.maze, &task.params);
+    udqd::parallel::install(|| {
+        if lanes {
+            gs.par_chunks(LANES * DIM)
+                .map(|g| {
+                    let n = g.len() / DIM;
+                    let out = robot.rollout_lanes(g, |_, p| {
+                        black_box(p);
+                    });
+                    out[..n].iter().map(|r| r.length).sum::<f64>()
+                })
+                .sum()
+        } else {
+            gs.par_chunks(DIM)
+                .map(|g| {
+                    robot
+                        .rollout(g, |p| {
+                            black_box(p);
+                        })
+                        .length
+                })
+                .sum()
+        }
+    })
+}
+
+/// CPU time of this process (all threads, finished ones included),
+/// seconds. On a shared machine the wall time of a one-thread run includes
+/// time the thread waited for a core; its CPU time does not.
+fn cpu_time() -> f64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid clock id and a valid pointer to a timespec.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    t.tv_sec as f64 + 1e-9 * t.tv_nsec as f64
+}
+
+fn load() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "?".into())
+}
+
 fn bench(c: &mut Criterion) {
     let task = Neurocontrol::paper(Arc::new(multimodal()), 30.0, STEPS).unwrap();
     let (random, sobol) = genomes();
     let mut g = c.benchmark_group("robot_steps");
     g.throughput(Throughput::Elements((N * STEPS) as u64));
     g.sample_size(20);
+    udqd::parallel::set_num_threads(1).unwrap();
+    for (name, gs) in [("random_pm3", &random), ("sobol_pm0.3", &sobol)] {
+        for (path, lanes) in [("scalar", false), ("lanes", true)] {
+            g.bench_function(format!("{name}_{path}_1thread"), |b| {
+                b.iter(|| rollouts(&task, black_box(gs), lanes))
+            });
+        }
+    }
     for threads in [1, 2] {
         udqd::parallel::set_num_threads(threads).unwrap();
         for (name, gs) in [("random_pm3", &random), ("sobol_pm0.3", &sobol)] {
-            g.bench_function(format!("{name}_{threads}thread"), |b| {
+            g.bench_function(format!("{name}_evaluate_{threads}thread"), |b| {
                 b.iter(|| task.evaluate(black_box(gs)).unwrap())
             });
         }
     }
     g.finish();
 
-    // Summary: best of a few timed batches, steps/s and the scaling.
-    let time = |gs: &[f64], threads: usize| -> f64 {
-        udqd::parallel::set_num_threads(threads).unwrap();
-        let mut best = f64::INFINITY;
+    // Summary: best of a few timed batches, the paths interleaved; wall
+    // time and CPU time (per core: CPU time is what counts on a busy
+    // machine).
+    let best = |f: &dyn Fn()| -> (f64, f64) {
+        let (mut wall, mut cpu) = (f64::INFINITY, f64::INFINITY);
         for _ in 0..7 {
-            let t = Instant::now();
-            black_box(task.evaluate(black_box(gs)).unwrap());
-            best = best.min(t.elapsed().as_secs_f64());
+            let (t, c) = (Instant::now(), cpu_time());
+            f();
+            wall = wall.min(t.elapsed().as_secs_f64());
+            cpu = cpu.min(cpu_time() - c);
         }
-        best
+        (wall, cpu)
     };
     // Share of steps in which the robot's position changed.
     let moved = |gs: &[f64]| -> f64 {
@@ -209,18 +280,48 @@ fn bench(c: &mut Criterion) {
         }
         n as f64 / (N * STEPS) as f64
     };
-    println!("\nsummary ({N} genomes x {STEPS} steps, multimodal maze, best of 7):");
+    println!(
+        "\nsummary ({N} genomes x {STEPS} steps, multimodal maze, best of 7; M steps/s per core \
+         from CPU time, wall-clock figure in brackets; load average {}):",
+        load()
+    );
+    let steps = (N * STEPS) as f64 / 1e6;
     for (name, gs) in [("random [-3,3]", &random), ("sobol [-0.3,0.3]", &sobol)] {
-        let (t1, t2) = (time(gs, 1), time(gs, 2));
-        let steps = (N * STEPS) as f64;
+        udqd::parallel::set_num_threads(1).unwrap();
+        // Let the threads of the pool just replaced exit: a thread that
+        // exits during a measurement can set the process clock back.
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        let scalar = best(&|| {
+            black_box(rollouts(&task, gs, false));
+        });
+        let lanes = best(&|| {
+            black_box(rollouts(&task, gs, true));
+        });
+        let e1 = best(&|| {
+            black_box(task.evaluate(gs).unwrap());
+        });
+        udqd::parallel::set_num_threads(2).unwrap();
+        let e2 = best(&|| {
+            black_box(task.evaluate(gs).unwrap());
+        });
         println!(
-            "  {name:18} moved in {:5.1} % of steps; 1 thread {:6.2} M steps/s, 2 threads {:6.2} M steps/s, scaling x{:.2}",
+            "  {name:18} moved in {:5.1} % of steps\n    1 thread: scalar {:5.2} ({:5.2}), lanes {:5.2} ({:5.2}), \
+             lanes / scalar x{:.2} (x{:.2})\n    evaluate: 1 thread {:5.2} ({:5.2}), 2 threads wall {:5.2}, \
+             scaling 1 -> 2 threads x{:.2} (wall)",
             100.0 * moved(gs),
-            steps / t1 / 1e6,
-            steps / t2 / 1e6,
-            t1 / t2
+            steps / scalar.1,
+            steps / scalar.0,
+            steps / lanes.1,
+            steps / lanes.0,
+            scalar.1 / lanes.1,
+            scalar.0 / lanes.0,
+            steps / e1.1,
+            steps / e1.0,
+            steps / e2.0,
+            e1.0 / e2.0
         );
     }
+    println!("  load average after: {}", load());
     udqd::parallel::set_num_threads(0).unwrap();
 }
 

@@ -26,18 +26,20 @@ pub(crate) fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
     }
 }
 
+pub(crate) const LOG2E: f64 = std::f64::consts::LOG2_E;
+/// fdlibm's split of ln 2: the high part has 32 trailing zero bits, so
+/// n·LN2_HI is exact.
+pub(crate) const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+pub(crate) const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+/// 1.5 · 2^52: adding it rounds to an integer held in the low mantissa bits.
+pub(crate) const SHIFT: f64 = 6_755_399_441_055_744.0;
+
 /// Cody–Waite reduction: `(r, 2^n)` with x = n·ln2 + r, |r| ≤ ln2/2. Needs
 /// n ∈ [−1022, 1023] (x in about [−708, 709]); callers clamp or bound x.
 #[inline(always)]
 fn reduce<const FMA: bool>(x: f64) -> (f64, f64) {
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    // fdlibm's split of ln 2: the high part has 32 trailing zero bits, so
-    // n·LN2_HI is exact.
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
-                                                // Round x·log2(e) to the nearest integer n; n sits in the low mantissa
-                                                // bits of `t`.
+    // Round x·log2(e) to the nearest integer n; n sits in the low mantissa
+    // bits of `t`.
     let t = madd::<FMA>(x, LOG2E, SHIFT);
     let nf = t - SHIFT;
     let r = madd::<FMA>(-nf, LN2_LO, madd::<FMA>(-nf, LN2_HI, x));
@@ -50,27 +52,29 @@ fn reduce<const FMA: bool>(x: f64) -> (f64, f64) {
 /// P(r) = Σ_{k=0}^{12} r^k / (k+1)!, so that e^r − 1 ≈ r·P(r) (Horner).
 #[inline(always)]
 fn expm1_poly<const FMA: bool>(r: f64) -> f64 {
-    const C: [f64; 13] = [
-        1.0 / 6_227_020_800.0, // 1/13!
-        1.0 / 479_001_600.0,
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-    ];
-    let mut p = C[0];
-    for &c in &C[1..] {
+    let mut p = EXPM1_C[0];
+    for &c in &EXPM1_C[1..] {
         p = madd::<FMA>(p, r, c);
     }
     p
 }
+
+/// The coefficients of [`expm1_poly`], highest degree first.
+pub(crate) const EXPM1_C: [f64; 13] = [
+    1.0 / 6_227_020_800.0, // 1/13!
+    1.0 / 479_001_600.0,
+    1.0 / 39_916_800.0,
+    1.0 / 3_628_800.0,
+    1.0 / 362_880.0,
+    1.0 / 40_320.0,
+    1.0 / 5_040.0,
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+    1.0,
+];
 
 /// e^(−u) for u ≥ 0, to about 1 ulp; fused when `FMA` (see [`exp_neg`]).
 #[inline(always)]

@@ -129,6 +129,378 @@ impl Elman {
     }
 }
 
+/// [`Elman`] networks side by side, one per lane: weight `k` of every lane
+/// sits in one `[f64; L]` row, so each multiply-add of [`Elman::step`]
+/// becomes one vector operation over the lanes. The operations and their
+/// order are those of [`Elman::step`] (separate multiply and add, never
+/// fused), so every lane gives the same bits as its scalar network.
+#[derive(Debug, Clone, Copy)]
+pub struct ElmanLanes<const L: usize> {
+    /// `w[k][lane]`: weight `k` (genome order) of each lane's network.
+    w: [[f64; L]; N_WEIGHTS],
+    gain: f64,
+    /// Context neurons' activations, `context[j][lane]`.
+    pub context: [[f64; L]; N_HID],
+}
+
+impl<const L: usize> ElmanLanes<L> {
+    /// `L` networks from the genomes `genomes[lane]` (each [`N_WEIGHTS`]
+    /// long), context at 0. Not inlined: inlined, LLVM forwarded the
+    /// transposed copy back to the genomes and the step read every weight
+    /// with a gather from the eight rows (3x slower).
+    #[inline(never)]
+    pub fn new(genomes: [&[f64]; L], gain: f64) -> ElmanLanes<L> {
+        let mut w = [[0.0; L]; N_WEIGHTS];
+        for (lane, g) in genomes.iter().enumerate() {
+            assert_eq!(g.len(), N_WEIGHTS, "an Elman genome has 92 weights");
+            for (k, wk) in w.iter_mut().enumerate() {
+                wk[lane] = g[k];
+            }
+        }
+        ElmanLanes {
+            w,
+            gain,
+            context: [[0.0; L]; N_HID],
+        }
+    }
+
+    /// One step of every lane: `x[i][lane]` in, `y[o][lane]` out.
+    #[inline(always)]
+    pub fn step(&mut self, x: &[[f64; L]; N_IN]) -> [[f64; L]; N_OUT] {
+        let w = &self.w;
+        let c = &self.context;
+        let g = self.gain;
+        let mut a = [[0.0; L]; N_HID];
+        for (j, aj) in a.iter_mut().enumerate() {
+            let row = IH + j * (N_IN + 1);
+            let mut s = w[row + N_IN];
+            for i in 0..N_IN {
+                for l in 0..L {
+                    s[l] += w[row + i][l] * x[i][l];
+                }
+            }
+            for k in 0..N_HID {
+                for l in 0..L {
+                    s[l] += w[CH + j * N_HID + k][l] * c[k][l];
+                }
+            }
+            for l in 0..L {
+                aj[l] = g * s[l];
+            }
+        }
+        let h = tanh_rows(a);
+        let mut b = [[0.0; L]; N_HID + N_OUT];
+        for j in 0..N_HID {
+            for l in 0..L {
+                b[j][l] = g * (w[HC + j][l] * h[j][l] + w[CC + j][l] * c[j][l] + w[BC + j][l]);
+            }
+        }
+        for o in 0..N_OUT {
+            let mut s = w[BO + o];
+            for j in 0..N_HID {
+                for l in 0..L {
+                    s[l] += w[HO + o * N_HID + j][l] * h[j][l];
+                }
+            }
+            for l in 0..L {
+                b[N_HID + o][l] = g * s[l];
+            }
+        }
+        let r = tanh_rows(b);
+        self.context.copy_from_slice(&r[..N_HID]);
+        [r[N_HID], r[N_HID + 1]]
+    }
+}
+
+/// [`ElmanLanes::step`] for 8 lanes in `std::arch` vectors: AVX-512 (one
+/// `__m512d` per row) and AVX2 (two `__m256d`). Written with intrinsics
+/// because LLVM, given the plain lane loops with AVX-512 on, vectorised the
+/// loop over the 5 hidden neurons instead (masked gathers of the weights,
+/// slower than scalar code). Each function performs exactly the operations
+/// of the scalar [`Elman::step`] and [`crate::fastmath::tanh`] (no fused
+/// multiply-add), so the bits are the same.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod simd {
+    use super::{ElmanLanes, BC, BO, CC, CH, HC, HO, IH, N_HID, N_IN, N_OUT};
+    use crate::fastmath::{EXPM1_C, LN2_HI, LN2_LO, LOG2E, SHIFT};
+    use std::arch::x86_64::*;
+
+    /// The lane step and the activation over a module's primitives (`V`,
+    /// `splat`, `load`, `store`, `add`, `sub`, `mul`, `div`, `min`, `and`,
+    /// `andnot`, `or`, `xor`, `exp2_bits`, `nan_or`), all compiled for
+    /// `$feat`.
+    macro_rules! kernels {
+        ($feat:literal) => {
+            /// [`crate::fastmath::tanh`] of every lane.
+            #[inline]
+            #[target_feature(enable = $feat)]
+            unsafe fn tanh(x: V) -> V {
+                let sign = splat(-0.0);
+                let y = mul(splat(2.0), min(andnot(sign, x), splat(19.1)));
+                // Cody–Waite reduction of y = n·ln2 + r.
+                let t = add(mul(y, splat(LOG2E)), splat(SHIFT));
+                let nf = sub(t, splat(SHIFT));
+                let neg = xor(nf, sign);
+                let r = add(mul(neg, splat(LN2_LO)), add(mul(neg, splat(LN2_HI)), y));
+                let scale = exp2_bits(t);
+                let mut p = splat(EXPM1_C[0]);
+                for &c in &EXPM1_C[1..] {
+                    p = add(mul(p, r), splat(c));
+                }
+                let q = mul(p, r);
+                let m = add(mul(scale, q), sub(scale, splat(1.0)));
+                let th = div(m, add(m, splat(2.0)));
+                nan_or(x, or(andnot(sign, th), and(sign, x)))
+            }
+
+            /// [`ElmanLanes::step`] of 8 lanes.
+            #[target_feature(enable = $feat)]
+            pub(crate) unsafe fn step(
+                net: &mut ElmanLanes<8>,
+                x: &[[f64; 8]; N_IN],
+            ) -> [[f64; 8]; N_OUT] {
+                let w = |k: usize| load(&net.w[k]);
+                let xs: [V; N_IN] = std::array::from_fn(|i| load(&x[i]));
+                let c: [V; N_HID] = std::array::from_fn(|j| load(&net.context[j]));
+                let g = splat(net.gain);
+                let mut h = [splat(0.0); N_HID];
+                for j in 0..N_HID {
+                    let row = IH + j * (N_IN + 1);
+                    let mut s = w(row + N_IN);
+                    for i in 0..N_IN {
+                        s = add(s, mul(w(row + i), xs[i]));
+                    }
+                    for k in 0..N_HID {
+                        s = add(s, mul(w(CH + j * N_HID + k), c[k]));
+                    }
+                    h[j] = tanh(mul(g, s));
+                }
+                for j in 0..N_HID {
+                    let b = add(add(mul(w(HC + j), h[j]), mul(w(CC + j), c[j])), w(BC + j));
+                    store(&mut net.context[j], tanh(mul(g, b)));
+                }
+                let mut y = [[0.0; 8]; N_OUT];
+                for (o, yo) in y.iter_mut().enumerate() {
+                    let mut s = w(BO + o);
+                    for j in 0..N_HID {
+                        s = add(s, mul(w(HO + o * N_HID + j), h[j]));
+                    }
+                    store(yo, tanh(mul(g, s)));
+                }
+                y
+            }
+        };
+    }
+
+    /// One `__m512d` per row.
+    pub(crate) mod avx512 {
+        use super::*;
+        type V = __m512d;
+        // SAFETY (all primitives): callers run only where the CPU has the
+        // features; pointers come from `&[f64; 8]`.
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn splat(a: f64) -> V {
+            _mm512_set1_pd(a)
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn load(a: &[f64; 8]) -> V {
+            unsafe { _mm512_loadu_pd(a.as_ptr()) }
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn store(out: &mut [f64; 8], v: V) {
+            unsafe { _mm512_storeu_pd(out.as_mut_ptr(), v) }
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn add(a: V, b: V) -> V {
+            _mm512_add_pd(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn sub(a: V, b: V) -> V {
+            _mm512_sub_pd(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn mul(a: V, b: V) -> V {
+            _mm512_mul_pd(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn div(a: V, b: V) -> V {
+            _mm512_div_pd(a, b)
+        }
+        /// `a.min(b)` for `b` not NaN (minpd returns `b` when `a` is NaN).
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn min(a: V, b: V) -> V {
+            _mm512_min_pd(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn and(a: V, b: V) -> V {
+            _mm512_and_pd(a, b)
+        }
+        /// `!a & b`.
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn andnot(a: V, b: V) -> V {
+            _mm512_andnot_pd(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn or(a: V, b: V) -> V {
+            _mm512_or_pd(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn xor(a: V, b: V) -> V {
+            _mm512_xor_pd(a, b)
+        }
+        /// 2^n for the integer n held in the low mantissa bits of `t`.
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn exp2_bits(t: V) -> V {
+            let n = _mm512_sub_epi64(
+                _mm512_castpd_si512(t),
+                _mm512_set1_epi64(SHIFT.to_bits() as i64),
+            );
+            let e = _mm512_slli_epi64::<52>(_mm512_add_epi64(n, _mm512_set1_epi64(1023)));
+            _mm512_castsi512_pd(e)
+        }
+        /// `x` where it is NaN, `v` elsewhere.
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+        fn nan_or(x: V, v: V) -> V {
+            let nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(x, x);
+            _mm512_mask_blend_pd(nan, v, x)
+        }
+        kernels!("avx512f,avx512vl,avx512dq,avx2,fma");
+    }
+
+    /// Two `__m256d` per row.
+    pub(crate) mod avx2 {
+        use super::*;
+        #[derive(Clone, Copy)]
+        struct V(__m256d, __m256d);
+        macro_rules! both {
+            ($f:ident, $a:expr, $b:expr) => {
+                V($f($a.0, $b.0), $f($a.1, $b.1))
+            };
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn splat(a: f64) -> V {
+            V(_mm256_set1_pd(a), _mm256_set1_pd(a))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn load(a: &[f64; 8]) -> V {
+            unsafe {
+                V(
+                    _mm256_loadu_pd(a.as_ptr()),
+                    _mm256_loadu_pd(a.as_ptr().add(4)),
+                )
+            }
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn store(out: &mut [f64; 8], v: V) {
+            unsafe {
+                _mm256_storeu_pd(out.as_mut_ptr(), v.0);
+                _mm256_storeu_pd(out.as_mut_ptr().add(4), v.1);
+            }
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn add(a: V, b: V) -> V {
+            both!(_mm256_add_pd, a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn sub(a: V, b: V) -> V {
+            both!(_mm256_sub_pd, a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn mul(a: V, b: V) -> V {
+            both!(_mm256_mul_pd, a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn div(a: V, b: V) -> V {
+            both!(_mm256_div_pd, a, b)
+        }
+        /// `a.min(b)` for `b` not NaN (minpd returns `b` when `a` is NaN).
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn min(a: V, b: V) -> V {
+            both!(_mm256_min_pd, a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn and(a: V, b: V) -> V {
+            both!(_mm256_and_pd, a, b)
+        }
+        /// `!a & b`.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn andnot(a: V, b: V) -> V {
+            both!(_mm256_andnot_pd, a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn or(a: V, b: V) -> V {
+            both!(_mm256_or_pd, a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn xor(a: V, b: V) -> V {
+            both!(_mm256_xor_pd, a, b)
+        }
+        /// 2^n for the integer n held in the low mantissa bits of `t`.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn exp2_bits(t: V) -> V {
+            let one = |t: __m256d| {
+                let n = _mm256_sub_epi64(
+                    _mm256_castpd_si256(t),
+                    _mm256_set1_epi64x(SHIFT.to_bits() as i64),
+                );
+                let e = _mm256_slli_epi64::<52>(_mm256_add_epi64(n, _mm256_set1_epi64x(1023)));
+                _mm256_castsi256_pd(e)
+            };
+            V(one(t.0), one(t.1))
+        }
+        /// `x` where it is NaN, `v` elsewhere.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn nan_or(x: V, v: V) -> V {
+            let one = |x: __m256d, v: __m256d| {
+                _mm256_blendv_pd(v, x, _mm256_cmp_pd::<_CMP_UNORD_Q>(x, x))
+            };
+            V(one(x.0, v.0), one(x.1, v.1))
+        }
+        kernels!("avx2,fma");
+    }
+}
+
+/// [`tanh`] of every entry of `R` rows of `L` lanes (a plain loop the
+/// compiler vectorises).
+#[inline(always)]
+fn tanh_rows<const R: usize, const L: usize>(a: [[f64; L]; R]) -> [[f64; L]; R] {
+    let mut out = [[0.0; L]; R];
+    for r in 0..R {
+        for l in 0..L {
+            out[r][l] = tanh(a[r][l]);
+        }
+    }
+    out
+}
+
 /// [`tanh`] of every lane (a plain loop the compiler vectorises).
 #[inline(always)]
 fn tanh_lanes<const N: usize>(a: [f64; N]) -> [f64; N] {
@@ -164,6 +536,77 @@ mod tests {
         g[91] = -0.2;
         let mut n = Elman::new(&g, 5.0);
         assert_eq!(n.step(&[0.0; N_IN]), [t(0.1), t(-0.2)]);
+    }
+
+    #[test]
+    fn lanes_match_the_scalar_network() {
+        let mut rng = crate::rng::Rng::new(3);
+        let gs: Vec<Vec<f64>> = (0..8)
+            .map(|k| {
+                let s = [3.0, 0.3][k % 2];
+                rng.vec(N_WEIGHTS, -s, s)
+            })
+            .collect();
+        let mut lanes = ElmanLanes::<8>::new(std::array::from_fn(|l| &gs[l][..]), 5.0);
+        let mut nets: Vec<Elman> = gs.iter().map(|g| Elman::new(g, 5.0)).collect();
+        for _ in 0..50 {
+            let x: [[f64; 8]; N_IN] =
+                std::array::from_fn(|_| std::array::from_fn(|_| 2.0 * rng.next() - 1.0));
+            let y = lanes.step(&x);
+            for (l, net) in nets.iter_mut().enumerate() {
+                let want = net.step(&std::array::from_fn(|i| x[i][l]));
+                assert_eq!([y[0][l], y[1][l]], want);
+                assert_eq!(std::array::from_fn(|j| lanes.context[j][l]), net.context);
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn simd_kernels_match_the_scalar_network() {
+        let has = |f: &str| match f {
+            "avx512" => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+                    && std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            _ => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+        };
+        let mut rng = crate::rng::Rng::new(4);
+        for kernel in ["avx512", "avx2"] {
+            if !has(kernel) {
+                continue;
+            }
+            let gs: Vec<Vec<f64>> = (0..8)
+                .map(|k| {
+                    let s = [3.0, 0.3, 1e-3, 30.0][k % 4];
+                    rng.vec(N_WEIGHTS, -s, s)
+                })
+                .collect();
+            let mut lanes = ElmanLanes::<8>::new(std::array::from_fn(|l| &gs[l][..]), 5.0);
+            let mut nets: Vec<Elman> = gs.iter().map(|g| Elman::new(g, 5.0)).collect();
+            for _ in 0..200 {
+                let x: [[f64; 8]; N_IN] =
+                    std::array::from_fn(|_| std::array::from_fn(|_| 2.0 * rng.next() - 1.0));
+                // SAFETY: the CPU has the kernel's features (checked above).
+                let y = unsafe {
+                    match kernel {
+                        "avx512" => simd::avx512::step(&mut lanes, &x),
+                        _ => simd::avx2::step(&mut lanes, &x),
+                    }
+                };
+                for (l, net) in nets.iter_mut().enumerate() {
+                    let want = net.step(&std::array::from_fn(|i| x[i][l]));
+                    assert_eq!([y[0][l], y[1][l]], want, "{kernel}");
+                    assert_eq!(std::array::from_fn(|j| lanes.context[j][l]), net.context);
+                }
+            }
+        }
     }
 
     #[test]

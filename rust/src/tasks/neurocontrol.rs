@@ -10,13 +10,14 @@ use rayon::prelude::*;
 
 use super::batch::{self, Evaluation, Slot};
 use super::elman::{N_IN, N_WEIGHTS};
-use super::robot::{Pose, Robot, RobotParams};
+use super::robot::{Pose, Robot, RobotParams, LANES};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
 
 thread_local! {
-    /// Per-thread trajectory buffer for the exit test, reused across rollouts.
-    static TRAJ: RefCell<Vec<[f64; 2]>> = const { RefCell::new(Vec::new()) };
+    /// Per-thread trajectory buffers (one per lane) for the exit test,
+    /// reused across rollouts.
+    static TRAJ: RefCell<Vec<Vec<[f64; 2]>>> = const { RefCell::new(Vec::new()) };
 }
 
 #[derive(Debug, Clone)]
@@ -48,22 +49,71 @@ impl Neurocontrol {
         Robot::new(&self.maze, &self.params)
     }
 
-    fn evaluate_one(&self, genome: &[f64], slot: Slot<'_>) {
+    /// Run up to [`LANES`] genomes side by side and fill their slots.
+    fn evaluate_group(&self, genomes: &[f64], slots: Vec<Slot<'_>>) {
         let robot = self.robot();
         TRAJ.with(|buf| {
-            let mut traj = buf.borrow_mut();
-            traj.clear();
-            traj.reserve(self.params.steps + 1);
-            let out = robot.rollout(genome, |p| traj.push(p));
-            slot.write_outcome(&self.maze, true, out.length, &traj);
+            let mut trajs = buf.borrow_mut();
+            trajs.resize_with(LANES, Vec::new);
+            for t in trajs.iter_mut() {
+                t.clear();
+                t.reserve(self.params.steps + 1);
+            }
+            let outs = robot.rollout_lanes(genomes, |l, p| trajs[l].push(p));
+            for ((slot, out), traj) in slots.into_iter().zip(outs).zip(trajs.iter()) {
+                slot.write_outcome(&self.maze, true, out.length, traj);
+            }
         })
     }
 
-    /// Evaluate a flat batch of genomes (rows of 92), in parallel.
+    /// Evaluate a flat batch of genomes (rows of 92), in parallel over
+    /// groups of [`LANES`] robots run side by side.
     pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
-        batch::evaluate(genomes, N_WEIGHTS, self.maze.rings().len(), |g, s| {
-            self.evaluate_one(g, s)
-        })
+        let n = batch::check_genomes(genomes, N_WEIGHTS)?;
+        let nr = self.maze.rings().len();
+        let mut ev = Evaluation {
+            n,
+            n_rings: nr,
+            valid: vec![false; n],
+            objective: vec![0.0; n],
+            measures: vec![0.0; 2 * n],
+            exits: vec![0; n * nr],
+            escaped: vec![false; n],
+        };
+        // Dummy one-byte rows keep the zip aligned when there are no rings.
+        let mut no_exits = vec![0u8; if nr == 0 { n } else { 0 }];
+        let (exits, w): (&mut [u8], usize) = if nr == 0 {
+            (&mut no_exits, 1)
+        } else {
+            (&mut ev.exits, nr)
+        };
+        crate::parallel::install(|| {
+            genomes
+                .par_chunks(LANES * N_WEIGHTS)
+                .zip(ev.valid.par_chunks_mut(LANES))
+                .zip(ev.objective.par_chunks_mut(LANES))
+                .zip(ev.measures.par_chunks_mut(2 * LANES))
+                .zip(exits.par_chunks_mut(LANES * w))
+                .zip(ev.escaped.par_chunks_mut(LANES))
+                .for_each(|(((((g, valid), objective), measures), exits), escaped)| {
+                    let slots = valid
+                        .iter_mut()
+                        .zip(objective.iter_mut())
+                        .zip(measures.chunks_mut(2))
+                        .zip(exits.chunks_mut(w))
+                        .zip(escaped.iter_mut())
+                        .map(|((((valid, objective), measures), exits), escaped)| Slot {
+                            valid,
+                            objective,
+                            measures,
+                            exits: &mut exits[..nr],
+                            escaped,
+                        })
+                        .collect();
+                    self.evaluate_group(g, slots);
+                })
+        });
+        Ok(ev)
     }
 
     /// The trajectories of a batch: n × (steps + 1) × 2, flat, in parallel.
@@ -82,14 +132,15 @@ impl Neurocontrol {
         let robot = self.robot();
         crate::parallel::install(|| {
             genomes
-                .par_chunks(N_WEIGHTS)
-                .zip(out.par_chunks_mut(k.max(1)))
+                .par_chunks(LANES * N_WEIGHTS)
+                .zip(out.par_chunks_mut((LANES * k).max(1)))
                 .for_each(|(g, o)| {
-                    let mut i = 0;
-                    robot.rollout(g, |p| {
+                    let mut at = [0; LANES];
+                    robot.rollout_lanes(g, |l, p| {
+                        let i = l * k + at[l];
                         o[i] = p[0];
                         o[i + 1] = p[1];
-                        i += 2;
+                        at[l] += 2;
                     });
                 })
         });
@@ -148,6 +199,29 @@ mod tests {
         let mut p = RobotParams::paper(&multimodal());
         p.radius = -1.0;
         assert!(Neurocontrol::new(Arc::new(multimodal()), p).is_err());
+    }
+
+    #[test]
+    fn lane_evaluation_equals_the_scalar_reference() {
+        // Batches of 1, 9 (not a multiple of the lanes) and 20 genomes, wide
+        // and narrow, against one `Robot::rollout` per genome.
+        let t = task(500);
+        let robot = t.robot();
+        for (n, scale) in [(1, 3.0), (9, 3.0), (20, 0.3)] {
+            let g = genomes(n, scale, 40 + n as u64);
+            let want = batch::evaluate(&g, N_WEIGHTS, 3, |g, slot| {
+                let mut traj = vec![];
+                let out = robot.rollout(g, |p| traj.push(p));
+                slot.write_outcome(&t.maze, true, out.length, &traj);
+            })
+            .unwrap();
+            assert_eq!(t.evaluate(&g).unwrap(), want);
+            let mut tr = vec![];
+            for g in g.chunks(N_WEIGHTS) {
+                robot.rollout(g, |p| tr.extend(p));
+            }
+            assert_eq!(t.trajectories(&g).unwrap(), tr);
+        }
     }
 
     #[test]

@@ -10,10 +10,14 @@
 //! `[radius, size − radius]`, the whole pose is restored (sticky walls).
 //!
 //! The rollout keeps all of its state on the stack and allocates nothing.
+//!
+//! [`Robot::rollout`] runs one robot and is the reference;
+//! [`Robot::rollout_lanes`] runs up to [`LANES`] robots side by side in SIMD
+//! lanes and gives each the reference's bits (see there).
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-use super::elman::{Elman, N_IN, N_WEIGHTS};
+use super::elman::{Elman, ElmanLanes, N_IN, N_OUT, N_WEIGHTS};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
 
@@ -316,6 +320,213 @@ impl<'a> Robot<'a> {
     }
 }
 
+/// Robots [`Robot::rollout_lanes`] steps side by side: 8 `f64` lanes are one
+/// AVX-512 register or two AVX2 ones (two independent chains, which hides
+/// the latency of the activation's polynomial better than 4 lanes do).
+pub const LANES: usize = 8;
+
+impl Robot<'_> {
+    /// Run up to [`LANES`] genomes (`genomes` flat, rows of 92) side by side;
+    /// `record(lane, position)` sees every lane's positions, the start
+    /// included, step by step (lane order within a step). Returns one
+    /// [`Rollout`] per lane; entries past the number of genomes are
+    /// padding.
+    ///
+    /// Each lane gives exactly the bits of [`Robot::rollout`] on its genome:
+    /// the Elman networks, the arc move and the world-box test run in
+    /// vectors with the reference's operations in the reference's order
+    /// (multiply and add never fused); what diverges between robots (the ray
+    /// casts of lanes that moved, the wall test, `sin_cos` of lanes that
+    /// turned) runs per lane with the reference's scalar code. Hand-written
+    /// rather than with a SIMD crate: the lanes are plain `[f64; LANES]`
+    /// loops that LLVM vectorises, compiled once per instruction set
+    /// (AVX-512, AVX2 + FMA, baseline) and picked at run time, so no
+    /// intrinsics and no unsafe arithmetic are needed.
+    pub fn rollout_lanes(
+        &self,
+        genomes: &[f64],
+        mut record: impl FnMut(usize, [f64; 2]),
+    ) -> [Rollout; LANES] {
+        let n = genomes.len() / N_WEIGHTS;
+        assert!(
+            (1..=LANES).contains(&n) && genomes.len() == n * N_WEIGHTS,
+            "rollout_lanes takes 1 to {LANES} genomes of {N_WEIGHTS} weights"
+        );
+        // Padding lanes repeat the last genome; nothing of theirs is recorded.
+        let rows: [&[f64]; LANES] =
+            std::array::from_fn(|l| &genomes[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+                && std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU has the instruction sets the function is
+                // compiled for.
+                return unsafe { lanes_avx512(self, rows, n, &mut record) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: as above.
+                return unsafe { lanes_avx2(self, rows, n, &mut record) };
+            }
+        }
+        lanes(self, rows, n, &mut record, ElmanLanes::step)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+unsafe fn lanes_avx512<F: FnMut(usize, [f64; 2])>(
+    robot: &Robot<'_>,
+    rows: [&[f64]; LANES],
+    n: usize,
+    record: &mut F,
+) -> [Rollout; LANES] {
+    lanes(robot, rows, n, record, |net, x| {
+        // SAFETY: this function runs only where the CPU has AVX-512.
+        unsafe { super::elman::simd::avx512::step(net, x) }
+    })
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn lanes_avx2<F: FnMut(usize, [f64; 2])>(
+    robot: &Robot<'_>,
+    rows: [&[f64]; LANES],
+    n: usize,
+    record: &mut F,
+) -> [Rollout; LANES] {
+    lanes(robot, rows, n, record, |net, x| {
+        // SAFETY: this function runs only where the CPU has AVX2.
+        unsafe { super::elman::simd::avx2::step(net, x) }
+    })
+}
+
+/// The lane rollout (see [`Robot::rollout_lanes`]) with the networks'
+/// step `net_step`; inlined into each instruction set's copy.
+#[inline(always)]
+fn lanes<const L: usize, F: FnMut(usize, [f64; 2])>(
+    robot: &Robot<'_>,
+    rows: [&[f64]; L],
+    n: usize,
+    record: &mut F,
+    mut net_step: impl FnMut(&mut ElmanLanes<L>, &[[f64; L]; N_IN]) -> [[f64; L]; N_OUT],
+) -> [Rollout; L] {
+    let p = robot.params;
+    let mut net = ElmanLanes::<L>::new(rows, p.gain);
+    let start = Pose::new(p.start[0], p.start[1], p.heading);
+    let (mut px, mut py) = ([start.x; L], [start.y; L]);
+    let (mut th, mut co, mut si) = ([start.theta; L], [start.cos; L], [start.sin; L]);
+    for l in 0..n {
+        record(l, start.position());
+    }
+    let mut length = [0.0; L];
+    let s0 = robot.sensors(&start);
+    let mut x: [[f64; L]; N_IN] = std::array::from_fn(|i| [s0[i]; L]);
+    // Whether a lane's pose changed in the last step (its sensors are then
+    // stale): the reference's `pose != sensed`.
+    let mut changed = [false; L];
+    let (ws, wd, r_disc) = (p.wheel_scale, p.wheel_distance, p.radius);
+    let size = robot.maze.size();
+    for _ in 0..p.steps {
+        for l in 0..L {
+            if changed[l] {
+                let pose = Pose {
+                    x: px[l],
+                    y: py[l],
+                    theta: th[l],
+                    cos: co[l],
+                    sin: si[l],
+                };
+                let s = robot.sensors(&pose);
+                for i in 0..N_IN {
+                    x[i][l] = s[i];
+                }
+            }
+        }
+        let y = net_step(&mut net, &x);
+        // The move of `Robot::step`, both branches in every lane.
+        let mut straight = [false; L];
+        let (mut nx, mut ny) = ([0.0; L], [0.0; L]);
+        let mut turned = [0.0; L];
+        let mut radius = [0.0; L];
+        for l in 0..L {
+            let (d_l, d_r) = (ws * y[0][l], ws * y[1][l]);
+            let alpha = (d_r - d_l) / wd;
+            straight[l] = alpha.abs() < 1e-10;
+            let d = 0.5 * (d_l + d_r);
+            nx[l] = px[l] + d * co[l];
+            ny[l] = py[l] + d * si[l];
+            radius[l] = (d_l + d_r) / (2.0 * alpha);
+            turned[l] = th[l] + alpha;
+        }
+        let (mut nc, mut ns) = (co, si);
+        let mut ntheta = th;
+        for l in 0..L {
+            if !straight[l] {
+                let t = normalize(turned[l]);
+                let (s, c) = t.sin_cos();
+                (ntheta[l], nc[l], ns[l]) = (t, c, s);
+            }
+        }
+        let mut in_place = [false; L];
+        let mut free = [false; L];
+        for l in 0..L {
+            if !straight[l] {
+                nx[l] = px[l] + radius[l] * (ns[l] - si[l]);
+                ny[l] = py[l] + radius[l] * (co[l] - nc[l]);
+            }
+            in_place[l] = nx[l] == px[l] && ny[l] == py[l];
+            let (x_, y_) = (nx[l], ny[l]);
+            free[l] =
+                x_ >= r_disc && x_ <= size[0] - r_disc && y_ >= r_disc && y_ <= size[1] - r_disc;
+        }
+        for l in 0..L {
+            if free[l] && !in_place[l] && robot.maze.disc_hits([nx[l], ny[l]], r_disc) {
+                free[l] = false;
+            }
+        }
+        let mut accept = [false; L];
+        let mut moved = [0.0; L];
+        for l in 0..L {
+            accept[l] = in_place[l] || free[l];
+            let (dx, dy) = (nx[l] - px[l], ny[l] - py[l]);
+            let d = (dx * dx + dy * dy).sqrt();
+            moved[l] = if in_place[l] || !free[l] { 0.0 } else { d };
+        }
+        for l in 0..L {
+            let a = accept[l];
+            changed[l] = a
+                && (nx[l] != px[l]
+                    || ny[l] != py[l]
+                    || ntheta[l] != th[l]
+                    || nc[l] != co[l]
+                    || ns[l] != si[l]);
+            length[l] += moved[l];
+            if a {
+                (px[l], py[l], th[l], co[l], si[l]) = (nx[l], ny[l], ntheta[l], nc[l], ns[l]);
+            }
+        }
+        for l in 0..n {
+            record(l, [px[l], py[l]]);
+        }
+    }
+    std::array::from_fn(|l| Rollout {
+        length: length[l],
+        end: Pose {
+            x: px[l],
+            y: py[l],
+            theta: th[l],
+            cos: co[l],
+            sin: si[l],
+        },
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -481,6 +692,105 @@ mod tests {
             assert_eq!(traj, want);
             assert_eq!(out.end, pose);
         }
+    }
+
+    /// Trajectories and rollouts of `genomes` (flat) by the reference.
+    fn scalar_runs(r: &Robot<'_>, genomes: &[f64]) -> Vec<(Vec<[f64; 2]>, Rollout)> {
+        genomes
+            .chunks(N_WEIGHTS)
+            .map(|g| {
+                let mut traj = vec![];
+                let out = r.rollout(g, |q| traj.push(q));
+                (traj, out)
+            })
+            .collect()
+    }
+
+    /// The same by the lane rollout `run` (groups of up to `width`).
+    fn lane_runs(
+        genomes: &[f64],
+        width: usize,
+        run: impl Fn(&[f64], &mut dyn FnMut(usize, [f64; 2])) -> Vec<Rollout>,
+    ) -> Vec<(Vec<[f64; 2]>, Rollout)> {
+        let mut all = vec![];
+        for group in genomes.chunks(width * N_WEIGHTS) {
+            let n = group.len() / N_WEIGHTS;
+            let mut trajs = vec![vec![]; n];
+            let outs = run(group, &mut |l, q| trajs[l].push(q));
+            all.extend(trajs.into_iter().zip(outs));
+        }
+        all
+    }
+
+    #[test]
+    fn lanes_give_the_reference_bits() {
+        let m = multimodal();
+        let mut rng = crate::rng::Rng::new(17);
+        // Random [-3, 3] genomes (most hit walls), small [-0.3, 0.3] ones,
+        // the zero genome and all ones, in batches that are not a multiple
+        // of the lane width.
+        let mut genomes = rng.vec(13 * N_WEIGHTS, -3.0, 3.0);
+        genomes.extend(rng.vec(11 * N_WEIGHTS, -0.3, 0.3));
+        genomes.extend([0.0; N_WEIGHTS]);
+        genomes.extend([1.0; N_WEIGHTS]);
+        let n = genomes.len() / N_WEIGHTS;
+        for heading in [30.0f64, 270.0] {
+            let mut p = RobotParams::paper(&m);
+            p.heading = heading.to_radians();
+            p.steps = 400;
+            let r = Robot::new(&m, &p);
+            let want = scalar_runs(&r, &genomes);
+            let blocked = want
+                .iter()
+                .filter(|(t, _)| t.windows(2).any(|w| w[0] == w[1]))
+                .count();
+            assert!(blocked > n / 2, "only {blocked} robots ever stood still");
+            for width in [1, 3, LANES] {
+                let got = lane_runs(&genomes, width, |g, rec| {
+                    let n = g.len() / N_WEIGHTS;
+                    r.rollout_lanes(g, rec)[..n].to_vec()
+                });
+                assert_eq!(got, want, "heading {heading}, groups of {width}");
+            }
+            // The baseline copy (what a CPU without AVX2 runs) and other
+            // lane counts.
+            let got = lane_runs(&genomes, LANES, |g, rec| {
+                let n = g.len() / N_WEIGHTS;
+                let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+                lanes::<LANES, _>(&r, rows, n, &mut |l, q| rec(l, q), ElmanLanes::step)[..n]
+                    .to_vec()
+            });
+            assert_eq!(got, want);
+            let got = lane_runs(&genomes, 4, |g, rec| {
+                let n = g.len() / N_WEIGHTS;
+                let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+                lanes::<4, _>(&r, rows, n, &mut |l, q| rec(l, q), ElmanLanes::step)[..n].to_vec()
+            });
+            assert_eq!(got, want);
+            // The AVX2 copy where the CPU has it (the dispatch above picks
+            // AVX-512 when it can).
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                let got = lane_runs(&genomes, LANES, |g, rec| {
+                    let n = g.len() / N_WEIGHTS;
+                    let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+                    // SAFETY: the CPU has AVX2 and FMA.
+                    let out = unsafe { lanes_avx2(&r, rows, n, &mut |l, q| rec(l, q)) };
+                    out[..n].to_vec()
+                });
+                assert_eq!(got, want);
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "rollout_lanes takes")]
+    fn lanes_reject_a_wrong_batch() {
+        let m = multimodal();
+        let p = RobotParams::paper(&m);
+        Robot::new(&m, &p).rollout_lanes(&[0.0; 9 * N_WEIGHTS], |_, _| {});
     }
 
     #[test]
