@@ -48,19 +48,50 @@ fn bench(c: &mut Criterion) {
             )
         })
         .collect();
+    let cast_all = || {
+        let mut s = 0.0;
+        for (o, a) in &rays {
+            let d = maze.raycast(*o, *a, 100.0);
+            s += if d.is_finite() { d } else { 0.0 };
+        }
+        black_box(s)
+    };
     let mut g = c.benchmark_group("raycast");
     g.throughput(Throughput::Elements(rays.len() as u64));
-    g.bench_function("range100", |b| {
-        b.iter(|| {
-            let mut s = 0.0;
-            for (o, a) in &rays {
-                let d = maze.raycast(*o, *a, 100.0);
-                s += if d.is_finite() { d } else { 0.0 };
-            }
-            black_box(s)
-        })
-    });
+    g.bench_function("range100", |b| b.iter(cast_all));
     g.finish();
+
+    // Summary: rays per second of CPU time (per core even on a busy
+    // machine), best of 21 rounds of 20 passes.
+    let mut best = f64::INFINITY;
+    for _ in 0..21 {
+        let c0 = cpu_time();
+        for _ in 0..20 {
+            cast_all();
+        }
+        best = best.min(cpu_time() - c0);
+    }
+    println!(
+        "\nsummary: range-100 ray casts {:.2} M/s per core (CPU time; load average {})",
+        20.0 * rays.len() as f64 / best / 1e6,
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
+    );
+}
+
+/// CPU time of this process, seconds.
+fn cpu_time() -> f64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid clock id and a valid pointer to a timespec.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    t.tv_sec as f64 + 1e-9 * t.tv_nsec as f64
 }
 
 criterion_group!(benches, bench);

@@ -21,15 +21,45 @@ pub struct SegmentGrid {
     nx: usize,
     ny: usize,
     inv_cell: f64,
-    /// CSR layout: the segments of cell c are items[starts[c]..starts[c + 1]],
+    /// CSR layout: the segments of cell c are in blocks[starts[c]..starts[c + 1]],
     /// stored by value so a cell's candidates are one contiguous read.
     starts: Vec<u32>,
-    items: Vec<Segment>,
+    blocks: Vec<Block>,
+    /// Per copy (block-major, lane-minor), the index of its segment in
+    /// `segments`; [`PADDING`] for the lanes that pad a cell's last block.
+    seg_of: Vec<u32>,
     /// Per cell, a lower bound on the distance from any of its points to any
     /// segment: (k - 1)·cell for a cell k cells (Chebyshev) from the nearest
     /// cell that holds a segment, 0 near walls. Rays jump across such empty
     /// space and discs far from walls answer at once.
     clear: Vec<f64>,
+}
+
+/// Segments of one cell, [`LANES`] at a time, as a structure of arrays:
+/// start point `a` and direction `e = b − a` (computed as the narrow phase
+/// did, so the bits are the same). The narrow phase runs over a block's
+/// lanes without branches, which the compiler turns into vector code
+/// (the old one-`Segment`-at-a-time loop, with a select per segment, was
+/// most of a ray cast). Padding lanes have `a = NaN`, so they never hit.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Block {
+    ax: [f64; LANES],
+    ay: [f64; LANES],
+    ex: [f64; LANES],
+    ey: [f64; LANES],
+}
+
+const LANES: usize = 4;
+const PADDING: u32 = u32::MAX;
+
+impl Block {
+    const EMPTY: Block = Block {
+        ax: [f64::NAN; LANES],
+        ay: [f64::NAN; LANES],
+        ex: [1.0; LANES],
+        ey: [1.0; LANES],
+    };
 }
 
 /// Most cells a grid may hold, and the per-cell segment copies it aims
@@ -81,7 +111,8 @@ impl SegmentGrid {
             ny: 1,
             inv_cell: 1.0 / cell,
             starts: vec![],
-            items: vec![],
+            blocks: vec![],
+            seg_of: vec![],
             clear: vec![],
         };
         // Grow the cell until the grid and its per-cell copies stay small:
@@ -137,46 +168,65 @@ impl SegmentGrid {
         copies
     }
 
-    /// Fill the CSR layout (counting sort: count per cell, prefix sums,
-    /// place) and the clearance map.
+    /// Fill the CSR layout (counting sort: count per cell, prefix sums of
+    /// the blocks each cell needs, place) and the clearance map.
     fn fill(&mut self) -> Result<()> {
         let cells = self.nx * self.ny;
-        let mut starts: Vec<u32> = memory::zeroed(cells + 1, "the maze grid's cells")?;
+        let mut count: Vec<u32> = memory::zeroed(cells, "the maze grid's cells")?;
         for s in &self.segments {
             let ((i0, j0), (i1, j1)) = self.cell_range(s);
             for j in j0..=j1 {
                 for i in i0..=i1 {
-                    starts[j * self.nx + i + 1] += 1;
+                    count[j * self.nx + i] += 1;
                 }
             }
         }
+        let mut starts: Vec<u32> = memory::zeroed(cells + 1, "the maze grid's cells")?;
+        let mut total = 0usize;
         for c in 0..cells {
-            starts[c + 1] += starts[c];
+            total += (count[c] as usize).div_ceil(LANES);
+            if total > u32::MAX as usize / LANES {
+                return Err(Error::Invalid(
+                    "the maze's walls need more grid copies than fit an index".into(),
+                ));
+            }
+            starts[c + 1] = total as u32;
         }
-        let total = starts[cells] as usize;
-        let mut items: Vec<Segment> =
+        let mut blocks: Vec<Block> =
             memory::with_capacity(total, "the maze grid's segment copies")?;
-        items.resize(total, Segment::new(Vector::ZERO, Vector::ZERO));
-        let mut next: Vec<u32> = starts[..cells].to_vec();
-        for s in &self.segments {
+        blocks.resize(total, Block::EMPTY);
+        let mut seg_of: Vec<u32> =
+            memory::with_capacity(total * LANES, "the maze grid's segment copies")?;
+        seg_of.resize(total * LANES, PADDING);
+        // Next free copy of each cell, counted in lanes.
+        let mut next: Vec<usize> = starts[..cells]
+            .iter()
+            .map(|&b| b as usize * LANES)
+            .collect();
+        for (k, s) in self.segments.iter().enumerate() {
             let ((i0, j0), (i1, j1)) = self.cell_range(s);
+            let e = s.b - s.a;
             for j in j0..=j1 {
                 for i in i0..=i1 {
                     let c = j * self.nx + i;
-                    items[next[c] as usize] = *s;
+                    let (b, l) = (next[c] / LANES, next[c] % LANES);
+                    let blk = &mut blocks[b];
+                    (blk.ax[l], blk.ay[l], blk.ex[l], blk.ey[l]) = (s.a.x, s.a.y, e.x, e.y);
+                    seg_of[next[c]] = k as u32;
                     next[c] += 1;
                 }
             }
         }
         self.clear = clearance(
-            &starts,
+            &count,
             self.nx,
             self.ny,
             self.cell,
             !self.segments.is_empty(),
         );
         self.starts = starts;
-        self.items = items;
+        self.blocks = blocks;
+        self.seg_of = seg_of;
         Ok(())
     }
 
@@ -194,23 +244,110 @@ impl SegmentGrid {
         (i.min(self.nx - 1), j.min(self.ny - 1))
     }
 
+    /// The blocks of cell c and the index of their first one.
     #[inline]
-    fn cell_items(&self, i: usize, j: usize) -> &[Segment] {
-        let c = j * self.nx + i;
-        &self.items[self.starts[c] as usize..self.starts[c + 1] as usize]
+    fn cell_blocks(&self, c: usize) -> (usize, &[Block]) {
+        let (a, b) = (self.starts[c] as usize, self.starts[c + 1] as usize);
+        (a, &self.blocks[a..b])
+    }
+
+    /// Nearest hit among cell c's segments. Each block's lanes run
+    /// branch-free (one select per lane, vectorised); a near-parallel
+    /// segment, rare, is then handled by [`ray_segment`].
+    #[inline(always)]
+    fn cell_hit(&self, c: usize, origin: Vector, dir: Vector, max_range: f64) -> f64 {
+        let (first, blocks) = self.cell_blocks(c);
+        let mut best = [f64::INFINITY; LANES];
+        let mut parallel = [false; LANES];
+        for blk in blocks {
+            for l in 0..LANES {
+                let (ex, ey) = (blk.ex[l], blk.ey[l]);
+                let (wx, wy) = (blk.ax[l] - origin.x, blk.ay[l] - origin.y);
+                let den = dir.x * ey - dir.y * ex;
+                let we = wx * ey - wy * ex;
+                let wd = wx * dir.y - wy * dir.x;
+                let near = !(den.abs() > 1e-12 * (ex.abs() + ey.abs()));
+                let inv = 1.0 / den;
+                let (t, u) = (we * inv, wd * inv);
+                let ok = t >= 0.0 && t <= max_range && u >= 0.0 && u <= 1.0 && !near;
+                best[l] = if ok && t < best[l] { t } else { best[l] };
+                parallel[l] |= near;
+            }
+        }
+        let mut hit = best[0];
+        for &b in &best[1..] {
+            hit = if b < hit { b } else { hit };
+        }
+        if parallel.iter().any(|&p| p) {
+            hit = hit.min(self.cell_hit_parallel(first, blocks, origin, dir, max_range));
+        }
+        hit
+    }
+
+    /// The near-parallel segments of a cell, through [`ray_segment`].
+    #[cold]
+    #[inline(never)]
+    fn cell_hit_parallel(
+        &self,
+        first: usize,
+        blocks: &[Block],
+        origin: Vector,
+        dir: Vector,
+        max_range: f64,
+    ) -> f64 {
+        let mut hit = f64::INFINITY;
+        for (b, blk) in blocks.iter().enumerate() {
+            for l in 0..LANES {
+                let (ex, ey) = (blk.ex[l], blk.ey[l]);
+                let den = dir.x * ey - dir.y * ex;
+                let k = self.seg_of[(first + b) * LANES + l];
+                if !(den.abs() > 1e-12 * (ex.abs() + ey.abs())) && k != PADDING {
+                    if let Some(t) = ray_segment(origin, dir, &self.segments[k as usize], max_range)
+                    {
+                        hit = hit.min(t);
+                    }
+                }
+            }
+        }
+        hit
     }
 
     /// Distance along the unit direction `dir` to the first segment within
     /// `max_range`, or infinity. Walks the grid cells the ray crosses
     /// (Amanatides & Woo) and stops once the best hit is inside the cells seen.
     pub fn raycast(&self, origin: Vector, dir: Vector, max_range: f64) -> f64 {
-        self.cast::<false>(origin, dir, max_range)
+        self.cast_dispatch::<false>(origin, dir, max_range)
     }
 
     /// Whether the ray hits any segment within `max_range` (stops at the
     /// first hit found rather than looking for the nearest).
     pub fn ray_hits(&self, origin: Vector, dir: Vector, max_range: f64) -> bool {
-        self.cast::<true>(origin, dir, max_range).is_finite()
+        self.cast_dispatch::<true>(origin, dir, max_range)
+            .is_finite()
+    }
+
+    /// [`Self::cast`] compiled for AVX2 where the CPU has it (a block's four
+    /// lanes in one vector), the baseline copy elsewhere; the same bits
+    /// either way (no fused multiply-add is generated).
+    #[inline(always)]
+    fn cast_dispatch<const ANY: bool>(&self, origin: Vector, dir: Vector, max_range: f64) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.cast_avx2::<ANY>(origin, dir, max_range) };
+        }
+        self.cast::<ANY>(origin, dir, max_range)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn cast_avx2<const ANY: bool>(
+        &self,
+        origin: Vector,
+        dir: Vector,
+        max_range: f64,
+    ) -> f64 {
+        self.cast::<ANY>(origin, dir, max_range)
     }
 
     #[inline(always)]
@@ -280,30 +417,30 @@ impl SegmentGrid {
                 (tx, ty) = (edge(0, i), edge(1, j));
                 continue;
             }
-            best = best.min(cell_hit(origin, dir, self.cell_items(i, j), max_range));
+            // Selects rather than `f64::min` (no NaN here: a cell's hit is a
+            // distance or infinity), which costs a NaN test per call.
+            let hit = self.cell_hit(c, origin, dir, max_range);
+            best = if hit < best { hit } else { best };
             if ANY && best.is_finite() {
                 return best;
             }
-            let t_exit = tx.min(ty);
+            let t_exit = if tx < ty { tx } else { ty };
             if best <= t_exit || t_exit > t1 {
                 break;
             }
             t_enter = t_exit;
-            if tx < ty {
-                let ni = i as isize + sx;
-                if ni < 0 || ni >= self.nx as isize {
-                    break;
-                }
-                i = ni as usize;
-                tx += dtx;
-            } else {
-                let nj = j as isize + sy;
-                if nj < 0 || nj >= self.ny as isize {
-                    break;
-                }
-                j = nj as usize;
-                ty += dty;
+            // Step in x or in y, written with selects: which one comes next
+            // is a coin toss for the branch predictor.
+            let along_x = tx < ty;
+            let ni = i.wrapping_add(if along_x { sx as usize } else { 0 });
+            let nj = j.wrapping_add(if along_x { 0 } else { sy as usize });
+            // Leaving the grid (a wrapped -1 is huge too) ends the walk.
+            if ni >= self.nx || nj >= self.ny {
+                break;
             }
+            (i, j) = (ni, nj);
+            tx += if along_x { dtx } else { 0.0 };
+            ty += if along_x { 0.0 } else { dty };
         }
         if best <= max_range {
             best
@@ -333,10 +470,15 @@ impl SegmentGrid {
         let (i1, j1) = self.cell_of(center + r);
         for j in j0..=j1 {
             for i in i0..=i1 {
-                for seg in self.cell_items(i, j) {
-                    let d2 = point_segment_dist2(center, seg);
-                    if d2 < radius * radius || (radius <= 0.0 && d2 <= 1e-24) {
-                        return true;
+                for blk in self.cell_blocks(j * self.nx + i).1 {
+                    for l in 0..LANES {
+                        // Padding lanes (NaN) compare false.
+                        let a = Vector::new(blk.ax[l], blk.ay[l]);
+                        let e = Vector::new(blk.ex[l], blk.ey[l]);
+                        let d2 = point_dist2(center, a, e);
+                        if d2 < radius * radius || (radius <= 0.0 && d2 <= 1e-24) {
+                            return true;
+                        }
                     }
                 }
             }
@@ -350,11 +492,11 @@ impl SegmentGrid {
 /// k <= 1. Every segment lies in the cells its bounding box covers, so all
 /// cells within k - 1 of this one are empty and every point of it is at
 /// least (k - 1)·cell from any segment.
-fn clearance(starts: &[u32], nx: usize, ny: usize, cell: f64, any: bool) -> Vec<f64> {
+fn clearance(count: &[u32], nx: usize, ny: usize, cell: f64, any: bool) -> Vec<f64> {
     let far = u32::MAX / 2;
-    let mut k: Vec<u32> = starts
-        .windows(2)
-        .map(|w| if w[0] == w[1] { far } else { 0 })
+    let mut k: Vec<u32> = count
+        .iter()
+        .map(|&n| if n == 0 { far } else { 0 })
         .collect();
     if !any {
         return vec![f64::INFINITY; nx * ny];
@@ -412,25 +554,6 @@ fn crossing(den: f64, we: f64, wd: f64, max_range: f64) -> f64 {
     }
 }
 
-/// Nearest hit among a cell's segments. The common, non-parallel case is
-/// written without data-dependent branches (a select per segment) so the
-/// loop pipelines; near-parallel segments take [`ray_segment`].
-#[inline(always)]
-fn cell_hit(origin: Vector, dir: Vector, segs: &[Segment], max_range: f64) -> f64 {
-    let mut best = f64::INFINITY;
-    for s in segs {
-        let e = s.b - s.a;
-        let w = s.a - origin;
-        let den = cross(dir, e);
-        if den.abs() > 1e-12 * (e.x.abs() + e.y.abs()) {
-            best = best.min(crossing(den, cross(w, e), cross(w, dir), max_range));
-        } else if let Some(t) = ray_segment(origin, dir, s, max_range) {
-            best = best.min(t);
-        }
-    }
-    best
-}
-
 /// First `t` in [0, max_range] with `origin + t·dir` on the segment (`dir` a
 /// unit vector), as parry's solid `cast_local_ray`: 0 when the origin lies on
 /// the segment, the nearer end point's distance for a collinear segment ahead.
@@ -460,10 +583,15 @@ fn ray_segment(origin: Vector, dir: Vector, s: &Segment, max_range: f64) -> Opti
 }
 
 /// Squared distance from `p` to the segment.
-#[inline(always)]
+#[cfg(test)]
 fn point_segment_dist2(p: Vector, s: &Segment) -> f64 {
-    let e = s.b - s.a;
-    let w = p - s.a;
+    point_dist2(p, s.a, s.b - s.a)
+}
+
+/// Squared distance from `p` to the segment from `a` along `e`.
+#[inline(always)]
+fn point_dist2(p: Vector, a: Vector, e: Vector) -> f64 {
+    let w = p - a;
     let ee = e.dot(e);
     let t = if ee > 0.0 {
         (w.dot(e) / ee).clamp(0.0, 1.0)
@@ -509,6 +637,8 @@ mod tests {
                 .fold(f64::INFINITY, f64::min);
             let got = grid.raycast(o, dir, range);
             assert_eq!(got, brute, "ray from {o:?} along {dir:?}, range {range}");
+            // The baseline copy (what a CPU without AVX2 runs).
+            assert_eq!(grid.cast::<false>(o, dir, range), got);
             let parry = all
                 .iter()
                 .filter_map(|s| s.cast_local_ray(&Ray::new(o, dir), range, true))
@@ -557,6 +687,47 @@ mod tests {
             segs.push((a, b));
         }
         check_against_brute_force(&segs, 400.0, 5);
+    }
+
+    #[test]
+    fn parallel_and_collinear_rays_match_brute_force() {
+        // Axis-parallel walls on a lattice and rays along the axes from
+        // lattice points: most candidates are parallel or collinear (the
+        // narrow phase's slow path), some cells hold more than one block.
+        let mut segs = vec![];
+        for k in 0..40 {
+            let (x, y) = ((k % 8) as f64 * 10.0, (k / 8) as f64 * 10.0);
+            segs.push(([x, y], [x + 5.0, y]));
+            segs.push(([x, y], [x, y + 5.0]));
+            segs.push(([x + 1.0, y + 1.0], [x + 3.0, y + 1.0]));
+        }
+        let grid = SegmentGrid::new(&segs, 16.0).unwrap();
+        let all: Vec<Segment> = segs
+            .iter()
+            .map(|(a, b)| Segment::new(Vector::new(a[0], a[1]), Vector::new(b[0], b[1])))
+            .collect();
+        let mut hits = 0;
+        for k in 0..2000 {
+            let o = Vector::new((k % 83) as f64 - 2.0, (k / 83 % 53) as f64 - 2.0);
+            let dir = [
+                Vector::new(1.0, 0.0),
+                Vector::new(0.0, 1.0),
+                Vector::new(-1.0, 0.0),
+                Vector::new(0.0, -1.0),
+            ][k % 4];
+            let brute = all
+                .iter()
+                .filter_map(|s| ray_segment(o, dir, s, 60.0))
+                .fold(f64::INFINITY, f64::min);
+            assert_eq!(
+                grid.raycast(o, dir, 60.0),
+                brute,
+                "from {o:?} along {dir:?}"
+            );
+            assert_eq!(grid.ray_hits(o, dir, 60.0), brute.is_finite());
+            hits += brute.is_finite() as usize;
+        }
+        assert!(hits > 500, "{hits}");
     }
 
     #[test]
