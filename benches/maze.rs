@@ -56,24 +56,42 @@ fn bench(c: &mut Criterion) {
         }
         black_box(s)
     };
+    // The same rays given as unit vectors, as the robot's range finders
+    // cast them (`Maze::raycast` takes an angle and pays a `sin_cos`).
+    let dirs: Vec<([f64; 2], [f64; 2])> =
+        rays.iter().map(|(o, a)| (*o, [a.cos(), a.sin()])).collect();
+    let cast_dirs = || {
+        let mut s = 0.0;
+        for (o, d) in &dirs {
+            let d = maze.raycast_dir(*o, *d, 100.0);
+            s += if d.is_finite() { d } else { 0.0 };
+        }
+        black_box(s)
+    };
     let mut g = c.benchmark_group("raycast");
     g.throughput(Throughput::Elements(rays.len() as u64));
     g.bench_function("range100", |b| b.iter(cast_all));
+    g.bench_function("range100_dir", |b| b.iter(cast_dirs));
     g.finish();
 
     // Summary: rays per second of CPU time (per core even on a busy
     // machine), best of 21 rounds of 20 passes.
-    let mut best = f64::INFINITY;
-    for _ in 0..21 {
-        let c0 = cpu_time();
-        for _ in 0..20 {
-            cast_all();
+    let per_core = |f: &dyn Fn() -> f64| {
+        let mut best = f64::INFINITY;
+        for _ in 0..21 {
+            let c0 = cpu_time();
+            for _ in 0..20 {
+                f();
+            }
+            best = best.min(cpu_time() - c0);
         }
-        best = best.min(cpu_time() - c0);
-    }
+        20.0 * rays.len() as f64 / best / 1e6
+    };
     println!(
-        "\nsummary: range-100 ray casts {:.2} M/s per core (CPU time; load average {})",
-        20.0 * rays.len() as f64 / best / 1e6,
+        "\nsummary: range-100 ray casts per core (CPU time): by angle {:.2} M/s, \
+         by direction {:.2} M/s (load average {})",
+        per_core(&cast_all),
+        per_core(&cast_dirs),
         std::fs::read_to_string("/proc/loadavg")
             .unwrap_or_default()
             .trim()

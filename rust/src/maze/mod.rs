@@ -163,9 +163,11 @@ impl Maze {
         }
         let mut segments = memory::with_capacity(n_segments, "the maze's wall segments")?;
         segments.extend(walls.segments());
-        // 16-unit cells: the robot's range-100 rays cross half as many cells
-        // as with 8 and the narrow phase is cheap (+8% robot steps/s).
-        let grid = SegmentGrid::new(&segments, 16.0)?;
+        // 32-unit cells: with the vectorised narrow phase (grid.rs) a cell's
+        // segments cost less than walking to the next cell; measured on the
+        // multimodal maze against 16, 24, 48 and 64: range-100 rays +20 %,
+        // robot steps +15 %, planner paths +10 % over 16.
+        let grid = SegmentGrid::new(&segments, 32.0)?;
         Ok(Maze {
             size,
             start,
