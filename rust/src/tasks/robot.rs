@@ -337,11 +337,17 @@ impl Robot<'_> {
     /// vectors with the reference's operations in the reference's order
     /// (multiply and add never fused); what diverges between robots (the ray
     /// casts of lanes that moved, the wall test, `sin_cos` of lanes that
-    /// turned) runs per lane with the reference's scalar code. Hand-written
-    /// rather than with a SIMD crate: the lanes are plain `[f64; LANES]`
-    /// loops that LLVM vectorises, compiled once per instruction set
-    /// (AVX-512, AVX2 + FMA, baseline) and picked at run time, so no
-    /// intrinsics and no unsafe arithmetic are needed.
+    /// turned) runs per lane with the reference's scalar code.
+    ///
+    /// How: the rollout is plain `[f64; LANES]` loops, compiled once per
+    /// instruction set (AVX-512, AVX2, baseline) and picked at run time
+    /// with `is_x86_feature_detected!`; the Elman step, most of the vector
+    /// work, is `std::arch` intrinsics (`elman::simd`: left to
+    /// the autovectoriser it gathered the weights and ran slower than the
+    /// scalar reference). Not `wide`: it picks its implementation from the
+    /// compile-time target features, so the portable wheel (baseline
+    /// x86-64) would get its SSE2 code even on AVX-512 machines; run-time
+    /// dispatch is what the wheel needs.
     pub fn rollout_lanes(
         &self,
         genomes: &[f64],
