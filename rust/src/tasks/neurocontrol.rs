@@ -227,13 +227,15 @@ mod tests {
     #[test]
     fn trajectories_match_evaluation_and_threads_do_not_matter() {
         let t = task(300);
-        let g = genomes(24, 3.0, 7);
+        let g = genomes(27, 3.0, 7);
         let run = || (t.evaluate(&g).unwrap(), t.trajectories(&g).unwrap());
         let (ev1, tr1) = crate::parallel::with_threads(1, run);
-        let (ev2, tr2) = crate::parallel::with_threads(2, run);
-        assert_eq!(ev1, ev2);
-        assert_eq!(tr1, tr2);
-        assert_eq!(tr1.len(), 24 * 301 * 2);
+        for threads in [2, 3] {
+            let (ev, tr) = crate::parallel::with_threads(threads, run);
+            assert_eq!(ev1, ev);
+            assert_eq!(tr1, tr);
+        }
+        assert_eq!(tr1.len(), 27 * 301 * 2);
         for (i, tr) in tr1.chunks(602).enumerate() {
             let pts: Vec<[f64; 2]> = tr.chunks(2).map(|c| [c[0], c[1]]).collect();
             let len: f64 = pts
