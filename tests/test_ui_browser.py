@@ -19,6 +19,9 @@ httpx = pytest.importorskip("httpx")
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 # CI sets UDQD_REQUIRE_BROWSER=1: there a missing Chromium fails instead of skipping.
 REQUIRED = os.environ.get("UDQD_REQUIRE_BROWSER") == "1"
+# Generations of the watched illumination: several of the worker's 0.5 s
+# snapshots long even on a fast machine (a planning generation is ~0.2 ms).
+GENERATIONS = 20000
 pytestmark = pytest.mark.skipif(CHROMIUM is None and not REQUIRED,
                                 reason="Chromium is not installed (apt-get install chromium)")
 
@@ -143,7 +146,7 @@ def test_lasso_apply_illuminate(server, tmp_path):
         page.evaluate("""() => { window.seen = [];
             window.seenTimer = setInterval(() => window.seen.push(window.udqd.S.data.generation), 50); }""")
         g0 = httpx.get(base + "/api/status").json()["generation"]
-        page.fill("#generations", "1500")
+        page.fill("#generations", str(GENERATIONS))
         page.click("#btn-illuminate")
         time.sleep(0.5)
         _wait_idle(base)
@@ -158,12 +161,12 @@ def test_lasso_apply_illuminate(server, tmp_path):
     after_cols = httpx.get(base + "/api/archive").json()["columns"]
     after = int((np.asarray(after_cols["exit"]) == exit_).sum())
     history = httpx.get(base + "/api/decisions").json()
-    print(f"\ngenerations shown while illuminating: {sorted({g for g in seen if g0 < g < g0 + 1500})}")
+    print(f"\ngenerations shown while illuminating: {sorted({g for g in seen if g0 < g < g0 + GENERATIONS})}")
     print(f"exit {exit_}: {before} elites before, {after} after; {sel['selected']} selected; "
           f"timings {json.dumps(timings)}; history {json.dumps(history)}; screenshot {tmp_path / 'ui.png'}")
     assert not errors, errors
-    during = sorted({g for g in seen if g0 < g < g0 + 1500})
-    assert during, f"the page showed no archive between generation {g0} and {g0 + 1500}: {sorted(set(seen))}"
+    during = sorted({g for g in seen if g0 < g < g0 + GENERATIONS})
+    assert during, f"the page showed no archive between generation {g0} and {g0 + GENERATIONS}: {sorted(set(seen))}"
     assert after > before
     assert history[0]["exit"] == exit_ and history[0]["variant"] == "combined"
     assert history[0]["after"]["correct"] > history[0]["before"]["correct"]
