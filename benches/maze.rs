@@ -48,19 +48,68 @@ fn bench(c: &mut Criterion) {
             )
         })
         .collect();
+    let cast_all = || {
+        let mut s = 0.0;
+        for (o, a) in &rays {
+            let d = maze.raycast(*o, *a, 100.0);
+            s += if d.is_finite() { d } else { 0.0 };
+        }
+        black_box(s)
+    };
+    // The same rays given as unit vectors, as the robot's range finders
+    // cast them (`Maze::raycast` takes an angle and pays a `sin_cos`).
+    let dirs: Vec<([f64; 2], [f64; 2])> =
+        rays.iter().map(|(o, a)| (*o, [a.cos(), a.sin()])).collect();
+    let cast_dirs = || {
+        let mut s = 0.0;
+        for (o, d) in &dirs {
+            let d = maze.raycast_dir(*o, *d, 100.0);
+            s += if d.is_finite() { d } else { 0.0 };
+        }
+        black_box(s)
+    };
     let mut g = c.benchmark_group("raycast");
     g.throughput(Throughput::Elements(rays.len() as u64));
-    g.bench_function("range100", |b| {
-        b.iter(|| {
-            let mut s = 0.0;
-            for (o, a) in &rays {
-                let d = maze.raycast(*o, *a, 100.0);
-                s += if d.is_finite() { d } else { 0.0 };
-            }
-            black_box(s)
-        })
-    });
+    g.bench_function("range100", |b| b.iter(cast_all));
+    g.bench_function("range100_dir", |b| b.iter(cast_dirs));
     g.finish();
+
+    // Summary: rays per second of CPU time (per core even on a busy
+    // machine), best of 21 rounds of 20 passes.
+    let per_core = |f: &dyn Fn() -> f64| {
+        let mut best = f64::INFINITY;
+        for _ in 0..21 {
+            let c0 = cpu_time();
+            for _ in 0..20 {
+                f();
+            }
+            best = best.min(cpu_time() - c0);
+        }
+        20.0 * rays.len() as f64 / best / 1e6
+    };
+    println!(
+        "\nsummary: range-100 ray casts per core (CPU time): by angle {:.2} M/s, \
+         by direction {:.2} M/s (load average {})",
+        per_core(&cast_all),
+        per_core(&cast_dirs),
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
+    );
+}
+
+/// CPU time of this process, seconds.
+fn cpu_time() -> f64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid clock id and a valid pointer to a timespec.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    t.tv_sec as f64 + 1e-9 * t.tv_nsec as f64
 }
 
 criterion_group!(benches, bench);
