@@ -16,6 +16,9 @@ use crate::error::{invalid, Result};
 use crate::maze::Maze;
 
 thread_local! {
+    /// Per-thread trajectory buffer of the rollouts that are described
+    /// (`evaluate_with_descriptors`), reused across rollouts.
+    static DESCRIBED: RefCell<Vec<[f64; 2]>> = const { RefCell::new(Vec::new()) };
     /// Per-thread trajectory buffers (one per lane) for the exit test,
     /// reused across rollouts.
     static TRAJ: RefCell<Vec<Vec<[f64; 2]>>> = const { RefCell::new(Vec::new()) };
@@ -135,7 +138,7 @@ impl Neurocontrol {
             k,
             |g, slot, d| {
                 let robot = self.robot();
-                TRAJ.with(|buf| {
+                DESCRIBED.with(|buf| {
                     let mut traj = buf.borrow_mut();
                     traj.clear();
                     traj.reserve(self.params.steps + 1);
