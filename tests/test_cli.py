@@ -249,3 +249,18 @@ def test_a_real_ctrl_c_stops_at_a_generation_and_resumes(tmp_path):
     assert b"resume with: udqd illuminate --resume" in err
     me = udqd.MapElites.load(out / "checkpoint.npz", udqd.tasks.registry.make("planning"))
     assert 0 < me.generation < 200000 and len(me.archive) > 0
+
+
+def test_space_behaviour_models_what_the_solutions_do(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, text = _run(capsys, "loop", "--task", "cli_tasks:Sphere", "--selector", "cli_tasks:right_half",
+                      "--space", "behaviour", "--out", str(out), "--quiet")
+    assert code == 2 and "needs a task with a behaviour descriptor" in text.err and not out.exists()
+    code, text = _run(capsys, "loop", "--generations", "300", "--generations-after", "40", "--exit", "2",
+                      "--space", "behaviour", "--out", str(out), "--quiet")
+    assert code == 0, text.err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["space"] == "behaviour" and m["exit"] == 2
+    s = udqd.DesignSession.load(out / "session")
+    assert [d.space for d in s.decisions] == ["behaviour"]
+    assert s.decisions[0].descriptors.shape == (len(s.decisions[0].genomes), 64)

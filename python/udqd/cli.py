@@ -397,11 +397,12 @@ _CHECKPOINT = "checkpoint"  # OUT/checkpoint/: the session, the before archive a
 
 
 def select_and_continue(session, selector, variant, generations, penalty_weight, out: Path, progress=True,
-                        resume_command=None) -> dict | None:
+                        resume_command=None, space="genome") -> dict | None:
     """Select the elites that match ``selector`` (a selector or, for the maze
     tasks, an exit number); the session continues for ``generations``;
     writes the after pictures, the Fig. 6-7 figure, the drift map,
-    metrics.json and the session. Returns the metrics.
+    metrics.json and the session. Returns the metrics. ``space``: the
+    selection model describes the genomes or the behaviour descriptors.
 
     A Ctrl-C during the continuation saves ``OUT/checkpoint`` (resumed by
     :func:`resume_continuation`), prints ``resume_command`` and returns None."""
@@ -411,10 +412,11 @@ def select_and_continue(session, selector, variant, generations, penalty_weight,
 
     selector = as_selector(selector)
     before_archive = from_state(session.archive.state())
-    before_coords = session.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
+    before_coords = session.similarity_map(space)[["tsne_0", "tsne_1"]].to_numpy()
     mask = selector(session.archive)
-    print(f"selecting {selector.label}: {int(mask.sum())} of {len(mask)} elites, variant {variant}")
-    dec = session.select(mask, variant=variant, penalty_weight=penalty_weight)
+    print(f"selecting {selector.label}: {int(mask.sum())} of {len(mask)} elites, variant {variant}, "
+          f"model on the {space}")
+    dec = session.select(mask, variant=variant, penalty_weight=penalty_weight, space=space)
     if isinstance(selector, Mask):  # a fixed mask fits one archive: measure by the decision's model
         selector = LikeSelection(dec, selector.label)
     before = selection_metrics(before_archive, selector, dec)
@@ -476,12 +478,15 @@ def _write_after(session, selector, plan, before_archive, before_coords, out: Pa
     from . import plot
     from ._io import atomic_savefig, atomic_write_text
     from .metrics import selection_metrics
+    from .udhm import archive_drift
     from .users import ExitSelector
 
     task, dec, before = session.task, session.decisions[-1], plan["before"]
     after = selection_metrics(session.archive, selector, dec)
-    sol = session.archive.data("dict", fields="solution")
-    after_coords = dec.predict(sol)
+    if dec.space == "behaviour":
+        after_coords = dec.predict(session.elite_descriptors())
+    else:
+        after_coords = dec.predict(session.archive.data("dict", fields="solution"))
     # before and after maps share their colour limits
     limits = _objective_limits(before_archive, session.archive)
     written = []
@@ -498,7 +503,7 @@ def _write_after(session, selector, plan, before_archive, before_coords, out: Pa
     fig = axes[0, 0].figure
     written.append(atomic_savefig(fig, out / "selection.png", dpi=110))
     plt.close(fig)
-    drift = dec.drift(sol)
+    drift = archive_drift(dec, session.archive)
     fig, ax = plt.subplots(figsize=(5.5, 5))
     plot.similarity_map(after_coords, drift, ax=ax, label="drift from the selection (0 = like it)", vmin=0, vmax=1,
                         cmap=plot.DRIFT_CMAP, title="after: the elites on the similarity map, by drift")
@@ -510,8 +515,9 @@ def _write_after(session, selector, plan, before_archive, before_coords, out: Pa
                      cmap=plot.DRIFT_CMAP, vmin=0, vmax=1, title="after: drift of each cell's elite")
         written.append(atomic_savefig(fig, out / "after_archive_drift.png", dpi=120, bbox_inches="tight"))
         plt.close(fig)
-    metrics = {"selection": selector.label, "variant": plan["variant"], "penalty_weight": dec.penalty_weight,
-               "generations_after": plan["generations"], "before": before, "after": after}
+    metrics = {"selection": selector.label, "variant": plan["variant"], "space": dec.space,
+               "penalty_weight": dec.penalty_weight, "generations_after": plan["generations"],
+               "before": before, "after": after}
     if isinstance(selector, ExitSelector):
         metrics["exit"] = selector.exit
     # NaN (no drift without a model) is not JSON: write null.
@@ -527,6 +533,7 @@ def _write_after(session, selector, plan, before_archive, before_coords, out: Pa
 
 def _add_selection_options(p, *, exit_default, mask=False):
     from . import variants
+    from .udhm import SPACES
 
     how = p.add_mutually_exclusive_group()
     how.add_argument("--exit", type=int, choices=[1, 2, 3], default=exit_default,
@@ -542,6 +549,18 @@ def _add_selection_options(p, *, exit_default, mask=False):
                        f"{v}: {variants.get(v).description}" for v in variants.names()))
     p.add_argument("--penalty-weight", type=_float_at_least(0.0), default=None,
                    help="w_p of the drift penalty (default: the task's, 10 planning / 200 control)")
+    p.add_argument("--space", choices=list(SPACES), default="genome",
+                   help="what the selection model compares: the genomes (the paper) or what the solutions do "
+                   "(the path or trajectory resampled to 32 points; tasks with a behaviour descriptor)")
+
+
+def _check_space(space: str, task) -> str:
+    from .tasks.base import descriptor_dim
+
+    if space == "behaviour" and descriptor_dim(task) is None:
+        raise UsageError(f"--space behaviour needs a task with a behaviour descriptor; "
+                         f"{type(task).__name__} has none")
+    return space
 
 
 def _setup_select(p):
@@ -624,6 +643,7 @@ def _select(args) -> int:
     else:
         selector = _selector(args, task)
         tag = f"exit{selector.exit}" if hasattr(selector, "exit") else "selector"
+    _check_space(args.space, task)
     name = f"select-{tag}-{args.variant}"
     if args.session is not None:
         name = f"round{session.iteration + 1}-{tag}-{args.variant}"
@@ -643,7 +663,7 @@ def _select(args) -> int:
         gens = args.generations if args.generations is not None else task.settings.generations_after
         w = args.penalty_weight if args.penalty_weight is not None else session.penalty_weight
         metrics = select_and_continue(session, selector, args.variant, gens, w, out, progress=not args.quiet,
-                                      resume_command=resume)
+                                      resume_command=resume, space=args.space)
     if metrics is None:
         return EXIT_INTERRUPTED
     if args.session is not None:
@@ -696,7 +716,8 @@ def _loop(args) -> int:
         selector = _selector(args, task)
         st = task.settings
         meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "exit": args.exit,
-                "selector": args.selector, "variant": args.variant, "penalty_weight": args.penalty_weight,
+                "selector": args.selector, "variant": args.variant, "space": _check_space(args.space, task),
+                "penalty_weight": args.penalty_weight,
                 "generations": args.generations or st.generations,
                 "generations_after": args.generations_after or st.generations_after}
         session = DesignSession(task, seed=args.seed)  # the task's settings and w_p
@@ -713,7 +734,7 @@ def _loop(args) -> int:
         print(f"wrote {path}")
     w = meta["penalty_weight"] if meta["penalty_weight"] is not None else session.penalty_weight
     metrics = select_and_continue(session, selector, meta["variant"], meta["generations_after"], w, out,
-                                  progress=not args.quiet, resume_command=resume)
+                                  progress=not args.quiet, resume_command=resume, space=meta.get("space", "genome"))
     return 0 if metrics is not None else EXIT_INTERRUPTED
 
 
