@@ -452,3 +452,20 @@ def test_empty_archive(tmp_path):
     assert client.post("/api/paths", json={"cells": [5]}).status_code == 400
     assert client.post("/api/decisions", json={"variant": "combined"}).status_code == 400
     assert client.post("/api/selection", json={"op": "invert", "version": a["version"]}).json()["cells"] == []
+
+
+def test_a_decision_in_behaviour_space_through_the_api(app):
+    client, svc = app
+    t = client.get("/api/task").json()
+    assert t["spaces"] == ["genome", "behaviour"] and set(t["variant_descriptions"]) == set(t["variants"])
+    v, cells = _exit_cells(client, 1)
+    r = client.post("/api/decisions", json={"variant": "combined-feasibility", "space": "behaviour", "version": v,
+                                            "cells": cells})
+    assert r.status_code == 201, r.text
+    assert r.json()["space"] == "behaviour" and r.json()["variant"] == "combined-feasibility"
+    _wait(client)
+    drift = _archive(client)["columns"]["drift"]
+    assert len(drift) > 0 and all(0 <= d <= 1 for d in drift)
+    assert DesignSession.load(svc.directory).decisions[0].space == "behaviour"
+    r = client.post("/api/decisions", json={"space": "phenotype", "cells": cells[:1]})
+    assert r.status_code == 400 and "space must be one of" in r.json()["detail"]

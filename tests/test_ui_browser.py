@@ -12,6 +12,8 @@ import time
 import numpy as np
 import pytest
 
+import udqd
+
 pytest.importorskip("fastapi")
 playwright_sync = pytest.importorskip("playwright.sync_api")
 httpx = pytest.importorskip("httpx")
@@ -96,6 +98,11 @@ def test_lasso_apply_illuminate(server, tmp_path):
         page.on("pageerror", lambda e: errors.append(str(e.stack)[:600]))
         page.goto(base + "/")
         page.wait_for_function("window.udqd && window.udqd.ready", timeout=30000)
+        # the decision choices come from the registries
+        options = "(sel) => Array.from(document.querySelectorAll(sel + ' option')).map((o) => o.value)"
+        assert page.evaluate(options, "#variant") == list(udqd.variants.names())
+        assert page.evaluate(options, "#space") == ["genome", "behaviour"]
+        assert page.input_value("#variant") == "combined"
 
         page.fill("#generations", "400")
         page.click("#btn-illuminate")

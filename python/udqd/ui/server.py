@@ -50,6 +50,8 @@ class IlluminateRequest(_Strict):
 
 class DecisionRequest(_Strict):
     variant: str = Field(default="combined", description="a registered variant (udqd.variants.names())")
+    space: Optional[str] = Field(default=None, description="model the selection on 'genome' or 'behaviour' "
+                                 "(default: the session's; behaviour needs a task with a descriptor)")
     penalty_weight: Optional[float] = Field(default=None, ge=0, le=1e6,
                                             description="w_p (default: the task's paper value)")
     version: Optional[int] = Field(default=None, description="archive version the selection refers to")
@@ -154,7 +156,7 @@ def create_app(service: SessionService) -> FastAPI:
 
     @app.post("/api/decisions", status_code=201, summary="Apply the selection as a decision")
     def decide(body: DecisionRequest):
-        return service.decide(body.variant, body.penalty_weight, body.version, body.cells)
+        return service.decide(body.variant, body.penalty_weight, body.version, body.cells, body.space)
 
     @app.post("/api/decisions/{k}/retract", summary="Take decision k back (its penalty goes)")
     def retract(k: int):

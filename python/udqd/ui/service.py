@@ -21,9 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import variants
 from ..metrics import selection_metrics
 from ..session import DesignSession
-from .. import variants
+from ..tasks.base import descriptor_dim
+from ..udhm import SPACES, archive_drift
 
 #: Seconds between snapshots while an illumination runs.
 SNAPSHOT_EVERY = 0.5
@@ -188,6 +190,9 @@ class SessionService:
             "ranges": [list(r) for r in a.ranges],
             "cells": int(a.cells),
             "variants": list(variants.names()),
+            "variant_descriptions": {v: variants.get(v).description for v in variants.names()},
+            # genome always; behaviour when the task declares a descriptor
+            "spaces": ["genome"] + (["behaviour"] if descriptor_dim(self.session.task) is not None else []),
             "default_penalty_weight": self.session.penalty_weight,
             # first iteration and continuation from the task's settings (the paper's for the maze tasks)
             "default_generations": _default_generations(self.session.task, self.session.iteration),
@@ -234,7 +239,8 @@ class SessionService:
         active = s.active_decisions
         drift = None
         if active and n:
-            drift = np.mean([dec.drift(d["solution"]) for dec in active], axis=0)
+            # in each decision's space (behaviour: the archive's descriptors)
+            drift = np.mean([archive_drift(dec, s.archive) for dec in active], axis=0)
         membership = []
         for dec in s.decisions:
             code = np.zeros(n, np.int8)
@@ -432,9 +438,14 @@ class SessionService:
         finally:
             self.lock.release()
 
-    def decide(self, variant: str, penalty_weight=None, version=None, cells=None) -> dict:
-        """Apply the selection (or ``cells``) as a decision; returns its history row."""
+    def decide(self, variant: str, penalty_weight=None, version=None, cells=None, space=None) -> dict:
+        """Apply the selection (or ``cells``) as a decision, its model on
+        ``space`` (default: the session's); returns its history row."""
         seeds = variants.get(variant).seeds  # ValueError names the known variants
+        if space is not None and space not in SPACES:
+            raise ValueError(f"space must be one of {SPACES}, got {space!r}")
+        if space == "behaviour" and descriptor_dim(self.session.task) is None:
+            raise ValueError(f"the task {self.task_name!r} has no behaviour descriptor: model on the genome")
         if penalty_weight is not None:
             w = float(penalty_weight)
             if not (np.isfinite(w) and 0 <= w <= 1e6):
@@ -458,9 +469,9 @@ class SessionService:
             if self.has_exits:
                 exit_ = _majority_exit(snap.exits[mask])
                 before = selection_metrics(s.archive, exit_)
-            dec = s.select(mask, variant=variant, penalty_weight=penalty_weight)
+            dec = s.select(mask, variant=variant, penalty_weight=penalty_weight, space=space)
             if before is not None:
-                before["drift"] = float(np.median(dec.drift(dec.genomes)))
+                before["drift"] = float(np.median(dec.drift(dec.genomes, descriptors=dec.descriptors)))
             self._ui["decisions"].append({"exit": exit_, "before": _clean_metrics(before), "after": None})
             self._ui["pending_after"].append(len(s.decisions) - 1)
             changed = seeds
@@ -506,7 +517,7 @@ class SessionService:
         rows = []
         for k, (dec, ui) in enumerate(zip(self.session.decisions, self._ui["decisions"])):
             rows.append({"k": k, "iteration": dec.iteration, "selected": int(dec.selected.sum()),
-                         "members": int(len(dec.selected)), "variant": dec.variant,
+                         "members": int(len(dec.selected)), "variant": dec.variant, "space": dec.space,
                          "penalty_weight": dec.penalty_weight, "active": dec.active,
                          "exit": ui.get("exit"), "before": ui.get("before"), "after": ui.get("after")})
         return rows

@@ -270,7 +270,7 @@ async function loadDecisions() {
   $("history").querySelector("tbody").innerHTML = S.decisions.map((d) => {
     const b = d.before || {}, a = d.after || {};
     return `<tr class="${d.active ? "" : "retracted"}"><td>${d.k}</td><td>${d.iteration}</td><td>${d.selected} / ${d.members}</td>` +
-      `<td>${d.variant}</td><td>${d.penalty_weight}</td><td>${d.active ? "yes" : "no"}</td><td>${d.exit ?? "–"}</td>` +
+      `<td>${d.variant}</td><td>${d.space}</td><td>${d.penalty_weight}</td><td>${d.active ? "yes" : "no"}</td><td>${d.exit ?? "–"}</td>` +
       `<td>${fmt(b.correct)}</td><td>${fmt(b.incorrect)}</td><td>${fmt3(b.drift)}</td>` +
       `<td>${fmt(a.correct)}</td><td>${fmt(a.incorrect)}</td><td>${fmt3(a.drift)}</td>` +
       `<td>${d.active ? `<button data-retract="${d.k}">retract</button>` : ""}</td></tr>`;
@@ -393,7 +393,7 @@ function wireActions() {
     $("btn-apply").disabled = true;
     message("applying: fitting the model of the selection (t-SNE map → GP) …", true);
     try {
-      const row = await api("POST", "/api/decisions", { variant: $("variant").value, penalty_weight: w, version: S.version });
+      const row = await api("POST", "/api/decisions", { variant: $("variant").value, space: $("space").value, penalty_weight: w, version: S.version });
       message(`decision ${row.k}: ${row.selected} of ${row.members} elites, ${row.variant}, w_p ${row.penalty_weight}`, true);
       await loadDecisions();
       await loadArchive();
@@ -424,6 +424,11 @@ async function main() {
   if (S.task.has_maze) S.maze = await api("GET", "/api/maze");
   $("task-name").textContent = `${S.task.name} (${S.task.type})`;
   $("weight").value = S.task.default_penalty_weight;
+  // The decision choices come from the registries (udqd.variants, the task's descriptor).
+  const option = ([value, text]) => { const o = document.createElement("option"); o.value = value; o.textContent = text; o.title = text; return o; };
+  $("variant").replaceChildren(...S.task.variants.map((v) => option([v, S.task.variant_descriptions[v] ? `${v}: ${S.task.variant_descriptions[v]}` : v])));
+  $("variant").value = "combined";
+  $("space").replaceChildren(...S.task.spaces.map((v) => option([v, v])));
   if (S.task.default_generations) $("generations").value = S.task.default_generations[0];
   wireActions();
   await loadDecisions();
