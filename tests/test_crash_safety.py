@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import udqd
-from fuzz_support import ROOT, SCALE
+from fuzz_support import SCALE
 
 KILLS = 5 * SCALE
 GENERATIONS = 60

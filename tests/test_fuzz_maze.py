@@ -12,7 +12,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import udqd
-from fuzz_support import CLEAR, NASTY, Sandbox, assert_clean, clear_or, floats, fuzz, laid_out
+from fuzz_support import NASTY, Sandbox, assert_clean, clear_or, floats, fuzz, laid_out
 
 MAX = 1e7
 

@@ -193,6 +193,7 @@ def test_concurrent_adds_and_reads_are_serialised():
         for _ in range(200):
             try:
                 n, st = len(a), a.stats
+                assert st.num_elites <= a.cells
                 d = a.data()
                 seen.append((n <= a.cells, len(d["index"]) == len(d["objective"])))
             except Exception as exc:  # pragma: no cover

@@ -432,7 +432,7 @@ def resume_continuation(out: Path, selector, task, progress=True, resume_command
     from ._io import load_npz
     from .archives import from_state
     from .session import DesignSession
-    from .users import LikeSelection, Mask, as_selector
+    from .users import LikeSelection, Mask
 
     ckpt = Path(out) / _CHECKPOINT
     plan = json.loads((ckpt / "continue.json").read_text())
@@ -462,8 +462,7 @@ def _continue(session, selector, plan, before_archive, before_coords, out, progr
         _interrupted(f"the continuation at generation {me.generation} of {plan['target']}", ckpt,
                      resume_command or "the same command with --resume")
         return None
-    session.iteration += 1
-    session._map_cache = None
+    session.iteration += 1  # the similarity map's cache is keyed by the generation: no reset needed
     metrics = _write_after(session, selector, plan, before_archive, before_coords, out)
     if ckpt.exists():
         import shutil

@@ -3,8 +3,6 @@ fastsim-format PBM bitmaps. Geometry and queries run in Rust (parry2d)."""
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 from typing import NamedTuple
 
