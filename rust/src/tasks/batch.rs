@@ -20,6 +20,21 @@ pub struct Evaluation {
     pub escaped: Vec<bool>,
 }
 
+impl Evaluation {
+    /// `n` rows, not valid yet, with `n_rings` exits each.
+    pub fn new(n: usize, n_rings: usize) -> Evaluation {
+        Evaluation {
+            n,
+            n_rings,
+            valid: vec![false; n],
+            objective: vec![0.0; n],
+            measures: vec![0.0; 2 * n],
+            exits: vec![0; n * n_rings],
+            escaped: vec![false; n],
+        }
+    }
+}
+
 /// One solution's slots in an [`Evaluation`].
 pub struct Slot<'a> {
     pub valid: &'a mut bool,
@@ -104,15 +119,7 @@ where
     F: Fn(&[f64], Slot<'_>) + Sync,
 {
     let n = check_genomes(genomes, dim)?;
-    let mut ev = Evaluation {
-        n,
-        n_rings,
-        valid: vec![false; n],
-        objective: vec![0.0; n],
-        measures: vec![0.0; 2 * n],
-        exits: vec![0; n * n_rings],
-        escaped: vec![false; n],
-    };
+    let mut ev = Evaluation::new(n, n_rings);
     let nr = n_rings.max(1);
     if n < min_parallel || crate::parallel::num_threads() == 1 {
         for (i, g) in genomes.chunks(dim).enumerate() {

@@ -105,15 +105,7 @@ where
         crate::Error::Memory(format!("{n} descriptors of {k} points are too many"))
     })?;
     let mut desc: Vec<f64> = crate::memory::zeroed(total, "the descriptors")?;
-    let mut ev = Evaluation {
-        n,
-        n_rings,
-        valid: vec![false; n],
-        objective: vec![0.0; n],
-        measures: vec![0.0; 2 * n],
-        exits: vec![0; n * n_rings],
-        escaped: vec![false; n],
-    };
+    let mut ev = Evaluation::new(n, n_rings);
     let nr = n_rings.max(1);
     crate::parallel::install(|| {
         // Dummy one-byte rows keep the zip aligned when there are no rings.

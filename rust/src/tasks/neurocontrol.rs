@@ -75,15 +75,7 @@ impl Neurocontrol {
     pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
         let n = batch::check_genomes(genomes, N_WEIGHTS)?;
         let nr = self.maze.rings().len();
-        let mut ev = Evaluation {
-            n,
-            n_rings: nr,
-            valid: vec![false; n],
-            objective: vec![0.0; n],
-            measures: vec![0.0; 2 * n],
-            exits: vec![0; n * nr],
-            escaped: vec![false; n],
-        };
+        let mut ev = Evaluation::new(n, nr);
         // Dummy one-byte rows keep the zip aligned when there are no rings.
         let mut no_exits = vec![0u8; if nr == 0 { n } else { 0 }];
         let (exits, w): (&mut [u8], usize) = if nr == 0 {

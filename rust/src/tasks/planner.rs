@@ -50,8 +50,9 @@ impl PathPlanning {
         }
     }
 
-    fn evaluate_one(&self, genome: &[f64], slot: Slot<'_>) {
-        // Paths of up to 15 nodes live on the stack (small: it is zeroed per call).
+    /// `f` of the path of `genome` (built in a buffer that lives on the
+    /// stack for paths of up to 15 nodes: small, it is zeroed per call).
+    fn with_path<R>(&self, genome: &[f64], f: impl FnOnce(&[[f64; 2]]) -> R) -> R {
         let mut pts = [[0.0; 2]; 16];
         let mut heap;
         let pts: &mut [[f64; 2]] = if self.n_nodes < 16 {
@@ -61,6 +62,14 @@ impl PathPlanning {
             &mut heap
         };
         self.path(genome, pts);
+        f(pts)
+    }
+
+    fn evaluate_one(&self, genome: &[f64], slot: Slot<'_>) {
+        self.with_path(genome, |pts| self.evaluate_path(pts, slot))
+    }
+
+    fn evaluate_path(&self, pts: &[[f64; 2]], slot: Slot<'_>) {
         // Beyond ±MAX_COORD the wall test has no precision left: such a
         // path is invalid (it also lies absurdly far outside the world).
         let m = crate::maze::MAX_COORD;
@@ -105,8 +114,7 @@ impl PathPlanning {
     /// [`PathPlanning::evaluate`] plus each path's behaviour descriptor: the
     /// path resampled by arc length to `k` points, divided by the world
     /// size (n × 2k, flat; see [`descriptor`]). Same evaluation, same
-    /// results; the path is rebuilt from the genome (14 numbers), not
-    /// evaluated twice.
+    /// results; each path is built once for both.
     pub fn evaluate_with_descriptors(
         &self,
         genomes: &[f64],
@@ -119,17 +127,10 @@ impl PathPlanning {
             self.maze.rings().len(),
             k,
             |g, s, d| {
-                self.evaluate_one(g, s);
-                let mut pts = [[0.0; 2]; 16];
-                let mut heap;
-                let pts: &mut [[f64; 2]] = if self.n_nodes < 16 {
-                    &mut pts[..self.n_nodes + 1]
-                } else {
-                    heap = vec![[0.0; 2]; self.n_nodes + 1];
-                    &mut heap
-                };
-                self.path(g, pts);
-                descriptor::resample(pts, size, d);
+                self.with_path(g, |pts| {
+                    self.evaluate_path(pts, s);
+                    descriptor::resample(pts, size, d);
+                })
             },
         )
     }
