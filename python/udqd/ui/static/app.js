@@ -425,8 +425,9 @@ async function main() {
   $("task-name").textContent = `${S.task.name} (${S.task.type})`;
   $("weight").value = S.task.default_penalty_weight;
   // The decision choices come from the registries (udqd.variants, the task's descriptor).
-  const option = ([value, text]) => { const o = document.createElement("option"); o.value = value; o.textContent = text; o.title = text; return o; };
-  $("variant").replaceChildren(...S.task.variants.map((v) => option([v, S.task.variant_descriptions[v] ? `${v}: ${S.task.variant_descriptions[v]}` : v])));
+  // Short names keep the tool bar on one line; the description is the hover text.
+  const option = ([value, title]) => { const o = document.createElement("option"); o.value = value; o.textContent = value; o.title = title; return o; };
+  $("variant").replaceChildren(...S.task.variants.map((v) => option([v, S.task.variant_descriptions[v] || v])));
   $("variant").value = "combined";
   $("space").replaceChildren(...S.task.spaces.map((v) => option([v, v])));
   if (S.task.default_generations) $("generations").value = S.task.default_generations[0];
