@@ -139,7 +139,8 @@ def mutation_figure(per, base, ks, tasks, *, variants=("udhm", "seeding", "combi
                     continue
                 ls, c = STYLE.get(v, ("-.", "grey"))
                 x = q["mutation_rate"].to_numpy()
-                ax.plot(x, q[m], ls, color=c, lw=2.5, label=VARIANT_TITLES[v])
+                # a marker on each median: a single distance draws no line
+                ax.plot(x, q[m], ls, color=c, lw=2.5, marker="o", ms=5, label=VARIANT_TITLES[v])
                 ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=28, zorder=3)
                 ax.scatter(x, q[f"{m} 75%"], marker="^", color=c, s=28, zorder=3)
             b = base[base["task"] == task] if base is not None else None
