@@ -6,6 +6,7 @@ use std::sync::Arc;
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use udqd::maze::multimodal::multimodal;
 use udqd::tasks::planner::PathPlanning;
+use udqd::tasks::Task;
 
 use udqd::rng::Rng;
 

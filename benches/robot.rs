@@ -31,6 +31,7 @@ use rayon::prelude::*;
 use udqd::maze::multimodal::multimodal;
 use udqd::tasks::neurocontrol::Neurocontrol;
 use udqd::tasks::robot::{Robot, LANES};
+use udqd::tasks::Task;
 
 const DIM: usize = 92;
 const N: usize = 64;

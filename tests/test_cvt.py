@@ -64,7 +64,7 @@ def test_state_round_trip_and_dispatch():
         udqd.GridArchive.from_state(a.state())
     bad = a.state()
     bad["measures"] = bad["measures"][::-1].copy()  # measures no longer in their cells
-    with pytest.raises(ValueError, match="do not belong to their cell"):
+    with pytest.raises(ValueError, match="but its measures .* belong to cell"):
         from_state(bad)
 
 

@@ -375,14 +375,14 @@ def test_absurd_dims_are_value_errors(dims):
 
 
 def test_archive_core_refuses_sizes_itself():
-    from udqd._core import GridArchiveCore
+    from udqd._core import ArchiveCore
 
     with pytest.raises(ValueError, match=r"dims\[0\].*too large"):
-        GridArchiveCore(1, [2**64], [(0.0, 1.0)])
+        ArchiveCore(1, [2**64], [(0.0, 1.0)])
     with pytest.raises(TypeError, match="dims"):
-        GridArchiveCore(1, [2.5], [(0.0, 1.0)])
+        ArchiveCore(1, [2.5], [(0.0, 1.0)])
     with pytest.raises(ValueError, match="dims.*2\\^63"):
-        GridArchiveCore(1, [2**40, 2**40], [(0.0, 1.0)] * 2)
+        ArchiveCore(1, [2**40, 2**40], [(0.0, 1.0)] * 2)
 
 
 @pytest.mark.parametrize("kwargs, exc", [

@@ -117,9 +117,9 @@ class Neurocontrol(Task):
     def sensors(self, positions: F64, headings_deg: F64) -> F64:
         """(N, 7) network inputs at (N, 2) positions with (N,) headings."""
 
-class GridArchiveCore:
-    """The grid archive's cell store and binning; thread-safe (calls
-    serialise on an internal lock)."""
+class ArchiveCore:
+    """An archive's cell store and binning (a grid, or with :meth:`cvt` the
+    nearest centroid); thread-safe (calls serialise on an internal lock)."""
 
     def __init__(
         self,
@@ -129,8 +129,12 @@ class GridArchiveCore:
         minimize: bool = False,
         epsilon: float = 1e-6,
     ) -> None:
-        """``ValueError`` for dims beyond 2^64 or more than 2^63 cells,
-        ``MemoryError`` for an archive larger than the memory available."""
+        """A grid archive. ``ValueError`` for dims beyond 2^64 or more than
+        2^63 cells, ``MemoryError`` for an archive larger than the memory
+        available."""
+    @staticmethod
+    def cvt(solution_dim: int, centroids: CentroidIndex, minimize: bool = False) -> "ArchiveCore":
+        """A CVT archive: one cell per centroid."""
     @property
     def cells(self) -> int: ...
     def __len__(self) -> int: ...
@@ -196,16 +200,15 @@ class Generation:
                  upper: F64) -> None: ...
     def step(
         self,
-        archive: GridArchiveCore,
+        archive: ArchiveCore,
         seed: int,
         valid_rate: float,
         insert: bool,
-        centroids: Optional[CentroidIndex] = None,
     ) -> tuple[int, float, Optional[F64], F64, F64, I64, Bool, Optional[npt.NDArray[np.int32]],
                Optional[I64], Optional[I64]]:
         """``(evaluated, valid_rate, solution, objective, measures, exits,
         escaped, status, index, kept)`` of the valid children, the draws from
         xoshiro256++ seeded with ``seed`` (GIL released). With ``insert`` they
-        go into ``archive`` (binned by ``centroids`` for a CVT archive),
+        go into ``archive`` (binned as the archive bins),
         ``solution`` is None and ``status``, ``index``, ``kept`` are the add
         result; without, ``archive`` is only read and the last three are None."""

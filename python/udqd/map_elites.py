@@ -289,11 +289,11 @@ class MapElites:
         self._pending = None  # as ask() would: a tell() now has no batch of its own
         with arch._lock:
             evaluated, rate, x, obj, meas, exits, escaped, status, index, kept = self._generation().step(
-                arch._core, seed, self._valid_rate, insert, arch._core_centroids() if insert else None)
+                arch._core, seed, self._valid_rate, insert)
             self.evaluations += evaluated
             self._valid_rate = rate
             if insert:
-                arch._store_kept(index, kept, meas, {"exits": exits, "escaped": escaped})
+                arch._store_kept(index, kept, {"exits": exits, "escaped": escaped})
                 out = {"status": status, "index": index}
         if not insert:
             res = TaskResult(obj, meas, np.ones(len(obj), dtype=bool), {"exits": exits, "escaped": escaped})

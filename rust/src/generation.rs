@@ -17,8 +17,7 @@
 //! every child is evaluated on its own, so a generation is the same for any
 //! number of threads.
 
-use crate::archive::{AddResult, GridArchive};
-use crate::cvt::Centroids;
+use crate::archive::{AddResult, Archive};
 use crate::error::{invalid, Result};
 use crate::mutation;
 use crate::rng::Rng;
@@ -90,7 +89,7 @@ pub struct Children {
 
 /// `n` children: parents drawn uniformly (with replacement) from the
 /// filled cells in ascending order, then mutated.
-fn breed(archive: &GridArchive, s: &Settings, n: usize, rng: &mut Rng) -> Vec<f64> {
+fn breed(archive: &Archive, s: &Settings, n: usize, rng: &mut Rng) -> Vec<f64> {
     let filled = archive.filled();
     let mut out = Vec::with_capacity(n * s.solution_dim());
     for _ in 0..n {
@@ -104,7 +103,7 @@ impl Children {
     fn new(solutions: Vec<f64>, ev: Evaluation, solution_dim: usize) -> Children {
         Children {
             solution_dim,
-            measure_dim: ev.measures.len().checked_div(ev.n).unwrap_or(2),
+            measure_dim: ev.n_measures,
             n_rings: ev.n_rings,
             evaluated: ev.n,
             solutions,
@@ -169,7 +168,7 @@ impl Children {
 /// flat batch of solutions; `valid_rate` is the running valid rate so far.
 /// An empty archive is an error.
 pub fn children<F>(
-    archive: &GridArchive,
+    archive: &Archive,
     s: &Settings,
     evaluate: F,
     rng: &mut Rng,
@@ -215,27 +214,11 @@ where
     Ok(ch)
 }
 
-/// Inserts the valid children (in slot order) into `archive`. With
-/// `centroids` (a CVT archive) the archive bins the stand-in measure
-/// `cell + 0.5` of each child's nearest centroid, as `udqd.CVTArchive`
-/// does. Returns the valid children and what the insertion did.
-pub fn insert(
-    archive: &mut GridArchive,
-    ch: &Children,
-    centroids: Option<&Centroids>,
-) -> Result<(Children, AddResult)> {
+/// Inserts the valid children (in slot order) into `archive`. Returns the
+/// valid children and what the insertion did.
+pub fn insert(archive: &mut Archive, ch: &Children) -> Result<(Children, AddResult)> {
     let v = ch.valid_only();
-    let r = match centroids {
-        None => archive.add(&v.solutions, &v.objective, &v.measures)?,
-        Some(c) => {
-            let cells: Vec<f64> = c
-                .nearest(&v.measures)?
-                .into_iter()
-                .map(|i| i as f64 + 0.5)
-                .collect();
-            archive.add(&v.solutions, &v.objective, &cells)?
-        }
-    };
+    let r = archive.add(&v.solutions, &v.objective, &v.measures)?;
     Ok((v, r))
 }
 
@@ -244,8 +227,10 @@ mod tests {
     use std::sync::Arc;
 
     use super::*;
+    use crate::archive::Centroids;
     use crate::maze::multimodal::multimodal;
     use crate::tasks::planner::PathPlanning;
+    use crate::tasks::Task;
 
     fn planning() -> PathPlanning {
         PathPlanning::new(Arc::new(multimodal()), 7).unwrap()
@@ -263,13 +248,13 @@ mod tests {
     }
 
     /// A 30 × 30 archive holding the valid rows of some short random paths.
-    fn seeded_archive(t: &PathPlanning) -> GridArchive {
-        let mut a = GridArchive::new(14, &[30, 30], &[(0.0, 1.0), (0.0, 1.0)], true, 1e-6).unwrap();
+    fn seeded_archive(t: &PathPlanning) -> Archive {
+        let mut a = Archive::grid(14, &[30, 30], &[(0.0, 1.0), (0.0, 1.0)], true, 1e-6).unwrap();
         let mut rng = Rng::new(5);
         let g: Vec<f64> = (0..14 * 500).map(|_| 20.0 * rng.normal()).collect();
         let ev = t.evaluate(&g).unwrap();
         let ch = Children::new(g, ev, 14);
-        insert(&mut a, &ch, None).unwrap();
+        insert(&mut a, &ch).unwrap();
         assert!(a.len() > 10);
         a
     }
@@ -349,7 +334,7 @@ mod tests {
         )
         .unwrap();
         assert!(ch.valid.iter().any(|&v| !v), "some invalid rows stay");
-        let (v, r) = insert(&mut a, &ch, None).unwrap();
+        let (v, r) = insert(&mut a, &ch).unwrap();
         assert_eq!(v.len(), ch.valid.iter().filter(|&&x| x).count());
         // The same as adding the valid rows by hand.
         let rows: Vec<usize> = (0..ch.len()).filter(|&i| ch.valid[i]).collect();
@@ -372,10 +357,10 @@ mod tests {
     fn cvt_insertion_bins_to_the_nearest_centroid() {
         let t = planning();
         let c = Centroids::new(vec![0.25, 0.5, 0.75, 0.5], 2).unwrap();
-        let mut a = GridArchive::new(14, &[2], &[(0.0, 2.0)], true, 0.0).unwrap();
+        let mut a = Archive::cvt(14, c, true).unwrap();
         let g = vec![0.0; 14]; // stays at the start (0.5, 0.5): a tie, cell 0
         let ev = t.evaluate(&g).unwrap();
-        let (_, r) = insert(&mut a, &Children::new(g, ev, 14), Some(&c)).unwrap();
+        let (_, r) = insert(&mut a, &Children::new(g, ev, 14)).unwrap();
         assert_eq!(r.index, vec![0]);
     }
 
@@ -386,7 +371,7 @@ mod tests {
         assert!(Settings::new(1, 1, vec![1.0], vec![1.0], vec![0.0]).is_err());
         assert!(Settings::new(1, 1, vec![1.0, 1.0], vec![0.0], vec![1.0]).is_err());
         let t = planning();
-        let empty = GridArchive::new(14, &[3], &[(0.0, 1.0)], true, 1e-6).unwrap();
+        let empty = Archive::grid(14, &[3], &[(0.0, 1.0)], true, 1e-6).unwrap();
         let s = settings(4, 1);
         assert!(children(&empty, &s, |g| t.evaluate(g), &mut Rng::new(1), 0.5).is_err());
         let a = seeded_archive(&t);

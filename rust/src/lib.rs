@@ -3,7 +3,6 @@
 //! tests; the pyo3 layer (`python` feature) only converts types and errors.
 
 pub mod archive;
-pub mod cvt;
 pub mod drift;
 pub mod error;
 pub mod fastmath;

@@ -158,10 +158,10 @@ def _locked(method):
 
 class ArchiveBase:
     """Base of the udqd archives. A subclass sets ``format`` (its state's
-    tag), builds ``self._core`` (a ``udqd._core.GridArchiveCore``, the Rust
-    store) and implements :meth:`_core_measures` (the store's measures for a
-    batch), :meth:`index_of` and :meth:`_config_state` / :meth:`_from_config`
-    (its settings as plain arrays)."""
+    tag), builds ``self._core`` (a ``udqd._core.ArchiveCore``, the Rust
+    store and binning) and implements :meth:`index_of` and
+    :meth:`_config_state` / :meth:`_from_config` (its settings as plain
+    arrays)."""
 
     #: Tag of the state; :func:`from_state` dispatches on it.
     format: ClassVar[str] = ""
@@ -172,9 +172,8 @@ class ArchiveBase:
             _FORMATS[cls.format] = cls
 
     def _init_store(self, core, solution_dim: int, measure_dim: int, *, minimize: bool, qd_score_offset,
-                    extra_fields, own_measures: bool) -> None:
-        """Set the shared attributes. ``own_measures``: the Rust store holds
-        stand-in measures (e.g. the cell), so the true ones are kept here."""
+                    extra_fields) -> None:
+        """Set the shared attributes."""
         offset = float(qd_score_offset)
         if not np.isfinite(offset):
             raise ValueError(f"qd_score_offset must be finite, got {qd_score_offset!r}")
@@ -187,14 +186,8 @@ class ArchiveBase:
         self._extra_fields = extra_fields
         cells = core.cells
         self._extras = {n: np.zeros((cells, *shape), dtype=dt) for n, (shape, dt) in extra_fields.items()}
-        self._measures = np.zeros((cells, measure_dim)) if own_measures else None
 
     # -- what subclasses provide ------------------------------------------------
-
-    def _core_measures(self, measures: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
-        """The measures the Rust store bins (default: the measures themselves);
-        ``cells``: the measures' cells where they are known already."""
-        return measures
 
     def index_of(self, measures) -> np.ndarray:  # pragma: no cover - interface
         """Cells (int64) of a batch of measures (N, measure_dim)."""
@@ -331,24 +324,17 @@ class ArchiveBase:
         if not self._extra_fields and extras:
             raise ValueError(f"this archive has no extra fields; got {sorted(extras)}")
         ex = self._extras_for(o.shape[0], extras) if self._extra_fields else {}
-        status, index, kept = self._core.add(s, o, self._core_measures(m))
-        self._store_kept(index, kept, m, ex)
+        status, index, kept = self._core.add(s, o, m)
+        self._store_kept(index, kept, ex)
         return {"status": status, "index": index}
 
-    def _store_kept(self, index, kept, measures, extras) -> None:
-        """After the Rust store took a batch: keep the extras (and, when kept
-        here, the true measures) of its ``kept`` rows. Call with the lock held."""
+    def _store_kept(self, index, kept, extras) -> None:
+        """After the Rust store took a batch: keep the extras of its ``kept``
+        rows. Call with the lock held."""
         if kept.size:
             cells = index[kept]
             for name, a in extras.items():
                 self._extras[name][cells] = a[kept]
-            if self._measures is not None:
-                self._measures[cells] = measures[kept]
-
-    def _core_centroids(self):
-        """What the Rust generation bins with besides the store's grid: None
-        for a grid, the :class:`udqd._core.CentroidIndex` of a CVT archive."""
-        return None
 
     @_locked
     def clear(self) -> None:
@@ -404,8 +390,6 @@ class ArchiveBase:
         return self._core.occupied_indices()
 
     def _dict(self, index, obj, meas, sol) -> dict[str, np.ndarray]:
-        if self._measures is not None:
-            meas = self._measures[index]
         d = {"index": index, "objective": obj, "measures": meas, "solution": sol}
         for name, store in self._extras.items():
             d[name] = store[index]
@@ -594,15 +578,11 @@ class ArchiveBase:
             if e.dtype != dtype and not np.can_cast(e.dtype, dtype, casting="same_kind"):
                 raise ValueError(f"{key} must hold {dtype} values, got {e.dtype}")
             extras[name] = e.astype(dtype, copy=False)
-        if self._measures is not None and k and not np.array_equal(self.index_of(meas), index):
-            raise ValueError("archive state: some measures do not belong to their cell")
         with self._lock:
-            # CVT: the check above showed ``index`` are the measures' cells (no second search)
-            self._core.restore(index, obj, self._core_measures(meas, index), sol)
+            # Rust refuses elites whose measures do not bin to their cell.
+            self._core.restore(index, obj, meas, sol)
             for name, e in extras.items():
                 self._extras[name][index] = e
-            if self._measures is not None:
-                self._measures[index] = meas
 
     @classmethod
     def from_data(cls, *args, data: Mapping[str, Any] | None = None, extra_fields=None, **kwargs) -> "ArchiveBase":

@@ -17,7 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import _checks
-from .._core import CentroidIndex, GridArchiveCore
+from .._core import ArchiveCore, CentroidIndex
 from .base import ArchiveBase, check_storage, float2, parse_extra_fields
 
 __all__ = ["CVTArchive", "kmeans_centroids"]
@@ -79,12 +79,9 @@ class CVTArchive(ArchiveBase):
             check_storage(len(centroids), solution_dim, len(ranges_t), fields, "custom_centroids")
         self._index = CentroidIndex(centroids)
         self._ranges = ranges_t
-        k = self._index.cells
-        # The Rust store bins 1-D stand-in measures "cell + 0.5" into k unit
-        # cells; the true measures are kept beside it (own_measures).
-        core = GridArchiveCore(solution_dim, [k], [(0.0, float(k))], bool(minimize), 0.0)
+        core = ArchiveCore.cvt(solution_dim, self._index, bool(minimize))
         self._init_store(core, solution_dim, len(ranges_t), minimize=minimize, qd_score_offset=qd_score_offset,
-                         extra_fields=fields, own_measures=True)
+                         extra_fields=fields)
 
     @property
     def centroids(self) -> np.ndarray:
@@ -99,13 +96,6 @@ class CVTArchive(ArchiveBase):
     def index_of(self, measures) -> np.ndarray:
         """The nearest centroid (int64) of each row of ``measures``."""
         return self._index.index_of(float2(measures, "measures", self._measure_dim))
-
-    def _core_centroids(self):
-        return self._index
-
-    def _core_measures(self, measures: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
-        cells = self.index_of(measures) if cells is None else cells
-        return (cells.astype(np.float64) + 0.5)[:, None]
 
     def _config_state(self) -> dict[str, np.ndarray]:
         return {

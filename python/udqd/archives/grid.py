@@ -12,7 +12,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import _checks
-from .._core import GridArchiveCore
+from .._core import ArchiveCore
 from .base import (IMPROVED, NEW, NOT_ADDED, ArchiveBase, ArchiveStats, check_storage, float2,
                    parse_extra_fields)
 
@@ -59,12 +59,12 @@ class GridArchive(ArchiveBase):
         ranges_t = self._parse_ranges(ranges)
         fields = parse_extra_fields(extra_fields)
         check_storage(int(np.prod(dims_t, dtype=object)), solution_dim, len(dims_t), fields)
-        core = GridArchiveCore(solution_dim, list(dims_t), list(ranges_t), bool(minimize), float(epsilon))
+        core = ArchiveCore(solution_dim, list(dims_t), list(ranges_t), bool(minimize), float(epsilon))
         self._dims = dims_t
         self._ranges = ranges_t
         self._epsilon = float(epsilon)
         self._init_store(core, solution_dim, len(dims_t), minimize=minimize, qd_score_offset=qd_score_offset,
-                         extra_fields=fields, own_measures=False)
+                         extra_fields=fields)
 
     @property
     def dims(self) -> tuple[int, ...]:

@@ -158,18 +158,24 @@ def mutation_figure(per, base, ks, tasks, *, variants=("udhm", "seeding", "combi
                     if r[f"{m} sig"]:
                         ax.annotate(r[f"{m} sig"], (r["mutation_rate"], top), ha="center", va="top",
                                     fontsize=13, annotation_clip=False)
-            rates = sorted(p["mutation_rate"].unique())
-            ax.set_xticks(rates)
-            ax.set_xticklabels([f"{100 * r:.3g}" for r in rates], rotation=45, fontsize=7)
-            ax.minorticks_off()
-            ax.grid(True, alpha=0.3)
-            ax.set_xlabel("mutation distance (% of gene range)")
-            ax.set_ylabel(METRIC_TITLES[m])
-            ax.set_title(f"{TASK_TITLES[task]}: {METRIC_MD[m]}")
-            if j == 0:
-                ax.legend(fontsize=8, loc="best")
+            _distance_axes(ax, p, task, m, legend=j == 0)
     fig.tight_layout()
     return fig
+
+
+def _distance_axes(ax, p, task, m, legend):
+    """Ticks at the measured mutation distances, grid, labels and title of
+    one metric-against-distance panel (the sweep and the behaviour figure)."""
+    rates = sorted(p["mutation_rate"].unique())
+    ax.set_xticks(rates)
+    ax.set_xticklabels([f"{100 * r:.3g}" for r in rates], rotation=45, fontsize=7)
+    ax.minorticks_off()
+    ax.grid(True, alpha=0.3)
+    ax.set_xlabel("mutation distance (% of gene range)")
+    ax.set_ylabel(METRIC_TITLES[m])
+    ax.set_title(f"{TASK_TITLES[task]}: {METRIC_MD[m]}")
+    if legend:
+        ax.legend(fontsize=8, loc="best")
 
 
 def penalty_figure(ch, tasks):
@@ -370,18 +376,9 @@ def behaviour_figure(per, tasks):
                 ax.plot(x, q[m], ls, marker="o", color=c, lw=2, label=combo)
                 ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=22, zorder=3)
                 ax.scatter(x, q[f"{m} 75%"], marker="^", color=c, s=22, zorder=3)
-            rates = sorted(p["mutation_rate"].unique())
             ax.set_xscale("log")
             ax.set_ylim(0, 100)
-            ax.set_xticks(rates)
-            ax.set_xticklabels([f"{100 * r:.3g}" for r in rates], rotation=45, fontsize=7)
-            ax.minorticks_off()
-            ax.grid(True, alpha=0.3)
-            ax.set_xlabel("mutation distance (% of gene range)")
-            ax.set_ylabel(METRIC_TITLES[m])
-            ax.set_title(f"{TASK_TITLES[task]}: {METRIC_MD[m]}")
-            if j == 0:
-                ax.legend(fontsize=8, loc="best")
+            _distance_axes(ax, p, task, m, legend=j == 0)
     fig.tight_layout()
     return fig
 

@@ -1,4 +1,5 @@
-//! `udqd._core.GridArchiveCore`: the Rust grid archive for `udqd.archive`.
+//! `udqd._core.ArchiveCore`: the Rust archive (grid or CVT binning, one
+//! cell store) under `udqd.GridArchive` and `udqd.CVTArchive`.
 //!
 //! Shared between threads (the web app, Dask workers): the archive sits
 //! behind a mutex, so concurrent calls serialise and every read sees the
@@ -19,7 +20,8 @@ use pyo3::prelude::*;
 use pyo3::sync::MutexExt;
 
 use super::convert::{array, c_order, rows_cow, size_arg};
-use crate::archive::{AddResult, GridArchive, Stats};
+use super::cvt::PyCentroidIndex;
+use crate::archive::{AddResult, Archive, Centroids, Stats};
 use crate::memory;
 
 /// Batches with at least this many objective and measure values are
@@ -27,14 +29,14 @@ use crate::memory;
 const DETACH_VALUES: usize = 1 << 13;
 
 pub(crate) struct State {
-    pub(crate) inner: GridArchive,
+    pub(crate) inner: Archive,
     /// Owned copies of a big batch, kept between calls so that their pages
     /// are not faulted in again for every batch.
     scratch: [Vec<f64>; 2],
 }
 
-#[pyclass(name = "GridArchiveCore", module = "udqd._core", frozen)]
-pub struct PyGridArchive {
+#[pyclass(name = "ArchiveCore", module = "udqd._core", frozen)]
+pub struct PyArchive {
     state: Mutex<State>,
     cells: usize,
     solution_dim: usize,
@@ -53,7 +55,7 @@ fn add_result(py: Python<'_>, r: AddResult, n: usize) -> PyResult<Gathered<'_>> 
     ))
 }
 
-fn gathered<'py>(py: Python<'py>, a: &GridArchive, cells: &[i64]) -> PyResult<Gathered<'py>> {
+fn gathered<'py>(py: Python<'py>, a: &Archive, cells: &[i64]) -> PyResult<Gathered<'py>> {
     let (o, m, s) = a.gather(cells)?;
     let k = cells.len();
     Ok((
@@ -70,7 +72,30 @@ fn archive_bytes(cells: usize, measure_dim: usize, solution_dim: usize) -> u128 
     cells as u128 * per_cell
 }
 
-impl PyGridArchive {
+impl PyArchive {
+    /// An archive from `build`, after checking that its storage fits.
+    fn sized(
+        cells: usize,
+        measure_dim: usize,
+        solution_dim: usize,
+        build: impl FnOnce() -> crate::Result<Archive>,
+    ) -> PyResult<Self> {
+        memory::check_fits(
+            archive_bytes(cells, measure_dim, solution_dim),
+            &format!("an archive of {cells} cells with {solution_dim} genes"),
+        )?;
+        let inner = build()?;
+        Ok(PyArchive {
+            cells: inner.cells(),
+            solution_dim,
+            measure_dim,
+            state: Mutex::new(State {
+                inner,
+                scratch: Default::default(),
+            }),
+        })
+    }
+
     pub(crate) fn lock(&self, py: Python<'_>) -> MutexGuard<'_, State> {
         // A panic inside the archive cannot leave it half-written (each
         // batch is checked before it is committed), so a poisoned lock is
@@ -82,12 +107,12 @@ impl PyGridArchive {
 }
 
 #[pymethods]
-impl PyGridArchive {
-    /// Sizes are checked before anything is allocated: dims beyond 2^64
-    /// or whose product overflows are `ValueError`, an archive larger than
-    /// the memory this process may use is `MemoryError` (both name the
-    /// size). The storage is zeroed lazily, so an empty archive over a big
-    /// grid is cheap.
+impl PyArchive {
+    /// A grid archive. Sizes are checked before anything is allocated: dims
+    /// beyond 2^64 or whose product overflows are `ValueError`, an archive
+    /// larger than the memory this process may use is `MemoryError` (both
+    /// name the size). The storage is zeroed lazily, so an empty archive
+    /// over a big grid is cheap.
     #[new]
     #[pyo3(signature = (solution_dim, dims, ranges, minimize=false, epsilon=crate::archive::DEFAULT_EPSILON))]
     fn new(
@@ -110,19 +135,23 @@ impl PyGridArchive {
             .ok_or_else(|| {
                 PyValueError::new_err(format!("dims {dims:?} give more than 2^63 cells"))
             })?;
-        memory::check_fits(
-            archive_bytes(cells as usize, dims.len(), solution_dim),
-            &format!("a GridArchive of {cells} cells with {solution_dim} genes"),
-        )?;
-        let inner = GridArchive::new(solution_dim, &dims, &ranges, minimize, epsilon)?;
-        Ok(PyGridArchive {
-            cells: inner.cells(),
-            solution_dim,
-            measure_dim: dims.len(),
-            state: Mutex::new(State {
-                inner,
-                scratch: Default::default(),
-            }),
+        PyArchive::sized(cells as usize, dims.len(), solution_dim, || {
+            Archive::grid(solution_dim, &dims, &ranges, minimize, epsilon)
+        })
+    }
+
+    /// A CVT archive: one cell per centroid of `centroids`.
+    #[staticmethod]
+    #[pyo3(signature = (solution_dim, centroids, minimize=false))]
+    fn cvt(
+        solution_dim: &Bound<'_, PyAny>,
+        centroids: PyRef<'_, PyCentroidIndex>,
+        minimize: bool,
+    ) -> PyResult<Self> {
+        let solution_dim = size_arg(solution_dim, "solution_dim", 1)?;
+        let c: Centroids = centroids.inner.clone();
+        PyArchive::sized(c.cells(), c.dim(), solution_dim, || {
+            Archive::cvt(solution_dim, c, minimize)
         })
     }
 
@@ -164,13 +193,11 @@ impl PyGridArchive {
             }
             let (bo, bm) = (&*bo, &*bm);
             let r = py.detach(|| inner.decide(bo, bm))?;
-            inner.check_solutions(&s, n)?;
-            inner.commit(&r, bo, bm, &s);
+            inner.commit(&r, &s, bo, bm)?;
             return add_result(py, r, n);
         }
         let r = inner.decide(&o, &m)?;
-        inner.check_solutions(&s, n)?;
-        inner.commit(&r, &o, &m, &s);
+        inner.commit(&r, &s, &o, &m)?;
         add_result(py, r, n)
     }
 
@@ -240,19 +267,7 @@ impl PyGridArchive {
         let (_, m) = rows_cow(&measures, self.measure_dim, "measures")?;
         let (_, s) = rows_cow(&solution, self.solution_dim, "solution")?;
         let (c, o) = (c_order(&cells)?, c_order(&objective)?);
-        let mut guard = self.lock(py);
-        if m.len() == c.len() * self.measure_dim {
-            let binned = guard.inner.index_of(&m)?;
-            if let Some(r) = (0..c.len()).find(|&r| binned[r] != c[r]) {
-                return Err(PyValueError::new_err(format!(
-                    "elite {r} is stored in cell {} but its measures {:?} belong to cell {}",
-                    c[r],
-                    &m[r * self.measure_dim..(r + 1) * self.measure_dim],
-                    binned[r]
-                )));
-            }
-        }
-        Ok(guard.inner.restore(&c, &o, &m, &s)?)
+        Ok(self.lock(py).inner.restore(&c, &o, &m, &s)?)
     }
 
     /// `(num_elites, coverage, qd_score, obj_max, obj_min, obj_mean)`.
@@ -274,5 +289,5 @@ impl PyGridArchive {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyGridArchive>()
+    m.add_class::<PyArchive>()
 }

@@ -4,7 +4,7 @@ use numpy::{PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use super::convert::{array, rows};
-use crate::cvt::Centroids;
+use crate::archive::Centroids;
 
 #[pyclass(name = "CentroidIndex", module = "udqd._core", frozen)]
 pub struct PyCentroidIndex {

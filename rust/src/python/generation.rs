@@ -9,16 +9,15 @@ use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use pyo3::IntoPyObjectExt;
 
-use super::archive::PyGridArchive;
+use super::archive::PyArchive;
 use super::convert::{array, owned};
-use super::cvt::PyCentroidIndex;
-use super::tasks::{BatchTask, PyTask};
+use super::tasks::PyTask;
 use crate::generation::{self, Children, Settings};
 use crate::rng::Rng;
 
 #[pyclass(name = "Generation", module = "udqd._core", frozen)]
 pub struct PyGeneration {
-    task: Arc<dyn BatchTask>,
+    task: Arc<dyn crate::tasks::Task>,
     settings: Settings,
 }
 
@@ -75,23 +74,20 @@ impl PyGeneration {
 
     /// One generation on `archive` from a stream seeded with `seed`, with
     /// the GIL released. With `insert`, the valid children go into the
-    /// archive (binned by `centroids` for a CVT archive) and the answer is
+    /// archive (binned as the archive bins) and the answer is
     /// `(evaluated, valid_rate, None, objective, measures, exits, escaped,
     /// status, index, kept)` of the valid children (`kept`: rows whose data
     /// are in the archive now); without, the archive is only read and the
     /// answer is `(evaluated, valid_rate, solution, objective, measures,
     /// exits, escaped, None, None, None)`.
-    #[pyo3(signature = (archive, seed, valid_rate, insert, centroids=None))]
     fn step<'py>(
         &self,
         py: Python<'py>,
-        archive: &PyGridArchive,
+        archive: &PyArchive,
         seed: u64,
         valid_rate: f64,
         insert: bool,
-        centroids: Option<PyRef<'_, PyCentroidIndex>>,
     ) -> PyResult<Bound<'py, PyTuple>> {
-        let centroids = centroids.as_ref().map(|c| &c.inner);
         let mut guard = archive.lock(py);
         let inner = &mut guard.inner;
         let (task, s) = (&self.task, &self.settings);
@@ -99,7 +95,7 @@ impl PyGeneration {
             let mut rng = Rng::new(seed);
             let ch = generation::children(inner, s, |g| task.evaluate(g), &mut rng, valid_rate)?;
             if insert {
-                let (v, r) = generation::insert(inner, &ch, centroids)?;
+                let (v, r) = generation::insert(inner, &ch)?;
                 Ok::<_, crate::Error>((ch.evaluated, ch.valid_rate, v, Some(r)))
             } else {
                 Ok((ch.evaluated, ch.valid_rate, ch.valid_only(), None))

@@ -11,7 +11,7 @@ use super::maze::PyMaze;
 use crate::tasks::neurocontrol::Neurocontrol;
 use crate::tasks::planner::PathPlanning;
 use crate::tasks::robot::RobotParams;
-use crate::tasks::Evaluation;
+use crate::tasks::{Evaluation, Task};
 
 /// An evaluation as a dict of numpy arrays.
 pub fn evaluation_dict<'py>(py: Python<'py>, ev: Evaluation) -> PyResult<Bound<'py, PyDict>> {
@@ -19,60 +19,17 @@ pub fn evaluation_dict<'py>(py: Python<'py>, ev: Evaluation) -> PyResult<Bound<'
     let n = ev.n;
     d.set_item("valid", array(py, ev.valid, &[n])?)?;
     d.set_item("objective", array(py, ev.objective, &[n])?)?;
-    d.set_item("measures", array(py, ev.measures, &[n, 2])?)?;
+    d.set_item("measures", array(py, ev.measures, &[n, ev.n_measures])?)?;
     d.set_item("exits", array(py, ev.exits, &[n, ev.n_rings])?)?;
     d.set_item("escaped", array(py, ev.escaped, &[n])?)?;
     Ok(d)
-}
-
-/// What the shared `evaluate` needs from a task.
-pub(crate) trait BatchTask: Send + Sync {
-    fn solution_dim(&self) -> usize;
-    fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation>;
-    fn evaluate_with_descriptors(
-        &self,
-        genomes: &[f64],
-        k: usize,
-    ) -> crate::Result<(Evaluation, Vec<f64>)>;
-}
-
-impl BatchTask for PathPlanning {
-    fn solution_dim(&self) -> usize {
-        PathPlanning::solution_dim(self)
-    }
-    fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation> {
-        PathPlanning::evaluate(self, genomes)
-    }
-    fn evaluate_with_descriptors(
-        &self,
-        genomes: &[f64],
-        k: usize,
-    ) -> crate::Result<(Evaluation, Vec<f64>)> {
-        PathPlanning::evaluate_with_descriptors(self, genomes, k)
-    }
-}
-
-impl BatchTask for Neurocontrol {
-    fn solution_dim(&self) -> usize {
-        Neurocontrol::solution_dim(self)
-    }
-    fn evaluate(&self, genomes: &[f64]) -> crate::Result<Evaluation> {
-        Neurocontrol::evaluate(self, genomes)
-    }
-    fn evaluate_with_descriptors(
-        &self,
-        genomes: &[f64],
-        k: usize,
-    ) -> crate::Result<(Evaluation, Vec<f64>)> {
-        Neurocontrol::evaluate_with_descriptors(self, genomes, k)
-    }
 }
 
 /// Base class of the Rust tasks: `solution_dim` and the batched `evaluate`,
 /// written once for both.
 #[pyclass(name = "Task", module = "udqd._core", subclass, frozen)]
 pub struct PyTask {
-    pub(crate) task: Arc<dyn BatchTask>,
+    pub(crate) task: Arc<dyn Task>,
 }
 
 #[pymethods]
@@ -127,7 +84,7 @@ fn on_batch<T: Send>(
     Ok((n, py.detach(move || f(&g))?))
 }
 
-fn with_base<T: BatchTask + 'static, S: pyo3::PyClass<BaseType = PyTask>>(
+fn with_base<T: Task + 'static, S: pyo3::PyClass<BaseType = PyTask>>(
     task: Arc<T>,
     sub: S,
 ) -> PyClassInitializer<S> {

@@ -10,10 +10,13 @@ use crate::maze::{exits, Maze};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Evaluation {
     pub n: usize,
+    /// Measures per solution (2 for the maze tasks: the end point).
+    pub n_measures: usize,
     pub n_rings: usize,
     pub valid: Vec<bool>,
     pub objective: Vec<f64>,
-    /// n × 2: final position / world size, clipped to [0, 1].
+    /// n × n_measures (the maze tasks: final position / world size,
+    /// clipped to [0, 1]).
     pub measures: Vec<f64>,
     /// n × n_rings: exit per ring, 0 = ends inside.
     pub exits: Vec<u8>,
@@ -21,14 +24,16 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    /// `n` rows, not valid yet, with `n_rings` exits each.
-    pub fn new(n: usize, n_rings: usize) -> Evaluation {
+    /// `n` rows, not valid yet, with `n_measures` measures and `n_rings`
+    /// exits each.
+    pub fn new(n: usize, n_measures: usize, n_rings: usize) -> Evaluation {
         Evaluation {
             n,
+            n_measures,
             n_rings,
             valid: vec![false; n],
             objective: vec![0.0; n],
-            measures: vec![0.0; 2 * n],
+            measures: vec![0.0; n_measures * n],
             exits: vec![0; n * n_rings],
             escaped: vec![false; n],
         }
@@ -95,6 +100,9 @@ pub fn check_genomes(genomes: &[f64], dim: usize) -> Result<usize> {
     Ok(genomes.len() / dim)
 }
 
+/// Measures of the maze tasks: the end point divided by the world size.
+pub const MAZE_MEASURES: usize = 2;
+
 /// Evaluate every row of `genomes` (width `dim`) with `f`, in parallel.
 pub fn evaluate<F>(genomes: &[f64], dim: usize, n_rings: usize, f: F) -> Result<Evaluation>
 where
@@ -118,53 +126,84 @@ pub fn evaluate_min_parallel<F>(
 where
     F: Fn(&[f64], Slot<'_>) + Sync,
 {
+    let (ev, _) = evaluate_rows(genomes, dim, n_rings, 0, min_parallel, |g, s, _| f(g, s))?;
+    Ok(ev)
+}
+
+/// The loop under [`evaluate`] and the descriptor evaluation: every row of
+/// `genomes` gets its [`Slot`] and a row of `width` extra numbers (a
+/// behaviour descriptor; `width` 0: none), returned n × width, flat. Rows
+/// write only their own slots, so the result does not depend on the number
+/// of threads; batches under `min_parallel` rows, or with one thread, stay
+/// on the calling thread.
+pub fn evaluate_rows<F>(
+    genomes: &[f64],
+    dim: usize,
+    n_rings: usize,
+    width: usize,
+    min_parallel: usize,
+    f: F,
+) -> Result<(Evaluation, Vec<f64>)>
+where
+    F: Fn(&[f64], Slot<'_>, &mut [f64]) + Sync,
+{
     let n = check_genomes(genomes, dim)?;
-    let mut ev = Evaluation::new(n, n_rings);
-    let nr = n_rings.max(1);
+    let total = n.checked_mul(width).ok_or_else(|| {
+        crate::Error::Memory(format!("{n} rows of {width} extra numbers are too many"))
+    })?;
+    let mut extra: Vec<f64> = crate::memory::zeroed(total, "the descriptors")?;
+    let mut ev = Evaluation::new(n, MAZE_MEASURES, n_rings);
+    let m = MAZE_MEASURES;
     if n < min_parallel || crate::parallel::num_threads() == 1 {
         for (i, g) in genomes.chunks(dim).enumerate() {
-            f(
-                g,
-                Slot {
-                    valid: &mut ev.valid[i],
-                    objective: &mut ev.objective[i],
-                    measures: &mut ev.measures[2 * i..2 * i + 2],
-                    exits: &mut ev.exits[i * n_rings..(i + 1) * n_rings],
-                    escaped: &mut ev.escaped[i],
-                },
-            );
+            let slot = Slot {
+                valid: &mut ev.valid[i],
+                objective: &mut ev.objective[i],
+                measures: &mut ev.measures[m * i..m * (i + 1)],
+                exits: &mut ev.exits[i * n_rings..(i + 1) * n_rings],
+                escaped: &mut ev.escaped[i],
+            };
+            f(g, slot, &mut extra[i * width..(i + 1) * width]);
         }
-        return Ok(ev);
+        return Ok((ev, extra));
     }
     crate::parallel::install(|| {
-        // Dummy one-byte rows keep the zip aligned when there are no rings.
+        // Dummy rows keep the zip aligned when a row has no exits or no
+        // extra numbers (chunks of 0 do not exist); untouched, so their
+        // zeroed pages are never written.
         let mut no_exits = vec![0u8; if n_rings == 0 { n } else { 0 }];
         let exits: &mut [u8] = if n_rings == 0 {
             &mut no_exits
         } else {
             &mut ev.exits
         };
+        let mut no_extra = vec![0.0f64; if width == 0 { n } else { 0 }];
+        let extra: &mut [f64] = if width == 0 {
+            &mut no_extra
+        } else {
+            &mut extra
+        };
         genomes
             .par_chunks(dim)
             .zip(ev.valid.par_iter_mut())
             .zip(ev.objective.par_iter_mut())
-            .zip(ev.measures.par_chunks_mut(2))
-            .zip(exits.par_chunks_mut(nr))
+            .zip(ev.measures.par_chunks_mut(m))
+            .zip(exits.par_chunks_mut(n_rings.max(1)))
             .zip(ev.escaped.par_iter_mut())
+            .zip(extra.par_chunks_mut(width.max(1)))
             .with_min_len(4)
-            .for_each(|(((((g, valid), objective), measures), exits), escaped)| {
-                let exits = &mut exits[..n_rings];
-                f(
-                    g,
-                    Slot {
+            .for_each(
+                |((((((g, valid), objective), measures), exits), escaped), row)| {
+                    let slot = Slot {
                         valid,
                         objective,
                         measures,
-                        exits,
+                        exits: &mut exits[..n_rings],
                         escaped,
-                    },
-                )
-            });
+                    };
+                    f(g, slot, &mut row[..width])
+                },
+            );
     });
-    Ok(ev)
+    Ok((ev, extra))
 }

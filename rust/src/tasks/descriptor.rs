@@ -7,9 +7,7 @@
 //! the objective ([`evaluate`]): the points a rollout records are summarised
 //! while they are at hand, never rolled out a second time.
 
-use rayon::prelude::*;
-
-use super::batch::{check_genomes, Evaluation, Slot};
+use super::batch::{self, Evaluation, Slot};
 use crate::error::{invalid, Result};
 
 /// Points per descriptor by default (64 numbers).
@@ -84,10 +82,6 @@ pub fn resample(points: &[[f64; 2]], size: [f64; 2], out: &mut [f64]) {
 /// numbers) as well. Each row writes only its own slots, so the result does
 /// not depend on the number of threads. Returns the evaluation and the
 /// descriptors (n × 2k, flat).
-///
-/// A loop of its own rather than a change to `batch::evaluate`: the plain
-/// evaluation stays as lean as it is, and asking for descriptors costs only
-/// the rows that ask.
 pub fn evaluate<F>(
     genomes: &[f64],
     dim: usize,
@@ -99,46 +93,7 @@ where
     F: Fn(&[f64], Slot<'_>, &mut [f64]) + Sync,
 {
     let k = check_points(k)?;
-    let n = check_genomes(genomes, dim)?;
-    let width = 2 * k;
-    let total = n.checked_mul(width).ok_or_else(|| {
-        crate::Error::Memory(format!("{n} descriptors of {k} points are too many"))
-    })?;
-    let mut desc: Vec<f64> = crate::memory::zeroed(total, "the descriptors")?;
-    let mut ev = Evaluation::new(n, n_rings);
-    let nr = n_rings.max(1);
-    crate::parallel::install(|| {
-        // Dummy one-byte rows keep the zip aligned when there are no rings.
-        let mut no_exits = vec![0u8; if n_rings == 0 { n } else { 0 }];
-        let exits: &mut [u8] = if n_rings == 0 {
-            &mut no_exits
-        } else {
-            &mut ev.exits
-        };
-        genomes
-            .par_chunks(dim)
-            .zip(ev.valid.par_iter_mut())
-            .zip(ev.objective.par_iter_mut())
-            .zip(ev.measures.par_chunks_mut(2))
-            .zip(exits.par_chunks_mut(nr))
-            .zip(ev.escaped.par_iter_mut())
-            .zip(desc.par_chunks_mut(width))
-            .with_min_len(4)
-            .for_each(
-                |((((((g, valid), objective), measures), exits), escaped), d)| {
-                    let exits = &mut exits[..n_rings];
-                    let slot = Slot {
-                        valid,
-                        objective,
-                        measures,
-                        exits,
-                        escaped,
-                    };
-                    f(g, slot, d)
-                },
-            );
-    });
-    Ok((ev, desc))
+    batch::evaluate_rows(genomes, dim, n_rings, 2 * k, 1, f)
 }
 
 #[cfg(test)]
@@ -222,6 +177,7 @@ mod task_tests {
     use crate::maze::multimodal::multimodal;
     use crate::tasks::neurocontrol::Neurocontrol;
     use crate::tasks::planner::PathPlanning;
+    use crate::tasks::Task;
 
     #[test]
     fn planning_descriptors_come_with_the_same_evaluation() {

@@ -8,3 +8,36 @@ pub mod planner;
 pub mod robot;
 
 pub use batch::Evaluation;
+pub use batch::Slot;
+
+use crate::error::Result;
+
+/// A task that lives in Rust: what the Python boundary (`udqd._core.Task`)
+/// and the one-call MAP-Elites generation need. A new Rust task implements
+/// the three required methods; descriptors come with them.
+pub trait Task: Send + Sync {
+    /// Genes per solution.
+    fn solution_dim(&self) -> usize;
+    /// Exits per solution (the maze's rings; 0 where a task has none).
+    fn n_rings(&self) -> usize;
+    /// Evaluate a flat batch (rows of `solution_dim`), in parallel.
+    fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation>;
+    /// Evaluate one solution into `slot` and write its behaviour
+    /// descriptor (`descriptor.len() / 2` points) from the same evaluation.
+    fn describe_one(&self, genome: &[f64], slot: Slot<'_>, descriptor: &mut [f64]);
+    /// [`Task::evaluate`] plus each solution's behaviour descriptor with `k`
+    /// points (n × 2k, flat; see [`descriptor`]), one evaluation per row.
+    fn evaluate_with_descriptors(
+        &self,
+        genomes: &[f64],
+        k: usize,
+    ) -> Result<(Evaluation, Vec<f64>)> {
+        descriptor::evaluate(
+            genomes,
+            self.solution_dim(),
+            self.n_rings(),
+            k,
+            |g, s, d| self.describe_one(g, s, d),
+        )
+    }
+}

@@ -8,10 +8,10 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::batch::{self, Evaluation, Slot};
-use super::descriptor;
+use super::batch::{self, Evaluation, Slot, MAZE_MEASURES};
 use super::elman::{N_IN, N_WEIGHTS};
 use super::robot::{Pose, Robot, RobotParams, LANES};
+use super::{descriptor, Task};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
 
@@ -45,10 +45,6 @@ impl Neurocontrol {
         Neurocontrol::new(maze, p)
     }
 
-    pub fn solution_dim(&self) -> usize {
-        N_WEIGHTS
-    }
-
     fn robot(&self) -> Robot<'_> {
         Robot::new(&self.maze, &self.params)
     }
@@ -68,78 +64,6 @@ impl Neurocontrol {
                 slot.write_outcome(&self.maze, true, out.length, traj);
             }
         })
-    }
-
-    /// Evaluate a flat batch of genomes (rows of 92), in parallel over
-    /// groups of [`LANES`] robots run side by side.
-    pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
-        let n = batch::check_genomes(genomes, N_WEIGHTS)?;
-        let nr = self.maze.rings().len();
-        let mut ev = Evaluation::new(n, nr);
-        // Dummy one-byte rows keep the zip aligned when there are no rings.
-        let mut no_exits = vec![0u8; if nr == 0 { n } else { 0 }];
-        let (exits, w): (&mut [u8], usize) = if nr == 0 {
-            (&mut no_exits, 1)
-        } else {
-            (&mut ev.exits, nr)
-        };
-        crate::parallel::install(|| {
-            genomes
-                .par_chunks(LANES * N_WEIGHTS)
-                .zip(ev.valid.par_chunks_mut(LANES))
-                .zip(ev.objective.par_chunks_mut(LANES))
-                .zip(ev.measures.par_chunks_mut(2 * LANES))
-                .zip(exits.par_chunks_mut(LANES * w))
-                .zip(ev.escaped.par_chunks_mut(LANES))
-                .for_each(|(((((g, valid), objective), measures), exits), escaped)| {
-                    let slots = valid
-                        .iter_mut()
-                        .zip(objective.iter_mut())
-                        .zip(measures.chunks_mut(2))
-                        .zip(exits.chunks_mut(w))
-                        .zip(escaped.iter_mut())
-                        .map(|((((valid, objective), measures), exits), escaped)| Slot {
-                            valid,
-                            objective,
-                            measures,
-                            exits: &mut exits[..nr],
-                            escaped,
-                        })
-                        .collect();
-                    self.evaluate_group(g, slots);
-                })
-        });
-        Ok(ev)
-    }
-
-    /// [`Neurocontrol::evaluate`] plus each trajectory's behaviour
-    /// descriptor: the positions the rollout records, resampled by arc
-    /// length to `k` points and divided by the world size (n × 2k, flat;
-    /// see [`descriptor`]). One rollout per genome, through
-    /// [`Robot::rollout`]'s record hook.
-    pub fn evaluate_with_descriptors(
-        &self,
-        genomes: &[f64],
-        k: usize,
-    ) -> Result<(Evaluation, Vec<f64>)> {
-        let size = self.maze.size();
-        descriptor::evaluate(
-            genomes,
-            N_WEIGHTS,
-            self.maze.rings().len(),
-            k,
-            |g, slot, d| {
-                let robot = self.robot();
-                DESCRIBED.with(|buf| {
-                    let mut traj = buf.borrow_mut();
-                    traj.clear();
-                    traj.reserve(self.params.steps + 1);
-                    let out = robot.rollout(g, |p| traj.push(p));
-                    slot.write_outcome(&self.maze, true, out.length, &traj);
-                    descriptor::resample(&traj, size, d);
-                })
-            },
-        )
     }
 
     /// The trajectories of a batch: n × (steps + 1) × 2, flat, in parallel.
@@ -192,6 +116,72 @@ impl Neurocontrol {
             out.extend_from_slice(&robot.sensors(&Pose::new(p[0], p[1], h)));
         }
         Ok(out)
+    }
+}
+
+impl Task for Neurocontrol {
+    fn solution_dim(&self) -> usize {
+        N_WEIGHTS
+    }
+
+    fn n_rings(&self) -> usize {
+        self.maze.rings().len()
+    }
+
+    /// Evaluate a flat batch of genomes (rows of 92), in parallel over
+    /// groups of [`LANES`] robots run side by side.
+    fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
+        let n = batch::check_genomes(genomes, N_WEIGHTS)?;
+        let nr = self.n_rings();
+        let mut ev = Evaluation::new(n, MAZE_MEASURES, nr);
+        // Dummy one-byte rows keep the zip aligned when there are no rings.
+        let mut no_exits = vec![0u8; if nr == 0 { n } else { 0 }];
+        let (exits, w): (&mut [u8], usize) = if nr == 0 {
+            (&mut no_exits, 1)
+        } else {
+            (&mut ev.exits, nr)
+        };
+        crate::parallel::install(|| {
+            genomes
+                .par_chunks(LANES * N_WEIGHTS)
+                .zip(ev.valid.par_chunks_mut(LANES))
+                .zip(ev.objective.par_chunks_mut(LANES))
+                .zip(ev.measures.par_chunks_mut(MAZE_MEASURES * LANES))
+                .zip(exits.par_chunks_mut(LANES * w))
+                .zip(ev.escaped.par_chunks_mut(LANES))
+                .for_each(|(((((g, valid), objective), measures), exits), escaped)| {
+                    let slots = valid
+                        .iter_mut()
+                        .zip(objective.iter_mut())
+                        .zip(measures.chunks_mut(MAZE_MEASURES))
+                        .zip(exits.chunks_mut(w))
+                        .zip(escaped.iter_mut())
+                        .map(|((((valid, objective), measures), exits), escaped)| Slot {
+                            valid,
+                            objective,
+                            measures,
+                            exits: &mut exits[..nr],
+                            escaped,
+                        })
+                        .collect();
+                    self.evaluate_group(g, slots);
+                })
+        });
+        Ok(ev)
+    }
+
+    /// The positions the rollout records, resampled by arc length and
+    /// divided by the world size: one scalar rollout through
+    /// [`Robot::rollout`]'s record hook.
+    fn describe_one(&self, genome: &[f64], slot: Slot<'_>, descriptor: &mut [f64]) {
+        DESCRIBED.with(|buf| {
+            let mut traj = buf.borrow_mut();
+            traj.clear();
+            traj.reserve(self.params.steps + 1);
+            let out = self.robot().rollout(genome, |p| traj.push(p));
+            slot.write_outcome(&self.maze, true, out.length, &traj);
+            descriptor::resample(&traj, self.maze.size(), descriptor);
+        })
     }
 }
 

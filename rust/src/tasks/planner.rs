@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use super::batch::{self, Evaluation, Slot};
-use super::descriptor;
+use super::{descriptor, Task};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
 
@@ -35,10 +35,6 @@ impl PathPlanning {
             ));
         }
         Ok(PathPlanning { maze, n_nodes })
-    }
-
-    pub fn solution_dim(&self) -> usize {
-        2 * self.n_nodes
     }
 
     /// The path's points: start, then the nodes (n_nodes + 1 points).
@@ -96,45 +92,6 @@ impl PathPlanning {
         slot.write_outcome(&self.maze, true, length, pts);
     }
 
-    /// Evaluate a flat batch of genomes (rows of `solution_dim`). A path
-    /// is valid when no segment touches a wall and every node lies within
-    /// ±[`crate::maze::MAX_COORD`]; an invalid path's row is
-    /// [`Slot::write_invalid`]'s (NaN objective and measures, no exits).
-    pub fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
-        // A path costs well under a µs: small batches stay on this thread.
-        batch::evaluate_min_parallel(
-            genomes,
-            self.solution_dim(),
-            self.maze.rings().len(),
-            (MIN_PARALLEL_SEGMENTS / self.n_nodes).max(2),
-            |g, s| self.evaluate_one(g, s),
-        )
-    }
-
-    /// [`PathPlanning::evaluate`] plus each path's behaviour descriptor: the
-    /// path resampled by arc length to `k` points, divided by the world
-    /// size (n × 2k, flat; see [`descriptor`]). Same evaluation, same
-    /// results; each path is built once for both.
-    pub fn evaluate_with_descriptors(
-        &self,
-        genomes: &[f64],
-        k: usize,
-    ) -> Result<(Evaluation, Vec<f64>)> {
-        let size = self.maze.size();
-        descriptor::evaluate(
-            genomes,
-            self.solution_dim(),
-            self.maze.rings().len(),
-            k,
-            |g, s, d| {
-                self.with_path(g, |pts| {
-                    self.evaluate_path(pts, s);
-                    descriptor::resample(pts, size, d);
-                })
-            },
-        )
-    }
-
     /// The paths of a batch: n × (n_nodes + 1) × 2, flat.
     pub fn paths(&self, genomes: &[f64]) -> Result<Vec<f64>> {
         let n = batch::check_genomes(genomes, self.solution_dim())?;
@@ -156,6 +113,39 @@ impl PathPlanning {
             }
         }
         Ok(out)
+    }
+}
+
+impl Task for PathPlanning {
+    fn solution_dim(&self) -> usize {
+        2 * self.n_nodes
+    }
+
+    fn n_rings(&self) -> usize {
+        self.maze.rings().len()
+    }
+
+    /// A path is valid when no segment touches a wall and every node lies
+    /// within ±[`crate::maze::MAX_COORD`]; an invalid path's row is
+    /// [`Slot::write_invalid`]'s (NaN objective and measures, no exits).
+    fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
+        // A path costs well under a µs: small batches stay on this thread.
+        batch::evaluate_min_parallel(
+            genomes,
+            self.solution_dim(),
+            self.n_rings(),
+            (MIN_PARALLEL_SEGMENTS / self.n_nodes).max(2),
+            |g, s| self.evaluate_one(g, s),
+        )
+    }
+
+    /// The path resampled by arc length, divided by the world size; the
+    /// path is built once for both.
+    fn describe_one(&self, genome: &[f64], slot: Slot<'_>, descriptor: &mut [f64]) {
+        self.with_path(genome, |pts| {
+            self.evaluate_path(pts, slot);
+            descriptor::resample(pts, self.maze.size(), descriptor);
+        })
     }
 }
 

@@ -384,33 +384,28 @@ impl Robot<'_> {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
-unsafe fn lanes_avx512<F: FnMut(usize, [f64; 2])>(
-    robot: &Robot<'_>,
-    rows: [&[f64]; LANES],
-    n: usize,
-    record: &mut F,
-) -> [Rollout; LANES] {
-    lanes(robot, rows, n, record, |net, x| {
-        // SAFETY: this function runs only where the CPU has AVX-512.
-        unsafe { super::elman::simd::avx512::step(net, x) }
-    })
+/// A copy of [`lanes`] compiled for one instruction set, its networks
+/// stepped by that set's Elman kernel: one definition for both sets.
+macro_rules! lanes_for {
+    ($name:ident, $features:literal, $kernel:ident) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $name<F: FnMut(usize, [f64; 2])>(
+            robot: &Robot<'_>,
+            rows: [&[f64]; LANES],
+            n: usize,
+            record: &mut F,
+        ) -> [Rollout; LANES] {
+            lanes(robot, rows, n, record, |net, x| {
+                // SAFETY: this function runs only where the CPU has the
+                // instruction sets it is compiled for.
+                unsafe { super::elman::simd::$kernel::step(net, x) }
+            })
+        }
+    };
 }
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn lanes_avx2<F: FnMut(usize, [f64; 2])>(
-    robot: &Robot<'_>,
-    rows: [&[f64]; LANES],
-    n: usize,
-    record: &mut F,
-) -> [Rollout; LANES] {
-    lanes(robot, rows, n, record, |net, x| {
-        // SAFETY: this function runs only where the CPU has AVX2.
-        unsafe { super::elman::simd::avx2::step(net, x) }
-    })
-}
+lanes_for!(lanes_avx512, "avx512f,avx512vl,avx512dq,avx2,fma", avx512);
+lanes_for!(lanes_avx2, "avx2,fma", avx2);
 
 /// The lane rollout (see [`Robot::rollout_lanes`]) with the networks'
 /// step `net_step`; inlined into each instruction set's copy.

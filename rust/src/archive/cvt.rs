@@ -16,13 +16,13 @@ const PARALLEL_WORK: usize = 1 << 16;
 
 /// `values` is whole rows of `width` finite numbers.
 fn check_table(values: &[f64], width: usize, name: &str) -> Result<()> {
-    if values.len() % width != 0 {
+    if !values.len().is_multiple_of(width) {
         return invalid(format!(
             "{name} must have {width} columns, got {} values",
             values.len()
         ));
     }
-    crate::archive::check_finite(values, width, name)
+    super::store::check_finite(values, width, name)
 }
 
 #[derive(Debug, Clone)]
@@ -58,7 +58,7 @@ impl Centroids {
     }
 
     /// The cell of one measure vector (`dim` finite values).
-    fn nearest_one(&self, m: &[f64]) -> i64 {
+    fn nearest_one(&self, m: &[f64]) -> usize {
         let mut best = f64::INFINITY;
         let mut arg = 0usize;
         for (c, p) in self.points.chunks_exact(self.dim).enumerate() {
@@ -72,22 +72,32 @@ impl Centroids {
                 arg = c;
             }
         }
-        arg as i64
+        arg
     }
 
     /// The cell of each row of `measures` (`N × dim`, row-major, finite).
     pub fn nearest(&self, measures: &[f64]) -> Result<Vec<i64>> {
         check_table(measures, self.dim, "measures")?;
+        Ok(self
+            .cells_of(measures)
+            .into_iter()
+            .map(|c| c as i64)
+            .collect())
+    }
+
+    /// [`nearest`](Self::nearest) of rows already checked (whole rows of
+    /// finite numbers).
+    pub fn cells_of(&self, measures: &[f64]) -> Vec<usize> {
         let rows = measures.chunks_exact(self.dim);
         if rows.len().saturating_mul(self.cells()) < PARALLEL_WORK {
-            return Ok(rows.map(|m| self.nearest_one(m)).collect());
+            return rows.map(|m| self.nearest_one(m)).collect();
         }
-        Ok(crate::parallel::install(|| {
+        crate::parallel::install(|| {
             measures
                 .par_chunks_exact(self.dim)
                 .map(|m| self.nearest_one(m))
                 .collect()
-        }))
+        })
     }
 }
 
@@ -119,7 +129,7 @@ mod tests {
             .map(|i| ((i * 104729) % 997) as f64 / 997.0)
             .collect();
         let par = c.nearest(&m).unwrap();
-        let seq: Vec<i64> = m.chunks_exact(2).map(|r| c.nearest_one(r)).collect();
+        let seq: Vec<i64> = m.chunks_exact(2).map(|r| c.nearest_one(r) as i64).collect();
         assert_eq!(par, seq);
     }
 
