@@ -346,3 +346,36 @@ def test_partial_blocks_are_left_out_of_the_comparison():
     df = pd.DataFrame(rows[:-1])  # replicate 1 lacks one combination
     kept = behaviour.complete_blocks(df)
     assert len(kept) == 4 and set(kept["replicate"]) == {0}
+
+
+@pytest.mark.parametrize("name", ["planning", "control"])
+def test_behaviour_steered_generations_run_in_rust_with_the_cores_descriptors(name, monkeypatch):
+    # While descriptors are asked for, the one-call Rust generation hands the
+    # transform each valid child's descriptor, the same numbers the task's
+    # own evaluate_descriptors gives for that child.
+    kw = {"steps": 150} if name == "control" else {}
+    task = udqd.tasks.registry.make(name, **kw)
+    seen = []
+
+    def transform(solutions, res):
+        seen.append((solutions.copy(), res.extras.pop(DESCRIPTOR_FIELD)))
+        return res  # the plain archive keeps no descriptors
+
+    me = udqd.MapElites(task, batch_size=16, n_init=64, seed=3)
+    me.run(2)
+    me.objective_transform = transform
+    me.descriptors = True
+    monkeypatch.setattr(me, "_python_step", lambda: pytest.fail("the Python loop ran"))
+    me.run(3)
+    assert len(seen) == 3
+    for x, d in seen:
+        assert d.shape == (len(x), descriptor_dim(task))
+        want = task.evaluate_descriptors(x).extras[DESCRIPTOR_FIELD]
+        np.testing.assert_array_equal(d, want)
+
+
+def test_generation_rejects_bad_descriptor_points():
+    task = udqd.tasks.registry.make("planning")
+    lo, hi = np.asarray(task.lower_bounds, float), np.asarray(task.upper_bounds, float)
+    with pytest.raises(ValueError, match="points"):
+        udqd._core.Generation(task._task, 8, 10, 0.05 * (hi - lo), lo, hi, descriptor_points=1)

@@ -197,7 +197,9 @@ class Generation:
     ``max_redraws`` rounds of redraws of invalid children, insertion."""
 
     def __init__(self, task: Task, batch_size: int, max_redraws: int, sigma: F64, lower: F64,
-                 upper: F64) -> None: ...
+                 upper: F64, descriptor_points: int = 0) -> None:
+        """``descriptor_points`` > 0: children are evaluated with behaviour
+        descriptors of that many points."""
     def step(
         self,
         archive: ArchiveCore,
@@ -205,10 +207,11 @@ class Generation:
         valid_rate: float,
         insert: bool,
     ) -> tuple[int, float, Optional[F64], F64, F64, I64, Bool, Optional[npt.NDArray[np.int32]],
-               Optional[I64], Optional[I64]]:
+               Optional[I64], Optional[I64], Optional[F64]]:
         """``(evaluated, valid_rate, solution, objective, measures, exits,
-        escaped, status, index, kept)`` of the valid children, the draws from
-        xoshiro256++ seeded with ``seed`` (GIL released). With ``insert`` they
-        go into ``archive`` (binned as the archive bins),
+        escaped, status, index, kept, descriptors)`` of the valid children,
+        the draws from xoshiro256++ seeded with ``seed`` (GIL released). With
+        ``insert`` they go into ``archive`` (binned as the archive bins),
         ``solution`` is None and ``status``, ``index``, ``kept`` are the add
-        result; without, ``archive`` is only read and the last three are None."""
+        result; without, ``archive`` is only read and those three are None.
+        ``descriptors`` (K, 2 × descriptor_points), or None without points."""

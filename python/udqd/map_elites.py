@@ -22,8 +22,9 @@ import numpy as np
 from . import _checks, _core
 from ._io import atomic_savez, load_npz
 from .archives import ArchiveBase, CVTArchive, GridArchive, from_state
-from .tasks.base import TaskResult, require_task
+from .tasks.base import DESCRIPTOR_FIELD, TaskResult, require_task
 from .tasks.base import evaluate as evaluate_task
+from .tasks.maze_task import DESCRIPTOR_POINTS
 from .tasks.registry import FACTORY_KEY, task_spec
 
 _FORMAT = "udqd.MapElites/1"
@@ -49,6 +50,15 @@ def _core_task(task):
     if task.extra_fields != want or core.solution_dim != task.solution_dim:
         return None
     return core
+
+
+def _core_describes(task) -> bool:
+    """Do ``task``'s behaviour descriptors come from its Rust core as they
+    are (the maze tasks' own :meth:`evaluate_descriptors`)?"""
+    from .tasks.maze_task import MazeTask
+
+    return "evaluate_descriptors" not in vars(task) and \
+        getattr(type(task), "evaluate_descriptors", None) is MazeTask.evaluate_descriptors
 
 
 def default_archive(task, dims=None, extra_fields=None) -> GridArchive:
@@ -254,21 +264,24 @@ class MapElites:
 
         Returns the add result of the valid children
         (``{"status", "index"}``)."""
-        # The Rust generation reports no behaviour descriptors: while they are
-        # asked for (a behaviour-space decision steers), the Python loop
-        # evaluates with them, so no child is evaluated twice.
-        if self._use_core and self._core_task is not None and not self.descriptors:
+        # While descriptors are asked for (a behaviour-space decision
+        # steers), the Rust generation evaluates with them when they are the
+        # core's; otherwise the Python loop does.
+        if self._use_core and self._core_task is not None and \
+                (not self.descriptors or _core_describes(self.task)):
             return self._core_step()
         return self._python_step()
 
     def _generation(self):
         """The Rust generation for the current settings (built again when
-        ``batch_size``, ``mutation_rate`` or ``max_redraws`` were changed)."""
-        key = (self.batch_size, self.mutation_rate, self.max_redraws)
+        ``batch_size``, ``mutation_rate``, ``max_redraws`` or ``descriptors``
+        were changed)."""
+        points = DESCRIPTOR_POINTS if self.descriptors else 0
+        key = (self.batch_size, self.mutation_rate, self.max_redraws, points)
         if key != self._generation_key:
             sigma = self.mutation_rate * (self._hi - self._lo)
             self._generation_core = _core.Generation(self._core_task, self.batch_size, self.max_redraws, sigma,
-                                                     self._lo, self._hi)
+                                                     self._lo, self._hi, descriptor_points=points)
             self._generation_key = key
         return self._generation_core
 
@@ -288,7 +301,7 @@ class MapElites:
         seed = self._seed()
         self._pending = None  # as ask() would: a tell() now has no batch of its own
         with arch._lock:
-            evaluated, rate, x, obj, meas, exits, escaped, status, index, kept = self._generation().step(
+            evaluated, rate, x, obj, meas, exits, escaped, status, index, kept, desc = self._generation().step(
                 arch._core, seed, self._valid_rate, insert)
             self.evaluations += evaluated
             self._valid_rate = rate
@@ -296,7 +309,10 @@ class MapElites:
                 arch._store_kept(index, kept, {"exits": exits, "escaped": escaped})
                 out = {"status": status, "index": index}
         if not insert:
-            res = TaskResult(obj, meas, np.ones(len(obj), dtype=bool), {"exits": exits, "escaped": escaped})
+            extras = {"exits": exits, "escaped": escaped}
+            if desc is not None:
+                extras[DESCRIPTOR_FIELD] = desc
+            res = TaskResult(obj, meas, np.ones(len(obj), dtype=bool), extras)
             out = self._insert(x, res)
         self.generation += 1
         return out

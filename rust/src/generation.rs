@@ -72,15 +72,10 @@ impl Settings {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Children {
     pub solution_dim: usize,
-    pub measure_dim: usize,
-    pub n_rings: usize,
     /// `batch_size × solution_dim`.
     pub solutions: Vec<f64>,
-    pub valid: Vec<bool>,
-    pub objective: Vec<f64>,
-    pub measures: Vec<f64>,
-    pub exits: Vec<u8>,
-    pub escaped: Vec<bool>,
+    /// The children's evaluation, row by row.
+    pub ev: Evaluation,
     /// Children evaluated, redraws included.
     pub evaluated: usize,
     /// The running valid rate after this generation.
@@ -103,61 +98,39 @@ impl Children {
     fn new(solutions: Vec<f64>, ev: Evaluation, solution_dim: usize) -> Children {
         Children {
             solution_dim,
-            measure_dim: ev.n_measures,
-            n_rings: ev.n_rings,
             evaluated: ev.n,
             solutions,
-            valid: ev.valid,
-            objective: ev.objective,
-            measures: ev.measures,
-            exits: ev.exits,
-            escaped: ev.escaped,
+            ev,
             valid_rate: 0.0,
         }
     }
 
     pub fn len(&self) -> usize {
-        self.valid.len()
+        self.ev.n
     }
 
     pub fn is_empty(&self) -> bool {
-        self.valid.is_empty()
+        self.ev.n == 0
     }
 
     /// Slot `slot` takes row `row` of a redraw round.
     fn fill(&mut self, slot: usize, cand: &[f64], ev: &Evaluation, row: usize) {
-        let (d, m, r) = (self.solution_dim, self.measure_dim, self.n_rings);
+        let d = self.solution_dim;
         self.solutions[slot * d..(slot + 1) * d].copy_from_slice(&cand[row * d..(row + 1) * d]);
-        self.valid[slot] = ev.valid[row];
-        self.objective[slot] = ev.objective[row];
-        self.measures[slot * m..(slot + 1) * m]
-            .copy_from_slice(&ev.measures[row * m..(row + 1) * m]);
-        self.exits[slot * r..(slot + 1) * r].copy_from_slice(&ev.exits[row * r..(row + 1) * r]);
-        self.escaped[slot] = ev.escaped[row];
+        self.ev.copy_row(slot, ev, row);
     }
 
     /// Only the valid rows, in order.
     pub fn valid_only(&self) -> Children {
-        let (d, m, r) = (self.solution_dim, self.measure_dim, self.n_rings);
-        let rows: Vec<usize> = (0..self.len()).filter(|&i| self.valid[i]).collect();
-        let pick = |v: &[f64], w: usize| -> Vec<f64> {
-            rows.iter()
-                .flat_map(|&i| v[i * w..(i + 1) * w].iter().copied())
-                .collect()
-        };
+        let d = self.solution_dim;
+        let rows: Vec<usize> = (0..self.len()).filter(|&i| self.ev.valid[i]).collect();
         Children {
-            solutions: pick(&self.solutions, d),
-            valid: vec![true; rows.len()],
-            objective: rows.iter().map(|&i| self.objective[i]).collect(),
-            measures: pick(&self.measures, m),
-            exits: rows
+            solutions: rows
                 .iter()
-                .flat_map(|&i| self.exits[i * r..(i + 1) * r].iter().copied())
+                .flat_map(|&i| self.solutions[i * d..(i + 1) * d].iter().copied())
                 .collect(),
-            escaped: rows.iter().map(|&i| self.escaped[i]).collect(),
+            ev: self.ev.select(&rows),
             solution_dim: d,
-            measure_dim: m,
-            n_rings: r,
             evaluated: self.evaluated,
             valid_rate: self.valid_rate,
         }
@@ -195,7 +168,7 @@ where
     let mut ch = Children::new(x, ev, s.solution_dim());
     let mut rate = valid_rate;
     for _ in 0..s.max_redraws {
-        let bad: Vec<usize> = (0..ch.len()).filter(|&i| !ch.valid[i]).collect();
+        let bad: Vec<usize> = (0..ch.len()).filter(|&i| !ch.ev.valid[i]).collect();
         if bad.is_empty() {
             break;
         }
@@ -218,7 +191,7 @@ where
 /// valid children and what the insertion did.
 pub fn insert(archive: &mut Archive, ch: &Children) -> Result<(Children, AddResult)> {
     let v = ch.valid_only();
-    let r = archive.add(&v.solutions, &v.objective, &v.measures)?;
+    let r = archive.add(&v.solutions, &v.ev.objective, &v.ev.measures)?;
     Ok((v, r))
 }
 
@@ -266,13 +239,13 @@ mod tests {
         let s = settings(32, 100);
         let ch = children(&a, &s, |g| t.evaluate(g), &mut Rng::new(1), 0.5).unwrap();
         assert_eq!(ch.len(), 32);
-        assert!(ch.valid.iter().all(|&v| v));
+        assert!(ch.ev.valid.iter().all(|&v| v));
         assert!(ch.evaluated > 32, "some children were invalid and redrawn");
         // Each row is the task's own evaluation of its solution.
         let ev = t.evaluate(&ch.solutions).unwrap();
-        assert_eq!(ev.objective, ch.objective);
-        assert_eq!(ev.measures, ch.measures);
-        assert_eq!(ev.exits, ch.exits);
+        assert_eq!(ev.objective, ch.ev.objective);
+        assert_eq!(ev.measures, ch.ev.measures);
+        assert_eq!(ev.exits, ch.ev.exits);
         assert!(ch.solutions.iter().all(|v| (-200.0..=200.0).contains(v)));
         assert!(ch.valid_rate > 0.0 && ch.valid_rate < 1.0);
     }
@@ -297,7 +270,7 @@ mod tests {
         }
         assert_eq!(ch.evaluated, want);
         assert!((ch.valid_rate - rate).abs() < 1e-15);
-        assert!(ch.valid.iter().all(|&v| !v));
+        assert!(ch.ev.valid.iter().all(|&v| !v));
         let ch = children(&a, &settings(32, 1), never, &mut Rng::new(2), 0.0).unwrap();
         assert_eq!(ch.evaluated, 32 + MAX_ROUND.min(3520));
         // No redraws allowed: one batch.
@@ -333,19 +306,19 @@ mod tests {
             0.2,
         )
         .unwrap();
-        assert!(ch.valid.iter().any(|&v| !v), "some invalid rows stay");
+        assert!(ch.ev.valid.iter().any(|&v| !v), "some invalid rows stay");
         let (v, r) = insert(&mut a, &ch).unwrap();
-        assert_eq!(v.len(), ch.valid.iter().filter(|&&x| x).count());
+        assert_eq!(v.len(), ch.ev.valid.iter().filter(|&&x| x).count());
         // The same as adding the valid rows by hand.
-        let rows: Vec<usize> = (0..ch.len()).filter(|&i| ch.valid[i]).collect();
+        let rows: Vec<usize> = (0..ch.len()).filter(|&i| ch.ev.valid[i]).collect();
         let sol: Vec<f64> = rows
             .iter()
             .flat_map(|&i| ch.solutions[i * 14..(i + 1) * 14].to_vec())
             .collect();
-        let obj: Vec<f64> = rows.iter().map(|&i| ch.objective[i]).collect();
+        let obj: Vec<f64> = rows.iter().map(|&i| ch.ev.objective[i]).collect();
         let meas: Vec<f64> = rows
             .iter()
-            .flat_map(|&i| ch.measures[2 * i..2 * i + 2].to_vec())
+            .flat_map(|&i| ch.ev.measures[2 * i..2 * i + 2].to_vec())
             .collect();
         assert_eq!(b.add(&sol, &obj, &meas).unwrap(), r);
         assert_eq!(a.occupied_indices(), b.occupied_indices());

@@ -19,6 +19,8 @@ use crate::rng::Rng;
 pub struct PyGeneration {
     task: Arc<dyn crate::tasks::Task>,
     settings: Settings,
+    /// Points per behaviour descriptor of each child; 0: none.
+    descriptor_points: usize,
 }
 
 /// The valid children as numpy arrays: solution (or None), objective,
@@ -29,23 +31,27 @@ fn valid_rows<'py>(
     with_solutions: bool,
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
     let k = v.len();
-    let exits: Vec<i64> = v.exits.iter().map(|&e| e as i64).collect();
+    let ev = v.ev;
+    let exits: Vec<i64> = ev.exits.iter().map(|&e| e as i64).collect();
     Ok(vec![
         if with_solutions {
             array(py, v.solutions, &[k, v.solution_dim])?
         } else {
             py.None().into_bound(py)
         },
-        array(py, v.objective, &[k])?,
-        array(py, v.measures, &[k, v.measure_dim])?,
-        array(py, exits, &[k, v.n_rings])?,
-        array(py, v.escaped, &[k])?,
+        array(py, ev.objective, &[k])?,
+        array(py, ev.measures, &[k, ev.n_measures])?,
+        array(py, exits, &[k, ev.n_rings])?,
+        array(py, ev.escaped, &[k])?,
     ])
 }
 
 #[pymethods]
 impl PyGeneration {
+    /// `descriptor_points` > 0: the children are evaluated with behaviour
+    /// descriptors of that many points (returned last by `step`).
     #[new]
+    #[pyo3(signature = (task, batch_size, max_redraws, sigma, lower, upper, descriptor_points=0))]
     fn new(
         task: PyRef<'_, PyTask>,
         batch_size: usize,
@@ -53,7 +59,11 @@ impl PyGeneration {
         sigma: PyReadonlyArray1<'_, f64>,
         lower: PyReadonlyArray1<'_, f64>,
         upper: PyReadonlyArray1<'_, f64>,
+        descriptor_points: usize,
     ) -> PyResult<Self> {
+        if descriptor_points > 0 {
+            crate::tasks::descriptor::check_points(descriptor_points)?;
+        }
         let settings = Settings::new(
             batch_size,
             max_redraws,
@@ -69,7 +79,11 @@ impl PyGeneration {
                 settings.solution_dim()
             )));
         }
-        Ok(PyGeneration { task, settings })
+        Ok(PyGeneration {
+            task,
+            settings,
+            descriptor_points,
+        })
     }
 
     /// One generation on `archive` from a stream seeded with `seed`, with
@@ -79,7 +93,9 @@ impl PyGeneration {
     /// status, index, kept)` of the valid children (`kept`: rows whose data
     /// are in the archive now); without, the archive is only read and the
     /// answer is `(evaluated, valid_rate, solution, objective, measures,
-    /// exits, escaped, None, None, None)`.
+    /// exits, escaped, None, None, None)`. Last comes one more item: the
+    /// valid children's descriptors `(K, 2 × descriptor_points)`, or None
+    /// without descriptor points.
     fn step<'py>(
         &self,
         py: Python<'py>,
@@ -90,10 +106,14 @@ impl PyGeneration {
     ) -> PyResult<Bound<'py, PyTuple>> {
         let mut guard = archive.lock(py);
         let inner = &mut guard.inner;
-        let (task, s) = (&self.task, &self.settings);
+        let (task, s, points) = (&self.task, &self.settings, self.descriptor_points);
         let out = py.detach(move || {
             let mut rng = Rng::new(seed);
-            let ch = generation::children(inner, s, |g| task.evaluate(g), &mut rng, valid_rate)?;
+            let evaluate = |g: &[f64]| match points {
+                0 => task.evaluate(g),
+                k => task.evaluate_with_descriptors(g, k),
+            };
+            let ch = generation::children(inner, s, evaluate, &mut rng, valid_rate)?;
             if insert {
                 let (v, r) = generation::insert(inner, &ch)?;
                 Ok::<_, crate::Error>((ch.evaluated, ch.valid_rate, v, Some(r)))
@@ -107,6 +127,9 @@ impl PyGeneration {
             evaluated.into_bound_py_any(py)?,
             rate.into_bound_py_any(py)?,
         ];
+        let mut v = v;
+        let (w, desc) = (v.ev.descriptor_width, std::mem::take(&mut v.ev.descriptors));
+        let k = v.len();
         items.extend(valid_rows(py, v, r.is_none())?);
         match r {
             Some(r) => {
@@ -118,6 +141,10 @@ impl PyGeneration {
             }
             None => items.extend((0..3).map(|_| py.None().into_bound(py))),
         }
+        items.push(match w {
+            0 => py.None().into_bound(py),
+            w => array(py, desc, &[k, w])?,
+        });
         PyTuple::new(py, items)
     }
 }

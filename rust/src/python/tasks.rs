@@ -22,6 +22,10 @@ pub fn evaluation_dict<'py>(py: Python<'py>, ev: Evaluation) -> PyResult<Bound<'
     d.set_item("measures", array(py, ev.measures, &[n, ev.n_measures])?)?;
     d.set_item("exits", array(py, ev.exits, &[n, ev.n_rings])?)?;
     d.set_item("escaped", array(py, ev.escaped, &[n])?)?;
+    if ev.descriptor_width > 0 {
+        let w = ev.descriptor_width;
+        d.set_item("descriptors", array(py, ev.descriptors, &[n, w])?)?;
+    }
     Ok(d)
 }
 
@@ -64,12 +68,10 @@ impl PyTask {
         k: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
         let task = self.task.clone();
-        let (n, (ev, desc)) = on_batch(py, &solutions, task.solution_dim(), move |g| {
+        let (_, ev) = on_batch(py, &solutions, task.solution_dim(), move |g| {
             task.evaluate_with_descriptors(g, k)
         })?;
-        let d = evaluation_dict(py, ev)?;
-        d.set_item("descriptors", array(py, desc, &[n, 2 * k])?)?;
-        Ok(d)
+        evaluation_dict(py, ev)
     }
 }
 

@@ -21,6 +21,11 @@ pub struct Evaluation {
     /// n × n_rings: exit per ring, 0 = ends inside.
     pub exits: Vec<u8>,
     pub escaped: Vec<bool>,
+    /// Numbers per behaviour descriptor (2 × points); 0 when none were
+    /// asked for.
+    pub descriptor_width: usize,
+    /// n × descriptor_width: the behaviour descriptors, when asked for.
+    pub descriptors: Vec<f64>,
 }
 
 impl Evaluation {
@@ -36,7 +41,54 @@ impl Evaluation {
             measures: vec![0.0; n_measures * n],
             exits: vec![0; n * n_rings],
             escaped: vec![false; n],
+            descriptor_width: 0,
+            descriptors: Vec::new(),
         }
+    }
+}
+
+impl Evaluation {
+    /// Row `slot` takes row `row` of `from` (an evaluation of the same
+    /// widths).
+    pub fn copy_row(&mut self, slot: usize, from: &Evaluation, row: usize) {
+        let (m, r, w) = (self.n_measures, self.n_rings, self.descriptor_width);
+        self.valid[slot] = from.valid[row];
+        self.objective[slot] = from.objective[row];
+        self.measures[slot * m..(slot + 1) * m]
+            .copy_from_slice(&from.measures[row * m..(row + 1) * m]);
+        self.exits[slot * r..(slot + 1) * r].copy_from_slice(&from.exits[row * r..(row + 1) * r]);
+        self.escaped[slot] = from.escaped[row];
+        self.descriptors[slot * w..(slot + 1) * w]
+            .copy_from_slice(&from.descriptors[row * w..(row + 1) * w]);
+    }
+
+    /// The given rows, in that order.
+    pub fn select(&self, rows: &[usize]) -> Evaluation {
+        fn pick<T: Copy>(v: &[T], w: usize, rows: &[usize]) -> Vec<T> {
+            rows.iter()
+                .flat_map(|&i| v[i * w..(i + 1) * w].iter().copied())
+                .collect()
+        }
+        Evaluation {
+            n: rows.len(),
+            n_measures: self.n_measures,
+            n_rings: self.n_rings,
+            valid: pick(&self.valid, 1, rows),
+            objective: pick(&self.objective, 1, rows),
+            measures: pick(&self.measures, self.n_measures, rows),
+            exits: pick(&self.exits, self.n_rings, rows),
+            escaped: pick(&self.escaped, 1, rows),
+            descriptor_width: self.descriptor_width,
+            descriptors: pick(&self.descriptors, self.descriptor_width, rows),
+        }
+    }
+
+    /// This evaluation with its descriptors (n × `width`, flat).
+    pub fn with_descriptors(mut self, width: usize, descriptors: Vec<f64>) -> Evaluation {
+        debug_assert_eq!(descriptors.len(), self.n * width);
+        self.descriptor_width = width;
+        self.descriptors = descriptors;
+        self
     }
 }
 
@@ -126,13 +178,12 @@ pub fn evaluate_min_parallel<F>(
 where
     F: Fn(&[f64], Slot<'_>) + Sync,
 {
-    let (ev, _) = evaluate_rows(genomes, dim, n_rings, 0, min_parallel, |g, s, _| f(g, s))?;
-    Ok(ev)
+    evaluate_rows(genomes, dim, n_rings, 0, min_parallel, |g, s, _| f(g, s))
 }
 
 /// The loop under [`evaluate`] and the descriptor evaluation: every row of
-/// `genomes` gets its [`Slot`] and a row of `width` extra numbers (a
-/// behaviour descriptor; `width` 0: none), returned n × width, flat. Rows
+/// `genomes` gets its [`Slot`] and its row of the evaluation's
+/// `descriptors` (`width` numbers; 0: no descriptors). Rows
 /// write only their own slots, so the result does not depend on the number
 /// of threads; batches under `min_parallel` rows, or with one thread, stay
 /// on the calling thread.
@@ -143,7 +194,7 @@ pub fn evaluate_rows<F>(
     width: usize,
     min_parallel: usize,
     f: F,
-) -> Result<(Evaluation, Vec<f64>)>
+) -> Result<Evaluation>
 where
     F: Fn(&[f64], Slot<'_>, &mut [f64]) + Sync,
 {
@@ -165,7 +216,7 @@ where
             };
             f(g, slot, &mut extra[i * width..(i + 1) * width]);
         }
-        return Ok((ev, extra));
+        return Ok(ev.with_descriptors(width, extra));
     }
     crate::parallel::install(|| {
         // Dummy rows keep the zip aligned when a row has no exits or no
@@ -205,5 +256,5 @@ where
                 },
             );
     });
-    Ok((ev, extra))
+    Ok(ev.with_descriptors(width, extra))
 }

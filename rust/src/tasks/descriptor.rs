@@ -80,15 +80,15 @@ pub fn resample(points: &[[f64; 2]], size: [f64; 2], out: &mut [f64]) {
 /// Evaluate every row of `genomes` (width `dim`) with `f`, in parallel, as
 /// `batch::evaluate` does, and give `f` the row's descriptor slot (2·`k`
 /// numbers) as well. Each row writes only its own slots, so the result does
-/// not depend on the number of threads. Returns the evaluation and the
-/// descriptors (n × 2k, flat).
+/// not depend on the number of threads. The descriptors are the
+/// evaluation's (n × 2k, flat).
 pub fn evaluate<F>(
     genomes: &[f64],
     dim: usize,
     n_rings: usize,
     k: usize,
     f: F,
-) -> Result<(Evaluation, Vec<f64>)>
+) -> Result<Evaluation>
 where
     F: Fn(&[f64], Slot<'_>, &mut [f64]) + Sync,
 {
@@ -183,7 +183,10 @@ mod task_tests {
     fn planning_descriptors_come_with_the_same_evaluation() {
         let t = PathPlanning::new(Arc::new(multimodal()), 7).unwrap();
         let g = crate::rng::Rng::new(3).vec(20 * 14, -60.0, 60.0);
-        let (ev, d) = t.evaluate_with_descriptors(&g, 8).unwrap();
+        let mut ev = t.evaluate_with_descriptors(&g, 8).unwrap();
+        assert_eq!(ev.descriptor_width, 16);
+        let d = std::mem::take(&mut ev.descriptors);
+        ev.descriptor_width = 0;
         // Invalid paths report NaN objectives, so compare as printed (NaN == NaN there).
         assert_eq!(format!("{ev:?}"), format!("{:?}", t.evaluate(&g).unwrap()));
         let paths = t.paths(&g).unwrap();
@@ -200,9 +203,11 @@ mod task_tests {
         let t = Neurocontrol::paper(Arc::new(multimodal()), 90.0, 200).unwrap();
         let g = crate::rng::Rng::new(5).vec(12 * 92, -3.0, 3.0);
         let run = || t.evaluate_with_descriptors(&g, 32).unwrap();
-        let (ev1, d1) = crate::parallel::with_threads(1, run);
-        let (ev2, d2) = crate::parallel::with_threads(2, run);
-        assert_eq!((&ev1, &d1), (&ev2, &d2));
+        let mut ev1 = crate::parallel::with_threads(1, run);
+        let ev2 = crate::parallel::with_threads(2, run);
+        assert_eq!(ev1, ev2);
+        let d1 = std::mem::take(&mut ev1.descriptors);
+        ev1.descriptor_width = 0;
         assert_eq!(ev1, t.evaluate(&g).unwrap());
         let tr = t.trajectories(&g).unwrap();
         for (i, p) in tr.chunks(402).enumerate() {

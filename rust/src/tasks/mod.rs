@@ -8,7 +8,6 @@ pub mod planner;
 pub mod robot;
 
 pub use batch::Evaluation;
-pub use batch::Slot;
 
 use crate::error::Result;
 
@@ -22,22 +21,10 @@ pub trait Task: Send + Sync {
     fn n_rings(&self) -> usize;
     /// Evaluate a flat batch (rows of `solution_dim`), in parallel.
     fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation>;
-    /// Evaluate one solution into `slot` and write its behaviour
-    /// descriptor (`descriptor.len() / 2` points) from the same evaluation.
-    fn describe_one(&self, genome: &[f64], slot: Slot<'_>, descriptor: &mut [f64]);
     /// [`Task::evaluate`] plus each solution's behaviour descriptor with `k`
-    /// points (n × 2k, flat; see [`descriptor`]), one evaluation per row.
-    fn evaluate_with_descriptors(
-        &self,
-        genomes: &[f64],
-        k: usize,
-    ) -> Result<(Evaluation, Vec<f64>)> {
-        descriptor::evaluate(
-            genomes,
-            self.solution_dim(),
-            self.n_rings(),
-            k,
-            |g, s, d| self.describe_one(g, s, d),
-        )
-    }
+    /// points (the evaluation's `descriptors`, n × 2k; see [`descriptor`]),
+    /// from the same evaluation
+    /// (one rollout or path per row; [`descriptor::evaluate`] is the loop
+    /// for tasks that evaluate row by row).
+    fn evaluate_with_descriptors(&self, genomes: &[f64], k: usize) -> Result<Evaluation>;
 }

@@ -16,9 +16,6 @@ use crate::error::{invalid, Result};
 use crate::maze::Maze;
 
 thread_local! {
-    /// Per-thread trajectory buffer of the rollouts that are described
-    /// (`evaluate_with_descriptors`), reused across rollouts.
-    static DESCRIBED: RefCell<Vec<[f64; 2]>> = const { RefCell::new(Vec::new()) };
     /// Per-thread trajectory buffers (one per lane) for the exit test,
     /// reused across rollouts.
     static TRAJ: RefCell<Vec<Vec<[f64; 2]>>> = const { RefCell::new(Vec::new()) };
@@ -49,8 +46,16 @@ impl Neurocontrol {
         Robot::new(&self.maze, &self.params)
     }
 
-    /// Run up to [`LANES`] genomes side by side and fill their slots.
-    fn evaluate_group(&self, genomes: &[f64], slots: Vec<Slot<'_>>) {
+    /// Run up to [`LANES`] genomes side by side and fill their slots; with
+    /// `width` > 0, also write each one's descriptor (`width / 2` points)
+    /// into its row of `descriptors`.
+    fn evaluate_group(
+        &self,
+        genomes: &[f64],
+        slots: Vec<Slot<'_>>,
+        descriptors: &mut [f64],
+        width: usize,
+    ) {
         let robot = self.robot();
         TRAJ.with(|buf| {
             let mut trajs = buf.borrow_mut();
@@ -60,8 +65,14 @@ impl Neurocontrol {
                 t.reserve(self.params.steps + 1);
             }
             let outs = robot.rollout_lanes(genomes, |l, p| trajs[l].push(p));
-            for ((slot, out), traj) in slots.into_iter().zip(outs).zip(trajs.iter()) {
+            for (l, ((slot, out), traj)) in
+                slots.into_iter().zip(outs).zip(trajs.iter()).enumerate()
+            {
                 slot.write_outcome(&self.maze, true, out.length, traj);
+                if width > 0 {
+                    let d = &mut descriptors[l * width..(l + 1) * width];
+                    descriptor::resample(traj, self.maze.size(), d);
+                }
             }
         })
     }
@@ -95,6 +106,63 @@ impl Neurocontrol {
                 })
         });
         Ok(out)
+    }
+
+    /// The batch in groups of [`LANES`] robots run side by side, in
+    /// parallel over the groups; with `width` > 0 also each trajectory's
+    /// descriptor (`width / 2` points).
+    fn evaluate_lanes(&self, genomes: &[f64], width: usize) -> Result<Evaluation> {
+        let n = batch::check_genomes(genomes, N_WEIGHTS)?;
+        let nr = self.n_rings();
+        let mut ev = Evaluation::new(n, MAZE_MEASURES, nr);
+        let total = n.checked_mul(width).ok_or_else(|| {
+            crate::Error::Memory(format!("{n} descriptors of {width} numbers are too many"))
+        })?;
+        let mut desc: Vec<f64> = crate::memory::zeroed(total, "the descriptors")?;
+        // Dummy one-byte rows keep the zip aligned when there are no rings.
+        let mut no_exits = vec![0u8; if nr == 0 { n } else { 0 }];
+        let (exits, w): (&mut [u8], usize) = if nr == 0 {
+            (&mut no_exits, 1)
+        } else {
+            (&mut ev.exits, nr)
+        };
+        // Likewise for the descriptors when none are asked for.
+        let mut no_desc = vec![0.0f64; if width == 0 { n } else { 0 }];
+        let (descs, dw): (&mut [f64], usize) = if width == 0 {
+            (&mut no_desc, 1)
+        } else {
+            (&mut desc, width)
+        };
+        crate::parallel::install(|| {
+            genomes
+                .par_chunks(LANES * N_WEIGHTS)
+                .zip(ev.valid.par_chunks_mut(LANES))
+                .zip(ev.objective.par_chunks_mut(LANES))
+                .zip(ev.measures.par_chunks_mut(MAZE_MEASURES * LANES))
+                .zip(exits.par_chunks_mut(LANES * w))
+                .zip(ev.escaped.par_chunks_mut(LANES))
+                .zip(descs.par_chunks_mut(LANES * dw))
+                .for_each(
+                    |((((((g, valid), objective), measures), exits), escaped), d)| {
+                        let slots = valid
+                            .iter_mut()
+                            .zip(objective.iter_mut())
+                            .zip(measures.chunks_mut(MAZE_MEASURES))
+                            .zip(exits.chunks_mut(w))
+                            .zip(escaped.iter_mut())
+                            .map(|((((valid, objective), measures), exits), escaped)| Slot {
+                                valid,
+                                objective,
+                                measures,
+                                exits: &mut exits[..nr],
+                                escaped,
+                            })
+                            .collect();
+                        self.evaluate_group(g, slots, d, width);
+                    },
+                )
+        });
+        Ok(ev.with_descriptors(width, desc))
     }
 
     /// Sensor values at the given poses: `positions` flat (x, y) pairs,
@@ -131,57 +199,14 @@ impl Task for Neurocontrol {
     /// Evaluate a flat batch of genomes (rows of 92), in parallel over
     /// groups of [`LANES`] robots run side by side.
     fn evaluate(&self, genomes: &[f64]) -> Result<Evaluation> {
-        let n = batch::check_genomes(genomes, N_WEIGHTS)?;
-        let nr = self.n_rings();
-        let mut ev = Evaluation::new(n, MAZE_MEASURES, nr);
-        // Dummy one-byte rows keep the zip aligned when there are no rings.
-        let mut no_exits = vec![0u8; if nr == 0 { n } else { 0 }];
-        let (exits, w): (&mut [u8], usize) = if nr == 0 {
-            (&mut no_exits, 1)
-        } else {
-            (&mut ev.exits, nr)
-        };
-        crate::parallel::install(|| {
-            genomes
-                .par_chunks(LANES * N_WEIGHTS)
-                .zip(ev.valid.par_chunks_mut(LANES))
-                .zip(ev.objective.par_chunks_mut(LANES))
-                .zip(ev.measures.par_chunks_mut(MAZE_MEASURES * LANES))
-                .zip(exits.par_chunks_mut(LANES * w))
-                .zip(ev.escaped.par_chunks_mut(LANES))
-                .for_each(|(((((g, valid), objective), measures), exits), escaped)| {
-                    let slots = valid
-                        .iter_mut()
-                        .zip(objective.iter_mut())
-                        .zip(measures.chunks_mut(MAZE_MEASURES))
-                        .zip(exits.chunks_mut(w))
-                        .zip(escaped.iter_mut())
-                        .map(|((((valid, objective), measures), exits), escaped)| Slot {
-                            valid,
-                            objective,
-                            measures,
-                            exits: &mut exits[..nr],
-                            escaped,
-                        })
-                        .collect();
-                    self.evaluate_group(g, slots);
-                })
-        });
-        Ok(ev)
+        self.evaluate_lanes(genomes, 0)
     }
 
-    /// The positions the rollout records, resampled by arc length and
-    /// divided by the world size: one scalar rollout through
-    /// [`Robot::rollout`]'s record hook.
-    fn describe_one(&self, genome: &[f64], slot: Slot<'_>, descriptor: &mut [f64]) {
-        DESCRIBED.with(|buf| {
-            let mut traj = buf.borrow_mut();
-            traj.clear();
-            traj.reserve(self.params.steps + 1);
-            let out = self.robot().rollout(genome, |p| traj.push(p));
-            slot.write_outcome(&self.maze, true, out.length, &traj);
-            descriptor::resample(&traj, self.maze.size(), descriptor);
-        })
+    /// The trajectories the lane rollouts record, resampled by arc length
+    /// and divided by the world size: the same rollouts as
+    /// [`Task::evaluate`]'s.
+    fn evaluate_with_descriptors(&self, genomes: &[f64], k: usize) -> Result<Evaluation> {
+        self.evaluate_lanes(genomes, 2 * descriptor::check_points(k)?)
     }
 }
 

@@ -139,13 +139,22 @@ impl Task for PathPlanning {
         )
     }
 
-    /// The path resampled by arc length, divided by the world size; the
+    /// The path resampled by arc length, divided by the world size; each
     /// path is built once for both.
-    fn describe_one(&self, genome: &[f64], slot: Slot<'_>, descriptor: &mut [f64]) {
-        self.with_path(genome, |pts| {
-            self.evaluate_path(pts, slot);
-            descriptor::resample(pts, self.maze.size(), descriptor);
-        })
+    fn evaluate_with_descriptors(&self, genomes: &[f64], k: usize) -> Result<Evaluation> {
+        let size = self.maze.size();
+        descriptor::evaluate(
+            genomes,
+            self.solution_dim(),
+            self.n_rings(),
+            k,
+            |g, s, d| {
+                self.with_path(g, |pts| {
+                    self.evaluate_path(pts, s);
+                    descriptor::resample(pts, size, d);
+                })
+            },
+        )
     }
 }
 
