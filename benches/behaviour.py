@@ -22,22 +22,9 @@ import time
 import numpy as np
 
 import udqd
+from _timing import per_call_us
 from udqd.tasks.base import DESCRIPTOR_FIELD
 from udqd.udhm import Decision, ProjectionModel, project
-
-
-def per_call_us(f, number: int, repeat: int = 7) -> tuple[float, float]:
-    """(best wall, best CPU) µs per call over ``repeat`` runs of ``number``
-    calls. CPU time (this process, all threads) is what a call costs when
-    the machine is shared."""
-    wall, cpu = [], []
-    for _ in range(repeat):
-        c0, t0 = time.process_time(), time.perf_counter()
-        for _ in range(number):
-            f()
-        wall.append((time.perf_counter() - t0) / number * 1e6)
-        cpu.append((time.process_time() - c0) / number * 1e6)
-    return float(min(wall)), float(min(cpu))
 
 
 def archive_of(task, generations: int, seed: int = 0):
@@ -68,7 +55,7 @@ def bench_task(name: str, task, generations: int, number: int) -> None:
         dec = Decision(model=model, coords=coords, genomes=sol, selected=mask, space=space,
                        descriptors=desc if space == "behaviour" else None)
         dec.drift(cand, descriptors=cx)  # warm the Rust model
-        wall, cpu = per_call_us(lambda: dec.drift(cand, descriptors=cx), number)
+        wall, _, cpu = per_call_us(lambda: dec.drift(cand, descriptors=cx), number)
         print(f"  {space:9s} ({x.shape[1]:2d} dims): t-SNE {t1 - t0:5.2f} s, GP fits {t2 - t1:5.2f} s, "
               f"drift of 32 candidates {wall:6.1f} µs wall, {cpu:6.1f} µs CPU (best of 7)")
 
@@ -79,8 +66,8 @@ def bench_descriptor_cost(number: int) -> None:
     task.evaluate(g), task.evaluate_descriptors(g)
     plain = per_call_us(lambda: task.evaluate(g), number)
     desc = per_call_us(lambda: task.evaluate_descriptors(g), number)
-    print(f"\ncontrol, 32 genomes x 1000 steps: evaluate {plain[0] / 1e3:.2f} ms wall ({plain[1] / 1e3:.2f} CPU), "
-          f"evaluate_descriptors {desc[0] / 1e3:.2f} ms wall ({desc[1] / 1e3:.2f} CPU)")
+    print(f"\ncontrol, 32 genomes x 1000 steps: evaluate {plain[0] / 1e3:.2f} ms wall ({plain[2] / 1e3:.2f} CPU), "
+          f"evaluate_descriptors {desc[0] / 1e3:.2f} ms wall ({desc[2] / 1e3:.2f} CPU)")
 
 
 def main() -> None:

@@ -18,10 +18,10 @@ from __future__ import annotations
 import argparse
 import os
 import time
-import timeit
 
 import numpy as np
 
+from _timing import per_call_us
 from udqd.udhm import Decision, ProjectionModel, mean_pairwise_distance, project
 
 
@@ -30,20 +30,6 @@ def blobs(m: int, n: int, k: int = 3, spread: float = 0.15, seed: int = 0):
     centers = rng.uniform(-1.0, 1.0, (k, n))
     labels = np.arange(m) % k
     return centers[labels] + spread * rng.standard_normal((m, n)), labels
-
-
-def per_call_us(f, number: int, repeat: int = 7) -> tuple[float, float, float]:
-    """(best wall, median wall, best CPU) µs per call over `repeat` runs of
-    `number` calls. CPU time (all threads of this process) is what the
-    call costs when the machine is shared."""
-    wall, cpu = [], []
-    for _ in range(repeat):
-        c0, t0 = time.process_time(), time.perf_counter()
-        for _ in range(number):
-            f()
-        wall.append((time.perf_counter() - t0) / number * 1e6)
-        cpu.append((time.process_time() - c0) / number * 1e6)
-    return float(min(wall)), float(np.median(wall)), float(min(cpu))
 
 
 def bench_tsne(m: int, dims, jobs) -> None:
