@@ -4,16 +4,22 @@
 //! world size (clipped to [0, 1]), plus the ring exits of the trajectory.
 
 use std::cell::RefCell;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 
 use super::batch::{self, Evaluation, Slot, MAZE_MEASURES};
 use super::elman::{N_IN, N_WEIGHTS};
-use super::robot::{Pose, Robot, RobotParams, LANES};
+use super::robot::{LaneRollout, Pose, Robot, RobotParams, LANES};
 use super::{descriptor, Task};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
+
+/// Steps a group of lanes runs before its thread picks the group furthest
+/// behind again (see [`Neurocontrol::evaluate_wave`]): a piece is about
+/// 0.1 ms, against well under a microsecond to pick.
+const PIECE: usize = 50;
 
 thread_local! {
     /// Per-thread trajectory buffers (one per lane) for the exit test,
@@ -77,6 +83,108 @@ impl Neurocontrol {
         })
     }
 
+    /// Evaluate `groups` (each up to [`LANES`] genomes, their slots and
+    /// descriptor rows) on `threads` threads, in pieces of [`PIECE`] steps:
+    /// a thread always takes the free group with the most steps left, so
+    /// the groups advance together and the last pieces of all of them are
+    /// shared out, rather than whole rollouts (with a few groups per thread,
+    /// whole rollouts left one thread idle while another ran the last one:
+    /// 1.7x on 2 threads instead of 2x). `bufs`: one set of trajectory
+    /// buffers per group, reused across waves. The bits do not depend on
+    /// the pieces or the threads.
+    fn evaluate_wave<'s>(
+        &self,
+        groups: Vec<(&[f64], Vec<Slot<'s>>, &'s mut [f64])>,
+        bufs: &mut [Vec<Vec<[f64; 2]>>],
+        width: usize,
+        threads: usize,
+    ) {
+        let robot = self.robot();
+        struct Group<'r, 's, 'b> {
+            run: LaneRollout<'r>,
+            trajs: &'b mut Vec<Vec<[f64; 2]>>,
+            slots: Vec<Slot<'s>>,
+            desc: &'s mut [f64],
+        }
+        let states: Vec<(Mutex<Group<'_, 's, '_>>, AtomicUsize, AtomicBool)> = groups
+            .into_iter()
+            .zip(bufs.iter_mut())
+            .map(|((g, slots, desc), trajs)| {
+                trajs.resize_with(LANES, Vec::new);
+                for t in trajs.iter_mut() {
+                    t.clear();
+                    t.reserve(self.params.steps + 1);
+                }
+                let run = robot.start_lanes(g, |l, p| trajs[l].push(p));
+                let left = AtomicUsize::new(run.steps_left());
+                let group = Group {
+                    run,
+                    trajs,
+                    slots,
+                    desc,
+                };
+                (Mutex::new(group), left, AtomicBool::new(false))
+            })
+            .collect();
+        let work = || loop {
+            // The free, unfinished group with the most steps left.
+            let mut pick = None;
+            let mut most = 0;
+            let mut unfinished = false;
+            for (i, (_, left, busy)) in states.iter().enumerate() {
+                let left = left.load(Ordering::Acquire);
+                unfinished |= left > 0;
+                if left > most && !busy.load(Ordering::Acquire) {
+                    (pick, most) = (Some(i), left);
+                }
+            }
+            let Some(i) = pick else {
+                if unfinished {
+                    // Every unfinished group is another thread's right now:
+                    // wait for one to come free (it does after a piece).
+                    std::thread::yield_now();
+                    continue;
+                }
+                return;
+            };
+            let (group, left, busy) = &states[i];
+            if busy
+                .compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire)
+                .is_err()
+            {
+                continue;
+            }
+            let mut g = group.lock().unwrap_or_else(|e| e.into_inner());
+            let Group {
+                run,
+                trajs,
+                slots,
+                desc,
+                ..
+            } = &mut *g;
+            // (A stale count may have picked a group finished meanwhile:
+            // then there is nothing to do.)
+            let was_left = run.steps_left();
+            run.advance(PIECE, |l, p| trajs[l].push(p));
+            let now_left = run.steps_left();
+            if now_left == 0 && was_left > 0 {
+                let outs = run.finish();
+                for (l, (slot, out)) in slots.drain(..).zip(outs).enumerate() {
+                    slot.write_outcome(&self.maze, true, out.length, &trajs[l]);
+                    if width > 0 {
+                        let d = &mut desc[l * width..(l + 1) * width];
+                        descriptor::resample(&trajs[l], self.maze.size(), d);
+                    }
+                }
+            }
+            drop(g);
+            left.store(now_left, Ordering::Release);
+            busy.store(false, Ordering::Release);
+        };
+        let workers = threads.min(states.len());
+        (0..workers).into_par_iter().for_each(|_| work());
+    }
+
     /// The trajectories of a batch: n × (steps + 1) × 2, flat, in parallel.
     pub fn trajectories(&self, genomes: &[f64]) -> Result<Vec<f64>> {
         let n = batch::check_genomes(genomes, N_WEIGHTS)?;
@@ -133,34 +241,53 @@ impl Neurocontrol {
         } else {
             (&mut desc, width)
         };
+        // Each group's output rows and descriptor rows.
+        let mut groups: Vec<(&[f64], Vec<Slot<'_>>, &mut [f64])> = genomes
+            .chunks(LANES * N_WEIGHTS)
+            .zip(ev.valid.chunks_mut(LANES))
+            .zip(ev.objective.chunks_mut(LANES))
+            .zip(ev.measures.chunks_mut(MAZE_MEASURES * LANES))
+            .zip(exits.chunks_mut(LANES * w))
+            .zip(ev.escaped.chunks_mut(LANES))
+            .zip(descs.chunks_mut(LANES * dw))
+            .map(
+                |((((((g, valid), objective), measures), exits), escaped), d)| {
+                    let slots = valid
+                        .iter_mut()
+                        .zip(objective.iter_mut())
+                        .zip(measures.chunks_mut(MAZE_MEASURES))
+                        .zip(exits.chunks_mut(w))
+                        .zip(escaped.iter_mut())
+                        .map(|((((valid, objective), measures), exits), escaped)| Slot {
+                            valid,
+                            objective,
+                            measures,
+                            exits: &mut exits[..nr],
+                            escaped,
+                        })
+                        .collect();
+                    (g, slots, d)
+                },
+            )
+            .collect();
         crate::parallel::install(|| {
-            genomes
-                .par_chunks(LANES * N_WEIGHTS)
-                .zip(ev.valid.par_chunks_mut(LANES))
-                .zip(ev.objective.par_chunks_mut(LANES))
-                .zip(ev.measures.par_chunks_mut(MAZE_MEASURES * LANES))
-                .zip(exits.par_chunks_mut(LANES * w))
-                .zip(ev.escaped.par_chunks_mut(LANES))
-                .zip(descs.par_chunks_mut(LANES * dw))
-                .for_each(
-                    |((((((g, valid), objective), measures), exits), escaped), d)| {
-                        let slots = valid
-                            .iter_mut()
-                            .zip(objective.iter_mut())
-                            .zip(measures.chunks_mut(MAZE_MEASURES))
-                            .zip(exits.chunks_mut(w))
-                            .zip(escaped.iter_mut())
-                            .map(|((((valid, objective), measures), exits), escaped)| Slot {
-                                valid,
-                                objective,
-                                measures,
-                                exits: &mut exits[..nr],
-                                escaped,
-                            })
-                            .collect();
-                        self.evaluate_group(g, slots, d, width);
-                    },
-                )
+            let threads = rayon::current_num_threads();
+            if threads == 1 || groups.len() == 1 {
+                for (g, slots, d) in groups.drain(..) {
+                    self.evaluate_group(g, slots, d, width);
+                }
+            } else {
+                // Waves of a few groups per thread: each wave is shared out
+                // piece by piece, so its groups end together.
+                let wave = 8 * threads;
+                let mut bufs: Vec<Vec<Vec<[f64; 2]>>> = vec![];
+                while !groups.is_empty() {
+                    let rest = groups.split_off(wave.min(groups.len()));
+                    let now = std::mem::replace(&mut groups, rest);
+                    bufs.resize_with(now.len(), Vec::new);
+                    self.evaluate_wave(now, &mut bufs, width, threads);
+                }
+            }
         });
         Ok(ev.with_descriptors(width, desc))
     }

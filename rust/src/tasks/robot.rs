@@ -325,12 +325,13 @@ impl<'a> Robot<'a> {
 /// the latency of the activation's polynomial better than 4 lanes do).
 pub const LANES: usize = 8;
 
-impl Robot<'_> {
+impl<'a> Robot<'a> {
     /// Run up to [`LANES`] genomes (`genomes` flat, rows of 92) side by side;
     /// `record(lane, position)` sees every lane's positions, the start
     /// included, step by step (lane order within a step). Returns one
     /// [`Rollout`] per lane; entries past the number of genomes are
-    /// padding.
+    /// padding. The same as [`Robot::start_lanes`], then
+    /// [`LaneRollout::advance`] over all steps.
     ///
     /// Each lane gives exactly the bits of [`Robot::rollout`] on its genome:
     /// the Elman networks, the arc move and the world-box test run in
@@ -353,6 +354,19 @@ impl Robot<'_> {
         genomes: &[f64],
         mut record: impl FnMut(usize, [f64; 2]),
     ) -> [Rollout; LANES] {
+        let mut run = self.start_lanes(genomes, &mut record);
+        run.advance(self.params.steps, &mut record);
+        run.finish()
+    }
+
+    /// Up to [`LANES`] robots at their start, to be stepped by
+    /// [`LaneRollout::advance`] in as many pieces as the caller likes (the
+    /// bits do not depend on the pieces); `record` sees the start.
+    pub fn start_lanes(
+        &self,
+        genomes: &[f64],
+        mut record: impl FnMut(usize, [f64; 2]),
+    ) -> LaneRollout<'a> {
         let n = genomes.len() / N_WEIGHTS;
         assert!(
             (1..=LANES).contains(&n) && genomes.len() == n * N_WEIGHTS,
@@ -361,6 +375,34 @@ impl Robot<'_> {
         // Padding lanes repeat the last genome; nothing of theirs is recorded.
         let rows: [&[f64]; LANES] =
             std::array::from_fn(|l| &genomes[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+        LaneRollout {
+            robot: *self,
+            state: LaneState::start(self, rows, n, &mut record),
+        }
+    }
+}
+
+/// Up to [`LANES`] robots part-way through their rollouts (see
+/// [`Robot::start_lanes`]). A batch's rollouts are advanced a piece at a
+/// time so that threads can share out the last pieces of every rollout
+/// rather than whole rollouts (`Neurocontrol`'s evaluation).
+#[derive(Debug, Clone)]
+pub struct LaneRollout<'a> {
+    robot: Robot<'a>,
+    state: LaneState<LANES>,
+}
+
+impl LaneRollout<'_> {
+    /// Steps still to run.
+    pub fn steps_left(&self) -> usize {
+        self.robot.params.steps - self.state.done
+    }
+
+    /// Run the next `steps` steps (at most [`Self::steps_left`]);
+    /// `record(lane, position)` sees each new position.
+    pub fn advance(&mut self, steps: usize, mut record: impl FnMut(usize, [f64; 2])) {
+        let steps = steps.min(self.steps_left());
+        let (robot, state) = (&self.robot, &mut self.state);
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f")
@@ -371,32 +413,39 @@ impl Robot<'_> {
             {
                 // SAFETY: the CPU has the instruction sets the function is
                 // compiled for.
-                return unsafe { lanes_avx512(self, rows, n, &mut record) };
+                return unsafe { advance_avx512(robot, state, steps, &mut record) };
             }
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: as above.
-                return unsafe { lanes_avx2(self, rows, n, &mut record) };
+                return unsafe { advance_avx2(robot, state, steps, &mut record) };
             }
         }
-        lanes(self, rows, n, &mut record, ElmanLanes::step)
+        state.advance(robot, steps, &mut record, ElmanLanes::step)
+    }
+
+    /// Path lengths and poses so far, one per lane (the rollouts' results
+    /// once [`Self::steps_left`] is 0).
+    pub fn finish(&self) -> [Rollout; LANES] {
+        self.state.rollouts()
     }
 }
 
-/// A copy of [`lanes`] compiled for one instruction set, its networks
-/// stepped by that set's Elman kernel: one definition for both sets.
-macro_rules! lanes_for {
+/// A copy of [`LaneState::advance`] compiled for one instruction set, its
+/// networks stepped by that set's Elman kernel: one definition for both
+/// sets.
+macro_rules! advance_for {
     ($name:ident, $features:literal, $kernel:ident) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
         unsafe fn $name<F: FnMut(usize, [f64; 2])>(
             robot: &Robot<'_>,
-            rows: [&[f64]; LANES],
-            n: usize,
+            state: &mut LaneState<LANES>,
+            steps: usize,
             record: &mut F,
-        ) -> [Rollout; LANES] {
-            lanes(robot, rows, n, record, |net, x| {
+        ) {
+            state.advance(robot, steps, record, |net, x| {
                 // SAFETY: this function runs only where the CPU has the
                 // instruction sets it is compiled for.
                 unsafe { super::elman::simd::$kernel::step(net, x) }
@@ -404,128 +453,200 @@ macro_rules! lanes_for {
         }
     };
 }
-lanes_for!(lanes_avx512, "avx512f,avx512vl,avx512dq,avx2,fma", avx512);
-lanes_for!(lanes_avx2, "avx2,fma", avx2);
+advance_for!(advance_avx512, "avx512f,avx512vl,avx512dq,avx2,fma", avx512);
+advance_for!(advance_avx2, "avx2,fma", avx2);
 
-/// The lane rollout (see [`Robot::rollout_lanes`]) with the networks'
-/// step `net_step`; inlined into each instruction set's copy.
-#[inline(always)]
+/// The lanes' networks, poses (position, heading and its cosine and sine),
+/// path lengths, last sensor readings, and whether each pose changed in the
+/// last step (its sensors are then stale: the reference's `pose != sensed`).
+#[derive(Debug, Clone)]
+struct LaneState<const L: usize> {
+    net: ElmanLanes<L>,
+    n: usize,
+    done: usize,
+    px: [f64; L],
+    py: [f64; L],
+    th: [f64; L],
+    co: [f64; L],
+    si: [f64; L],
+    length: [f64; L],
+    x: [[f64; L]; N_IN],
+    changed: [bool; L],
+}
+
+impl<const L: usize> LaneState<L> {
+    fn start<F: FnMut(usize, [f64; 2])>(
+        robot: &Robot<'_>,
+        rows: [&[f64]; L],
+        n: usize,
+        record: &mut F,
+    ) -> LaneState<L> {
+        let p = robot.params;
+        let start = Pose::new(p.start[0], p.start[1], p.heading);
+        for l in 0..n {
+            record(l, start.position());
+        }
+        let s0 = robot.sensors(&start);
+        LaneState {
+            net: ElmanLanes::<L>::new(rows, p.gain),
+            n,
+            done: 0,
+            px: [start.x; L],
+            py: [start.y; L],
+            th: [start.theta; L],
+            co: [start.cos; L],
+            si: [start.sin; L],
+            length: [0.0; L],
+            x: std::array::from_fn(|i| [s0[i]; L]),
+            changed: [false; L],
+        }
+    }
+
+    fn rollouts(&self) -> [Rollout; L] {
+        std::array::from_fn(|l| Rollout {
+            length: self.length[l],
+            end: Pose {
+                x: self.px[l],
+                y: self.py[l],
+                theta: self.th[l],
+                cos: self.co[l],
+                sin: self.si[l],
+            },
+        })
+    }
+
+    /// `steps` steps of the lane rollout (see [`Robot::rollout_lanes`]) with
+    /// the networks' step `net_step`; inlined into each instruction set's
+    /// copy. The state is copied to locals for the loop and back after it,
+    /// so the loop keeps it in registers as a single rollout did.
+    #[inline(always)]
+    fn advance<F: FnMut(usize, [f64; 2])>(
+        &mut self,
+        robot: &Robot<'_>,
+        steps: usize,
+        record: &mut F,
+        mut net_step: impl FnMut(&mut ElmanLanes<L>, &[[f64; L]; N_IN]) -> [[f64; L]; N_OUT],
+    ) {
+        let p = robot.params;
+        let n = self.n;
+        let (mut px, mut py) = (self.px, self.py);
+        let (mut th, mut co, mut si) = (self.th, self.co, self.si);
+        let mut length = self.length;
+        let mut x = self.x;
+        let mut changed = self.changed;
+        let net = &mut self.net;
+        let (ws, wd, r_disc) = (p.wheel_scale, p.wheel_distance, p.radius);
+        let size = robot.maze.size();
+        for _ in 0..steps {
+            for l in 0..L {
+                if changed[l] {
+                    let pose = Pose {
+                        x: px[l],
+                        y: py[l],
+                        theta: th[l],
+                        cos: co[l],
+                        sin: si[l],
+                    };
+                    let s = robot.sensors(&pose);
+                    for i in 0..N_IN {
+                        x[i][l] = s[i];
+                    }
+                }
+            }
+            let y = net_step(net, &x);
+            // The move of `Robot::step`, both branches in every lane.
+            let mut straight = [false; L];
+            let (mut nx, mut ny) = ([0.0; L], [0.0; L]);
+            let mut turned = [0.0; L];
+            let mut radius = [0.0; L];
+            for l in 0..L {
+                let (d_l, d_r) = (ws * y[0][l], ws * y[1][l]);
+                let alpha = (d_r - d_l) / wd;
+                straight[l] = alpha.abs() < 1e-10;
+                let d = 0.5 * (d_l + d_r);
+                nx[l] = px[l] + d * co[l];
+                ny[l] = py[l] + d * si[l];
+                radius[l] = (d_l + d_r) / (2.0 * alpha);
+                turned[l] = th[l] + alpha;
+            }
+            let (mut nc, mut ns) = (co, si);
+            let mut ntheta = th;
+            for l in 0..L {
+                if !straight[l] {
+                    let t = normalize(turned[l]);
+                    let (s, c) = t.sin_cos();
+                    (ntheta[l], nc[l], ns[l]) = (t, c, s);
+                }
+            }
+            let mut in_place = [false; L];
+            let mut free = [false; L];
+            for l in 0..L {
+                if !straight[l] {
+                    nx[l] = px[l] + radius[l] * (ns[l] - si[l]);
+                    ny[l] = py[l] + radius[l] * (co[l] - nc[l]);
+                }
+                in_place[l] = nx[l] == px[l] && ny[l] == py[l];
+                let (x_, y_) = (nx[l], ny[l]);
+                free[l] = x_ >= r_disc
+                    && x_ <= size[0] - r_disc
+                    && y_ >= r_disc
+                    && y_ <= size[1] - r_disc;
+            }
+            for l in 0..L {
+                if free[l] && !in_place[l] && robot.maze.disc_hits([nx[l], ny[l]], r_disc) {
+                    free[l] = false;
+                }
+            }
+            let mut accept = [false; L];
+            let mut moved = [0.0; L];
+            for l in 0..L {
+                accept[l] = in_place[l] || free[l];
+                let (dx, dy) = (nx[l] - px[l], ny[l] - py[l]);
+                let d = (dx * dx + dy * dy).sqrt();
+                moved[l] = if in_place[l] || !free[l] { 0.0 } else { d };
+            }
+            for l in 0..L {
+                let a = accept[l];
+                changed[l] = a
+                    && (nx[l] != px[l]
+                        || ny[l] != py[l]
+                        || ntheta[l] != th[l]
+                        || nc[l] != co[l]
+                        || ns[l] != si[l]);
+                length[l] += moved[l];
+                if a {
+                    (px[l], py[l], th[l], co[l], si[l]) = (nx[l], ny[l], ntheta[l], nc[l], ns[l]);
+                }
+            }
+            for l in 0..n {
+                record(l, [px[l], py[l]]);
+            }
+        }
+        (self.px, self.py) = (px, py);
+        (self.th, self.co, self.si) = (th, co, si);
+        self.length = length;
+        self.x = x;
+        self.changed = changed;
+        self.done += steps;
+    }
+}
+
+/// The lane rollout of `rows` (`n` of them real) by the baseline copy with
+/// `L` lanes, in pieces of `piece` steps (tests).
+#[cfg(test)]
 fn lanes<const L: usize, F: FnMut(usize, [f64; 2])>(
     robot: &Robot<'_>,
     rows: [&[f64]; L],
     n: usize,
     record: &mut F,
-    mut net_step: impl FnMut(&mut ElmanLanes<L>, &[[f64; L]; N_IN]) -> [[f64; L]; N_OUT],
+    piece: usize,
 ) -> [Rollout; L] {
-    let p = robot.params;
-    let mut net = ElmanLanes::<L>::new(rows, p.gain);
-    let start = Pose::new(p.start[0], p.start[1], p.heading);
-    let (mut px, mut py) = ([start.x; L], [start.y; L]);
-    let (mut th, mut co, mut si) = ([start.theta; L], [start.cos; L], [start.sin; L]);
-    for l in 0..n {
-        record(l, start.position());
+    let mut s = LaneState::start(robot, rows, n, record);
+    while s.done < robot.params.steps {
+        let k = piece.min(robot.params.steps - s.done);
+        s.advance(robot, k, record, ElmanLanes::step);
     }
-    let mut length = [0.0; L];
-    let s0 = robot.sensors(&start);
-    let mut x: [[f64; L]; N_IN] = std::array::from_fn(|i| [s0[i]; L]);
-    // Whether a lane's pose changed in the last step (its sensors are then
-    // stale): the reference's `pose != sensed`.
-    let mut changed = [false; L];
-    let (ws, wd, r_disc) = (p.wheel_scale, p.wheel_distance, p.radius);
-    let size = robot.maze.size();
-    for _ in 0..p.steps {
-        for l in 0..L {
-            if changed[l] {
-                let pose = Pose {
-                    x: px[l],
-                    y: py[l],
-                    theta: th[l],
-                    cos: co[l],
-                    sin: si[l],
-                };
-                let s = robot.sensors(&pose);
-                for i in 0..N_IN {
-                    x[i][l] = s[i];
-                }
-            }
-        }
-        let y = net_step(&mut net, &x);
-        // The move of `Robot::step`, both branches in every lane.
-        let mut straight = [false; L];
-        let (mut nx, mut ny) = ([0.0; L], [0.0; L]);
-        let mut turned = [0.0; L];
-        let mut radius = [0.0; L];
-        for l in 0..L {
-            let (d_l, d_r) = (ws * y[0][l], ws * y[1][l]);
-            let alpha = (d_r - d_l) / wd;
-            straight[l] = alpha.abs() < 1e-10;
-            let d = 0.5 * (d_l + d_r);
-            nx[l] = px[l] + d * co[l];
-            ny[l] = py[l] + d * si[l];
-            radius[l] = (d_l + d_r) / (2.0 * alpha);
-            turned[l] = th[l] + alpha;
-        }
-        let (mut nc, mut ns) = (co, si);
-        let mut ntheta = th;
-        for l in 0..L {
-            if !straight[l] {
-                let t = normalize(turned[l]);
-                let (s, c) = t.sin_cos();
-                (ntheta[l], nc[l], ns[l]) = (t, c, s);
-            }
-        }
-        let mut in_place = [false; L];
-        let mut free = [false; L];
-        for l in 0..L {
-            if !straight[l] {
-                nx[l] = px[l] + radius[l] * (ns[l] - si[l]);
-                ny[l] = py[l] + radius[l] * (co[l] - nc[l]);
-            }
-            in_place[l] = nx[l] == px[l] && ny[l] == py[l];
-            let (x_, y_) = (nx[l], ny[l]);
-            free[l] =
-                x_ >= r_disc && x_ <= size[0] - r_disc && y_ >= r_disc && y_ <= size[1] - r_disc;
-        }
-        for l in 0..L {
-            if free[l] && !in_place[l] && robot.maze.disc_hits([nx[l], ny[l]], r_disc) {
-                free[l] = false;
-            }
-        }
-        let mut accept = [false; L];
-        let mut moved = [0.0; L];
-        for l in 0..L {
-            accept[l] = in_place[l] || free[l];
-            let (dx, dy) = (nx[l] - px[l], ny[l] - py[l]);
-            let d = (dx * dx + dy * dy).sqrt();
-            moved[l] = if in_place[l] || !free[l] { 0.0 } else { d };
-        }
-        for l in 0..L {
-            let a = accept[l];
-            changed[l] = a
-                && (nx[l] != px[l]
-                    || ny[l] != py[l]
-                    || ntheta[l] != th[l]
-                    || nc[l] != co[l]
-                    || ns[l] != si[l]);
-            length[l] += moved[l];
-            if a {
-                (px[l], py[l], th[l], co[l], si[l]) = (nx[l], ny[l], ntheta[l], nc[l], ns[l]);
-            }
-        }
-        for l in 0..n {
-            record(l, [px[l], py[l]]);
-        }
-    }
-    std::array::from_fn(|l| Rollout {
-        length: length[l],
-        end: Pose {
-            x: px[l],
-            y: py[l],
-            theta: th[l],
-            cos: co[l],
-            sin: si[l],
-        },
-    })
+    s.rollouts()
 }
 
 #[cfg(test)]
@@ -754,22 +875,32 @@ mod tests {
                 assert_eq!(got, want, "heading {heading}, groups of {width}");
             }
             // The baseline copy (what a CPU without AVX2 runs) and other
-            // lane counts.
-            let got = lane_runs(&genomes, LANES, |g, rec| {
-                let n = g.len() / N_WEIGHTS;
-                let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
-                lanes::<LANES, _>(&r, rows, n, &mut |l, q| rec(l, q), ElmanLanes::step)[..n]
-                    .to_vec()
-            });
-            assert_eq!(got, want);
+            // lane counts, in pieces of steps (one piece, uneven pieces).
+            for piece in [p.steps, 1, 37] {
+                let got = lane_runs(&genomes, LANES, |g, rec| {
+                    let n = g.len() / N_WEIGHTS;
+                    let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+                    lanes::<LANES, _>(&r, rows, n, &mut |l, q| rec(l, q), piece)[..n].to_vec()
+                });
+                assert_eq!(got, want, "pieces of {piece}");
+            }
             let got = lane_runs(&genomes, 4, |g, rec| {
                 let n = g.len() / N_WEIGHTS;
                 let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
-                lanes::<4, _>(&r, rows, n, &mut |l, q| rec(l, q), ElmanLanes::step)[..n].to_vec()
+                lanes::<4, _>(&r, rows, n, &mut |l, q| rec(l, q), 64)[..n].to_vec()
             });
             assert_eq!(got, want);
-            // The AVX2 copy where the CPU has it (the dispatch above picks
-            // AVX-512 when it can).
+            // The dispatched copy in pieces, and the AVX2 copy where the CPU
+            // has it (the dispatch picks AVX-512 when it can).
+            let got = lane_runs(&genomes, LANES, |g, rec| {
+                let n = g.len() / N_WEIGHTS;
+                let mut run = r.start_lanes(g, &mut *rec);
+                while run.steps_left() > 0 {
+                    run.advance(53, &mut *rec);
+                }
+                run.finish()[..n].to_vec()
+            });
+            assert_eq!(got, want);
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
@@ -777,9 +908,12 @@ mod tests {
                 let got = lane_runs(&genomes, LANES, |g, rec| {
                     let n = g.len() / N_WEIGHTS;
                     let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
-                    // SAFETY: the CPU has AVX2 and FMA.
-                    let out = unsafe { lanes_avx2(&r, rows, n, &mut |l, q| rec(l, q)) };
-                    out[..n].to_vec()
+                    let mut s = LaneState::<LANES>::start(&r, rows, n, &mut |l, q| rec(l, q));
+                    for piece in [100, 250, 50] {
+                        // SAFETY: the CPU has AVX2 and FMA.
+                        unsafe { advance_avx2(&r, &mut s, piece, &mut |l, q| rec(l, q)) };
+                    }
+                    s.rollouts()[..n].to_vec()
                 });
                 assert_eq!(got, want);
             }
