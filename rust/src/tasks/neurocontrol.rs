@@ -416,5 +416,17 @@ mod tests {
             assert_eq!(&ex[..], &ev1.exits[3 * i..3 * i + 3]);
             assert_eq!(esc, ev1.escaped[i]);
         }
+        // More groups than a wave of 2 threads holds (8 per thread), the
+        // last group part-full, with descriptors: the waves and the pieces
+        // give the one-thread bits.
+        let short = task(120);
+        let n = 2 * 8 * LANES + 2 * LANES + 3;
+        let many = genomes(n, 3.0, 9);
+        let run = || short.evaluate_with_descriptors(&many, 8).unwrap();
+        let one = crate::parallel::with_threads(1, run);
+        assert_eq!(one.n, n);
+        for threads in [2, 3] {
+            assert_eq!(crate::parallel::with_threads(threads, run), one);
+        }
     }
 }
