@@ -106,6 +106,22 @@ impl Neurocontrol {
             slots: Vec<Slot<'s>>,
             desc: &'s mut [f64],
         }
+        struct Release<'a> {
+            left: &'a AtomicUsize,
+            busy: &'a AtomicBool,
+            now: usize,
+        }
+        impl Drop for Release<'_> {
+            fn drop(&mut self) {
+                let now = if std::thread::panicking() {
+                    0
+                } else {
+                    self.now
+                };
+                self.left.store(now, Ordering::Release);
+                self.busy.store(false, Ordering::Release);
+            }
+        }
         let states: Vec<(Mutex<Group<'_, 's, '_>>, AtomicUsize, AtomicBool)> = groups
             .into_iter()
             .zip(bufs.iter_mut())
@@ -127,26 +143,19 @@ impl Neurocontrol {
             })
             .collect();
         let work = || loop {
-            // The free, unfinished group with the most steps left.
+            // The free, unfinished group with the most steps left. When
+            // every unfinished group is another thread's, this thread is not
+            // needed: each of them goes back to a free group after its
+            // piece, its own among them.
             let mut pick = None;
             let mut most = 0;
-            let mut unfinished = false;
             for (i, (_, left, busy)) in states.iter().enumerate() {
                 let left = left.load(Ordering::Acquire);
-                unfinished |= left > 0;
                 if left > most && !busy.load(Ordering::Acquire) {
                     (pick, most) = (Some(i), left);
                 }
             }
-            let Some(i) = pick else {
-                if unfinished {
-                    // Every unfinished group is another thread's right now:
-                    // wait for one to come free (it does after a piece).
-                    std::thread::yield_now();
-                    continue;
-                }
-                return;
-            };
+            let Some(i) = pick else { return };
             let (group, left, busy) = &states[i];
             if busy
                 .compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire)
@@ -154,6 +163,10 @@ impl Neurocontrol {
             {
                 continue;
             }
+            // Publishes the steps left and frees the group when the piece is
+            // done, or, should it panic, marks the group finished so that no
+            // thread waits for it (the panic then reaches the caller).
+            let mut release = Release { left, busy, now: 0 };
             let mut g = group.lock().unwrap_or_else(|e| e.into_inner());
             let Group {
                 run,
@@ -166,8 +179,8 @@ impl Neurocontrol {
             // then there is nothing to do.)
             let was_left = run.steps_left();
             run.advance(PIECE, |l, p| trajs[l].push(p));
-            let now_left = run.steps_left();
-            if now_left == 0 && was_left > 0 {
+            release.now = run.steps_left();
+            if release.now == 0 && was_left > 0 {
                 let outs = run.finish();
                 for (l, (slot, out)) in slots.drain(..).zip(outs).enumerate() {
                     slot.write_outcome(&self.maze, true, out.length, &trajs[l]);
@@ -177,9 +190,6 @@ impl Neurocontrol {
                     }
                 }
             }
-            drop(g);
-            left.store(now_left, Ordering::Release);
-            busy.store(false, Ordering::Release);
         };
         let workers = threads.min(states.len());
         (0..workers).into_par_iter().for_each(|_| work());
@@ -282,8 +292,7 @@ impl Neurocontrol {
                 let wave = 8 * threads;
                 let mut bufs: Vec<Vec<Vec<[f64; 2]>>> = vec![];
                 while !groups.is_empty() {
-                    let rest = groups.split_off(wave.min(groups.len()));
-                    let now = std::mem::replace(&mut groups, rest);
+                    let now: Vec<_> = groups.drain(..wave.min(groups.len())).collect();
                     bufs.resize_with(now.len(), Vec::new);
                     self.evaluate_wave(now, &mut bufs, width, threads);
                 }
