@@ -286,8 +286,8 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
                 rows.append(dict(task="planning", replicate=r, exit=1, variant=variant, space=space,
                                  generations=1, generations_after=1, mutation_rate=rate, penalty_weight=10.0,
                                  seed=0, exit_rule="crossing", version="t", run_key=f"{i}{rate}{r}",
-                                 correct=correct + (rate == 0.05), incorrect=50.0, drift=0.1, elites=9,
-                                 selected=3, seconds=1.0))
+                                 correct=correct + (rate == 0.05), incorrect=50.0 - 10 * r, drift=0.1,
+                                 elites=9, selected=3 + r, seconds=1.0))
     df = pd.DataFrame(rows)
     single = behaviour.summarize(df, "single")
     assert single.loc[("planning", "correct"), "behaviour, weighted"] == 13.0  # median of 11, 13, 15 at 5 %
@@ -299,7 +299,14 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     written = report.write_behaviour(df, tmp_path)
     md = (tmp_path / "behaviour.md").read_text()
     assert "| correct % | 2.5 | 12.5 | 22.5 | 32.5 | 72 |" in md
-    assert {p.name for p in written} == {"behaviour.md", "behaviour.png", "behaviour.svg"}
+    # Incorrect % falls by 10 per extra selected elite: r = -1; the median
+    # selection is 4 (selections 3, 4, 5), so "small" is 3 and 4 (40, 50).
+    sizes = behaviour.by_selection_size(df)
+    assert np.allclose(sizes["r"], -1.0) and set(sizes["runs"]) == {6}
+    assert set(sizes["small"]) == {45.0} and set(sizes["large"]) == {30.0}
+    assert "| Path planning | behaviour, weight-free | 6 | -1.00 | 45.0 | 30.0 |" in md
+    assert {p.name for p in written} == {"behaviour.md", "behaviour.png", "behaviour.svg",
+                                         "behaviour-selection.png", "behaviour-selection.svg"}
 
 
 def test_comparison_cli_checks_its_options():

@@ -136,6 +136,38 @@ def per_distance(df):
     return out.sort_values(["task", "mutation_rate", "_o"]).drop(columns="_o").reset_index(drop=True)
 
 
+def by_selection_size(df):
+    """How much of each combination's incorrect % the size of the user's
+    selection explains: per task and combination, the runs, Pearson's r
+    between the number of selected elites and incorrect %, and the median
+    incorrect % of the runs whose selection is at most the task's median
+    selection size (``small``) and of the others (``large``). The selection
+    is the same for every combination of a (replicate, exit) block, so a
+    combination that fails where the selection is small fails by the
+    selection, not by its model."""
+    import pandas as pd
+
+    if not len(df):
+        return pd.DataFrame()
+    df = df.assign(combination=[label(*c) for c in _combination(df)])
+    rows = []
+    for task, t in df.groupby("task", sort=False):
+        cut = float(np.median(t["selected"]))
+        for combo in (label(*c) for c in COMBINATIONS):
+            g = t[t["combination"] == combo]
+            if len(g) < 3:
+                continue
+            x, y = g["selected"].to_numpy(float), g["incorrect"].to_numpy(float)
+            ok = np.isfinite(x) & np.isfinite(y)
+            r = float(np.corrcoef(x[ok], y[ok])[0, 1]) if ok.sum() > 2 and np.ptp(x[ok]) > 0 else np.nan
+            small, large = y[ok & (x <= cut)], y[ok & (x > cut)]
+            rows.append({"task": task, "combination": combo, "runs": int(ok.sum()), "r": r,
+                         "median selected": cut,
+                         "small": float(np.median(small)) if len(small) else np.nan,
+                         "large": float(np.median(large)) if len(large) else np.nan})
+    return pd.DataFrame(rows)
+
+
 def targets(df) -> list[str]:
     """Issue 13's targets checked on the rows (at the single distances),
     one line each: met / not met / not measured, with the numbers."""

@@ -356,6 +356,10 @@ def behaviour_markdown(table, *, title: str) -> str:
 #: Line styles of the four combinations: colour by space, dash by rule.
 BEHAVIOUR_STYLE = {"genome, weighted": ("-", "#3b4cc0"), "behaviour, weighted": ("-", "#e08a00"),
                    "genome, weight-free": ("--", "#3b4cc0"), "behaviour, weight-free": ("--", "#e08a00")}
+#: Median markers: circles for the weighted penalty, squares for the
+#: weight-free rule (at one distance there is no line to tell them apart).
+BEHAVIOUR_MARKER = {"genome, weighted": "o", "behaviour, weighted": "o",
+                    "genome, weight-free": "s", "behaviour, weight-free": "s"}
 
 
 def behaviour_figure(per, tasks):
@@ -373,7 +377,7 @@ def behaviour_figure(per, tasks):
                 if q.empty:
                     continue
                 x = q["mutation_rate"].to_numpy()
-                ax.plot(x, q[m], ls, marker="o", color=c, lw=2, label=combo)
+                ax.plot(x, q[m], ls, marker=BEHAVIOUR_MARKER[combo], color=c, lw=2, label=combo)
                 ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=22, zorder=3)
                 ax.scatter(x, q[f"{m} 75%"], marker="^", color=c, s=22, zorder=3)
             ax.set_xscale("log")
@@ -381,6 +385,44 @@ def behaviour_figure(per, tasks):
             _distance_axes(ax, p, task, m, legend=j == 0)
     fig.tight_layout()
     return fig
+
+
+def selection_figure(df, tasks):
+    """Per task, incorrect % of every run against the number of elites
+    the user selected, one colour and marker per combination."""
+    from .behaviour import _combination, label
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5.2 * len(tasks), 3.8), squeeze=False)
+    combo = [label(*c) for c in _combination(df)]
+    df = df.assign(combination=combo)
+    for ax, task in zip(axes[0], tasks):
+        t = df[df["task"] == task]
+        for name, (_, c) in BEHAVIOUR_STYLE.items():
+            g = t[t["combination"] == name]
+            if g.empty:
+                continue
+            filled = BEHAVIOUR_MARKER[name] == "o"
+            ax.scatter(g["selected"], g["incorrect"], marker=BEHAVIOUR_MARKER[name], s=26, label=name,
+                       facecolors=c if filled else "none", edgecolors=c)
+        ax.set_ylim(0, 100)
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("elites the user selected (first iteration)")
+        ax.set_ylabel(METRIC_TITLES["incorrect"])
+        ax.set_title(f"{TASK_TITLES[task]}: incorrect % by the size of the selection")
+        ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def _selection_md(table) -> str:
+    lines = ["| task | model, penalty | runs | r (selected, incorrect %) | incorrect %, small selections | "
+             "incorrect %, large selections |", "|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        r_txt = "–" if not np.isfinite(r["r"]) else f"{r['r']:+.2f}"
+        lines.append(f"| {TASK_TITLES[r['task']]} | {r['combination']} | {r['runs']} | {r_txt} | "
+                     f"{_num(r['small'], 'incorrect')} | {_num(r['large'], 'incorrect')} |")
+    return "\n".join(lines) + "\n"
 
 
 def _behaviour_distance_md(per) -> str:
@@ -397,7 +439,7 @@ def write_behaviour(df, out) -> list[Path]:
     """``behaviour.md`` (both aggregations beside the paper's combined
     figures, per-distance medians, the issue's targets) and
     ``behaviour.png``/``.svg`` (correct/incorrect against the distance)."""
-    from .behaviour import complete_blocks, per_distance, summarize, targets
+    from .behaviour import by_selection_size, complete_blocks, per_distance, summarize, targets
     from .table1 import SINGLE_DISTANCE
 
     out = Path(out)
@@ -431,7 +473,14 @@ def write_behaviour(df, out) -> list[Path]:
         "## Per distance: medians [25 %, 75 %]", "",
         _behaviour_distance_md(per),
         "![correct and incorrect against the mutation distance](behaviour.png)", "",
+        "## Incorrect % by the size of the selection", "",
+        "The same (replicate, exit) block gives every combination the same selection. Pearson's r between the "
+        "number of elites the user selected and incorrect %, and the median incorrect % of the runs whose "
+        "selection is at most the task's median size (small) and of the others (large):", "",
+        _selection_md(by_selection_size(df)),
+        "![incorrect % against the size of the selection](behaviour-selection.png)", "",
     ]
     written = [atomic_write_text(out / "behaviour.md", "\n".join(md))]
     written += _save(behaviour_figure(per, tasks), out, "behaviour")
+    written += _save(selection_figure(df, tasks), out, "behaviour-selection")
     return written
