@@ -188,6 +188,16 @@ def test_table1_distances_single_runs_a_quarter_of_the_runs():
     one = _specs(p.parse_args(["experiment", "table1", "--distances", "single"]))
     assert len(one) * 4 == len(full) == 2 * 4 * 6 * 3 * 4
     assert {(s.task, s.mutation_rate) for s in one} == {("planning", 0.05), ("control", 0.01)}
+    # --penalty-weight: the paper's weights by default, any w >= 0 recorded in every run (its own keys).
+    assert {(s.task, s.penalty_weight) for s in full} == {("planning", 10.0), ("control", 200.0)}
+    half = _specs(p.parse_args(["table1", "--task", "planning", "--penalty-weight", "0.5"]))
+    assert {s.penalty_weight for s in half} == {0.5}
+    assert not {s.key for s in half} & {s.key for s in full}
+    for bad in ("-1", "nan", "inf"):
+        with pytest.raises(ValueError, match="--penalty-weight"):
+            _specs(p.parse_args(["table1", "--penalty-weight", bad]))
+    with pytest.raises(SystemExit):  # the sweep sets its own weights
+        p.parse_args(["experiment", "penalty-sweep", "--penalty-weight", "1"])
 
 
 def test_authors_exit_rule_by_hand():

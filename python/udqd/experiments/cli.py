@@ -7,6 +7,8 @@ import argparse
 import time
 from pathlib import Path
 
+import numpy as np
+
 EXPERIMENTS = {
     "table1": "the paper's Table 1: 4 mutation distances x 6 replicates x 3 exits x 4 variants",
     "penalty-sweep": "the penalty-weight sweep (Fig. 8): UDHM at w_p 0..500, 6 replicates",
@@ -16,7 +18,11 @@ EXPERIMENTS = {
 }
 
 
-def _options(p: argparse.ArgumentParser, *, table1=False, behaviour=False):
+def _options(p: argparse.ArgumentParser, *, table1=False, behaviour=False, weighted=False):
+    if weighted:
+        p.add_argument("--penalty-weight", type=float, default=None, metavar="W",
+                       help="w_p of the penalised variants (default: the task's paper weight, 10 planning, "
+                       "200 control; part of each run's settings)")
     if table1:
         p.add_argument("--distances", choices=["paper", "single"], default="paper",
                        help="paper: the four mutation distances Table 1 averages over; single: only the one "
@@ -54,11 +60,11 @@ def add_parser(subparsers):
     which = exp.add_subparsers(dest="experiment", required=True, metavar="{" + ",".join(EXPERIMENTS) + "}")
     for name, help in EXPERIMENTS.items():
         q = which.add_parser(name, help=help, description=help)
-        _options(q, table1=name == "table1", behaviour=name == "behaviour")
+        _options(q, table1=name == "table1", behaviour=name == "behaviour", weighted=name != "penalty-sweep")
         q.set_defaults(func=main, experiment=name)
     t1 = subparsers.add_parser("table1", help="alias of `udqd experiment table1`",
                                description=EXPERIMENTS["table1"])
-    _options(t1, table1=True)
+    _options(t1, table1=True, weighted=True)
     t1.set_defaults(func=main, experiment="table1")
 
 
@@ -75,6 +81,9 @@ def _specs(args) -> list:
         raise ValueError(f"--workers must be 1 or more, got {args.workers}")
     if args.workers is not None and args.scheduler is not None:
         raise ValueError("--workers sizes a local cluster; it cannot be used with --scheduler")
+    w = getattr(args, "penalty_weight", None)
+    if w is not None and not (np.isfinite(w) and w >= 0):
+        raise ValueError(f"--penalty-weight must be a finite number >= 0, got {w}")
     reps = args.replicates if args.replicates is not None else (1 if args.quick else 6)
     tasks = ["planning", "control"] if args.task == "both" else [args.task]
     module = {"table1": table1, "penalty-sweep": penalty_sweep, "mutation-sweep": mutation_sweep,
@@ -83,7 +92,7 @@ def _specs(args) -> list:
     rates = _rates(getattr(args, "distances", "paper"))
     out = []
     for t in tasks:
-        extra = {}
+        extra = {} if w is None else {"penalty_weight": w}
         if rates == "single":
             extra["distances"] = (table1.SINGLE_DISTANCE[t],)
         elif rates != "paper":
