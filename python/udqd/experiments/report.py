@@ -437,8 +437,10 @@ def _behaviour_distance_md(per) -> str:
 
 def write_behaviour(df, out) -> list[Path]:
     """``behaviour.md`` (both aggregations beside the paper's combined
-    figures, per-distance medians, the issue's targets) and
-    ``behaviour.png``/``.svg`` (correct/incorrect against the distance)."""
+    figures, per-distance medians, the issue's targets, incorrect % by the
+    size of the selection), ``behaviour.png``/``.svg`` (correct/incorrect
+    against the distance) and ``behaviour-selection.png``/``.svg``
+    (incorrect % of every run against the size of its selection)."""
     from .behaviour import by_selection_size, complete_blocks, per_distance, summarize, targets
     from .table1 import SINGLE_DISTANCE
 
