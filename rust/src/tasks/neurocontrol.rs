@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use super::batch::{self, Evaluation, Slot, MAZE_MEASURES};
 use super::elman::{N_IN, N_WEIGHTS};
-use super::robot::{LaneRollout, Pose, Robot, RobotParams, LANES};
+use super::robot::{LaneRollout, Pose, Robot, RobotParams, Rollout, LANES};
 use super::{descriptor, Task};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
@@ -65,22 +65,38 @@ impl Neurocontrol {
         let robot = self.robot();
         TRAJ.with(|buf| {
             let mut trajs = buf.borrow_mut();
-            trajs.resize_with(LANES, Vec::new);
-            for t in trajs.iter_mut() {
-                t.clear();
-                t.reserve(self.params.steps + 1);
-            }
+            self.clear_trajectories(&mut trajs);
             let outs = robot.rollout_lanes(genomes, |l, p| trajs[l].push(p));
-            for (l, ((slot, out), traj)) in
-                slots.into_iter().zip(outs).zip(trajs.iter()).enumerate()
-            {
-                slot.write_outcome(&self.maze, true, out.length, traj);
-                if width > 0 {
-                    let d = &mut descriptors[l * width..(l + 1) * width];
-                    descriptor::resample(traj, self.maze.size(), d);
-                }
-            }
+            self.write_group(slots, outs, &trajs, descriptors, width);
         })
+    }
+
+    /// One empty trajectory buffer per lane, each with room for a rollout.
+    fn clear_trajectories(&self, trajs: &mut Vec<Vec<[f64; 2]>>) {
+        trajs.resize_with(LANES, Vec::new);
+        for t in trajs.iter_mut() {
+            t.clear();
+            t.reserve(self.params.steps + 1);
+        }
+    }
+
+    /// Fill a finished group's slots from its rollouts and trajectories;
+    /// with `width` > 0 also each lane's descriptor row.
+    fn write_group(
+        &self,
+        slots: Vec<Slot<'_>>,
+        outs: [Rollout; LANES],
+        trajs: &[Vec<[f64; 2]>],
+        descriptors: &mut [f64],
+        width: usize,
+    ) {
+        for (l, ((slot, out), traj)) in slots.into_iter().zip(outs).zip(trajs).enumerate() {
+            slot.write_outcome(&self.maze, true, out.length, traj);
+            if width > 0 {
+                let d = &mut descriptors[l * width..(l + 1) * width];
+                descriptor::resample(traj, self.maze.size(), d);
+            }
+        }
     }
 
     /// Evaluate `groups` (each up to [`LANES`] genomes, their slots and
@@ -126,11 +142,7 @@ impl Neurocontrol {
             .into_iter()
             .zip(bufs.iter_mut())
             .map(|((g, slots, desc), trajs)| {
-                trajs.resize_with(LANES, Vec::new);
-                for t in trajs.iter_mut() {
-                    t.clear();
-                    t.reserve(self.params.steps + 1);
-                }
+                self.clear_trajectories(trajs);
                 let run = robot.start_lanes(g, |l, p| trajs[l].push(p));
                 let left = AtomicUsize::new(run.steps_left());
                 let group = Group {
@@ -181,14 +193,7 @@ impl Neurocontrol {
             run.advance(PIECE, |l, p| trajs[l].push(p));
             release.now = run.steps_left();
             if release.now == 0 && was_left > 0 {
-                let outs = run.finish();
-                for (l, (slot, out)) in slots.drain(..).zip(outs).enumerate() {
-                    slot.write_outcome(&self.maze, true, out.length, &trajs[l]);
-                    if width > 0 {
-                        let d = &mut desc[l * width..(l + 1) * width];
-                        descriptor::resample(&trajs[l], self.maze.size(), d);
-                    }
-                }
+                self.write_group(std::mem::take(slots), run.finish(), trajs, desc, width);
             }
         };
         let workers = threads.min(states.len());
