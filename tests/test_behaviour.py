@@ -201,7 +201,8 @@ def test_weight_free_variants_are_registered_for_every_front_end(capsys):
 
     with pytest.raises(SystemExit):
         main(["select", "--help"])
-    assert "combined-feasibility" in capsys.readouterr().out  # the CLI's --variant choices
+    out = capsys.readouterr().out  # the CLI's --variant choices
+    assert "combined-feasibility" in out and "combined-strict" in out and "combined-gated" in out
 
 
 def test_chained_weight_free_decisions_use_the_worst_drift_and_retract():
@@ -241,6 +242,51 @@ def test_weighted_and_weight_free_decisions_compose():
     np.testing.assert_array_equal(d["objective"], obj)
 
 
+def test_gated_decision_keeps_far_candidates_out_even_of_empty_cells():
+    s = _session()
+    dec = s.select(_left(s.archive), variant="combined-strict")
+    assert dec.gate and dec.seeds and dec.rule == "feasibility"
+    # Hand-made candidates: copies of a selected and of a deselected elite;
+    # seeding emptied the deselected one's cell (its measures are its genes).
+    sel = dec.genomes[dec.selected][0]
+    far = dec.genomes[~dec.selected][0]
+    assert dec.drift(far[None])[0] >= 0.5 > dec.drift(sel[None])[0]
+    before = len(s.archive)
+    me = s.map_elites
+    out = me.tell(me.evaluate(np.stack([sel, far])), np.stack([sel, far]))
+    assert len(out["status"]) == 1  # the far candidate was not even offered to the archive
+    kept = s.archive.data("dict")["solution"]
+    assert len(s.archive) <= before + 1
+    assert not any(np.array_equal(k, far) for k in kept)
+    # Over a run, every elite that entered after the selection is feasible.
+    s.illuminate(6, progress=False)
+    d = s.archive.data("dict")
+    assert (dec.drift(d["solution"]) < 0.5).all()
+    np.testing.assert_array_equal(d["objective"], feasibility_objective(d["raw_objective"], np.ones(len(d["objective"]), bool),
+                                                                        np.zeros(len(d["objective"]))))
+    # Retracted, the gate is gone: far candidates enter again.
+    s.retract(dec)
+    me.tell(me.evaluate(far[None]), far[None])
+    assert any(np.array_equal(k, far) for k in s.archive.data("dict")["solution"])
+
+
+def test_weighted_gate_keeps_the_paper_penalty_inside():
+    s = _session()
+    dec = s.select(_left(s.archive), variant="combined-gated")
+    assert dec.gate and dec.rule == "weighted"
+    s.illuminate(4, progress=False)
+    d = s.archive.data("dict")
+    r = dec.drift(d["solution"])
+    seeds = {tuple(g) for g in dec.genomes[dec.selected]}
+    new = np.array([tuple(x) not in seeds for x in d["solution"]])
+    assert new.any() and (r[new] < 0.5).all()
+    np.testing.assert_allclose(d["objective"], d["raw_objective"] * (1 + dec.penalty_weight * r))
+    x = np.stack([dec.genomes[~dec.selected][0], dec.genomes[dec.selected][0]])
+    obj, pen, rejected = penalized_objective(np.ones(2), x, [dec], with_rejected=True)
+    assert rejected.tolist() == [True, False]
+    np.testing.assert_allclose(pen, dec.penalty_weight * dec.drift(x))
+
+
 def test_planning_session_in_behaviour_space_round_trips(tmp_path):
     s = udqd.DesignSession(udqd.tasks.PathPlanning(), seed=0, n_init=200, space="behaviour")
     s.illuminate(20, progress=False)
@@ -262,7 +308,7 @@ def test_comparison_specs_share_table1s_genome_runs_and_key_the_space():
     from udqd.experiments import behaviour, table1
 
     runs = behaviour.specs("planning", 2, quick=True)
-    assert len(runs) == 2 * 3 * 4 * 4  # replicates x exits x distances x combinations
+    assert len(runs) == 2 * 3 * 4 * 8  # replicates x exits x distances x combinations
     t1 = {s.key for s in table1.specs("planning", 2, quick=True, variants=("combined",))}
     genome_weighted = {s.key for s in runs if s.space == "genome" and s.variant == "combined"}
     assert genome_weighted == t1  # the paper's runs keep their keys: one folder shares them
@@ -298,7 +344,11 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     assert "behaviour 13.0 % vs genome 3.0 %" in lines[1] and lines[1].endswith("met")
     written = report.write_behaviour(df, tmp_path)
     md = (tmp_path / "behaviour.md").read_text()
-    assert "| correct % | 2.5 | 12.5 | 22.5 | 32.5 | 72 |" in md
+    assert "| correct % | 2.5 | 12.5 | 22.5 | 32.5 | 42.5 | 52.5 | 62.5 | 72.5 | 72 |" in md
+    # The gated combinations are checked against the control target too
+    # (not measured in these planning rows).
+    assert lines[-2:] == ["Control, behaviour, weighted + gate, 1 %: not measured",
+                          "Control, behaviour, weight-free + gate, 1 %: not measured"]
     # Incorrect % falls by 10 per extra selected elite: r = -1; the median
     # selection is 4 (selections 3, 4, 5), so "small" is 3 and 4 (40, 50).
     sizes = behaviour.by_selection_size(df)
@@ -318,7 +368,7 @@ def test_comparison_cli_checks_its_options():
     cli.add_parser(p.add_subparsers())
     args = p.parse_args(["experiment", "behaviour", "--quick", "--task", "control", "--distances", "0.01"])
     specs = cli._specs(args)
-    assert {s.mutation_rate for s in specs} == {0.01} and len(specs) == 3 * 4
+    assert {s.mutation_rate for s in specs} == {0.01} and len(specs) == 3 * 8  # exits x combinations
     bad = p.parse_args(["experiment", "behaviour", "--distances", "2"])
     with pytest.raises(ValueError, match="fractions"):
         cli._specs(bad)
@@ -352,7 +402,7 @@ def test_partial_blocks_are_left_out_of_the_comparison():
             for r in (0, 1) for sp, v in behaviour.COMBINATIONS]
     df = pd.DataFrame(rows[:-1])  # replicate 1 lacks one combination
     kept = behaviour.complete_blocks(df)
-    assert len(kept) == 4 and set(kept["replicate"]) == {0}
+    assert len(kept) == len(behaviour.COMBINATIONS) and set(kept["replicate"]) == {0}
 
 
 @pytest.mark.parametrize("name", ["planning", "control"])

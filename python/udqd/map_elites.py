@@ -116,7 +116,8 @@ class MapElites:
             generation goes on with fewer children.
         objective_transform: optional ``fn(solutions, result) -> TaskResult``
             applied to the valid solutions just before they are inserted (the
-            design session uses it for the drift penalty).
+            design session uses it for the drift penalty); rows it returns as
+            invalid are not inserted (a gated decision's rejects).
         seed: seed of the random stream; same seed, same run.
     """
 
@@ -183,6 +184,9 @@ class MapElites:
             solutions, res = solutions[ok], res.subset(ok)
         if self.objective_transform is not None:
             res = self.objective_transform(solutions, res)
+            ok = res.valid  # the transform may keep some out (a gated decision)
+            if not ok.all():
+                solutions, res = solutions[ok], res.subset(ok)
         return self.archive.add(solutions, res.objective, res.measures, **res.extras)
 
     # -- initialisation --------------------------------------------------------

@@ -120,9 +120,9 @@ class DesignSession:
     def active_decisions(self) -> list[Decision]:
         return [d for d in self.decisions if d.active]
 
-    def _penalize(self, objective, solutions, descriptors=None):
+    def _penalize(self, objective, solutions, descriptors=None, with_rejected=False):
         return penalized_objective(objective, solutions, self.decisions, minimize=self.archive.minimize,
-                                   descriptors=descriptors)
+                                   descriptors=descriptors, with_rejected=with_rejected)
 
     def _describes(self) -> bool:
         """Whether a behaviour-space decision steers the search now."""
@@ -182,23 +182,25 @@ class DesignSession:
         return decision.drift(sol, descriptors=desc)
 
     def _transform(self, solutions, res: TaskResult) -> TaskResult:
-        """The penalised objective of the (valid) solutions about to be inserted."""
+        """The penalised objective of the (valid) solutions about to be
+        inserted; a gated decision marks the ones it keeps out invalid."""
         raw = res.objective
-        obj, pen = raw, np.zeros(len(raw))
+        obj, pen, valid = raw, np.zeros(len(raw)), res.valid
         desc = res.extras.get(DESCRIPTOR_FIELD)
         if desc is None and len(raw) and self._describes():
             # An evaluation that did not ask for descriptors (a caller's own
             # tell()): describe these solutions now.
             desc = self.describe(solutions)
         if len(raw) and any(d.penalizes for d in self.decisions):
-            obj, pen = self._penalize(raw, solutions, desc)
+            obj, pen, rejected = self._penalize(raw, solutions, desc, with_rejected=True)
+            valid = valid & ~rejected
         extras = dict(res.extras, raw_objective=raw, penalty=pen)
         if DESCRIPTOR_FIELD in self.archive.extra_fields:
             extras[DESCRIPTOR_FIELD] = desc if desc is not None else np.full(
                 (len(raw), descriptor_dim(self.task)), np.nan)
         else:
             extras.pop(DESCRIPTOR_FIELD, None)
-        return TaskResult(obj, res.measures, res.valid, extras)
+        return TaskResult(obj, res.measures, valid, extras)
 
     def _rescore(self):
         """Re-score every elite under the current decisions; they compete again."""
@@ -251,7 +253,9 @@ class DesignSession:
         (record only), ``"udhm"`` (drift penalty), ``"seeding"`` (archive ←
         selection), ``"combined"`` (both), ``"feasibility"`` and
         ``"combined-feasibility"`` (the weight-free rule, without and with
-        seeding). ``space``: model the genomes or the behaviour descriptors
+        seeding), ``"strict"``, ``"combined-strict"`` and
+        ``"combined-gated"`` (candidates nearer the deselection never enter;
+        see :attr:`udqd.variants.Variant.gate`). ``space``: model the genomes or the behaviour descriptors
         (default: the session's ``space``); chained decisions may mix them.
         The model (t-SNE + GPs) is fit for every variant, so drift can be
         measured for all of them. Returns the :class:`~udqd.Decision`.

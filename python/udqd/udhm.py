@@ -443,6 +443,12 @@ class Decision:
         """How the drift steers: ``"weighted"`` or ``"feasibility"`` (:data:`udqd.variants.RULES`)."""
         return variants.get(self.variant).rule
 
+    @property
+    def gate(self) -> bool:
+        """Whether candidates with drift ≥ ½ are kept out of the archive
+        (:attr:`udqd.variants.Variant.gate`)."""
+        return variants.get(self.variant).gate
+
     # -- scoring -----------------------------------------------------------
 
     @property
@@ -610,7 +616,7 @@ def _drift_of_points(p: np.ndarray, coords: np.ndarray, selected: np.ndarray) ->
 
 
 def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, minimize: bool = True,
-                        descriptors=None) -> tuple[np.ndarray, np.ndarray]:
+                        descriptors=None, with_rejected: bool = False):
     """The objective adjusted by the chained decisions (docs/design.md §6 step 5).
 
     **Weighted** decisions (variants ``"udhm"``, ``"combined"``): penalty
@@ -630,10 +636,14 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
     feasible the better f', among infeasible the smaller violation
     Σ_j max(0, d_j − ½)).
 
+    **Gated** decisions (:attr:`Decision.gate`) also reject x when
+    d(x) ≥ ½: such a candidate is not to be inserted at all.
+
     Retracting a decision (``active = False``) removes its term.
     ``descriptors`` (k, D): the solutions' behaviour descriptors, for
     behaviour-space decisions (else they describe the genomes themselves).
-    Returns ``(new_objective (k,), penalty (k,))``, penalty = p + violation.
+    Returns ``(new_objective (k,), penalty (k,))``, penalty = p + violation;
+    with ``with_rejected``, also the (k,) mask of the gated-out solutions.
     """
     f = float_array(objective, "objective", ndim=1)
     k = f.shape[0]
@@ -642,6 +652,7 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
         raise ValueError(f"solutions must have shape ({k}, n) to match objective, got {x.shape}")
     p = np.zeros(k)
     worst, violation = None, np.zeros(k)
+    rejected = np.zeros(k, dtype=bool)
     for dec in decisions:
         if not isinstance(dec, Decision):
             raise TypeError(f"decisions must be Decision objects, got {type(dec).__name__}")
@@ -651,11 +662,16 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
             d = dec.drift(x, descriptors=descriptors)
             worst = d if worst is None else np.maximum(worst, d)
             violation += np.maximum(0.0, d - FEASIBLE_DRIFT)
-        elif dec.penalty_weight != 0.0:
-            p += dec.penalty_weight * dec.drift(x, descriptors=descriptors)
+        elif dec.penalty_weight != 0.0 or dec.gate:
+            d = dec.drift(x, descriptors=descriptors)
+            p += dec.penalty_weight * d
+        if dec.gate:
+            rejected |= ~(d < FEASIBLE_DRIFT)
     new = f * (1.0 + p) if minimize else f * (1.0 - p)
     if worst is not None:
         new = feasibility_objective(new, worst < FEASIBLE_DRIFT, violation, minimize=minimize)
+    if with_rejected:
+        return new, p + violation, rejected
     return new, p + violation
 
 

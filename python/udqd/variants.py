@@ -35,6 +35,11 @@ class Variant:
         rule: ``"weighted"`` (the paper's penalty f·(1 ± w_p·drift)) or
             ``"feasibility"`` (weight-free: drift < ½ is feasible, see
             :data:`RULES`); only read when ``penalizes``.
+        gate: a candidate nearer the deselection than the selection
+            (drift ≥ ½) never enters the archive, not even an empty cell
+            (the "death penalty" of constrained optimisation). The elites
+            already there stay until a candidate takes their cell. Needs
+            ``penalizes``.
     """
 
     name: str
@@ -42,10 +47,13 @@ class Variant:
     seeds: bool
     description: str
     rule: str = "weighted"
+    gate: bool = False
 
     def __post_init__(self):
         if self.rule not in RULES:
             raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
+        if self.gate and not self.penalizes:
+            raise ValueError("a gate needs a drift: set penalizes=True")
 
 
 _VARIANTS: dict[str, Variant] = {}
@@ -87,3 +95,13 @@ register(Variant("feasibility", penalizes=True, seeds=False, rule="feasibility",
                  description="weight-free: elites nearer the selection (drift < 1/2) beat the others"))
 register(Variant("combined-feasibility", penalizes=True, seeds=True, rule="feasibility",
                  description="weight-free feasibility rule and seeding"))
+# Gated: in the paper's combined variant most of the control task's incorrect
+# elites fill cells no child of the selection reaches, although the model
+# gives them drift ~0.9 (a penalty only orders a cell's candidates); the gate
+# keeps them out (docs/design.md §8).
+register(Variant("strict", penalizes=True, seeds=False, rule="feasibility", gate=True,
+                 description="weight-free; only candidates nearer the selection (drift < 1/2) enter"))
+register(Variant("combined-strict", penalizes=True, seeds=True, rule="feasibility", gate=True,
+                 description="seeding; only candidates nearer the selection enter, weight-free"))
+register(Variant("combined-gated", penalizes=True, seeds=True, gate=True,
+                 description="drift penalty and seeding; only candidates nearer the selection enter"))

@@ -2,11 +2,13 @@
 and a penalty with no weight to tune, compared in the paper's protocol.
 
 Per task, 6 replicates × 3 selected exits, each continued under the
-combined variant (drift steering + seeding) in four ways: the model fit on
+combined variant (drift steering + seeding) in eight ways: the model fit on
 the **genome** (the paper) or on the **behaviour** descriptor (the path or
 trajectory resampled to 32 points), × the paper's **weighted** penalty
 f·(1 + w_p·d) or the **weight-free** feasibility rule (variant
-``combined-feasibility``: d < ½ is feasible, feasible beats infeasible).
+``combined-feasibility``: d < ½ is feasible, feasible beats infeasible),
+each without or with the **gate** (variants ``combined-gated`` and
+``combined-strict``: a candidate with d ≥ ½ never enters the archive).
 At each of the paper's four mutation distances of the continuation
 (Table 1's); reported in Table 1's two aggregations beside the paper's
 combined figures, and as correct/incorrect against the mutation distance.
@@ -23,19 +25,27 @@ from .runs import RunSpec, budget, check_replicates, check_task, paper_settings
 from .stats import METRICS, quantiles
 from .table1 import DISTANCES, PAPER_TABLE1, SINGLE_DISTANCE
 
-#: The four ways to act on a selection compared here: (space, variant).
+#: The ways to act on a selection compared here: (space, variant).
 COMBINATIONS = (
     ("genome", "combined"),
     ("behaviour", "combined"),
     ("genome", "combined-feasibility"),
     ("behaviour", "combined-feasibility"),
+    ("genome", "combined-gated"),
+    ("behaviour", "combined-gated"),
+    ("genome", "combined-strict"),
+    ("behaviour", "combined-strict"),
 )
-#: Column titles of the four combinations.
+#: Column titles of the combinations.
 TITLES = {
     ("genome", "combined"): "genome, weighted",
     ("behaviour", "combined"): "behaviour, weighted",
     ("genome", "combined-feasibility"): "genome, weight-free",
     ("behaviour", "combined-feasibility"): "behaviour, weight-free",
+    ("genome", "combined-gated"): "genome, weighted + gate",
+    ("behaviour", "combined-gated"): "behaviour, weighted + gate",
+    ("genome", "combined-strict"): "genome, weight-free + gate",
+    ("behaviour", "combined-strict"): "behaviour, weight-free + gate",
 }
 AGGREGATIONS = ("paper", "single")
 
@@ -182,13 +192,19 @@ def targets(df) -> list[str]:
 
     gb, bb = ("genome", "combined"), ("behaviour", "combined")
     gf, bf = ("genome", "combined-feasibility"), ("behaviour", "combined-feasibility")
-    c, i, d = (cell("control", m, bb) for m in METRICS)
-    if np.isfinite(c):
+    gg, bg = ("genome", "combined-gated"), ("behaviour", "combined-gated")
+    gs, bs = ("genome", "combined-strict"), ("behaviour", "combined-strict")
+
+    def control_target(combo):
+        c, i, d = (cell("control", m, combo) for m in METRICS)
+        name = f"Control, {label(*combo)}, 1 %"
+        if not np.isfinite(c):
+            return f"{name}: not measured"
         ok = c >= 75 and i <= 15 and d <= 0.05
-        lines.append(f"Control, behaviour, weighted, 1 %: correct {c:.1f} % (≥ 75), incorrect {i:.1f} % (≤ 15), "
-                     f"drift {d:.3f} (≤ 0.05): {'met' if ok else 'not met'}")
-    else:
-        lines.append("Control, behaviour, weighted, 1 %: not measured")
+        return (f"{name}: correct {c:.1f} % (≥ 75), incorrect {i:.1f} % (≤ 15), drift {d:.3f} (≤ 0.05): "
+                f"{'met' if ok else 'not met'}")
+
+    lines.append(control_target(bb))
     g, b = cell("planning", "correct", gb), cell("planning", "correct", bb)
     if np.isfinite(g) and np.isfinite(b):
         lines.append(f"Planning, 5 %: behaviour {b:.1f} % vs genome {g:.1f} % correct (within 3 pp or better): "
@@ -200,10 +216,11 @@ def targets(df) -> list[str]:
         return max(v) if v else np.nan
 
     for task in ("planning", "control"):
-        best_w, best_f = best(gb, bb), best(gf, bf)
+        best_w, best_f = best(gb, bb, gg, bg), best(gf, bf, gs, bs)
         if np.isfinite(best_w) and np.isfinite(best_f):
             lines.append(f"{task.capitalize()}: best weight-free {best_f:.1f} % vs best weighted {best_w:.1f} % "
                          f"correct (within 5 pp): {'met' if best_f >= best_w - 5 else 'not met'}")
         else:
             lines.append(f"{task.capitalize()}: weight-free vs weighted not measured")
+    lines += [control_target(bg), control_target(bs)]
     return lines

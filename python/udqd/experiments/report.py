@@ -353,13 +353,14 @@ def behaviour_markdown(table, *, title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-#: Line styles of the four combinations: colour by space, dash by rule.
-BEHAVIOUR_STYLE = {"genome, weighted": ("-", "#3b4cc0"), "behaviour, weighted": ("-", "#e08a00"),
-                   "genome, weight-free": ("--", "#3b4cc0"), "behaviour, weight-free": ("--", "#e08a00")}
-#: Median markers: circles for the weighted penalty, squares for the
-#: weight-free rule (at one distance there is no line to tell them apart).
-BEHAVIOUR_MARKER = {"genome, weighted": "o", "behaviour, weighted": "o",
-                    "genome, weight-free": "s", "behaviour, weight-free": "s"}
+#: Line styles of the combinations: colour by space, dash by rule and gate.
+_SPACE_COLOUR = {"genome": "#3b4cc0", "behaviour": "#e08a00"}
+_RULE_STYLE = {"weighted": ("-", "o"), "weight-free": ("--", "s"),
+               "weighted + gate": ("-.", "D"), "weight-free + gate": (":", "^")}
+BEHAVIOUR_STYLE = {f"{sp}, {r}": (ls, c) for r, (ls, _) in _RULE_STYLE.items() for sp, c in _SPACE_COLOUR.items()}
+#: Median markers: one per rule (at one distance there is no line to tell
+#: them apart); filled for the weighted penalty.
+BEHAVIOUR_MARKER = {f"{sp}, {r}": m for r, (_, m) in _RULE_STYLE.items() for sp in _SPACE_COLOUR}
 
 
 def behaviour_figure(per, tasks):
@@ -402,7 +403,7 @@ def selection_figure(df, tasks):
             g = t[t["combination"] == name]
             if g.empty:
                 continue
-            filled = BEHAVIOUR_MARKER[name] == "o"
+            filled = not name.split(", ")[1].startswith("weight-free")
             ax.scatter(g["selected"], g["incorrect"], marker=BEHAVIOUR_MARKER[name], s=26, label=name,
                        facecolors=c if filled else "none", edgecolors=c)
         ax.set_ylim(0, 100)
@@ -463,7 +464,9 @@ def write_behaviour(df, out) -> list[Path]:
         "**genome** (the paper) or the **behaviour** descriptor (path or trajectory resampled by arc length to "
         "32 points), with the paper's **weighted** penalty f·(1 + w_p·d) or the **weight-free** feasibility rule "
         "(d < ½ feasible; feasible beats infeasible; among feasible the shorter, among infeasible the lower "
-        "drift). The last column is the paper's Table 1 combined figure (its own aggregation).", "",
+        "drift), each without or with the **gate** (a candidate with d ≥ ½ never enters the archive, not even "
+        "an empty cell; variants `combined-gated` and `combined-strict`). The last column is the paper's "
+        "Table 1 combined figure (its own aggregation).", "",
         "## The paper's aggregation", "",
         f"Mean over the mutation distances in these runs ({dists}) of the per-distance medians.", "",
         behaviour_markdown(summarize(df, "paper"), title="Mean over distances of per-distance medians"),
