@@ -356,7 +356,7 @@ def behaviour_markdown(table, *, title: str) -> str:
 #: Line styles of the combinations: colour by space, dash by rule and gate.
 _SPACE_COLOUR = {"genome": "#3b4cc0", "behaviour": "#e08a00"}
 _RULE_STYLE = {"weighted": ("-", "o"), "weight-free": ("--", "s"),
-               "weighted + gate": ("-.", "D"), "weight-free + gate": (":", "^")}
+               "weighted + gate": ("-.", "D"), "weight-free + gate": (":", "X")}
 BEHAVIOUR_STYLE = {f"{sp}, {r}": (ls, c) for r, (ls, _) in _RULE_STYLE.items() for sp, c in _SPACE_COLOUR.items()}
 #: Median markers: one per rule (at one distance there is no line to tell
 #: them apart); filled for the weighted penalty.
@@ -365,10 +365,12 @@ BEHAVIOUR_MARKER = {f"{sp}, {r}": m for r, (_, m) in _RULE_STYLE.items() for sp 
 
 def behaviour_figure(per, tasks):
     """Correct % and incorrect % against the mutation distance (log axis)
-    for the four combinations: medians as lines, ▼/▲ the 25/75 %
-    percentiles."""
+    for the combinations: medians as lines, ▼/▲ the 25/75 % percentiles,
+    each combination shifted a little along x so that none hides another
+    (at one distance they would all sit on one vertical line)."""
     plt = _plt()
-    fig, axes = plt.subplots(len(tasks), 2, figsize=(10, 3.6 * len(tasks)), squeeze=False)
+    fig, axes = plt.subplots(len(tasks), 2, figsize=(10, 3.6 * len(tasks) + 1.0), squeeze=False)
+    shift = dict(zip(BEHAVIOUR_STYLE, np.linspace(-0.08, 0.08, len(BEHAVIOUR_STYLE))))  # decades
     for i, task in enumerate(tasks):
         p = per[per["task"] == task]
         for j, m in enumerate(("correct", "incorrect")):
@@ -377,14 +379,16 @@ def behaviour_figure(per, tasks):
                 q = p[p["combination"] == combo].sort_values("mutation_rate")
                 if q.empty:
                     continue
-                x = q["mutation_rate"].to_numpy()
+                x = q["mutation_rate"].to_numpy() * 10.0 ** shift[combo]
                 ax.plot(x, q[m], ls, marker=BEHAVIOUR_MARKER[combo], color=c, lw=2, label=combo)
-                ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=22, zorder=3)
-                ax.scatter(x, q[f"{m} 75%"], marker="^", color=c, s=22, zorder=3)
+                ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=18, zorder=3)
+                ax.scatter(x, q[f"{m} 75%"], marker="^", color=c, s=18, zorder=3)
             ax.set_xscale("log")
             ax.set_ylim(0, 100)
-            _distance_axes(ax, p, task, m, legend=j == 0)
-    fig.tight_layout()
+            _distance_axes(ax, p, task, m, legend=False)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.7 / (3.6 * len(tasks) + 1.0), 1, 1))
     return fig
 
 
@@ -394,7 +398,7 @@ def selection_figure(df, tasks):
     from .behaviour import _combination, label
 
     plt = _plt()
-    fig, axes = plt.subplots(1, len(tasks), figsize=(5.2 * len(tasks), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(max(5.2 * len(tasks), 8.0), 4.8), squeeze=False)
     combo = [label(*c) for c in _combination(df)]
     df = df.assign(combination=combo)
     for ax, task in zip(axes[0], tasks):
@@ -411,8 +415,9 @@ def selection_figure(df, tasks):
         ax.set_xlabel("elites the user selected (first iteration)")
         ax.set_ylabel(METRIC_TITLES["incorrect"])
         ax.set_title(f"{TASK_TITLES[task]}: incorrect % by the size of the selection")
-        ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
     return fig
 
 
