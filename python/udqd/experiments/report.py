@@ -370,9 +370,12 @@ def behaviour_figure(per, tasks):
     (at one distance they would all sit on one vertical line)."""
     plt = _plt()
     fig, axes = plt.subplots(len(tasks), 2, figsize=(10, 3.6 * len(tasks) + 1.0), squeeze=False)
-    shift = dict(zip(BEHAVIOUR_STYLE, np.linspace(-0.08, 0.08, len(BEHAVIOUR_STYLE))))  # decades
     for i, task in enumerate(tasks):
         p = per[per["task"] == task]
+        # The spread along x (decades): a quarter of the closest two distances.
+        gaps = np.diff(np.log10(np.sort(p["mutation_rate"].unique())))
+        half = min(0.08, 0.25 * gaps.min()) if len(gaps) else 0.08
+        shift = dict(zip(BEHAVIOUR_STYLE, np.linspace(-half, half, len(BEHAVIOUR_STYLE))))
         for j, m in enumerate(("correct", "incorrect")):
             ax = axes[i, j]
             for combo, (ls, c) in BEHAVIOUR_STYLE.items():
