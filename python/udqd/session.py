@@ -255,8 +255,9 @@ class DesignSession:
         ``"combined-feasibility"`` (the weight-free rule, without and with
         seeding), ``"strict"``, ``"combined-strict"`` and
         ``"combined-gated"`` (candidates nearer the deselection never enter;
-        see :attr:`udqd.variants.Variant.gate`). ``space``: model the genomes or the behaviour descriptors
-        (default: the session's ``space``); chained decisions may mix them.
+        see :attr:`udqd.variants.Variant.gate`). ``space``: model the
+        genomes or the behaviour descriptors (default: the session's
+        ``space``); chained decisions may mix them.
         The model (t-SNE + GPs) is fit for every variant, so drift can be
         measured for all of them. Returns the :class:`~udqd.Decision`.
         """

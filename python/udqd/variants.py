@@ -95,10 +95,10 @@ register(Variant("feasibility", penalizes=True, seeds=False, rule="feasibility",
                  description="weight-free: elites nearer the selection (drift < 1/2) beat the others"))
 register(Variant("combined-feasibility", penalizes=True, seeds=True, rule="feasibility",
                  description="weight-free feasibility rule and seeding"))
-# Gated: in the paper's combined variant most of the control task's incorrect
-# elites fill cells no child of the selection reaches, although the model
-# gives them drift ~0.9 (a penalty only orders a cell's candidates); the gate
-# keeps them out (docs/design.md §8).
+# Gated: in the paper's combined variant the control task's incorrect elites
+# fill cells no child of the selection reaches, although the behaviour model
+# gives them a median drift of 0.68-0.91 (a penalty only orders a cell's
+# candidates); the gate keeps them out (docs/design.md §8).
 register(Variant("strict", penalizes=True, seeds=False, rule="feasibility", gate=True,
                  description="weight-free; only candidates nearer the selection (drift < 1/2) enter"))
 register(Variant("combined-strict", penalizes=True, seeds=True, rule="feasibility", gate=True,
