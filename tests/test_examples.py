@@ -18,10 +18,16 @@ EXAMPLES = {
 }
 
 
-@pytest.mark.parametrize("script", sorted(EXAMPLES))
-def test_example_runs(script, tmp_path):
+def _env():
+    """The environment of an example: this udqd first on the path, no display."""
     env = dict(os.environ, MPLBACKEND="Agg")
     env["PYTHONPATH"] = os.pathsep.join(p for p in [str(Path(udqd.__file__).resolve().parents[1]), env.get("PYTHONPATH", "")] if p)
+    return env
+
+
+@pytest.mark.parametrize("script", sorted(EXAMPLES))
+def test_example_runs(script, tmp_path):
+    env = _env()
     r = subprocess.run([sys.executable, str(ROOT / "examples" / script), "--out", str(tmp_path)],
                        env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -31,8 +37,7 @@ def test_example_runs(script, tmp_path):
 
 
 def test_seeding_drift_example_prints_a_residual_that_grows_with_the_noise():
-    env = dict(os.environ, MPLBACKEND="Agg")
-    env["PYTHONPATH"] = os.pathsep.join(p for p in [str(Path(udqd.__file__).resolve().parents[1]), env.get("PYTHONPATH", "")] if p)
+    env = _env()
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "seeding_drift_and_gp_noise.py"), "--replicates", "0",
                         "--exits", "1", "2", "3", "--generations", "40"], env=env, capture_output=True, text=True,
                        timeout=300)
