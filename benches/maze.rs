@@ -58,7 +58,8 @@ fn bench(c: &mut Criterion) {
         black_box(s)
     };
     // The same rays given as unit vectors, as the robot's range finders
-    // cast them (`Maze::raycast` takes an angle and pays a `sin_cos`).
+    // cast them (`Maze::raycast` takes an angle and pays a `sin_cos`,
+    // `fastmath::sin_cos`).
     let dirs: Vec<([f64; 2], [f64; 2])> =
         rays.iter().map(|(o, a)| (*o, [a.cos(), a.sin()])).collect();
     let cast_dirs = || {

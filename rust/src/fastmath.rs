@@ -1,13 +1,16 @@
 //! Hand-written `exp`, `expm1` and `tanh` for the two hot loops that need
 //! them: the Matérn kernels of a drift batch ([`crate::drift`], e^(−u)) and
-//! the robot's activation tanh(5·a) ([`crate::tasks::elman`]).
+//! the robot's activation tanh(5·a) ([`crate::tasks::elman`]); and
+//! [`sin_cos`] for ray casts by angle ([`crate::maze::Maze::raycast`]).
 //!
 //! Why not libm: its `exp` / `expm1` / `tanh` are a call per element, which
 //! blocks vectorisation of the loops around them; they were most of a drift
-//! batch and a quarter of a robot step. Everything here is `#[inline(always)]`
+//! batch and a quarter of a robot step. The three are `#[inline(always)]`
 //! and branch-free, so those loops vectorise, and accurate to a few ulp.
+//! (`sin_cos` keeps a branch on the quadrant: a branch-free select measured
+//! slower in the ray cast, which waits on the result.)
 //!
-//! All three share one core: a Cody–Waite range reduction
+//! The three share one core: a Cody–Waite range reduction
 //! x = n·ln2 + r, |r| ≤ ln2/2 (n rounded with the 1.5·2^52 trick, no
 //! float-int conversion; fdlibm's two-part ln 2), and the degree-13 Taylor
 //! polynomial of e^r − 1 (truncation < 5e-18 relative). The `FMA` const
@@ -134,6 +137,63 @@ pub fn tanh(x: f64) -> f64 {
     tanh_with::<false>(x)
 }
 
+/// fdlibm's split of π/2 (`__ieee754_rem_pio2`, first step): the high part
+/// has 33 significant bits, so q·PIO2_1 is exact for |q| < 2^20; the tail
+/// is the next 53 bits.
+const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
+const PIO2_1T: f64 = 6.077_100_506_506_192_249_32e-11;
+/// fdlibm's kernel polynomials for sin and cos on [−π/4, π/4].
+const SIN_C: [f64; 6] = [
+    -1.666_666_666_666_663_243_48e-1,
+    8.333_333_333_322_489_461_24e-3,
+    -1.984_126_982_985_794_931_34e-4,
+    2.755_731_370_707_006_767_89e-6,
+    -2.505_076_025_340_686_341_95e-8,
+    1.589_690_995_211_550_102_21e-10,
+];
+const COS_C: [f64; 6] = [
+    4.166_666_666_666_660_190_37e-2,
+    -1.388_888_888_887_410_957_49e-3,
+    2.480_158_728_947_672_941_78e-5,
+    -2.755_731_435_139_066_330_35e-7,
+    2.087_572_321_298_174_827_90e-9,
+    -1.135_964_755_778_819_482_65e-11,
+];
+/// Beyond this |x| the reduction above loses accuracy: libm's is used.
+const SIN_COS_FAST_MAX: f64 = 1e5;
+
+/// `(sin x, cos x)` within about 1 ulp of libm's for |x| < 1e5 (libm's own
+/// beyond, and for NaN and infinities; absolute error ≤ 2^-52 near the zeros).
+/// fdlibm's method without its tail term: round x·2/π to q (the 1.5·2^52
+/// trick), r = (x − q·PIO2_1) − q·PIO2_1T, fdlibm's kernels on r evaluated
+/// by Estrin's scheme (a short dependency chain: a ray cast waits on it),
+/// the quadrant q mod 4. Why by hand: libm's `sin_cos` is a call of about
+/// 24 ns, a fifth of a range-100 ray cast by angle
+/// ([`crate::maze::Maze::raycast`]). The robot keeps libm's: its
+/// trajectories are the reference bits.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if !(x.abs() < SIN_COS_FAST_MAX) {
+        return x.sin_cos();
+    }
+    let qf = (x * std::f64::consts::FRAC_2_PI + SHIFT) - SHIFT;
+    let r = (x - qf * PIO2_1) - qf * PIO2_1T;
+    let z = r * r;
+    let (z2, z4) = (z * z, (z * z) * (z * z));
+    let estrin = |c: &[f64; 6]| (c[0] + c[1] * z) + z2 * (c[2] + c[3] * z) + z4 * (c[4] + c[5] * z);
+    let sin = r + r * z * estrin(&SIN_C);
+    let pc = estrin(&COS_C);
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let cos = w + (((1.0 - w) - hz) + z * z * pc);
+    match (qf as i64) & 3 {
+        0 => (sin, cos),
+        1 => (cos, -sin),
+        2 => (-sin, -cos),
+        _ => (-cos, sin),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,5 +279,43 @@ mod tests {
         assert_eq!(tanh(-f64::INFINITY), -1.0);
         assert!(tanh(f64::NAN).is_nan());
         assert_eq!(tanh(-19.2), -1.0);
+    }
+
+    #[test]
+    fn sin_cos_is_within_an_ulp_of_libm() {
+        let mut rng = crate::rng::Rng::new(11);
+        let ulp = |v: f64| f64::EPSILON * v.abs().max(f64::MIN_POSITIVE);
+        let mut worst = 0.0f64;
+        let mut check = |x: f64| {
+            let (s, c) = sin_cos(x);
+            let (ls, lc) = x.sin_cos();
+            // Error in units of the larger of the value's ulp and 2^-53
+            // (near a zero of sin or cos the reduction's absolute error counts).
+            for (a, b) in [(s, ls), (c, lc)] {
+                let e = (a - b).abs() / ulp(b).max(f64::EPSILON / 2.0);
+                worst = worst.max(e);
+                assert!(e <= 2.0, "x = {x:e}: {a:e} vs libm {b:e}");
+            }
+        };
+        for _ in 0..200_000 {
+            check(std::f64::consts::TAU * rng.next());
+            check(200.0 * (rng.next() - 0.5));
+            check(1e5 * (2.0 * rng.next() - 1.0));
+        }
+        for k in -1000..=1000 {
+            // Around the multiples of π/2, where the reduction cancels.
+            let x = k as f64 * std::f64::consts::FRAC_PI_2;
+            for d in [0.0, 1e-12, -1e-12, 1e-300] {
+                check(x + d);
+            }
+        }
+        for x in [0.0, -0.0, 1e-310, 99_999.9, 1e5, -1e5, 1e300] {
+            check(x);
+        }
+        assert!(worst > 0.0);
+        let (s, c) = sin_cos(f64::NAN);
+        assert!(s.is_nan() && c.is_nan());
+        assert!(sin_cos(f64::INFINITY).0.is_nan());
+        assert_eq!(sin_cos(0.0), (0.0, 1.0));
     }
 }

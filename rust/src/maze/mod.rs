@@ -223,7 +223,7 @@ impl Maze {
     /// first wall, or `f64::INFINITY` when nothing is hit within `max_range`.
     #[inline]
     pub fn raycast(&self, origin: [f64; 2], angle: f64, max_range: f64) -> f64 {
-        let (s, c) = angle.sin_cos();
+        let (s, c) = crate::fastmath::sin_cos(angle);
         self.grid.raycast(
             Vector::new(origin[0], origin[1]),
             Vector::new(c, s),
