@@ -36,6 +36,7 @@ ME = ["tests/test_map_elites.py"]
 SESSION = ["tests/test_session.py"]
 EXPER = ["tests/test_experiments.py"]
 ROBOT = ["tests/test_neurocontrol.py"]
+BEHAVIOUR = ["tests/test_behaviour.py"]
 
 
 @dataclass
@@ -161,6 +162,22 @@ MUTANTS = [
     Mutant("udhm-perplexity-not-reduced", "python/udqd/udhm.py",
            [("        perplexity = (m - 1) / 3.0\n", "        pass\n")],
            ["tests/test_udhm.py"], "t-SNE perplexity not reduced for small archives"),
+    # -- the gate (variants with gate=True) ------------------------------------------
+    Mutant("gate-ignored-at-insertion", "python/udqd/map_elites.py",
+           [("            ok = res.valid  # the transform may keep some out (a gated decision)\n",
+             "            ok = np.ones(len(res), dtype=bool)\n")],
+           BEHAVIOUR, "MapElites inserts the candidates a gated decision rejects"),
+    Mutant("gate-threshold-inverted", "python/udqd/udhm.py",
+           [("            rejected |= ~(d < FEASIBLE_DRIFT)", "            rejected |= d < FEASIBLE_DRIFT")],
+           BEHAVIOUR, "the gate keeps out the candidates near the selection"),
+    Mutant("gate-not-registered", "python/udqd/variants.py",
+           [('register(Variant("combined-strict", penalizes=True, seeds=True, rule="feasibility", gate=True,',
+             'register(Variant("combined-strict", penalizes=True, seeds=True, rule="feasibility", gate=False,')],
+           BEHAVIOUR, "combined-strict has no gate"),
+    Mutant("gate-survives-retraction", "python/udqd/udhm.py",
+           [("        if not (dec.penalizes and k):\n            continue\n",
+             "        if not k:\n            continue\n")],
+           BEHAVIOUR, "a retracted decision still penalises and gates"),
     # -- table1.py ----------------------------------------------------------------
     Mutant("table1-same-seed-every-replicate", "python/udqd/experiments/runs.py",
            [("me = MapElites(t, seed=seed + replicate)", "me = MapElites(t, seed=seed)")],
