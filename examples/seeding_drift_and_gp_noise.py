@@ -17,29 +17,24 @@ import argparse
 
 import numpy as np
 from scipy.spatial.distance import cdist
-from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 
 from udqd.experiments import runs
 from udqd.map_elites import MapElites
 from udqd.session import DesignSession
+from udqd.udhm import ProjectionModel
 from udqd.users import ExitSelector
 
 NOISE = (0.01, 1.0, 10.0, 100.0)
 
 
-def predictions(model, coords, noise):
+def predictions(model, noise):
     """The GPs' predictions at their own training genomes with the noise
-    variance fixed at ``noise`` (everything else as fitted)."""
-    x = model.training_genomes
-    out = np.empty_like(coords)
-    for c in range(2):
-        kernel = ConstantKernel(model.signal_variances[c], "fixed") * \
-            Matern(model.length_scales[c], "fixed", nu=1.5) + WhiteKernel(noise, "fixed")
-        mean = coords[:, c].mean()
-        gp = GaussianProcessRegressor(kernel, alpha=1e-10, optimizer=None).fit(x, coords[:, c] - mean)
-        out[:, c] = gp.predict(x) + mean
-    return out
+    variance fixed at ``noise`` (everything else as fitted): the model
+    rebuilt from its arrays with that noise, through scikit-learn, which
+    refits the GPs with the stored hyperparameters held fixed (its
+    ``alpha``, made for the fitted noise, is not used on that path)."""
+    fixed = ProjectionModel.from_arrays(dict(model.to_arrays(), noise=np.full(2, noise)))
+    return fixed.predict_sklearn(model.training_genomes)
 
 
 def main():
@@ -60,7 +55,7 @@ def main():
             dec = base.select(mask, variant="none")
             y = dec.coords
             for noise in (float(dec.model.noise.max()),) + NOISE:
-                pred = predictions(dec.model, y, noise)
+                pred = predictions(dec.model, noise)
                 ds, dd = cdist(pred, y[mask]).min(1), cdist(pred, y[~mask]).min(1)
                 drift = ds / (ds + dd)
                 rms = float(np.sqrt(np.mean((pred - y) ** 2)))

@@ -359,8 +359,11 @@ _RULE_STYLE = {"weighted": ("-", "o"), "weight-free": ("--", "s"),
                "weighted + gate": ("-.", "D"), "weight-free + gate": (":", "X")}
 BEHAVIOUR_STYLE = {f"{sp}, {r}": (ls, c) for r, (ls, _) in _RULE_STYLE.items() for sp, c in _SPACE_COLOUR.items()}
 #: Median markers: one per rule (at one distance there is no line to tell
-#: them apart); filled for the weighted penalty.
+#: them apart).
 BEHAVIOUR_MARKER = {f"{sp}, {r}": m for r, (_, m) in _RULE_STYLE.items() for sp in _SPACE_COLOUR}
+#: Scatter markers are filled for the weighted penalty, hollow for the
+#: weight-free rule.
+BEHAVIOUR_FILLED = {f"{sp}, {r}": not r.startswith("weight-free") for r in _RULE_STYLE for sp in _SPACE_COLOUR}
 
 
 def behaviour_figure(per, tasks):
@@ -410,9 +413,8 @@ def selection_figure(df, tasks):
             g = t[t["combination"] == name]
             if g.empty:
                 continue
-            filled = not name.split(", ")[1].startswith("weight-free")
             ax.scatter(g["selected"], g["incorrect"], marker=BEHAVIOUR_MARKER[name], s=26, label=name,
-                       facecolors=c if filled else "none", edgecolors=c)
+                       facecolors=c if BEHAVIOUR_FILLED[name] else "none", edgecolors=c)
         ax.set_ylim(0, 100)
         ax.grid(True, alpha=0.3)
         ax.set_xlabel("elites the user selected (first iteration)")
