@@ -83,6 +83,67 @@ def test_descriptors_come_with_the_plain_evaluation():
                                        _resample_reference(traj[i], K) / 400.0, atol=1e-9)
 
 
+def _multiscale_reference(points, k, world=400.0):
+    """Independent reference: (p(s) - p(0)) / s by numpy interpolation at
+    geometric arc lengths from world/200 to 5 worlds (the end beyond the path)."""
+    p = np.asarray(points, float)
+    seg = np.hypot(*np.diff(p, axis=0).T)
+    c = np.concatenate([[0.0], np.cumsum(seg)])
+    keep = np.concatenate([[True], seg > 0])
+    s = world / 200.0 * (1000.0 ** (np.arange(k) / (k - 1)))
+    q = np.minimum(s, c[-1])
+    at = np.column_stack([np.interp(q, c[keep], p[keep, 0]), np.interp(q, c[keep], p[keep, 1])])
+    return (at - p[0]) / s[:, None]
+
+
+def test_multiscale_descriptor_of_hand_checked_paths():
+    t = udqd.tasks.PathPlanning(descriptor="multiscale")
+    s = 2.0 * 1000.0 ** (np.arange(K) / (K - 1))  # 2 ... 2000 units
+    # Straight up for 62 units: (0, -1) while s <= 62, then the end over s.
+    nodes = [(0.0, -62.0 * (i + 1) / 7) for i in range(7)]
+    pts = t.evaluate_descriptors(_genome(nodes)).extras[DESCRIPTOR_FIELD][0].reshape(K, 2)
+    np.testing.assert_allclose(pts[:, 0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(pts[:, 1], -np.minimum(s, 62.0) / s, atol=1e-12)
+    assert np.all(np.abs(pts) <= 1.0 + 1e-12)
+    # A path of length 0 stays at the start: every point is 0.
+    np.testing.assert_array_equal(t.evaluate_descriptors(np.zeros((1, 14))).extras[DESCRIPTOR_FIELD], 0.0)
+
+
+def test_multiscale_descriptors_match_their_trajectories_and_the_plain_evaluation():
+    rng = np.random.default_rng(1)
+    for t, x in ((udqd.tasks.PathPlanning(descriptor="multiscale"), rng.normal(0, 40, (25, 14))),
+                 (udqd.tasks.Neurocontrol(heading_deg=150.0, steps=300, descriptor="multiscale"),
+                  rng.uniform(-1, 1, (10, 92)))):
+        plain, desc = t.evaluate(x), t.evaluate_descriptors(x)
+        np.testing.assert_array_equal(plain.objective, desc.objective)
+        np.testing.assert_array_equal(plain.exits, desc.exits)
+        traj = t.trajectories(x)
+        for i in range(len(x)):
+            np.testing.assert_allclose(desc.extras[DESCRIPTOR_FIELD][i].reshape(K, 2),
+                                       _multiscale_reference(traj[i], K), atol=1e-9)
+
+
+def test_descriptor_kind_is_checked_and_part_of_the_spec_only_when_chosen(tmp_path):
+    from udqd.tasks import registry
+
+    for cls in (udqd.tasks.PathPlanning, udqd.tasks.Neurocontrol):
+        with pytest.raises(ValueError, match="descriptor must be one of"):
+            cls(descriptor="time")
+        assert "descriptor" not in cls().spec()  # specs saved before the choice still match
+        spec = cls(descriptor="multiscale").spec()
+        assert spec["descriptor"] == "multiscale"
+        assert registry.from_spec(spec).descriptor_kind == "multiscale"
+    # A session saved with the multiscale descriptor comes back with it.
+    s = udqd.DesignSession(udqd.tasks.PathPlanning(descriptor="multiscale"), seed=0, n_init=100, space="behaviour")
+    s.illuminate(5, progress=False)
+    s.select(udqd.users.ExitSelector(1)(s.archive), variant="combined")
+    s.save(tmp_path)
+    back = udqd.DesignSession.load(tmp_path)
+    assert back.task.descriptor_kind == "multiscale"
+    x = back.archive.data("dict")["solution"]
+    np.testing.assert_array_equal(back.describe(x), s.task.descriptor(x))
+
+
 def test_task_protocol_descriptor_is_optional():
     plain = FunctionTask(lambda x: (np.sum(x**2, 1), (x[:, :2] + 1) / 2), 3, -1, 1)
     assert descriptor_dim(plain) is None
@@ -320,6 +381,27 @@ def test_comparison_specs_share_table1s_genome_runs_and_key_the_space():
         udqd.experiments.RunSpec("planning", 0, 1, "combined", 1, 1, 0.05, 10.0, space="phenotype")
 
 
+def test_comparison_descriptor_keys_only_the_behaviour_runs():
+    from udqd.experiments import behaviour
+
+    arc = behaviour.specs("control", 1, quick=True)
+    multi = behaviour.specs("control", 1, quick=True, descriptor="multiscale")
+    genome = lambda runs: {s.key for s in runs if s.space == "genome"}  # noqa: E731
+    assert genome(arc) == genome(multi)  # genome runs are shared
+    beh_arc = {s.key for s in arc if s.space == "behaviour"}
+    beh_multi = [s for s in multi if s.space == "behaviour"]
+    assert beh_arc.isdisjoint({s.key for s in beh_multi})
+    assert all(s.settings()["descriptor"] == "multiscale" for s in beh_multi)
+    assert "descriptor" not in next(s for s in arc if s.space == "behaviour").settings()  # old keys kept
+    s = beh_multi[0]
+    assert s.first_key != next(a for a in arc if a.space == "behaviour").first_key  # its state records the task
+    with pytest.raises(ValueError, match="for behaviour-space runs"):
+        udqd.experiments.RunSpec("control", 0, 1, "combined", 1, 1, 0.01, 200.0, descriptor="multiscale")
+    with pytest.raises(ValueError, match="descriptor must be one of"):
+        udqd.experiments.RunSpec("control", 0, 1, "combined", 1, 1, 0.01, 200.0, space="behaviour",
+                                 descriptor="time")
+
+
 def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     import pandas as pd
 
@@ -376,6 +458,10 @@ def test_comparison_cli_checks_its_options():
     assert {(s.task, s.mutation_rate) for s in one} == {("planning", 0.05), ("control", 0.01)}
     with pytest.raises(ValueError, match="paper, single or fractions"):
         cli._specs(p.parse_args(["experiment", "behaviour", "--distances", "many"]))
+    multi = cli._specs(p.parse_args(["experiment", "behaviour", "--quick", "--task", "control",
+                                     "--descriptor", "multiscale"]))
+    assert {s.descriptor for s in multi if s.space == "behaviour"} == {"multiscale"}
+    assert {s.descriptor for s in multi if s.space == "genome"} == {"arc"}
 
 
 def test_behaviour_steered_generations_describe_each_child_in_its_own_evaluation():

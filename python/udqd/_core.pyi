@@ -90,7 +90,8 @@ class Task:
         divided by the world size; from the same evaluation."""
 
 class PathPlanning(Task):
-    def __init__(self, maze: Maze, n_nodes: int = 7) -> None: ...
+    def __init__(self, maze: Maze, n_nodes: int = 7, *, descriptor: str = "arc") -> None:
+        """``descriptor``: "arc" or "multiscale" (what evaluate_with_descriptors writes)."""
     def paths(self, solutions: F64) -> F64:
         """(N, n_nodes + 1, 2): the start, then the way points."""
 
@@ -109,6 +110,7 @@ class Neurocontrol(Task):
         wheel_scale: float = 2.0,
         radius: float = 4.0,
         wheel_distance: float = 8.0,
+        descriptor: str = "arc",
     ) -> None: ...
     @property
     def steps(self) -> int: ...

@@ -56,18 +56,21 @@ def label(space: str, variant: str) -> str:
 
 
 def specs(task: str, replicates=6, *, exits=(1, 2, 3), combinations=COMBINATIONS, distances=None, quick=False,
-          generations=None, generations_after=None, penalty_weight=None, seed=0, exit_rule="crossing"):
+          generations=None, generations_after=None, penalty_weight=None, seed=0, exit_rule="crossing",
+          descriptor="arc"):
     """The comparison's runs for one task (a list of :class:`RunSpec`).
 
     ``distances``: the continuation's mutation distances (default: Table
     1's four for the task); ``penalty_weight``: w_p of the weighted runs
     (default: the task's paper weight; the weight-free runs record it but
-    do not use it)."""
+    do not use it); ``descriptor``: the behaviour runs' descriptor kind
+    (:data:`udqd.tasks.maze_task.DESCRIPTORS`; the genome runs use none)."""
     name = check_task(task)
     g, a = budget(name, quick=quick, generations=generations, generations_after=generations_after)
     w = paper_settings(name).penalty_weight if penalty_weight is None else float(penalty_weight)
     rates = DISTANCES[name] if distances is None else tuple(float(r) for r in distances)
-    return [RunSpec(name, r, e, v, g, a, rate, w, seed=seed, exit_rule=exit_rule, space=sp)
+    return [RunSpec(name, r, e, v, g, a, rate, w, seed=seed, exit_rule=exit_rule, space=sp,
+                    descriptor=descriptor if sp == "behaviour" else "arc")
             for r in check_replicates(replicates) for e in exits for rate in rates for sp, v in combinations]
 
 

@@ -33,6 +33,10 @@ def _options(p: argparse.ArgumentParser, *, table1=False, behaviour=False, weigh
                        help="mutation distances of the continuation: paper (Table 1's four per task, the "
                        "default), single (the one the paper's text states: 1 %% control, 5 %% planning) or "
                        "fractions of the gene range (0.01 = 1 %%)")
+        p.add_argument("--descriptor", choices=["arc", "multiscale"], default="arc",
+                       help="the behaviour model's descriptor: arc (the path at 32 equal steps of arc length, "
+                       "the default) or multiscale (where the path has led after 32 geometric arc lengths, "
+                       "2 to 2000 units; part of each behaviour run's settings)")
     p.add_argument("--task", choices=["planning", "control", "both"], default="both",
                    help="which task (default: both)")
     p.add_argument("--replicates", type=int, default=None, help="replicates per setting (default 6; --quick: 1)")
@@ -98,6 +102,8 @@ def _specs(args) -> list:
             extra["distances"] = (table1.SINGLE_DISTANCE[t],)
         elif rates != "paper":
             extra["distances"] = rates
+        if getattr(args, "descriptor", "arc") != "arc":
+            extra["descriptor"] = args.descriptor
         out += module.specs(t, reps, quick=args.quick, generations=args.generations,
                             generations_after=args.generations_after, seed=args.seed, exit_rule=rule, **extra)
     return out

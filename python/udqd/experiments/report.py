@@ -234,6 +234,22 @@ def _first_goal_md(df, group) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: What the behaviour runs' descriptor is, by kind (udqd.tasks.maze_task.DESCRIPTORS).
+DESCRIPTOR_TITLES = {
+    "arc": "path or trajectory resampled by arc length to 32 points",
+    "multiscale": "multiscale: (p(s) − p(0)) / s at 32 arc lengths s in geometric progression from 2 to 2000 "
+                  "units, so which way a path left the start weighs as much as where it ended",
+}
+
+
+def _descriptor_md(df) -> str:
+    """The descriptor kind(s) of ``df``'s behaviour runs, in words (rows
+    from before the choice existed have none: the arc-length one)."""
+    beh = df[df["space"] == "behaviour"] if "space" in df else df.iloc[:0]
+    kinds = beh["descriptor"].fillna("arc") if "descriptor" in beh else ["arc"] * len(beh)
+    return "; ".join(DESCRIPTOR_TITLES.get(k, k) for k in sorted(set(kinds)) or ["arc"])
+
+
 def write_table1(df, out) -> list[Path]:
     """``table1.md`` with both aggregations beside the paper, the
     per-distance medians and percentiles, and ``table1.png``/``.svg``."""
@@ -471,8 +487,7 @@ def write_behaviour(df, out) -> list[Path]:
         _settings_md(df),
         note,
         "Every run is the paper's combined variant (drift steering + seeding): the selection model fit on the "
-        "**genome** (the paper) or the **behaviour** descriptor (path or trajectory resampled by arc length to "
-        "32 points), with the paper's **weighted** penalty f·(1 + w_p·d) or the **weight-free** feasibility rule "
+        f"**genome** (the paper) or the **behaviour** descriptor ({_descriptor_md(df)}), with the paper's **weighted** penalty f·(1 + w_p·d) or the **weight-free** feasibility rule "
         "(d < ½ feasible; feasible beats infeasible; among feasible the shorter, among infeasible the lower "
         "drift), each without or with the **gate** (a candidate with d ≥ ½ never enters the archive, not even "
         "an empty cell; variants `combined-gated` and `combined-strict`). The last column is the paper's "

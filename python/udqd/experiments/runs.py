@@ -50,14 +50,15 @@ def paper_settings(name: str):
     return registry.settings(check_task(name))
 
 
-def _task(name: str, replicate: int):
+def _task(name: str, replicate: int, descriptor: str = "arc"):
     """The task of a replicate: robot replicates start at 30°, 90°, …, 330°
-    (paper §4.1); planning replicates differ by seed only."""
+    (paper §4.1); planning replicates differ by seed only. ``descriptor``:
+    the behaviour descriptor's kind (:data:`udqd.tasks.maze_task.DESCRIPTORS`)."""
     from ..tasks import registry
 
     if name == "control":
-        return registry.make(name, heading_deg=30.0 + 60.0 * replicate)
-    return registry.make(check_task(name))
+        return registry.make(name, heading_deg=30.0 + 60.0 * replicate, descriptor=descriptor)
+    return registry.make(check_task(name), descriptor=descriptor)
 
 
 @dataclass(frozen=True)
@@ -77,13 +78,22 @@ class RunSpec:
     version: str = field(default=__version__)
     #: What the selection model is fit on: "genome" (the paper) or "behaviour".
     space: str = "genome"
+    #: The behaviour descriptor's kind (:data:`udqd.tasks.maze_task.DESCRIPTORS`);
+    #: only behaviour-space runs use one.
+    descriptor: str = "arc"
 
     def __post_init__(self):
         check_task(self.task)
+        from ..tasks.maze_task import DESCRIPTORS
         from ..udhm import SPACES
 
         if self.space not in SPACES:
             raise ValueError(f"space must be one of {SPACES}, got {self.space!r}")
+        if self.descriptor not in DESCRIPTORS:
+            raise ValueError(f"descriptor must be one of {DESCRIPTORS}, got {self.descriptor!r}")
+        if self.descriptor != "arc" and self.space != "behaviour":
+            # A genome-space run does not use it: one run, one key.
+            raise ValueError(f"descriptor {self.descriptor!r} is for behaviour-space runs (space='behaviour')")
         variants.get(self.variant)  # ValueError names the known variants
         if self.exit_rule not in EXIT_RULES:
             raise ValueError(f"exit_rule must be one of {EXIT_RULES}, got {self.exit_rule!r}")
@@ -106,6 +116,8 @@ class RunSpec:
         d = asdict(self)
         if d["space"] == "genome":  # the paper's runs keep the keys they had before behaviour space
             del d["space"]
+        if d["descriptor"] == "arc":  # likewise before the descriptor could be chosen
+            del d["descriptor"]
         return d
 
     @property
@@ -116,15 +128,18 @@ class RunSpec:
     @property
     def first_key(self) -> str:
         """Identity of the first iteration this run continues."""
-        return _hash(dict(task=self.task, replicate=self.replicate, generations=self.generations,
-                          seed=self.seed, version=self.version))
+        d = dict(task=self.task, replicate=self.replicate, generations=self.generations, seed=self.seed,
+                 version=self.version)
+        if self.descriptor != "arc":  # the state records its task, descriptor included
+            d["descriptor"] = self.descriptor
+        return _hash(d)
 
     @property
     def model_key(self) -> str:
         """Identity of the fitted selection model this run uses."""
         if self.space == "genome":
             return _hash(dict(first=self.first_key, exit=self.exit))
-        return _hash(dict(first=self.first_key, exit=self.exit, space=self.space))
+        return _hash(dict(first=self.first_key, exit=self.exit, space=self.space))  # first_key has the descriptor
 
 
 def _hash(d: dict) -> str:
@@ -134,18 +149,20 @@ def _hash(d: dict) -> str:
 # -- the work --------------------------------------------------------------
 
 
-def first_iteration(task: str, replicate: int, generations: int, seed: int) -> dict:
+def first_iteration(task: str, replicate: int, generations: int, seed: int, descriptor: str = "arc") -> dict:
     """The first MAP-Elites iteration at the task's paper settings; returns
-    the MapElites state (plain arrays)."""
+    the MapElites state (plain arrays). It does not use the descriptor, but
+    its state records the task it was run with."""
     from ..map_elites import MapElites
 
-    t = _task(task, replicate)
+    t = _task(task, replicate, descriptor)
     me = MapElites(t, seed=seed + replicate)
     me.run(generations, progress=False)
     return me.state()
 
 
-def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str = "genome") -> dict | None:
+def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str = "genome",
+                  descriptor: str = "arc") -> dict | None:
     """The simulated user selects ring-1 ``exit``; fits the model (t-SNE +
     GPs, on the genomes or the behaviour descriptors by ``space``) once.
     Returns the decision as plain arrays, or ``None`` when the selection is
@@ -154,7 +171,7 @@ def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str 
     from ..session import DesignSession
     from ..users import ExitSelector
 
-    t = _task(task, replicate)
+    t = _task(task, replicate, descriptor)
     base = DesignSession.from_map_elites(MapElites.from_state(state, t))
     mask = ExitSelector(exit)(base.archive)
     if not mask.any() or mask.all():
@@ -176,12 +193,12 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
     from .exit_rules import first_goal_metrics
 
     t0 = time.perf_counter()
-    row = dict(spec.settings(), space=spec.space, run_key=spec.key)
+    row = dict(spec.settings(), space=spec.space, descriptor=spec.descriptor, run_key=spec.key)
     if "empty" in fitted:  # nothing (or everything) to select: record, do not run
         row.update(correct=np.nan, incorrect=np.nan, drift=np.nan, elites=int(fitted["elites"]),
                    selected=int(fitted["selected"]))
     else:
-        t = _task(spec.task, spec.replicate)
+        t = _task(spec.task, spec.replicate, spec.descriptor)
         me = MapElites.from_state(state, t)
         me.mutation_rate = spec.mutation_rate
         s = DesignSession.from_map_elites(me, penalty_weight=spec.penalty_weight)

@@ -15,6 +15,14 @@ from .base import DESCRIPTOR_FIELD, BaseTask, TaskResult
 #: Points per behaviour descriptor of the maze tasks (64 numbers).
 DESCRIPTOR_POINTS = 32
 
+#: What a maze task's behaviour descriptor is (docs/design.md §8):
+#: ``"arc"``, the path at 32 equal steps of arc length divided by the world
+#: size; ``"multiscale"``, (p(s) − p(0)) / s at 32 arc lengths s in
+#: geometric progression from 1/200 to 5 world sizes (2 to 2000 units in
+#: the paper's maze), so which way a path leaves the start weighs as much as
+#: where it ends.
+DESCRIPTORS = ("arc", "multiscale")
+
 
 class MazeTask(BaseTask):
     """Base of :class:`PathPlanning` and :class:`Neurocontrol`: minimised
@@ -22,10 +30,18 @@ class MazeTask(BaseTask):
     and ``escaped`` (N,)."""
 
     minimize = True
-    #: The behaviour descriptor: the path or trajectory resampled by arc
-    #: length to :data:`DESCRIPTOR_POINTS` points (x0, y0, x1, y1, ...),
-    #: divided by the world size like the measures.
+    #: The behaviour descriptor: :data:`DESCRIPTOR_POINTS` points (x0, y0,
+    #: x1, y1, ...) of the path or trajectory, of the kind
+    #: :attr:`descriptor_kind` names (:data:`DESCRIPTORS`).
     descriptor_dim = 2 * DESCRIPTOR_POINTS
+    #: The descriptor's kind (the constructor's ``descriptor``).
+    descriptor_kind = "arc"
+
+    @staticmethod
+    def _descriptor_kind(kind) -> str:
+        if kind not in DESCRIPTORS:
+            raise ValueError(f"descriptor must be one of {DESCRIPTORS}, got {kind!r}")
+        return kind
 
     @staticmethod
     def _maze(maze) -> Maze:
@@ -51,13 +67,18 @@ class MazeTask(BaseTask):
 
     def spec(self) -> dict:
         """What defines this task (saved with runs and checked on resume)."""
-        return {"type": type(self).__name__, "maze": self._maze_hash, **self._spec_fields()}
+        spec = {"type": type(self).__name__, "maze": self._maze_hash, **self._spec_fields()}
+        if self.descriptor_kind != "arc":  # the default is left out: runs saved before the choice still load
+            spec["descriptor"] = self.descriptor_kind
+        return spec
 
     def evaluate_descriptors(self, solutions) -> TaskResult:
-        """:meth:`evaluate` plus the extra ``"descriptor"`` (N, 64): each
-        path or trajectory resampled by arc length to 32 points (the first
-        and last included), divided by the world size; computed in Rust in
-        the same batched evaluation (one rollout per solution)."""
+        """:meth:`evaluate` plus the extra ``"descriptor"`` (N, 64) of the
+        kind :attr:`descriptor_kind` names: ``"arc"``, each path or trajectory
+        resampled by arc length to 32 points (the first and last included),
+        divided by the world size; ``"multiscale"``, (p(s) − p(0)) / s at 32
+        geometric arc lengths (:data:`DESCRIPTORS`). Computed in Rust in the
+        same batched evaluation (one rollout per solution)."""
         d = self._task.evaluate_with_descriptors(self.check_solutions(solutions), DESCRIPTOR_POINTS)
         res = self._result(d)
         res.extras[DESCRIPTOR_FIELD] = d["descriptors"]

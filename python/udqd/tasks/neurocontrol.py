@@ -74,6 +74,9 @@ class Neurocontrol(MazeTask):
 
     The paper's replicates start at the maze's start with
     ``heading_deg`` ∈ {30, 90, 150, 210, 270, 330} (y down: 270° is up).
+    ``descriptor``: the behaviour descriptor's kind
+    (:data:`~udqd.tasks.maze_task.DESCRIPTORS`; ``"multiscale"`` lets a
+    behaviour-space model see which exit a robot took: docs/results).
     """
 
     #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8;
@@ -101,6 +104,7 @@ class Neurocontrol(MazeTask):
         radius: float = _ROBOT.radius,
         wheel_distance: float = _ROBOT.wheel_distance,
         bound: float = _ROBOT.bound,
+        descriptor: str = "arc",
     ):
         self.maze = self._maze(maze)
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)):
@@ -113,6 +117,7 @@ class Neurocontrol(MazeTask):
         self.start = _point(start, "start") or tuple(self.maze.start)
         self.beacon = _point(beacon, "beacon") or tuple(self.maze.start)
         self.laser_angles_deg = tuple(float(a) for a in lasers)
+        self.descriptor_kind = self._descriptor_kind(descriptor)
         self.laser_range = positive(laser_range, "laser_range")
         self.gain = _finite(gain, "gain")
         self.wheel_scale = _finite(wheel_scale, "wheel_scale")
@@ -130,6 +135,7 @@ class Neurocontrol(MazeTask):
             wheel_scale=self.wheel_scale,
             radius=self.radius,
             wheel_distance=self.wheel_distance,
+            descriptor=self.descriptor_kind,
         )
         bound = positive(bound, "bound")
         super().__init__(self._task.solution_dim, -bound, bound)

@@ -25,6 +25,7 @@ class PathPlanning(MazeTask):
     Evaluation runs in Rust on all cores with the GIL released. An invalid
     path is thrown away at its first wall hit: its objective and measures are
     NaN, its exits 0 and ``escaped`` False (it can never be inserted by mistake).
+    ``descriptor``: the behaviour descriptor's kind (:data:`~udqd.tasks.maze_task.DESCRIPTORS`).
     """
 
     #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8;
@@ -34,11 +35,13 @@ class PathPlanning(MazeTask):
                             # longer than any default path: 200·√2 + 6·400·√2 ≈ 3677
                             qd_score_offset=4000.0)
 
-    def __init__(self, maze: Maze | None = None, n_nodes: int = 7, bound: float = 200.0):
+    def __init__(self, maze: Maze | None = None, n_nodes: int = 7, bound: float = 200.0, *,
+                 descriptor: str = "arc"):
         self.maze = self._maze(maze)
         self.n_nodes = integer(n_nodes, "n_nodes", minimum=1, maximum=MAX_NODES)
         bound = positive(bound, "bound")
-        self._task = _core.PathPlanning(self.maze._core, self.n_nodes)
+        self.descriptor_kind = self._descriptor_kind(descriptor)
+        self._task = _core.PathPlanning(self.maze._core, self.n_nodes, descriptor=self.descriptor_kind)
         super().__init__(2 * self.n_nodes, -bound, bound)
 
     def _spec_fields(self) -> dict:

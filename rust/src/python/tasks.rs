@@ -8,6 +8,7 @@ use pyo3::types::PyDict;
 
 use super::convert::{array, owned, rows};
 use super::maze::PyMaze;
+use crate::tasks::descriptor::Kind;
 use crate::tasks::neurocontrol::Neurocontrol;
 use crate::tasks::planner::PathPlanning;
 use crate::tasks::robot::RobotParams;
@@ -101,9 +102,13 @@ pub struct PyPathPlanning {
 #[pymethods]
 impl PyPathPlanning {
     #[new]
-    #[pyo3(signature = (maze, n_nodes=7))]
-    fn new(maze: &PyMaze, n_nodes: usize) -> PyResult<PyClassInitializer<Self>> {
-        let t = Arc::new(PathPlanning::new(maze.inner.clone(), n_nodes)?);
+    /// `descriptor`: what `evaluate_with_descriptors` writes, "arc" or
+    /// "multiscale" (`tasks::descriptor::Kind`).
+    #[pyo3(signature = (maze, n_nodes=7, *, descriptor="arc"))]
+    fn new(maze: &PyMaze, n_nodes: usize, descriptor: &str) -> PyResult<PyClassInitializer<Self>> {
+        let mut t = PathPlanning::new(maze.inner.clone(), n_nodes)?;
+        t.descriptor = Kind::parse(descriptor)?;
+        let t = Arc::new(t);
         Ok(with_base(t.clone(), PyPathPlanning { inner: t }))
     }
 
@@ -125,12 +130,13 @@ pub struct PyNeurocontrol {
 
 #[pymethods]
 impl PyNeurocontrol {
-    /// Angles in degrees; `start` and `beacon` default to the maze's start.
+    /// Angles in degrees; `start` and `beacon` default to the maze's start;
+    /// `descriptor` as for `PathPlanning`.
     #[new]
     #[pyo3(signature = (
         maze, heading_deg=30.0, steps=1000, *, start=None, beacon=None,
         laser_angles_deg=[-45.0, 0.0, 45.0], laser_range=100.0, gain=5.0,
-        wheel_scale=2.0, radius=4.0, wheel_distance=8.0
+        wheel_scale=2.0, radius=4.0, wheel_distance=8.0, descriptor="arc"
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -145,6 +151,7 @@ impl PyNeurocontrol {
         wheel_scale: f64,
         radius: f64,
         wheel_distance: f64,
+        descriptor: &str,
     ) -> PyResult<PyClassInitializer<Self>> {
         let m = maze.inner.clone();
         let mut p = RobotParams::paper(&m);
@@ -162,7 +169,9 @@ impl PyNeurocontrol {
         p.wheel_scale = wheel_scale;
         p.radius = radius;
         p.wheel_distance = wheel_distance;
-        let t = Arc::new(Neurocontrol::new(m, p)?);
+        let mut t = Neurocontrol::new(m, p)?;
+        t.descriptor = Kind::parse(descriptor)?;
+        let t = Arc::new(t);
         Ok(with_base(t.clone(), PyNeurocontrol { inner: t }))
     }
 

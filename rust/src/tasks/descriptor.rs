@@ -1,7 +1,9 @@
 //! Behaviour descriptors of the maze tasks (docs/design.md §8): a path or
-//! trajectory resampled by arc length to `k` points, divided by the world
-//! size like the measures, so the selection model can work on what a
-//! solution *does* instead of its genome.
+//! trajectory summarised by `k` points, so the selection model can work on
+//! what a solution *does* instead of its genome. Two kinds ([`Kind`]): the
+//! path resampled at equal steps of arc length (`Arc`, the default), or
+//! where the path has led after arc lengths in geometric progression
+//! (`Multiscale`).
 //!
 //! The descriptor is written in the same batched evaluation that produces
 //! the objective ([`evaluate`]): the points a rollout records are summarised
@@ -74,6 +76,107 @@ pub fn resample(points: &[[f64; 2]], size: [f64; 2], out: &mut [f64]) {
         };
         let (a, b) = (points[seg], points[seg + 1]);
         scale([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])], o);
+    }
+}
+
+/// Shortest arc length a multiscale descriptor samples, in world sizes
+/// (2 units in the 400-unit maze: one robot step at full speed).
+pub const MULTISCALE_FIRST: f64 = 1.0 / 200.0;
+/// Longest arc length a multiscale descriptor samples, in world sizes (2000
+/// units in the 400-unit maze: 1000 robot steps at full speed).
+pub const MULTISCALE_LAST: f64 = 5.0;
+
+/// What the numbers of a descriptor are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Kind {
+    /// The path at `k` equal steps of arc length, first and last point
+    /// included, divided by the world size ([`resample`]).
+    #[default]
+    Arc,
+    /// (p(s) − p(0)) / s at `k` arc lengths s in geometric progression from
+    /// [`MULTISCALE_FIRST`] to [`MULTISCALE_LAST`] world sizes
+    /// ([`multiscale`]).
+    Multiscale,
+}
+
+impl Kind {
+    /// The kind named `name` (`"arc"` or `"multiscale"`).
+    pub fn parse(name: &str) -> Result<Kind> {
+        match name {
+            "arc" => Ok(Kind::Arc),
+            "multiscale" => Ok(Kind::Multiscale),
+            _ => invalid(format!(
+                "descriptor must be \"arc\" or \"multiscale\", got {name:?}"
+            )),
+        }
+    }
+
+    /// Its name, as [`Kind::parse`] reads it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Arc => "arc",
+            Kind::Multiscale => "multiscale",
+        }
+    }
+
+    /// Write the descriptor of the polyline `points` (world `size`) into
+    /// `out` (2 numbers per point).
+    pub fn write(self, points: &[[f64; 2]], size: [f64; 2], out: &mut [f64]) {
+        match self {
+            Kind::Arc => resample(points, size, out),
+            Kind::Multiscale => multiscale(points, size, out),
+        }
+    }
+}
+
+/// Where the polyline `points` has led after arc length s, relative to its
+/// start and per unit of arc length: (p(s) − p(0)) / s, at `out.len() / 2`
+/// arc lengths s_j = s_first · (s_last / s_first)^(j / (k − 1)), s_first =
+/// [`MULTISCALE_FIRST`] and s_last = [`MULTISCALE_LAST`] times the larger
+/// side of `size`. Beyond the path's end p(s) is its end point, so a path
+/// that stops early shrinks towards 0. Every number lies in [−1, 1] and
+/// every scale counts alike. Why: with [`resample`]'s equal steps, the
+/// first units of a long path (for a robot, which way it left the start)
+/// get a point or two of 32 and weigh little in a distance dominated by
+/// where the path went later. Zero-length segments are skipped; an empty
+/// polyline or a non-finite length gives NaN.
+pub fn multiscale(points: &[[f64; 2]], size: [f64; 2], out: &mut [f64]) {
+    let k = out.len() / 2;
+    let total: f64 = points
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum();
+    if points.is_empty() || !total.is_finite() {
+        out.fill(f64::NAN);
+        return;
+    }
+    let world = size[0].max(size[1]);
+    let (first, last) = (MULTISCALE_FIRST * world, MULTISCALE_LAST * world);
+    let p0 = points[0];
+    let end = points.len() - 1;
+    // Walk the segments once (the targets grow); `done` is the arc length
+    // before segment `seg`.
+    let (mut seg, mut done) = (0usize, 0.0f64);
+    for (j, o) in out.chunks_exact_mut(2).enumerate() {
+        let s = if k < 2 {
+            first
+        } else {
+            first * (last / first).powf(j as f64 / (k - 1) as f64)
+        };
+        let mut p = points[end];
+        while seg < end {
+            let (a, b) = (points[seg], points[seg + 1]);
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            if len > 0.0 && done + len >= s {
+                let t = ((s - done) / len).clamp(0.0, 1.0);
+                p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                break;
+            }
+            done += len;
+            seg += 1;
+        }
+        o[0] = (p[0] - p0[0]) / s;
+        o[1] = (p[1] - p0[1]) / s;
     }
 }
 
@@ -161,6 +264,57 @@ mod tests {
         assert_eq!(out, vec![0.25, 0.5, 0.75, 0.5]);
     }
 
+    fn multi(points: &[[f64; 2]], k: usize, size: f64) -> Vec<[f64; 2]> {
+        let mut out = vec![0.0; 2 * k];
+        multiscale(points, [size, size], &mut out);
+        out.chunks(2).map(|c| [c[0], c[1]]).collect()
+    }
+
+    #[test]
+    fn multiscale_samples_geometric_arc_lengths() {
+        // World 200: s = 1, 10, 100, 1000 for 4 points.
+        let s = [1.0f64, 10.0, 100.0, 1000.0];
+        // A straight path of length 1000 along x: p(s) − p0 = (s, 0), every point (1, 0).
+        let got = multi(&[[5.0, 5.0], [1005.0, 5.0]], 4, 200.0);
+        assert!(close(&got, &[[1.0, 0.0]; 4]), "{got:?}");
+        // An L: 50 units along +x, then 1000 along +y.
+        let got = multi(&[[0.0, 0.0], [50.0, 0.0], [50.0, 1000.0]], 4, 200.0);
+        let want = [[1.0, 0.0], [1.0, 0.0], [0.5, 0.5], [0.05, 0.95]];
+        assert!(close(&got, &want), "{got:?}");
+        // A path that pauses, then stops at length 20: beyond it, the end over s.
+        let got = multi(
+            &[[0.0, 0.0], [0.0, 0.0], [0.0, -20.0], [0.0, -20.0]],
+            4,
+            200.0,
+        );
+        let want: Vec<[f64; 2]> = s.iter().map(|&si| [0.0, -si.min(20.0) / si]).collect();
+        assert!(close(&got, &want), "{got:?}");
+    }
+
+    #[test]
+    fn multiscale_of_degenerate_paths() {
+        // Length 0: the end is the start, every point is 0.
+        assert!(close(
+            &multi(&[[3.0, 4.0], [3.0, 4.0]], 3, 400.0),
+            &[[0.0, 0.0]; 3]
+        ));
+        assert!(close(&multi(&[[3.0, 4.0]], 2, 400.0), &[[0.0, 0.0]; 2]));
+        let mut out = vec![0.0; 4];
+        multiscale(&[], [1.0, 1.0], &mut out);
+        assert!(out.iter().all(|v| v.is_nan()));
+        multiscale(&[[0.0, 0.0], [f64::NAN, 1.0]], [1.0, 1.0], &mut out);
+        assert!(out.iter().all(|v| v.is_nan()));
+    }
+
+    #[test]
+    fn kinds_parse_by_name() {
+        for k in [Kind::Arc, Kind::Multiscale] {
+            assert_eq!(Kind::parse(k.name()).unwrap(), k);
+        }
+        assert!(Kind::parse("time").is_err());
+        assert_eq!(Kind::default(), Kind::Arc);
+    }
+
     #[test]
     fn bad_point_counts_are_errors() {
         assert!(check_points(1).is_err());
@@ -217,5 +371,31 @@ mod task_tests {
             assert_eq!(&d1[64 * i..64 * (i + 1)], &want[..]);
         }
         assert!(t.evaluate_with_descriptors(&g, 1).is_err());
+    }
+
+    #[test]
+    fn each_task_writes_the_kind_it_was_given() {
+        let maze = Arc::new(multimodal());
+        let mut robot = Neurocontrol::paper(maze.clone(), 90.0, 200).unwrap();
+        robot.descriptor = Kind::Multiscale;
+        let g = crate::rng::Rng::new(6).vec(9 * 92, -3.0, 3.0);
+        let d = robot.evaluate_with_descriptors(&g, 16).unwrap().descriptors;
+        let tr = robot.trajectories(&g).unwrap();
+        for (i, p) in tr.chunks(402).enumerate() {
+            let pts: Vec<[f64; 2]> = p.chunks(2).map(|c| [c[0], c[1]]).collect();
+            let mut want = vec![0.0; 32];
+            multiscale(&pts, [400.0, 400.0], &mut want);
+            assert_eq!(&d[32 * i..32 * (i + 1)], &want[..]);
+        }
+        let mut plan = PathPlanning::new(maze, 7).unwrap();
+        plan.descriptor = Kind::Multiscale;
+        let g = crate::rng::Rng::new(7).vec(10 * 14, -60.0, 60.0);
+        let d = plan.evaluate_with_descriptors(&g, 8).unwrap().descriptors;
+        for (i, p) in plan.paths(&g).unwrap().chunks(16).enumerate() {
+            let pts: Vec<[f64; 2]> = p.chunks(2).map(|c| [c[0], c[1]]).collect();
+            let mut want = vec![0.0; 16];
+            multiscale(&pts, [400.0, 400.0], &mut want);
+            assert_eq!(&d[16 * i..16 * (i + 1)], &want[..]);
+        }
     }
 }

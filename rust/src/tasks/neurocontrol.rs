@@ -31,12 +31,19 @@ thread_local! {
 pub struct Neurocontrol {
     pub maze: Arc<Maze>,
     pub params: RobotParams,
+    /// What [`Task::evaluate_with_descriptors`] writes (the arc-length
+    /// resampling unless set).
+    pub descriptor: descriptor::Kind,
 }
 
 impl Neurocontrol {
     pub fn new(maze: Arc<Maze>, params: RobotParams) -> Result<Neurocontrol> {
         params.check()?;
-        Ok(Neurocontrol { maze, params })
+        Ok(Neurocontrol {
+            maze,
+            params,
+            descriptor: descriptor::Kind::default(),
+        })
     }
 
     /// The paper's set-up (see [`RobotParams::paper`]) with start heading
@@ -94,7 +101,7 @@ impl Neurocontrol {
             slot.write_outcome(&self.maze, true, out.length, traj);
             if width > 0 {
                 let d = &mut descriptors[l * width..(l + 1) * width];
-                descriptor::resample(traj, self.maze.size(), d);
+                self.descriptor.write(traj, self.maze.size(), d);
             }
         }
     }

@@ -22,6 +22,9 @@ const MIN_PARALLEL_SEGMENTS: usize = 2048;
 pub struct PathPlanning {
     pub maze: Arc<Maze>,
     pub n_nodes: usize,
+    /// What [`Task::evaluate_with_descriptors`] writes (the arc-length
+    /// resampling unless set).
+    pub descriptor: descriptor::Kind,
 }
 
 impl PathPlanning {
@@ -34,7 +37,11 @@ impl PathPlanning {
                 "a path has at most {MAX_NODES} nodes, got {n_nodes}"
             ));
         }
-        Ok(PathPlanning { maze, n_nodes })
+        Ok(PathPlanning {
+            maze,
+            n_nodes,
+            descriptor: descriptor::Kind::default(),
+        })
     }
 
     /// The path's points: start, then the nodes (n_nodes + 1 points).
@@ -139,8 +146,8 @@ impl Task for PathPlanning {
         )
     }
 
-    /// The path resampled by arc length, divided by the world size; each
-    /// path is built once for both.
+    /// The path's descriptor ([`PathPlanning::descriptor`]); each path is
+    /// built once for both.
     fn evaluate_with_descriptors(&self, genomes: &[f64], k: usize) -> Result<Evaluation> {
         let size = self.maze.size();
         descriptor::evaluate(
@@ -151,7 +158,7 @@ impl Task for PathPlanning {
             |g, s, d| {
                 self.with_path(g, |pts| {
                     self.evaluate_path(pts, s);
-                    descriptor::resample(pts, size, d);
+                    self.descriptor.write(pts, size, d);
                 })
             },
         )
