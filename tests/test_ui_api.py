@@ -440,6 +440,21 @@ def test_any_task_module_factory_without_maze(tmp_path, monkeypatch):
     assert len(DesignSession.load(tmp_path / "s", make_task("my_tasks:sphere")).decisions) == 1
 
 
+def test_ui_sessions_keep_their_descriptor(tmp_path):
+    """``udqd ui --descriptor multiscale``: a new session's task has it, the
+    saved session reopens with it, other tasks refuse the option."""
+    from udqd.ui.cli import make_task, open_session
+
+    s, name = open_session(tmp_path / "m", "planning", seed=0, descriptor="multiscale")
+    assert name == "planning" and s.task.descriptor_kind == "multiscale"
+    back, _ = open_session(tmp_path / "m")  # the task comes back from the saved spec
+    assert back.task.descriptor_kind == "multiscale"
+    with pytest.raises(ValueError, match="another task"):
+        open_session(tmp_path / "m", "planning")  # an arc task does not open a multiscale session
+    with pytest.raises(ValueError, match="planning and control"):
+        make_task("my_tasks:sphere", descriptor="multiscale")
+
+
 def test_empty_archive(tmp_path):
     """A new session before its first illumination: empty views, clear refusals."""
     svc = SessionService(DesignSession(udqd.tasks.PathPlanning(), seed=0), tmp_path / "e", task_name="planning")

@@ -550,7 +550,8 @@ def _add_selection_options(p, *, exit_default, mask=False):
                    help="w_p of the drift penalty (default: the task's, 10 planning / 200 control)")
     p.add_argument("--space", choices=list(SPACES), default="genome",
                    help="what the selection model compares: the genomes (the paper) or what the solutions do "
-                   "(the path or trajectory resampled to 32 points; tasks with a behaviour descriptor)")
+                   "(the path or trajectory resampled to 32 points, or with --task-arg descriptor=multiscale "
+                   "where it has led after 32 geometric arc lengths; tasks with a behaviour descriptor)")
 
 
 def _check_space(space: str, task) -> str:

@@ -27,29 +27,38 @@ def add_parser(subparsers):
     p.add_argument("--dims", type=int, nargs=2, default=(30, 30), metavar=("X", "Y"),
                    help="archive grid of a new session (default 30 30)")
     p.add_argument("--heading", type=float, default=30.0, help="robot start heading in degrees (control)")
+    p.add_argument("--descriptor", choices=["arc", "multiscale"], default="arc",
+                   help="behaviour descriptor of a new planning or control session: arc (the path at 32 equal "
+                        "steps of arc length, the default) or multiscale (where it has led after 32 geometric arc "
+                        "lengths: which way a robot left the start counts as much as where it ended)")
     p.set_defaults(func=run)
     return p
 
 
-def make_task(name: str, heading: float = 30.0):
+def make_task(name: str, heading: float = 30.0, descriptor: str = "arc"):
     """``planning``, ``control`` or ``module:factory`` (a callable returning a task)."""
     from ..tasks import registry
 
-    return registry.make(name, **({"heading_deg": heading} if name == "control" else {}))
+    kwargs = {"heading_deg": heading} if name == "control" else {}
+    if descriptor != "arc":
+        if name not in ("planning", "control"):
+            raise ValueError(f"--descriptor is an option of the planning and control tasks, not of {name!r}")
+        kwargs["descriptor"] = descriptor
+    return registry.make(name, **kwargs)
 
 
-def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30.0):
+def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30.0, descriptor="arc"):
     """The session in ``directory`` (checked against ``task_name`` if given),
     or a new one on ``task_name`` (default planning). Returns (session, name)."""
     from ..session import DesignSession
 
     directory = Path(directory)
     if (directory / "session.npz").exists():
-        task = make_task(task_name, heading) if task_name else None
+        task = make_task(task_name, heading, descriptor) if task_name else None
         s = DesignSession.load(directory, task)
         return s, task_name or _task_name(s.task)
     name = task_name or "planning"
-    s = DesignSession(make_task(name, heading), seed=seed, dims=tuple(dims))
+    s = DesignSession(make_task(name, heading, descriptor), seed=seed, dims=tuple(dims))
     s.save(directory)
     return s, name
 
@@ -70,7 +79,8 @@ def run(args) -> int:
     from .server import create_app
     from .service import SessionService
 
-    session, name = open_session(args.session, args.task, seed=args.seed, dims=args.dims, heading=args.heading)
+    session, name = open_session(args.session, args.task, seed=args.seed, dims=args.dims, heading=args.heading,
+                                 descriptor=args.descriptor)
     service = SessionService(session, args.session, task_name=name)
     app = create_app(service)
     host = args.host
