@@ -2,7 +2,7 @@
 scratch copy of the repository, against the tests that exercise the module.
 
     PYTHONPATH=python python tests/mutation/planted.py              # Python mutants
-    PYTHONPATH=python python tests/mutation/planted.py --rust       # + the 2 Rust ones (rebuilds the extension)
+    PYTHONPATH=python python tests/mutation/planted.py --rust       # + the Rust ones (rebuilds the extension per mutant)
     PYTHONPATH=python python tests/mutation/planted.py --tests-rev 3bf1e01   # score of an older tests/
     PYTHONPATH=python python tests/mutation/planted.py --only me-sigma-half,metrics-mean
 
@@ -90,6 +90,14 @@ MUTANTS = [
             ("        let h = tanh_lanes(a);\n", "        let h = tanh_lanes(a);\n        let hp = self.h_prev;\n        self.h_prev.copy_from_slice(&h[..N_HID]);\n"),
             ("b[j] = self.gain * (self.w_hc[j] * h[j] +", "b[j] = self.gain * (self.w_hc[j] * hp[j] +")],
            ROBOT, "Elman context built from the previous hidden state", rust=True, issue_table=True),
+    Mutant("descriptor-multiscale-linear", "rust/src/tasks/descriptor.rs",
+           [("first * (last / first).powf(j as f64 / (k - 1) as f64)",
+             "first + (last - first) * j as f64 / (k - 1) as f64")],
+           BEHAVIOUR, "multiscale descriptor at equal steps of arc length, not geometric ones", rust=True),
+    Mutant("descriptor-multiscale-past-end-is-start", "rust/src/tasks/descriptor.rs",
+           [("        let mut p = points[end];\n        while seg < end {",
+             "        let mut p = points[0];\n        while seg < end {")],
+           BEHAVIOUR, "multiscale descriptor: beyond the path's end the start, not the end point", rust=True),
     Mutant("robot-stale-sensors", "rust/src/tasks/robot.rs",
            [("            if pose != sensed {", "            if pose == sensed {")],
            ROBOT, "sensors not re-read after the robot moved", rust=True),
