@@ -487,7 +487,8 @@ def write_behaviour(df, out) -> list[Path]:
         _settings_md(df),
         note,
         "Every run is the paper's combined variant (drift steering + seeding): the selection model fit on the "
-        f"**genome** (the paper) or the **behaviour** descriptor ({_descriptor_md(df)}), with the paper's **weighted** penalty f·(1 + w_p·d) or the **weight-free** feasibility rule "
+        f"**genome** (the paper) or the **behaviour** descriptor ({_descriptor_md(df)}), with the paper's "
+        "**weighted** penalty f·(1 + w_p·d) or the **weight-free** feasibility rule "
         "(d < ½ feasible; feasible beats infeasible; among feasible the shorter, among infeasible the lower "
         "drift), each without or with the **gate** (a candidate with d ≥ ½ never enters the archive, not even "
         "an empty cell; variants `combined-gated` and `combined-strict`). The last column is the paper's "

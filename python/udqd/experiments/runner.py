@@ -126,7 +126,8 @@ def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
                                                 s.descriptor, key=f"first-{s.task}-r{s.replicate}-{s.first_key}")
         if s.model_key not in fits:
             fits[s.model_key] = client.submit(fit_selection, s.task, s.replicate, firsts[s.first_key], s.exit,
-                                              s.space, s.descriptor, key=f"fit-{s.task}-r{s.replicate}-e{s.exit}-{s.model_key}")
+                                              s.space, s.descriptor,
+                                              key=f"fit-{s.task}-r{s.replicate}-e{s.exit}-{s.model_key}")
         futures.append(client.submit(continue_run, s, firsts[s.first_key], fits[s.model_key],
                                      key=f"run-{s.task}-r{s.replicate}-e{s.exit}-{s.variant}-{s.key}"))
     bar = tqdm(total=len(todo), desc=desc, unit="run", disable=not progress, smoothing=0.1)

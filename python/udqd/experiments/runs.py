@@ -139,7 +139,7 @@ class RunSpec:
         """Identity of the fitted selection model this run uses."""
         if self.space == "genome":
             return _hash(dict(first=self.first_key, exit=self.exit))
-        return _hash(dict(first=self.first_key, exit=self.exit, space=self.space))  # first_key has the descriptor
+        return _hash(dict(first=self.first_key, exit=self.exit, space=self.space))
 
 
 def _hash(d: dict) -> str:
