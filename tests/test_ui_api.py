@@ -451,6 +451,9 @@ def test_ui_sessions_keep_their_descriptor(tmp_path):
     assert back.task.descriptor_kind == "multiscale"
     with pytest.raises(ValueError, match="another task"):
         open_session(tmp_path / "m", "planning")  # an arc task does not open a multiscale session
+    open_session(tmp_path / "a", "planning", seed=0)
+    with pytest.raises(ValueError, match="uses the 'arc' descriptor"):
+        open_session(tmp_path / "a", descriptor="multiscale")  # not silently ignored
     with pytest.raises(ValueError, match="planning and control"):
         make_task("my_tasks:sphere", descriptor="multiscale")
 

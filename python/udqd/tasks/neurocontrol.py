@@ -75,8 +75,9 @@ class Neurocontrol(MazeTask):
     The paper's replicates start at the maze's start with
     ``heading_deg`` ∈ {30, 90, 150, 210, 270, 330} (y down: 270° is up).
     ``descriptor``: the behaviour descriptor's kind
-    (:data:`~udqd.tasks.maze_task.DESCRIPTORS`; ``"multiscale"`` lets a
-    behaviour-space model see which exit a robot took: docs/results).
+    (:data:`~udqd.tasks.maze_task.DESCRIPTORS`; on ``"multiscale"`` which
+    way a robot left the start counts as much as where it ended, and the
+    behaviour model keeps the selected exit far better: docs/results).
     """
 
     #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8;

@@ -56,6 +56,10 @@ def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30
     if (directory / "session.npz").exists():
         task = make_task(task_name, heading, descriptor) if task_name else None
         s = DesignSession.load(directory, task)
+        kind = getattr(s.task, "descriptor_kind", "arc")
+        if descriptor != "arc" and kind != descriptor:  # an option that would be ignored is an error
+            raise ValueError(f"the session in {directory} uses the {kind!r} descriptor, not {descriptor!r}; "
+                             "start a new session in another folder")
         return s, task_name or _task_name(s.task)
     name = task_name or "planning"
     s = DesignSession(make_task(name, heading, descriptor), seed=seed, dims=tuple(dims))
