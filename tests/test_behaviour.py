@@ -386,7 +386,9 @@ def test_comparison_descriptor_keys_only_the_behaviour_runs():
 
     arc = behaviour.specs("control", 1, quick=True)
     multi = behaviour.specs("control", 1, quick=True, descriptor="multiscale")
-    genome = lambda runs: {s.key for s in runs if s.space == "genome"}  # noqa: E731
+    def genome(runs):
+        return {s.key for s in runs if s.space == "genome"}
+
     assert genome(arc) == genome(multi)  # genome runs are shared
     beh_arc = {s.key for s in arc if s.space == "behaviour"}
     beh_multi = [s for s in multi if s.space == "behaviour"]
