@@ -441,6 +441,13 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     assert "| Path planning | behaviour, weight-free | 6 | -1.00 | 45.0 | 30.0 |" in md
     assert {p.name for p in written} == {"behaviour.md", "behaviour.png", "behaviour.svg",
                                          "behaviour-selection.png", "behaviour-selection.svg"}
+    # Runs away from the paper's stated distance (5 % in planning): no one-distance table, and it says so.
+    other = df[df["mutation_rate"] == 0.01]
+    assert behaviour.summarize(other, "single").empty
+    report.write_behaviour(other, tmp_path / "other")
+    md = (tmp_path / "other" / "behaviour.md").read_text()
+    assert "Not in these runs: none ran at the paper's stated distance (Path planning 5 %)." in md
+    assert "| correct % | 2.0 | 12.0 | 22.0 | 32.0 | 42.0 | 52.0 | 62.0 | 72.0 | 72 |" in md  # medians at 1 % only
 
 
 def test_comparison_cli_checks_its_options():

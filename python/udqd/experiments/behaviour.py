@@ -126,6 +126,8 @@ def summarize(df, aggregation: str = "paper"):
                 row[label(*combo)] = float(np.mean(per_rate)) if ok else np.nan
             row["paper combined"] = PAPER_TABLE1[(task, metric)]["combined"]
             out.append(row)
+    if not out:  # e.g. "single" on runs at other distances only
+        return pd.DataFrame()
     return pd.DataFrame(out).set_index(["task", "metric"])
 
 

@@ -462,6 +462,13 @@ def _behaviour_distance_md(per) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _single_md(table, one: str) -> str:
+    """The one-distance table, or why there is none."""
+    if not len(table):
+        return f"Not in these runs: none ran at the paper's stated distance ({one}).\n"
+    return behaviour_markdown(table, title="Medians at one distance")
+
+
 def write_behaviour(df, out) -> list[Path]:
     """``behaviour.md`` (both aggregations beside the paper's combined
     figures, per-distance medians, the issue's targets, incorrect % by the
@@ -498,7 +505,7 @@ def write_behaviour(df, out) -> list[Path]:
         behaviour_markdown(summarize(df, "paper"), title="Mean over distances of per-distance medians"),
         "## One mutation distance", "",
         f"Medians over the runs at the paper's stated distance ({one}).", "",
-        behaviour_markdown(summarize(df, "single"), title="Medians at one distance"),
+        _single_md(summarize(df, "single"), one),
         "## Targets (issue 13, at one distance)", "",
         "\n".join(f"- {t}" for t in targets(df)) + "\n",
         "## Per distance: medians [25 %, 75 %]", "",
