@@ -28,6 +28,20 @@ pub fn check_points(k: usize) -> Result<usize> {
     Ok(k)
 }
 
+/// The length of the polyline `points`, or `None` with `out` filled with
+/// NaN when it is empty or its length is not finite.
+fn length_or_nan(points: &[[f64; 2]], out: &mut [f64]) -> Option<f64> {
+    let total: f64 = points
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum();
+    if points.is_empty() || !total.is_finite() {
+        out.fill(f64::NAN);
+        return None;
+    }
+    Some(total)
+}
+
 /// Resample the polyline `points` at `out.len() / 2` points of equal arc
 /// length (the first and the last point included), each divided by `size`:
 /// `out` = x0, y0, x1, y1, … Zero-length segments (a robot stuck on a wall)
@@ -35,14 +49,9 @@ pub fn check_points(k: usize) -> Result<usize> {
 /// point k times; an empty one or a non-finite length gives NaN.
 pub fn resample(points: &[[f64; 2]], size: [f64; 2], out: &mut [f64]) {
     let k = out.len() / 2;
-    let total: f64 = points
-        .windows(2)
-        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
-        .sum();
-    if points.is_empty() || !total.is_finite() {
-        out.fill(f64::NAN);
+    let Some(total) = length_or_nan(points, out) else {
         return;
-    }
+    };
     let scale = |p: [f64; 2], o: &mut [f64]| {
         o[0] = p[0] / size[0];
         o[1] = p[1] / size[1];
@@ -142,12 +151,7 @@ impl Kind {
 /// polyline or a non-finite length gives NaN.
 pub fn multiscale(points: &[[f64; 2]], size: [f64; 2], out: &mut [f64]) {
     let k = out.len() / 2;
-    let total: f64 = points
-        .windows(2)
-        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
-        .sum();
-    if points.is_empty() || !total.is_finite() {
-        out.fill(f64::NAN);
+    if length_or_nan(points, out).is_none() {
         return;
     }
     let world = size[0].max(size[1]);
