@@ -38,7 +38,7 @@ class MazeTask(BaseTask):
     descriptor_kind = "arc"
 
     @staticmethod
-    def _descriptor_kind(kind) -> str:
+    def _check_descriptor(kind) -> str:
         if kind not in DESCRIPTORS:
             raise ValueError(f"descriptor must be one of {DESCRIPTORS}, got {kind!r}")
         return kind

@@ -118,7 +118,7 @@ class Neurocontrol(MazeTask):
         self.start = _point(start, "start") or tuple(self.maze.start)
         self.beacon = _point(beacon, "beacon") or tuple(self.maze.start)
         self.laser_angles_deg = tuple(float(a) for a in lasers)
-        self.descriptor_kind = self._descriptor_kind(descriptor)
+        self.descriptor_kind = self._check_descriptor(descriptor)
         self.laser_range = positive(laser_range, "laser_range")
         self.gain = _finite(gain, "gain")
         self.wheel_scale = _finite(wheel_scale, "wheel_scale")

@@ -40,7 +40,7 @@ class PathPlanning(MazeTask):
         self.maze = self._maze(maze)
         self.n_nodes = integer(n_nodes, "n_nodes", minimum=1, maximum=MAX_NODES)
         bound = positive(bound, "bound")
-        self.descriptor_kind = self._descriptor_kind(descriptor)
+        self.descriptor_kind = self._check_descriptor(descriptor)
         self._task = _core.PathPlanning(self.maze._core, self.n_nodes, descriptor=self.descriptor_kind)
         super().__init__(2 * self.n_nodes, -bound, bound)
 

@@ -337,6 +337,17 @@ mod task_tests {
     use crate::tasks::planner::PathPlanning;
     use crate::tasks::Task;
 
+    /// Each row of `descriptors` (width `2 k`) is `kind` of the matching
+    /// polyline of `polylines` (`points` points each, flat x, y).
+    fn assert_rows(kind: Kind, polylines: &[f64], points: usize, descriptors: &[f64], k: usize) {
+        for (i, p) in polylines.chunks(2 * points).enumerate() {
+            let pts: Vec<[f64; 2]> = p.chunks(2).map(|c| [c[0], c[1]]).collect();
+            let mut want = vec![0.0; 2 * k];
+            kind.write(&pts, [400.0, 400.0], &mut want);
+            assert_eq!(&descriptors[2 * k * i..2 * k * (i + 1)], &want[..]);
+        }
+    }
+
     #[test]
     fn planning_descriptors_come_with_the_same_evaluation() {
         let t = PathPlanning::new(Arc::new(multimodal()), 7).unwrap();
@@ -347,13 +358,7 @@ mod task_tests {
         ev.descriptor_width = 0;
         // Invalid paths report NaN objectives, so compare as printed (NaN == NaN there).
         assert_eq!(format!("{ev:?}"), format!("{:?}", t.evaluate(&g).unwrap()));
-        let paths = t.paths(&g).unwrap();
-        for (i, p) in paths.chunks(16).enumerate() {
-            let pts: Vec<[f64; 2]> = p.chunks(2).map(|c| [c[0], c[1]]).collect();
-            let mut want = vec![0.0; 16];
-            resample(&pts, [400.0, 400.0], &mut want);
-            assert_eq!(&d[16 * i..16 * (i + 1)], &want[..]);
-        }
+        assert_rows(Kind::Arc, &t.paths(&g).unwrap(), 8, &d, 8);
     }
 
     #[test]
@@ -367,13 +372,7 @@ mod task_tests {
         let d1 = std::mem::take(&mut ev1.descriptors);
         ev1.descriptor_width = 0;
         assert_eq!(ev1, t.evaluate(&g).unwrap());
-        let tr = t.trajectories(&g).unwrap();
-        for (i, p) in tr.chunks(402).enumerate() {
-            let pts: Vec<[f64; 2]> = p.chunks(2).map(|c| [c[0], c[1]]).collect();
-            let mut want = vec![0.0; 64];
-            resample(&pts, [400.0, 400.0], &mut want);
-            assert_eq!(&d1[64 * i..64 * (i + 1)], &want[..]);
-        }
+        assert_rows(Kind::Arc, &t.trajectories(&g).unwrap(), 201, &d1, 32);
         assert!(t.evaluate_with_descriptors(&g, 1).is_err());
     }
 
@@ -384,22 +383,17 @@ mod task_tests {
         robot.descriptor = Kind::Multiscale;
         let g = crate::rng::Rng::new(6).vec(9 * 92, -3.0, 3.0);
         let d = robot.evaluate_with_descriptors(&g, 16).unwrap().descriptors;
-        let tr = robot.trajectories(&g).unwrap();
-        for (i, p) in tr.chunks(402).enumerate() {
-            let pts: Vec<[f64; 2]> = p.chunks(2).map(|c| [c[0], c[1]]).collect();
-            let mut want = vec![0.0; 32];
-            multiscale(&pts, [400.0, 400.0], &mut want);
-            assert_eq!(&d[32 * i..32 * (i + 1)], &want[..]);
-        }
+        assert_rows(
+            Kind::Multiscale,
+            &robot.trajectories(&g).unwrap(),
+            201,
+            &d,
+            16,
+        );
         let mut plan = PathPlanning::new(maze, 7).unwrap();
         plan.descriptor = Kind::Multiscale;
         let g = crate::rng::Rng::new(7).vec(10 * 14, -60.0, 60.0);
         let d = plan.evaluate_with_descriptors(&g, 8).unwrap().descriptors;
-        for (i, p) in plan.paths(&g).unwrap().chunks(16).enumerate() {
-            let pts: Vec<[f64; 2]> = p.chunks(2).map(|c| [c[0], c[1]]).collect();
-            let mut want = vec![0.0; 16];
-            multiscale(&pts, [400.0, 400.0], &mut want);
-            assert_eq!(&d[16 * i..16 * (i + 1)], &want[..]);
-        }
+        assert_rows(Kind::Multiscale, &plan.paths(&g).unwrap(), 8, &d, 8);
     }
 }
