@@ -9,7 +9,7 @@ from udqd import variants
 from udqd.archives import GridArchive
 from udqd.tasks import FunctionTask
 from udqd.tasks.base import DESCRIPTOR_FIELD, descriptor_dim
-from udqd.udhm import Decision, feasibility_objective, penalized_objective
+from udqd.udhm import DRIFT_RESOLUTION, Decision, feasibility_objective, lexicographic_objective, penalized_objective
 
 K = 32
 
@@ -303,6 +303,67 @@ def test_weighted_and_weight_free_decisions_compose():
     np.testing.assert_array_equal(d["objective"], obj)
 
 
+# -- the drift-first (lexicographic) rule ----------------------------------------
+
+
+def test_lexicographic_objective_orders_hand_made_cells():
+    f = np.array([10.0, 3.0, 500.0, 1.0, 1e300, -7.0])
+    d = np.array([0.2, 0.2, 0.0, 0.9, 0.2, 0.2])
+    lo = lexicographic_objective(f, d, minimize=True)
+    # Minimised: the lower drift first (0 < 0.2 < 0.9) whatever the objective;
+    # equal drifts by raw objective (-7 < 3 < 10 < 1e300).
+    assert list(np.argsort(lo)) == [2, 5, 1, 0, 4, 3]
+    hi = lexicographic_objective(f, d, minimize=False)
+    # Maximised: the lower drift first as well; equal drifts by the larger objective.
+    assert list(np.argsort(-hi)) == [2, 4, 0, 1, 5, 3]
+    # Drifts one resolution step apart are ordered whatever the objective; a
+    # tie stays a tie (the incumbent keeps its cell).
+    step = np.array([0.5, 0.5 + DRIFT_RESOLUTION])
+    assert lexicographic_objective(np.array([1e300, -1e300]), step)[0] < lexicographic_objective(np.array([1e300, -1e300]), step)[1]
+    t = lexicographic_objective(np.array([3677.0, 3677.0, 3677.1]), np.array([0.3, 0.3, 0.3]))
+    assert t[0] == t[1] < t[2]
+    with pytest.raises(ValueError, match="drift must have shape"):
+        lexicographic_objective([1.0, 2.0], [0.1])
+
+
+@pytest.mark.parametrize("minimize", [True, False])
+def test_lower_drift_wins_its_cell_under_the_lexicographic_rule(minimize):
+    a = GridArchive(2, dims=(2, 2), ranges=((0, 1), (0, 1)), minimize=minimize)
+    same_cell = np.array([[0.2, 0.2]] * 2)
+    good, worse = (1.0, 100.0) if minimize else (100.0, 1.0)
+    # The better objective at the higher drift loses to the worse one nearer the selection.
+    a.add(np.array([[0.0, 0.0], [1.0, 1.0]]), lexicographic_objective([good, worse], [0.3, 0.1], minimize=minimize), same_cell)
+    assert a.data("dict")["solution"].tolist() == [[1.0, 1.0]]
+    # At the same drift the better objective takes the cell.
+    a.add([[2.0, 2.0]], lexicographic_objective([good], [0.1], minimize=minimize), same_cell[:1])
+    assert a.data("dict")["solution"].tolist() == [[2.0, 2.0]]
+
+
+def test_drift_first_variants_chain_by_the_worst_drift_and_retract():
+    assert variants.get("combined-drift-first").seeds and variants.get("drift-first").rule == "lexicographic"
+    s = _session()
+    d1 = s.select(_left(s.archive), variant="drift-first")
+    d2 = s.select(s.archive.data("dict", fields="measures")[:, 1] < 0.5, variant="drift-first", space="behaviour")
+    s.illuminate(4, progress=False)
+    d = s.archive.data("dict")
+    worst = np.maximum(d1.drift(d["solution"]), d2.drift(d["solution"], descriptors=d[DESCRIPTOR_FIELD]))
+    np.testing.assert_array_equal(d["objective"], lexicographic_objective(d["raw_objective"], worst))
+    np.testing.assert_array_equal(d["penalty"], worst)
+    s.retract(d2)
+    d = s.archive.data("dict")
+    np.testing.assert_array_equal(d["objective"], lexicographic_objective(d["raw_objective"], d1.drift(d["solution"])))
+    # With a weighted decision in the chain, the weighted objective breaks the ties.
+    w = s.select(~_left(s.archive), variant="udhm")
+    x = d["solution"]
+    obj, pen = penalized_objective(d["raw_objective"], x, [d1, w])
+    weighted = d["raw_objective"] * (1 + w.penalty_weight * w.drift(x))
+    np.testing.assert_array_equal(obj, lexicographic_objective(weighted, d1.drift(x)))
+    s.retract(d1)
+    s.retract(w)
+    d = s.archive.data("dict")
+    np.testing.assert_array_equal(d["objective"], d["raw_objective"])
+
+
 def test_gated_decision_keeps_far_candidates_out_even_of_empty_cells():
     s = _session()
     dec = s.select(_left(s.archive), variant="combined-strict")
@@ -369,7 +430,7 @@ def test_comparison_specs_share_table1s_genome_runs_and_key_the_space():
     from udqd.experiments import behaviour, table1
 
     runs = behaviour.specs("planning", 2, quick=True)
-    assert len(runs) == 2 * 3 * 4 * 8  # replicates x exits x distances x combinations
+    assert len(runs) == 2 * 3 * 4 * 10  # replicates x exits x distances x combinations
     t1 = {s.key for s in table1.specs("planning", 2, quick=True, variants=("combined",))}
     genome_weighted = {s.key for s in runs if s.space == "genome" and s.variant == "combined"}
     assert genome_weighted == t1  # the paper's runs keep their keys: one folder shares them
@@ -428,11 +489,12 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     assert "behaviour 13.0 % vs genome 3.0 %" in lines[1] and lines[1].endswith("met")
     written = report.write_behaviour(df, tmp_path)
     md = (tmp_path / "behaviour.md").read_text()
-    assert "| correct % | 2.5 | 12.5 | 22.5 | 32.5 | 42.5 | 52.5 | 62.5 | 72.5 | 72 |" in md
+    assert "| correct % | 2.5 | 12.5 | 22.5 | 32.5 | 42.5 | 52.5 | 62.5 | 72.5 | 82.5 | 92.5 | 72 |" in md
     # The gated combinations are checked against the control target too
     # (not measured in these planning rows).
-    assert lines[-2:] == ["Control, behaviour, weighted + gate, 1 %: not measured",
-                          "Control, behaviour, weight-free + gate, 1 %: not measured"]
+    assert lines[-3:] == ["Control, behaviour, weighted + gate, 1 %: not measured",
+                          "Control, behaviour, weight-free + gate, 1 %: not measured",
+                          "Control, behaviour, drift-first, 1 %: not measured"]
     # Incorrect % falls by 10 per extra selected elite: r = -1; the median
     # selection is 4 (selections 3, 4, 5), so "small" is 3 and 4 (40, 50).
     sizes = behaviour.by_selection_size(df)
@@ -447,7 +509,13 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     report.write_behaviour(other, tmp_path / "other")
     md = (tmp_path / "other" / "behaviour.md").read_text()
     assert "Not in these runs: none ran at the paper's stated distance (Path planning 5 %)." in md
-    assert "| correct % | 2.0 | 12.0 | 22.0 | 32.0 | 42.0 | 52.0 | 62.0 | 72.0 | 72 |" in md  # medians at 1 % only
+    assert "| correct % | 2.0 | 12.0 | 22.0 | 32.0 | 42.0 | 52.0 | 62.0 | 72.0 | 82.0 | 92.0 | 72 |" in md  # at 1 % only
+    # A subset of the combinations (--variants, --spaces): only their columns, all of their blocks kept.
+    sub = df[df["variant"].isin(["combined", "combined-drift-first"]) & (df["space"] == "behaviour")]
+    report.write_behaviour(sub, tmp_path / "sub")
+    md = (tmp_path / "sub" / "behaviour.md").read_text()
+    assert "| | behaviour, weighted | behaviour, drift-first | paper, combined |" in md
+    assert "| correct % | 12.5 | 92.5 | 72 |" in md and "left out" not in md
 
 
 def test_comparison_cli_checks_its_options():
@@ -459,7 +527,13 @@ def test_comparison_cli_checks_its_options():
     cli.add_parser(p.add_subparsers())
     args = p.parse_args(["experiment", "behaviour", "--quick", "--task", "control", "--distances", "0.01"])
     specs = cli._specs(args)
-    assert {s.mutation_rate for s in specs} == {0.01} and len(specs) == 3 * 8  # exits x combinations
+    assert {s.mutation_rate for s in specs} == {0.01} and len(specs) == 3 * 10  # exits x combinations
+    two = cli._specs(p.parse_args(["experiment", "behaviour", "--quick", "--task", "control", "--distances", "0.01",
+                                   "--variants", "combined", "combined-drift-first", "--spaces", "behaviour"]))
+    assert {(s.space, s.variant) for s in two} == {("behaviour", "combined"), ("behaviour", "combined-drift-first")}
+    assert len(two) == 3 * 2
+    with pytest.raises(SystemExit):  # argparse names the choices
+        p.parse_args(["experiment", "behaviour", "--variants", "udhm"])
     bad = p.parse_args(["experiment", "behaviour", "--distances", "2"])
     with pytest.raises(ValueError, match="fractions"):
         cli._specs(bad)

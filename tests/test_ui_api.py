@@ -476,6 +476,7 @@ def test_a_decision_in_behaviour_space_through_the_api(app):
     client, svc = app
     t = client.get("/api/task").json()
     assert t["spaces"] == ["genome", "behaviour"] and set(t["variant_descriptions"]) == set(t["variants"])
+    assert {"combined-feasibility", "combined-drift-first", "drift-first"} <= set(t["variants"])
     v, cells = _exit_cells(client, 1)
     r = client.post("/api/decisions", json={"variant": "combined-feasibility", "space": "behaviour", "version": v,
                                             "cells": cells})

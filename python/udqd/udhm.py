@@ -47,6 +47,7 @@ __all__ = [
     "ProjectionModel",
     "archive_drift",
     "feasibility_objective",
+    "lexicographic_objective",
     "mean_pairwise_distance",
     "penalized_objective",
     "project",
@@ -636,13 +637,19 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
     feasible the better f', among infeasible the smaller violation
     Σ_j max(0, d_j − ½)).
 
+    **Lexicographic** decisions (rule ``"lexicographic"``): the worst drift
+    over such decisions orders the candidates first, f' only breaks ties
+    (:func:`lexicographic_objective`; the limit w → ∞ of the weighted
+    rule).
+
     **Gated** decisions (:attr:`Decision.gate`) also reject x when
     d(x) ≥ ½: such a candidate is not to be inserted at all.
 
     Retracting a decision (``active = False``) removes its term.
     ``descriptors`` (k, D): the solutions' behaviour descriptors, for
     behaviour-space decisions (else they describe the genomes themselves).
-    Returns ``(new_objective (k,), penalty (k,))``, penalty = p + violation;
+    Returns ``(new_objective (k,), penalty (k,))``, penalty = p + violation
+    (+ the lexicographic worst drift);
     with ``with_rejected``, also the (k,) mask of the gated-out solutions.
     """
     f = float_array(objective, "objective", ndim=1)
@@ -652,6 +659,7 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
         raise ValueError(f"solutions must have shape ({k}, n) to match objective, got {x.shape}")
     p = np.zeros(k)
     worst, violation = None, np.zeros(k)
+    first = None  # the worst drift of the lexicographic decisions
     rejected = np.zeros(k, dtype=bool)
     for dec in decisions:
         if not isinstance(dec, Decision):
@@ -662,6 +670,9 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
             d = dec.drift(x, descriptors=descriptors)
             worst = d if worst is None else np.maximum(worst, d)
             violation += np.maximum(0.0, d - FEASIBLE_DRIFT)
+        elif dec.rule == "lexicographic":
+            d = dec.drift(x, descriptors=descriptors)
+            first = d if first is None else np.maximum(first, d)
         elif dec.penalty_weight != 0.0 or dec.gate:
             d = dec.drift(x, descriptors=descriptors)
             p += dec.penalty_weight * d
@@ -670,6 +681,9 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
     new = f * (1.0 + p) if minimize else f * (1.0 - p)
     if worst is not None:
         new = feasibility_objective(new, worst < FEASIBLE_DRIFT, violation, minimize=minimize)
+    if first is not None:
+        new = lexicographic_objective(new, first, minimize=minimize)
+        violation = violation + first
     if with_rejected:
         return new, p + violation, rejected
     return new, p + violation
@@ -704,3 +718,29 @@ def feasibility_objective(objective, feasible, violation, *, minimize: bool = Tr
         raise ValueError(f"feasible and violation must have shape {f.shape}, got {ok.shape} and {v.shape}")
     bad = 2.0 + v
     return np.where(ok, _squash(f), bad if minimize else -bad)
+
+
+#: The lexicographic rule's drift resolution: drifts closer than this tie,
+#: and the objective decides (far below what the model can tell apart).
+DRIFT_RESOLUTION = 2.0 ** -24
+
+
+def lexicographic_objective(objective, drift, *, minimize: bool = True) -> np.ndarray:
+    """The drift first, the objective second, as one number the archive
+    compares: a lexicographic order of (drift, objective), which needs no
+    weight (the weighted rule's limit as w_p → ∞).
+
+    The drift (in [0, 1]) is rounded down to :data:`DRIFT_RESOLUTION`; the
+    objective's squash (:func:`_squash`) fills the interval below the next
+    step, so a lower drift always wins and equal drifts compare by
+    objective. Minimised: drift level + step·u; maximised: −level + step·u
+    with u ∈ [0, 1) increasing in the objective's quality."""
+    f = float_array(objective, "objective", ndim=1)
+    d = float_array(drift, "drift", ndim=1)
+    if d.shape != f.shape:
+        raise ValueError(f"drift must have shape {f.shape}, got {d.shape}")
+    level = np.floor(np.clip(d, 0.0, 1.0) / DRIFT_RESOLUTION) * DRIFT_RESOLUTION
+    # u in [0, 1): 0.5·(1 + squash) lies in (0, 1); scaled below 1 so the
+    # step is never reached by rounding.
+    u = 0.5 * (1.0 + _squash(f)) * (1.0 - 2.0 ** -20)
+    return level + DRIFT_RESOLUTION * u if minimize else -level + DRIFT_RESOLUTION * u

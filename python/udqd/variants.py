@@ -18,7 +18,10 @@ __all__ = ["PAPER_VARIANTS", "RULES", "Variant", "get", "names", "penalising", "
 #: no weight (d < ½ is feasible; feasible beats infeasible; among feasible
 #: the better raw objective, among infeasible the lower drift; see
 #: :func:`udqd.udhm.penalized_objective`).
-RULES = ("weighted", "feasibility")
+#: ``"lexicographic"``, the drift first and the objective only among equal
+#: drifts (the weighted rule's limit w_p → ∞; see
+#: :func:`udqd.udhm.lexicographic_objective`).
+RULES = ("weighted", "feasibility", "lexicographic")
 #: The paper's four variants (Table 1's columns).
 PAPER_VARIANTS = ("none", "udhm", "seeding", "combined")
 
@@ -95,6 +98,10 @@ register(Variant("feasibility", penalizes=True, seeds=False, rule="feasibility",
                  description="weight-free: elites nearer the selection (drift < 1/2) beat the others"))
 register(Variant("combined-feasibility", penalizes=True, seeds=True, rule="feasibility",
                  description="weight-free feasibility rule and seeding"))
+register(Variant("drift-first", penalizes=True, seeds=False, rule="lexicographic",
+                 description="weight-free: the lower drift wins, the objective only breaks ties"))
+register(Variant("combined-drift-first", penalizes=True, seeds=True, rule="lexicographic",
+                 description="weight-free drift-first rule and seeding"))
 # Gated: in the paper's combined variant the control task's incorrect elites
 # fill cells no child of the selection reaches, although the behaviour model
 # gives them a median drift of 0.68-0.91 (a penalty only orders a cell's

@@ -186,6 +186,15 @@ MUTANTS = [
            [("        if not (dec.penalizes and k):\n            continue\n",
              "        if not k:\n            continue\n")],
            BEHAVIOUR, "a retracted decision still penalises and gates"),
+    # -- the drift-first (lexicographic) rule ---------------------------------------
+    Mutant("drift-first-objective-first", "python/udqd/udhm.py",
+           [("    return level + DRIFT_RESOLUTION * u if minimize else -level + DRIFT_RESOLUTION * u",
+             "    return level * DRIFT_RESOLUTION + u if minimize else -level * DRIFT_RESOLUTION + u")],
+           BEHAVIOUR, "the objective orders a cell first, the drift only breaks ties"),
+    Mutant("drift-first-best-of-chain", "python/udqd/udhm.py",
+           [("            first = d if first is None else np.maximum(first, d)",
+             "            first = d if first is None else np.minimum(first, d)")],
+           BEHAVIOUR, "chained drift-first decisions use the lowest drift, not the worst"),
     # -- table1.py ----------------------------------------------------------------
     Mutant("table1-same-seed-every-replicate", "python/udqd/experiments/runs.py",
            [("me = MapElites(t, seed=seed + replicate)", "me = MapElites(t, seed=seed)")],

@@ -8,7 +8,10 @@ trajectory resampled to 32 points), × the paper's **weighted** penalty
 f·(1 + w_p·d) or the **weight-free** feasibility rule (variant
 ``combined-feasibility``: d < ½ is feasible, feasible beats infeasible),
 each without or with the **gate** (variants ``combined-gated`` and
-``combined-strict``: a candidate with d ≥ ½ never enters the archive).
+``combined-strict``: a candidate with d ≥ ½ never enters the archive), and
+the weight-free **drift-first** rule (variant ``combined-drift-first``: the
+lower drift wins, the objective breaks ties; the weighted rule's limit
+w_p → ∞).
 At each of the paper's four mutation distances of the continuation
 (Table 1's); reported in Table 1's two aggregations beside the paper's
 combined figures, and as correct/incorrect against the mutation distance.
@@ -35,7 +38,13 @@ COMBINATIONS = (
     ("behaviour", "combined-gated"),
     ("genome", "combined-strict"),
     ("behaviour", "combined-strict"),
+    ("genome", "combined-drift-first"),
+    ("behaviour", "combined-drift-first"),
 )
+#: The combined variants compared (``--variants``), in COMBINATIONS' order.
+VARIANTS = tuple(dict.fromkeys(v for _, v in COMBINATIONS))
+#: The variants steered without a weight.
+WEIGHT_FREE = ("combined-feasibility", "combined-strict", "combined-drift-first")
 #: Column titles of the combinations.
 TITLES = {
     ("genome", "combined"): "genome, weighted",
@@ -46,6 +55,8 @@ TITLES = {
     ("behaviour", "combined-gated"): "behaviour, weighted + gate",
     ("genome", "combined-strict"): "genome, weight-free + gate",
     ("behaviour", "combined-strict"): "behaviour, weight-free + gate",
+    ("genome", "combined-drift-first"): "genome, drift-first",
+    ("behaviour", "combined-drift-first"): "behaviour, drift-first",
 }
 AGGREGATIONS = ("paper", "single")
 
@@ -53,6 +64,25 @@ AGGREGATIONS = ("paper", "single")
 def label(space: str, variant: str) -> str:
     """A combination's column title."""
     return TITLES.get((space, variant), f"{space}, {variant}")
+
+
+def choose(variants=None, spaces=None) -> tuple:
+    """The combinations of ``variants`` (default :data:`VARIANTS`) and
+    ``spaces`` (default both), in :data:`COMBINATIONS`' order."""
+    from ..udhm import SPACES
+
+    variants = VARIANTS if variants is None else tuple(variants)
+    spaces = SPACES if spaces is None else tuple(spaces)
+    for v in variants:
+        if v not in VARIANTS:
+            raise ValueError(f"variants must be among {VARIANTS}, got {v!r}")
+    for sp in spaces:
+        if sp not in SPACES:
+            raise ValueError(f"spaces must be among {SPACES}, got {sp!r}")
+    out = tuple(c for c in COMBINATIONS if c[0] in spaces and c[1] in variants)
+    if not out:
+        raise ValueError("no combination to run: give at least one variant and one space")
+    return out
 
 
 def specs(task: str, replicates=6, *, exits=(1, 2, 3), combinations=COMBINATIONS, distances=None, quick=False,
@@ -79,14 +109,20 @@ def _combination(df):
     return list(zip(np.broadcast_to(np.asarray(space, dtype=object), len(df)), df["variant"]))
 
 
+def present(df) -> list:
+    """The combinations that have rows in ``df``, in COMBINATIONS' order."""
+    have = set(_combination(df)) if len(df) else set()
+    return [c for c in COMBINATIONS if c in have]
+
+
 def complete_blocks(df):
     """The rows of the (task, replicate, exit, distance) blocks that hold
-    every combination: a stopped run leaves some blocks part-done, and
-    medians over different blocks would compare different selections."""
+    every combination of ``df``: a stopped run leaves some blocks part-done,
+    and medians over different blocks would compare different selections."""
     if not len(df):
         return df
     combo = _combination(df)
-    want = set(COMBINATIONS)
+    want = set(map(tuple, combo))
     keys = list(zip(df["task"], df["replicate"], df["exit"], df["mutation_rate"]))
     have: dict = {}
     for k, c in zip(keys, combo):
@@ -108,6 +144,7 @@ def summarize(df, aggregation: str = "paper"):
         raise ValueError(f"aggregation must be one of {AGGREGATIONS}, got {aggregation!r}")
     if not len(df):
         return pd.DataFrame()
+    combos = present(df)
     df = df.assign(combination=_combination(df))
     out = []
     for task in ("planning", "control"):
@@ -119,7 +156,7 @@ def summarize(df, aggregation: str = "paper"):
         for metric in METRICS:
             row = {"task": task, "metric": metric,
                    "runs": int(sub.groupby(["combination", "mutation_rate"]).size().max())}
-            for combo in COMBINATIONS:
+            for combo in combos:
                 c = sub[sub["combination"] == combo]
                 per_rate = [quantiles(g[metric])[0] for _, g in c.groupby("mutation_rate")]
                 ok = per_rate and np.all(np.isfinite(per_rate))
@@ -199,6 +236,7 @@ def targets(df) -> list[str]:
     gf, bf = ("genome", "combined-feasibility"), ("behaviour", "combined-feasibility")
     gg, bg = ("genome", "combined-gated"), ("behaviour", "combined-gated")
     gs, bs = ("genome", "combined-strict"), ("behaviour", "combined-strict")
+    gd, bd = ("genome", "combined-drift-first"), ("behaviour", "combined-drift-first")
 
     def control_target(combo):
         c, i, d = (cell("control", m, combo) for m in METRICS)
@@ -221,11 +259,11 @@ def targets(df) -> list[str]:
         return max(v) if v else np.nan
 
     for task in ("planning", "control"):
-        best_w, best_f = best(gb, bb, gg, bg), best(gf, bf, gs, bs)
+        best_w, best_f = best(gb, bb, gg, bg), best(gf, bf, gs, bs, gd, bd)
         if np.isfinite(best_w) and np.isfinite(best_f):
             lines.append(f"{task.capitalize()}: best weight-free {best_f:.1f} % vs best weighted {best_w:.1f} % "
                          f"correct (within 5 pp): {'met' if best_f >= best_w - 5 else 'not met'}")
         else:
             lines.append(f"{task.capitalize()}: weight-free vs weighted not measured")
-    lines += [control_target(bg), control_target(bs)]
+    lines += [control_target(bg), control_target(bs), control_target(bd)]
     return lines

@@ -14,7 +14,7 @@ EXPERIMENTS = {
     "penalty-sweep": "the penalty-weight sweep (Fig. 8): UDHM at w_p 0..500, 6 replicates",
     "mutation-sweep": "the mutation-distance sweep (Fig. 9) with KS tests combined vs seeding",
     "behaviour": "beyond the paper: genome vs behaviour model x weighted vs weight-free penalty, without and "
-                 "with the gate (combined), "
+                 "with the gate, and the weight-free drift-first rule (combined), "
                  "4 mutation distances x 6 replicates x 3 exits",
 }
 
@@ -37,6 +37,12 @@ def _options(p: argparse.ArgumentParser, *, table1=False, behaviour=False, weigh
                        help="the behaviour model's descriptor: arc (the path at 32 equal steps of arc length, "
                        "the default) or multiscale (where the path has led after 32 geometric arc lengths, "
                        "2 to 2000 units; part of each behaviour run's settings)")
+        from .behaviour import VARIANTS
+
+        p.add_argument("--variants", nargs="+", choices=VARIANTS, default=None, metavar="VARIANT",
+                       help="which combined variants to compare (default: all of " + ", ".join(VARIANTS) + ")")
+        p.add_argument("--spaces", nargs="+", choices=["genome", "behaviour"], default=None, metavar="SPACE",
+                       help="which model spaces: genome, behaviour (default: both)")
     p.add_argument("--task", choices=["planning", "control", "both"], default="both",
                    help="which task (default: both)")
     p.add_argument("--replicates", type=int, default=None, help="replicates per setting (default 6; --quick: 1)")
@@ -104,6 +110,8 @@ def _specs(args) -> list:
             extra["distances"] = rates
         if getattr(args, "descriptor", "arc") != "arc":
             extra["descriptor"] = args.descriptor
+        if args.experiment == "behaviour" and (args.variants or args.spaces):
+            extra["combinations"] = behaviour.choose(args.variants, args.spaces)
         out += module.specs(t, reps, quick=args.quick, generations=args.generations,
                             generations_after=args.generations_after, seed=args.seed, exit_rule=rule, **extra)
     return out

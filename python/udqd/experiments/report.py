@@ -353,7 +353,7 @@ def behaviour_markdown(table, *, title: str) -> str:
     figure last."""
     from .behaviour import COMBINATIONS, label
 
-    cols = [label(*c) for c in COMBINATIONS]
+    cols = [label(*c) for c in COMBINATIONS if label(*c) in table.columns]  # the ones that ran
     lines = [f"**{title}**", "", "| | " + " | ".join(cols) + " | paper, combined |", "|---" * (len(cols) + 2) + "|"]
     for task in ("planning", "control"):
         if task not in table.index.get_level_values(0):
@@ -372,14 +372,16 @@ def behaviour_markdown(table, *, title: str) -> str:
 #: Line styles of the combinations: colour by space, dash by rule and gate.
 _SPACE_COLOUR = {"genome": "#3b4cc0", "behaviour": "#e08a00"}
 _RULE_STYLE = {"weighted": ("-", "o"), "weight-free": ("--", "s"),
-               "weighted + gate": ("-.", "D"), "weight-free + gate": (":", "X")}
+               "weighted + gate": ("-.", "D"), "weight-free + gate": (":", "X"),
+               "drift-first": ((0, (6, 1.5, 1, 1.5, 1, 1.5)), "P")}
 BEHAVIOUR_STYLE = {f"{sp}, {r}": (ls, c) for r, (ls, _) in _RULE_STYLE.items() for sp, c in _SPACE_COLOUR.items()}
 #: Median markers: one per rule (at one distance there is no line to tell
 #: them apart).
 BEHAVIOUR_MARKER = {f"{sp}, {r}": m for r, (_, m) in _RULE_STYLE.items() for sp in _SPACE_COLOUR}
 #: Scatter markers are filled for the weighted penalty, hollow for the
-#: weight-free rule.
-BEHAVIOUR_FILLED = {f"{sp}, {r}": not r.startswith("weight-free") for r in _RULE_STYLE for sp in _SPACE_COLOUR}
+#: weight-free rules.
+BEHAVIOUR_FILLED = {f"{sp}, {r}": not r.startswith(("weight-free", "drift-first")) for r in _RULE_STYLE
+                    for sp in _SPACE_COLOUR}
 
 
 def behaviour_figure(per, tasks):
@@ -402,7 +404,7 @@ def behaviour_figure(per, tasks):
                 if q.empty:
                     continue
                 x = q["mutation_rate"].to_numpy() * 10.0 ** shift[combo]
-                ax.plot(x, q[m], ls, marker=BEHAVIOUR_MARKER[combo], color=c, lw=2, label=combo)
+                ax.plot(x, q[m], linestyle=ls, marker=BEHAVIOUR_MARKER[combo], color=c, lw=2, label=combo)
                 ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=18, zorder=3)
                 ax.scatter(x, q[f"{m} 75%"], marker="^", color=c, s=18, zorder=3)
             ax.set_xscale("log")
@@ -498,7 +500,9 @@ def write_behaviour(df, out) -> list[Path]:
         "**weighted** penalty f·(1 + w_p·d) or the **weight-free** feasibility rule "
         "(d < ½ feasible; feasible beats infeasible; among feasible the shorter, among infeasible the lower "
         "drift), each without or with the **gate** (a candidate with d ≥ ½ never enters the archive, not even "
-        "an empty cell; variants `combined-gated` and `combined-strict`). The last column is the paper's "
+        "an empty cell; variants `combined-gated` and `combined-strict`), and the weight-free **drift-first** "
+        "rule (variant `combined-drift-first`: the lower drift wins its cell, the objective only breaks ties; "
+        "the weighted penalty's limit as w_p grows). The last column is the paper's "
         "Table 1 combined figure (its own aggregation).", "",
         "## The paper's aggregation", "",
         f"Mean over the mutation distances in these runs ({dists}) of the per-distance medians.", "",
