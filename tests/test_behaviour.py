@@ -605,3 +605,28 @@ def test_generation_rejects_bad_descriptor_points():
     lo, hi = np.asarray(task.lower_bounds, float), np.asarray(task.upper_bounds, float)
     with pytest.raises(ValueError, match="points"):
         udqd._core.Generation(task._task, 8, 10, 0.05 * (hi - lo), lo, hi, descriptor_points=1)
+
+
+def test_a_drift_first_run_records_the_objective_of_its_correct_elites(monkeypatch):
+    import udqd.metrics
+    from udqd.experiments import behaviour, runs
+
+    spec = behaviour.specs("planning", 1, exits=(1,), combinations=(("behaviour", "combined-drift-first"),),
+                           distances=(0.05,), generations=150, generations_after=10)[0]
+    state = runs.first_iteration(spec.task, spec.replicate, spec.generations, spec.seed)
+    fitted = runs.fit_selection(spec.task, spec.replicate, state, spec.exit, spec.space)
+    seen = {}
+    real = udqd.metrics.selection_metrics
+
+    def spy(archive, *a, **kw):
+        seen["archive"], seen["decision"] = archive, a[1]
+        return real(archive, *a, **kw)
+
+    monkeypatch.setattr(udqd.metrics, "selection_metrics", spy)
+    row = runs.continue_run(spec, state, fitted)
+    d = seen["archive"].data("dict")
+    hit = udqd.users.ExitSelector(1)(seen["archive"])
+    assert hit.any() and row["objective"] == np.median(d["raw_objective"][hit])
+    # The final archive is ordered by the drift-first rule on its raw objective.
+    drift = udqd.udhm.archive_drift(seen["decision"], seen["archive"])
+    np.testing.assert_array_equal(d["objective"], lexicographic_objective(d["raw_objective"], drift))

@@ -169,7 +169,9 @@ def summarize(df, aggregation: str = "paper"):
 
 
 def per_distance(df):
-    """Median, 25 % and 75 % per task, combination, distance and metric."""
+    """Median, 25 % and 75 % per task, combination, distance and metric,
+    and the median of the runs' ``objective`` (the correct elites' median
+    raw objective; NaN for runs from before it was recorded)."""
     import pandas as pd
 
     if not len(df):
@@ -182,6 +184,9 @@ def per_distance(df):
                "seconds": float(g["seconds"].median())}
         for m in METRICS:
             row[m], row[f"{m} 25%"], row[f"{m} 75%"] = quantiles(g[m])
+        # Runs from before the column have no objective.
+        row["objective"] = float(g["objective"].median()) if "objective" in g and g["objective"].notna().any() \
+            else np.nan
         rows.append(row)
     out = pd.DataFrame(rows)
     out["_o"] = out["combination"].map(order)

@@ -455,12 +455,14 @@ def _selection_md(table) -> str:
 
 
 def _behaviour_distance_md(per) -> str:
-    lines = ["| task | distance | model, penalty | runs | correct % | incorrect % | drift | s per run |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | distance | model, penalty | runs | correct % | incorrect % | drift | "
+             "objective of the correct elites | s per run |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for _, r in per.iterrows():
         cells = [f"{_num(r[m], m)} [{_num(r[f'{m} 25%'], m)}, {_num(r[f'{m} 75%'], m)}]" for m in METRICS]
+        obj = f"{r['objective']:.0f}" if np.isfinite(r.get("objective", np.nan)) else "–"
         lines.append(f"| {r['task']} | {pct(r['mutation_rate'])} | {r['combination']} | {r['runs']} | "
-                     + " | ".join(cells) + f" | {r['seconds']:.0f} |")
+                     + " | ".join(cells) + f" | {obj} | {r['seconds']:.0f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -513,6 +515,9 @@ def write_behaviour(df, out) -> list[Path]:
         "## Targets (issue 13, at one distance)", "",
         "\n".join(f"- {t}" for t in targets(df)) + "\n",
         "## Per distance: medians [25 %, 75 %]", "",
+        "The objective column: per run the median raw objective (path or trajectory length, lower is better) "
+        "of the elites that take the selected exit, then the median over the runs (– for runs from before it "
+        "was recorded).", "",
         _behaviour_distance_md(per),
         "![correct and incorrect against the mutation distance](behaviour.png)", "",
         "## Incorrect % by the size of the selection", "",

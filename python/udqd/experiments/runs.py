@@ -190,13 +190,14 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
     from ..metrics import selection_metrics
     from ..session import DesignSession
     from ..udhm import Decision
+    from ..users import ExitSelector
     from .exit_rules import first_goal_metrics
 
     t0 = time.perf_counter()
     row = dict(spec.settings(), space=spec.space, descriptor=spec.descriptor, run_key=spec.key)
     if "empty" in fitted:  # nothing (or everything) to select: record, do not run
         row.update(correct=np.nan, incorrect=np.nan, drift=np.nan, elites=int(fitted["elites"]),
-                   selected=int(fitted["selected"]))
+                   selected=int(fitted["selected"]), objective=np.nan)
     else:
         t = _task(spec.task, spec.replicate, spec.descriptor)
         me = MapElites.from_state(state, t)
@@ -211,6 +212,12 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
         m = selection_metrics(s.archive, spec.exit, dec)
         row.update(correct=m["correct"], incorrect=m["incorrect"], drift=m["drift"], elites=m["elites"],
                    selected=int(fit.selected.sum()))
+        # What the user gets: the median raw objective (path or trajectory
+        # length, lower is better) of the elites that take the selected exit,
+        # to weigh what a rule costs in quality.
+        hit = ExitSelector(spec.exit)(s.archive)
+        raw = s.archive.data("dict", fields="raw_objective")
+        row["objective"] = float(np.median(raw[hit])) if hit.any() else np.nan
         if "fit_seconds" in fitted:
             row["fit_seconds"] = float(fitted["fit_seconds"])
         if spec.exit_rule == "crossing+first-goal":
