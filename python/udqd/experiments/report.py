@@ -396,13 +396,13 @@ def behaviour_figure(per, tasks):
         # The spread along x (decades): a quarter of the closest two distances.
         gaps = np.diff(np.log10(np.sort(p["mutation_rate"].unique())))
         half = min(0.08, 0.25 * gaps.min()) if len(gaps) else 0.08
-        shift = dict(zip(BEHAVIOUR_STYLE, np.linspace(-half, half, len(BEHAVIOUR_STYLE))))
+        ran = [c for c in BEHAVIOUR_STYLE if c in set(p["combination"])]  # spread only those that ran
+        shift = dict(zip(ran, np.linspace(-half, half, len(ran))))
         for j, m in enumerate(("correct", "incorrect")):
             ax = axes[i, j]
-            for combo, (ls, c) in BEHAVIOUR_STYLE.items():
+            for combo in ran:
+                ls, c = BEHAVIOUR_STYLE[combo]
                 q = p[p["combination"] == combo].sort_values("mutation_rate")
-                if q.empty:
-                    continue
                 x = q["mutation_rate"].to_numpy() * 10.0 ** shift[combo]
                 ax.plot(x, q[m], linestyle=ls, marker=BEHAVIOUR_MARKER[combo], color=c, lw=2, label=combo)
                 ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=18, zorder=3)
