@@ -733,8 +733,9 @@ def lexicographic_objective(objective, drift, *, minimize: bool = True) -> np.nd
     The drift (in [0, 1]) is rounded down to :data:`DRIFT_RESOLUTION`; the
     objective's squash (:func:`_squash`) fills the interval below the next
     step, so a lower drift always wins and equal drifts compare by
-    objective. Minimised: drift level + step·u; maximised: −level + step·u
-    with u ∈ [0, 1) increasing in the objective's quality."""
+    objective. Minimised: level + step·u, maximised: −level + step·u, with
+    u ∈ [0, 1) increasing with the objective (in ties the objective is told
+    apart to about 1e-4 at |f| = 400, 0.05 at |f| = 1e5)."""
     f = float_array(objective, "objective", ndim=1)
     d = float_array(drift, "drift", ndim=1)
     if d.shape != f.shape:

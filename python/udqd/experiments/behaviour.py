@@ -43,8 +43,6 @@ COMBINATIONS = (
 )
 #: The combined variants compared (``--variants``), in COMBINATIONS' order.
 VARIANTS = tuple(dict.fromkeys(v for _, v in COMBINATIONS))
-#: The variants steered without a weight.
-WEIGHT_FREE = ("combined-feasibility", "combined-strict", "combined-drift-first")
 #: Column titles of the combinations.
 TITLES = {
     ("genome", "combined"): "genome, weighted",
