@@ -2,7 +2,7 @@
 and a penalty with no weight to tune, compared in the paper's protocol.
 
 Per task, 6 replicates × 3 selected exits, each continued under the
-combined variant (drift steering + seeding) in eight ways: the model fit on
+combined variant (drift steering + seeding) in ten ways: the model fit on
 the **genome** (the paper) or on the **behaviour** descriptor (the path or
 trajectory resampled to 32 points), × the paper's **weighted** penalty
 f·(1 + w_p·d) or the **weight-free** feasibility rule (variant
@@ -11,7 +11,7 @@ each without or with the **gate** (variants ``combined-gated`` and
 ``combined-strict``: a candidate with d ≥ ½ never enters the archive), and
 the weight-free **drift-first** rule (variant ``combined-drift-first``: the
 lower drift wins, the objective breaks ties; the weighted rule's limit
-w_p → ∞).
+w_p → ∞); ``--variants`` and ``--spaces`` pick a subset.
 At each of the paper's four mutation distances of the continuation
 (Table 1's); reported in Table 1's two aggregations beside the paper's
 combined figures, and as correct/incorrect against the mutation distance.
