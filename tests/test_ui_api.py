@@ -472,19 +472,21 @@ def test_empty_archive(tmp_path):
     assert client.post("/api/selection", json={"op": "invert", "version": a["version"]}).json()["cells"] == []
 
 
-def test_a_decision_in_behaviour_space_through_the_api(app):
+@pytest.mark.parametrize("variant", ["combined-feasibility", "combined-drift-first"])
+def test_a_decision_in_behaviour_space_through_the_api(app, variant):
     client, svc = app
     t = client.get("/api/task").json()
     assert t["spaces"] == ["genome", "behaviour"] and set(t["variant_descriptions"]) == set(t["variants"])
     assert {"combined-feasibility", "combined-drift-first", "drift-first"} <= set(t["variants"])
     v, cells = _exit_cells(client, 1)
-    r = client.post("/api/decisions", json={"variant": "combined-feasibility", "space": "behaviour", "version": v,
+    r = client.post("/api/decisions", json={"variant": variant, "space": "behaviour", "version": v,
                                             "cells": cells})
     assert r.status_code == 201, r.text
-    assert r.json()["space"] == "behaviour" and r.json()["variant"] == "combined-feasibility"
+    assert r.json()["space"] == "behaviour" and r.json()["variant"] == variant
     _wait(client)
     drift = _archive(client)["columns"]["drift"]
     assert len(drift) > 0 and all(0 <= d <= 1 for d in drift)
-    assert DesignSession.load(svc.directory).decisions[0].space == "behaviour"
+    back = DesignSession.load(svc.directory).decisions[0]
+    assert (back.space, back.variant) == ("behaviour", variant)
     r = client.post("/api/decisions", json={"space": "phenotype", "cells": cells[:1]})
     assert r.status_code == 400 and "space must be one of" in r.json()["detail"]
