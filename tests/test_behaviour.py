@@ -430,7 +430,7 @@ def test_comparison_specs_share_table1s_genome_runs_and_key_the_space():
     from udqd.experiments import behaviour, table1
 
     runs = behaviour.specs("planning", 2, quick=True)
-    assert len(runs) == 2 * 3 * 4 * 10  # replicates x exits x distances x combinations
+    assert len(runs) == 2 * 3 * 4 * 12  # replicates x exits x distances x combinations
     t1 = {s.key for s in table1.specs("planning", 2, quick=True, variants=("combined",))}
     genome_weighted = {s.key for s in runs if s.space == "genome" and s.variant == "combined"}
     assert genome_weighted == t1  # the paper's runs keep their keys: one folder shares them
@@ -489,12 +489,13 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     assert "behaviour 13.0 % vs genome 3.0 %" in lines[1] and lines[1].endswith("met")
     written = report.write_behaviour(df, tmp_path)
     md = (tmp_path / "behaviour.md").read_text()
-    assert "| correct % | 2.5 | 12.5 | 22.5 | 32.5 | 42.5 | 52.5 | 62.5 | 72.5 | 82.5 | 92.5 | 72 |" in md
+    assert "| correct % | 2.5 | 12.5 | 22.5 | 32.5 | 42.5 | 52.5 | 62.5 | 72.5 | 82.5 | 92.5 | 102.5 | 112.5 | 72 |" in md
     # The gated combinations are checked against the control target too
     # (not measured in these planning rows).
-    assert lines[-3:] == ["Control, behaviour, weighted + gate, 1 %: not measured",
+    assert lines[-4:] == ["Control, behaviour, weighted + gate, 1 %: not measured",
                           "Control, behaviour, weight-free + gate, 1 %: not measured",
-                          "Control, behaviour, drift-first, 1 %: not measured"]
+                          "Control, behaviour, drift-first, 1 %: not measured",
+                          "Control, behaviour, calibrated, 1 %: not measured"]
     # Incorrect % falls by 10 per extra selected elite: r = -1; the median
     # selection is 4 (selections 3, 4, 5), so "small" is 3 and 4 (40, 50).
     sizes = behaviour.by_selection_size(df)
@@ -509,13 +510,13 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     report.write_behaviour(other, tmp_path / "other")
     md = (tmp_path / "other" / "behaviour.md").read_text()
     assert "Not in these runs: none ran at the paper's stated distance (Path planning 5 %)." in md
-    assert "| correct % | 2.0 | 12.0 | 22.0 | 32.0 | 42.0 | 52.0 | 62.0 | 72.0 | 82.0 | 92.0 | 72 |" in md  # at 1 % only
+    assert "| correct % | 2.0 | 12.0 | 22.0 | 32.0 | 42.0 | 52.0 | 62.0 | 72.0 | 82.0 | 92.0 | 102.0 | 112.0 | 72 |" in md
     # A subset of the combinations (--variants, --spaces): only their columns, all of their blocks kept.
     sub = df[df["variant"].isin(["combined", "combined-drift-first"]) & (df["space"] == "behaviour")]
     report.write_behaviour(sub, tmp_path / "sub")
     md = (tmp_path / "sub" / "behaviour.md").read_text()
     assert "| | behaviour, weighted | behaviour, drift-first | paper, combined |" in md
-    assert "| correct % | 12.5 | 92.5 | 72 |" in md and "left out" not in md
+    assert "| correct % | 12.5 | 92.5 | 72 |" in md and "lack a combination" not in md
 
 
 def test_comparison_cli_checks_its_options():
@@ -527,7 +528,7 @@ def test_comparison_cli_checks_its_options():
     cli.add_parser(p.add_subparsers())
     args = p.parse_args(["experiment", "behaviour", "--quick", "--task", "control", "--distances", "0.01"])
     specs = cli._specs(args)
-    assert {s.mutation_rate for s in specs} == {0.01} and len(specs) == 3 * 10  # exits x combinations
+    assert {s.mutation_rate for s in specs} == {0.01} and len(specs) == 3 * 12  # exits x combinations
     two = cli._specs(p.parse_args(["experiment", "behaviour", "--quick", "--task", "control", "--distances", "0.01",
                                    "--variants", "combined", "combined-drift-first", "--spaces", "behaviour"]))
     assert {(s.space, s.variant) for s in two} == {("behaviour", "combined"), ("behaviour", "combined-drift-first")}
@@ -630,3 +631,45 @@ def test_a_drift_first_run_records_the_objective_of_its_correct_elites(monkeypat
     # The final archive is ordered by the drift-first rule on its raw objective.
     drift = udqd.udhm.archive_drift(seen["decision"], seen["archive"])
     np.testing.assert_array_equal(d["objective"], lexicographic_objective(d["raw_objective"], drift))
+
+
+# -- the calibrated feasibility rule ---------------------------------------------
+
+
+def test_leave_one_out_matches_refits_without_each_point():
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+    from udqd.udhm import ProjectionModel
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(30, 3))
+    m = ProjectionModel.fit(x, np.column_stack([np.sin(x[:, 0]) + x[:, 1], x[:, 2] ** 2]))
+    loo = m.leave_one_out()
+    for i in (0, 7, 29):
+        keep = np.arange(30) != i
+        for c in range(2):  # the same hyperparameters and constant mean, point i left out
+            k = ConstantKernel(m.signal_variances[c], "fixed") * Matern(length_scale=m.length_scales[c],
+                                                                         length_scale_bounds="fixed", nu=1.5)
+            gp = GaussianProcessRegressor(kernel=k + WhiteKernel(m.noise[c], "fixed"), alpha=1e-10, optimizer=None)
+            gp.fit(x[keep], m.training_coords[keep, c] - m.y_mean[c])
+            assert abs(gp.predict(x[i:i + 1])[0] + m.y_mean[c] - loo[i, c]) < 1e-9
+
+
+def test_calibrated_rule_is_debs_at_the_held_out_drift(tmp_path):
+    s = _session(space="behaviour")
+    dec = s.select(_left(s.archive), variant="combined-calibrated")
+    assert dec.rule == "calibrated" and dec.seeds
+    tau = dec.held_out_drift()
+    assert 0.0 < tau < 0.5  # stricter than ½, and not the trained points' own drift (0)
+    s.illuminate(4, progress=False)
+    d = s.archive.data("dict")
+    r = dec.drift(d["solution"], descriptors=d[DESCRIPTOR_FIELD])
+    np.testing.assert_array_equal(d["objective"], feasibility_objective(d["raw_objective"], r < tau,
+                                                                        np.maximum(0.0, r - tau)))
+    s.save(tmp_path)
+    back = udqd.DesignSession.load(tmp_path, task=s.task)
+    assert back.decisions[0].held_out_drift() == tau  # recomputed from the saved model: the same
+    s.retract(dec)
+    d = s.archive.data("dict")
+    np.testing.assert_array_equal(d["objective"], d["raw_objective"])

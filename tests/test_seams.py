@@ -117,15 +117,16 @@ def test_qd_score_is_positive_for_the_minimised_maze_tasks():
 
 def test_variants_are_data():
     assert variants.names() == ("none", "udhm", "seeding", "combined", "feasibility", "combined-feasibility",
-                                "drift-first", "combined-drift-first", "strict", "combined-strict", "combined-gated")
+                                "drift-first", "combined-drift-first", "calibrated", "combined-calibrated",
+                                "strict", "combined-strict", "combined-gated")
     assert variants.PAPER_VARIANTS == variants.names()[:4]
-    assert variants.penalising() == ("udhm", "combined", "feasibility", "combined-feasibility", "drift-first",
-                                     "combined-drift-first", "strict", "combined-strict", "combined-gated")
+    assert variants.penalising() == ("udhm", "combined") + variants.names()[4:]
     assert [variants.get(v).seeds for v in variants.names()] == [False, False, True, True, False, True,
-                                                                 False, True, False, True, True]
+                                                                 False, True, False, True, False, True, True]
     assert [variants.get(v).rule for v in variants.penalising()] == \
-        ["weighted"] * 2 + ["feasibility"] * 2 + ["lexicographic"] * 2 + ["feasibility"] * 2 + ["weighted"]
-    assert [variants.get(v).gate for v in variants.penalising()] == [False] * 6 + [True] * 3
+        ["weighted"] * 2 + ["feasibility"] * 2 + ["lexicographic"] * 2 + ["calibrated"] * 2 + ["feasibility"] * 2 + \
+        ["weighted"]
+    assert [variants.get(v).gate for v in variants.penalising()] == [False] * 8 + [True] * 3
     with pytest.raises(ValueError, match="gate needs a drift"):
         variants.Variant("gate-only", penalizes=False, seeds=True, description="x", gate=True)
     with pytest.raises(ValueError, match="variant must be one of"):

@@ -275,6 +275,26 @@ class ProjectionModel:
             self._gps = gps
         return self._gps
 
+    def leave_one_out(self) -> np.ndarray:
+        """T̂ of each training point as if it had been left out of the fit
+        (m, 2): the GP's leave-one-out mean μ₋ᵢ = yᵢ − [K⁻¹(y − ȳ)]ᵢ / [K⁻¹]ᵢᵢ
+        (Rasmussen & Williams 2006, eq. 5.12), with the fitted
+        hyperparameters; one Cholesky factorisation per coordinate."""
+        from scipy.linalg import cho_factor, cho_solve
+        from sklearn.gaussian_process.kernels import Matern
+        from threadpoolctl import threadpool_limits
+
+        x, m = self.training_genomes, self.training_genomes.shape[0]
+        out = np.empty((m, 2))
+        with threadpool_limits(1):  # as the fit: the result must not depend on the thread count
+            for c in range(2):
+                k = self.signal_variances[c] * Matern(length_scale=self.length_scales[c], nu=1.5)(x)
+                k[np.diag_indices(m)] += self.noise[c] + 1e-10  # + scikit-learn's jitter (alpha)
+                inv = cho_solve(cho_factor(k, lower=True), np.eye(m))
+                y = self.training_coords[:, c]
+                out[:, c] = y - inv @ (y - self.y_mean[c]) / np.diag(inv)
+        return out
+
     def predict_sklearn(self, genomes) -> np.ndarray:
         """T̂ via scikit-learn's ``predict`` (the reference for :meth:`predict`)."""
         x = self._solutions(genomes)
@@ -470,6 +490,18 @@ class Decision:
             self._cache["key"] = key
         return self._cache["core"]
 
+    def held_out_drift(self) -> float:
+        """The calibrated rule's threshold: the median drift of the selected
+        elites when T̂ predicts each of them as if it had been left out of the
+        fit (:meth:`ProjectionModel.leave_one_out`; drift against the map as
+        it is). Candidates below it are as near the selection as a selected
+        elite the model has not seen usually is. Cached."""
+        self._core()  # drops the cache if the model or the selection changed
+        if "held_out" not in self._cache:
+            d = _drift_of_points(self.model.leave_one_out(), self.coords, self.selected)
+            self._cache["held_out"] = float(np.median(d[self.selected]))
+        return self._cache["held_out"]
+
     def _member_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(rows of x that equal an archive member, that member's index)."""
         lookup = self._cache.get("members")
@@ -658,7 +690,7 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
     if x.ndim != 2 or x.shape[0] != k:
         raise ValueError(f"solutions must have shape ({k}, n) to match objective, got {x.shape}")
     p = np.zeros(k)
-    worst, violation = None, np.zeros(k)
+    worst, violation = None, np.zeros(k)  # Deb: the worst d - threshold (feasible < 0), summed excess
     first = None  # the worst drift of the lexicographic decisions
     rejected = np.zeros(k, dtype=bool)
     for dec in decisions:
@@ -666,10 +698,12 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
             raise TypeError(f"decisions must be Decision objects, got {type(dec).__name__}")
         if not (dec.penalizes and k):
             continue
-        if dec.rule == "feasibility":
+        if dec.rule in ("feasibility", "calibrated"):
             d = dec.drift(x, descriptors=descriptors)
-            worst = d if worst is None else np.maximum(worst, d)
-            violation += np.maximum(0.0, d - FEASIBLE_DRIFT)
+            # Deb's rule on d < threshold: ½, or the model's own (held-out) drift.
+            margin = d - (FEASIBLE_DRIFT if dec.rule == "feasibility" else dec.held_out_drift())
+            worst = margin if worst is None else np.maximum(worst, margin)
+            violation += np.maximum(0.0, margin)
         elif dec.rule == "lexicographic":
             d = dec.drift(x, descriptors=descriptors)
             first = d if first is None else np.maximum(first, d)
@@ -680,7 +714,7 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
             rejected |= ~(d < FEASIBLE_DRIFT)
     new = f * (1.0 + p) if minimize else f * (1.0 - p)
     if worst is not None:
-        new = feasibility_objective(new, worst < FEASIBLE_DRIFT, violation, minimize=minimize)
+        new = feasibility_objective(new, worst < 0.0, violation, minimize=minimize)
     if first is not None:
         new = lexicographic_objective(new, first, minimize=minimize)
         violation = violation + first

@@ -21,7 +21,10 @@ __all__ = ["PAPER_VARIANTS", "RULES", "Variant", "get", "names", "penalising", "
 #: ``"lexicographic"``, the drift first and the objective only among equal
 #: drifts (the weighted rule's limit w_p → ∞; see
 #: :func:`udqd.udhm.lexicographic_objective`).
-RULES = ("weighted", "feasibility", "lexicographic")
+#: ``"calibrated"``, Deb's rule with the model's own threshold: the median
+#: drift of the selected elites as predicted with each left out of the GP
+#: fit (:meth:`udqd.udhm.Decision.held_out_drift`).
+RULES = ("weighted", "feasibility", "lexicographic", "calibrated")
 #: The paper's four variants (Table 1's columns).
 PAPER_VARIANTS = ("none", "udhm", "seeding", "combined")
 
@@ -102,6 +105,10 @@ register(Variant("drift-first", penalizes=True, seeds=False, rule="lexicographic
                  description="weight-free: the lower drift wins, the objective only breaks ties"))
 register(Variant("combined-drift-first", penalizes=True, seeds=True, rule="lexicographic",
                  description="weight-free drift-first rule and seeding"))
+register(Variant("calibrated", penalizes=True, seeds=False, rule="calibrated",
+                 description="weight-free: elites as near the selection as a held-out selected elite beat the others"))
+register(Variant("combined-calibrated", penalizes=True, seeds=True, rule="calibrated",
+                 description="weight-free calibrated feasibility rule and seeding"))
 # Gated: in the paper's combined variant the control task's incorrect elites
 # fill cells no child of the selection reaches, although the behaviour model
 # gives them a median drift of 0.68-0.91 (a penalty only orders a cell's

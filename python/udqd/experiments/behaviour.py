@@ -2,7 +2,7 @@
 and a penalty with no weight to tune, compared in the paper's protocol.
 
 Per task, 6 replicates × 3 selected exits, each continued under the
-combined variant (drift steering + seeding) in ten ways: the model fit on
+combined variant (drift steering + seeding) in twelve ways: the model fit on
 the **genome** (the paper) or on the **behaviour** descriptor (the path or
 trajectory resampled to 32 points), × the paper's **weighted** penalty
 f·(1 + w_p·d) or the **weight-free** feasibility rule (variant
@@ -11,7 +11,9 @@ each without or with the **gate** (variants ``combined-gated`` and
 ``combined-strict``: a candidate with d ≥ ½ never enters the archive), and
 the weight-free **drift-first** rule (variant ``combined-drift-first``: the
 lower drift wins, the objective breaks ties; the weighted rule's limit
-w_p → ∞); ``--variants`` and ``--spaces`` pick a subset.
+w_p → ∞), and the weight-free **calibrated** rule (variant
+``combined-calibrated``: Deb's rule with the model's own threshold, the
+selection's held-out drift); ``--variants`` and ``--spaces`` pick a subset.
 At each of the paper's four mutation distances of the continuation
 (Table 1's); reported in Table 1's two aggregations beside the paper's
 combined figures, and as correct/incorrect against the mutation distance.
@@ -40,6 +42,8 @@ COMBINATIONS = (
     ("behaviour", "combined-strict"),
     ("genome", "combined-drift-first"),
     ("behaviour", "combined-drift-first"),
+    ("genome", "combined-calibrated"),
+    ("behaviour", "combined-calibrated"),
 )
 #: The combined variants compared (``--variants``), in COMBINATIONS' order.
 VARIANTS = tuple(dict.fromkeys(v for _, v in COMBINATIONS))
@@ -55,6 +59,8 @@ TITLES = {
     ("behaviour", "combined-strict"): "behaviour, weight-free + gate",
     ("genome", "combined-drift-first"): "genome, drift-first",
     ("behaviour", "combined-drift-first"): "behaviour, drift-first",
+    ("genome", "combined-calibrated"): "genome, calibrated",
+    ("behaviour", "combined-calibrated"): "behaviour, calibrated",
 }
 AGGREGATIONS = ("paper", "single")
 
@@ -240,6 +246,7 @@ def targets(df) -> list[str]:
     gg, bg = ("genome", "combined-gated"), ("behaviour", "combined-gated")
     gs, bs = ("genome", "combined-strict"), ("behaviour", "combined-strict")
     gd, bd = ("genome", "combined-drift-first"), ("behaviour", "combined-drift-first")
+    gc, bc = ("genome", "combined-calibrated"), ("behaviour", "combined-calibrated")
 
     def control_target(combo):
         c, i, d = (cell("control", m, combo) for m in METRICS)
@@ -262,11 +269,11 @@ def targets(df) -> list[str]:
         return max(v) if v else np.nan
 
     for task in ("planning", "control"):
-        best_w, best_f = best(gb, bb, gg, bg), best(gf, bf, gs, bs, gd, bd)
+        best_w, best_f = best(gb, bb, gg, bg), best(gf, bf, gs, bs, gd, bd, gc, bc)
         if np.isfinite(best_w) and np.isfinite(best_f):
             lines.append(f"{task.capitalize()}: best weight-free {best_f:.1f} % vs best weighted {best_w:.1f} % "
                          f"correct (within 5 pp): {'met' if best_f >= best_w - 5 else 'not met'}")
         else:
             lines.append(f"{task.capitalize()}: weight-free vs weighted not measured")
-    lines += [control_target(bg), control_target(bs), control_target(bd)]
+    lines += [control_target(bg), control_target(bs), control_target(bd), control_target(bc)]
     return lines

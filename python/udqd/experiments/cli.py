@@ -14,7 +14,7 @@ EXPERIMENTS = {
     "penalty-sweep": "the penalty-weight sweep (Fig. 8): UDHM at w_p 0..500, 6 replicates",
     "mutation-sweep": "the mutation-distance sweep (Fig. 9) with KS tests combined vs seeding",
     "behaviour": "beyond the paper: genome vs behaviour model x weighted vs weight-free penalty, without and "
-                 "with the gate, and the weight-free drift-first rule (combined), "
+                 "with the gate, and the weight-free drift-first and calibrated rules (combined), "
                  "4 mutation distances x 6 replicates x 3 exits",
 }
 

@@ -373,14 +373,14 @@ def behaviour_markdown(table, *, title: str) -> str:
 _SPACE_COLOUR = {"genome": "#3b4cc0", "behaviour": "#e08a00"}
 _RULE_STYLE = {"weighted": ("-", "o"), "weight-free": ("--", "s"),
                "weighted + gate": ("-.", "D"), "weight-free + gate": (":", "X"),
-               "drift-first": ((0, (6, 1.5, 1, 1.5, 1, 1.5)), "P")}
+               "drift-first": ((0, (6, 1.5, 1, 1.5, 1, 1.5)), "P"), "calibrated": ((0, (1, 1)), "*")}
 BEHAVIOUR_STYLE = {f"{sp}, {r}": (ls, c) for r, (ls, _) in _RULE_STYLE.items() for sp, c in _SPACE_COLOUR.items()}
 #: Median markers: one per rule (at one distance there is no line to tell
 #: them apart).
 BEHAVIOUR_MARKER = {f"{sp}, {r}": m for r, (_, m) in _RULE_STYLE.items() for sp in _SPACE_COLOUR}
 #: Scatter markers are filled for the weighted penalty, hollow for the
 #: weight-free rules.
-BEHAVIOUR_FILLED = {f"{sp}, {r}": not r.startswith(("weight-free", "drift-first")) for r in _RULE_STYLE
+BEHAVIOUR_FILLED = {f"{sp}, {r}": not r.startswith(("weight-free", "drift-first", "calibrated")) for r in _RULE_STYLE
                     for sp in _SPACE_COLOUR}
 
 
@@ -504,7 +504,9 @@ def write_behaviour(df, out) -> list[Path]:
         "drift), each without or with the **gate** (a candidate with d ≥ ½ never enters the archive, not even "
         "an empty cell; variants `combined-gated` and `combined-strict`), and the weight-free **drift-first** "
         "rule (variant `combined-drift-first`: the lower drift wins its cell, the objective only breaks ties; "
-        "the weighted penalty's limit as w_p grows). The last column is the paper's "
+        "the weighted penalty's limit as w_p grows), and the weight-free **calibrated** rule (variant "
+        "`combined-calibrated`: Deb's rule with the model's own threshold, the median drift of the selected "
+        "elites each predicted as if left out of the GP fit). The last column is the paper's "
         "Table 1 combined figure (its own aggregation).", "",
         "## The paper's aggregation", "",
         f"Mean over the mutation distances in these runs ({dists}) of the per-distance medians.", "",
