@@ -461,7 +461,7 @@ class Decision:
 
     @property
     def rule(self) -> str:
-        """How the drift steers: ``"weighted"`` or ``"feasibility"`` (:data:`udqd.variants.RULES`)."""
+        """How the drift steers: ``"weighted"``, ``"feasibility"``, ``"lexicographic"`` or ``"calibrated"`` (:data:`udqd.variants.RULES`)."""
         return variants.get(self.variant).rule
 
     @property
@@ -667,7 +667,9 @@ def penalized_objective(objective, solutions, decisions: Sequence[Decision], *, 
     (worst d_j(x) < ½); the objective becomes
     :func:`feasibility_objective` of f' (feasible beats infeasible, among
     feasible the better f', among infeasible the smaller violation
-    Σ_j max(0, d_j − ½)).
+    Σ_j max(0, d_j − ½)). **Calibrated** decisions (rule ``"calibrated"``)
+    join the same rule with their own threshold τ_j
+    (:meth:`Decision.held_out_drift`) in place of ½.
 
     **Lexicographic** decisions (rule ``"lexicographic"``): the worst drift
     over such decisions orders the candidates first, f' only breaks ties

@@ -38,9 +38,11 @@ class Variant:
         penalizes: the drift steers the search (by ``rule``).
         seeds: the archive is replaced by the selected elites.
         description: one line for the help texts.
-        rule: ``"weighted"`` (the paper's penalty f·(1 ± w_p·drift)) or
-            ``"feasibility"`` (weight-free: drift < ½ is feasible, see
-            :data:`RULES`); only read when ``penalizes``.
+        rule: ``"weighted"`` (the paper's penalty f·(1 ± w_p·drift)), or
+            weight-free ``"feasibility"`` (drift < ½ is feasible),
+            ``"lexicographic"`` (the lower drift first) or ``"calibrated"``
+            (drift below the model's held-out drift is feasible); see
+            :data:`RULES`. Only read when ``penalizes``.
         gate: a candidate nearer the deselection than the selection
             (drift ≥ ½) never enters the archive, not even an empty cell
             (the "death penalty" of constrained optimisation). The elites
