@@ -195,6 +195,15 @@ MUTANTS = [
            [("            first = d if first is None else np.maximum(first, d)",
              "            first = d if first is None else np.minimum(first, d)")],
            BEHAVIOUR, "chained drift-first decisions use the lowest drift, not the worst"),
+    # -- the calibrated rule ----------------------------------------------------------
+    Mutant("calibrated-threshold-half", "python/udqd/udhm.py",
+           [('            margin = d - (FEASIBLE_DRIFT if dec.rule == "feasibility" else dec.held_out_drift())',
+             "            margin = d - FEASIBLE_DRIFT")],
+           BEHAVIOUR, "the calibrated rule keeps Deb's ½ instead of the held-out drift"),
+    Mutant("calibrated-not-held-out", "python/udqd/udhm.py",
+           [("                out[:, c] = y - inv @ (y - self.y_mean[c]) / np.diag(inv)",
+             "                out[:, c] = y")],
+           BEHAVIOUR, "the threshold is the trained elites' own drift, not the held-out one"),
     # -- table1.py ----------------------------------------------------------------
     Mutant("table1-same-seed-every-replicate", "python/udqd/experiments/runs.py",
            [("me = MapElites(t, seed=seed + replicate)", "me = MapElites(t, seed=seed)")],
