@@ -99,18 +99,17 @@ register(Variant("none", penalizes=False, seeds=False, description="record the s
 register(Variant("udhm", penalizes=True, seeds=False, description="drift penalty from the selection model"))
 register(Variant("seeding", penalizes=False, seeds=True, description="continue from the selected elites only"))
 register(Variant("combined", penalizes=True, seeds=True, description="drift penalty and seeding"))
-register(Variant("feasibility", penalizes=True, seeds=False, rule="feasibility",
-                 description="weight-free: elites nearer the selection (drift < 1/2) beat the others"))
-register(Variant("combined-feasibility", penalizes=True, seeds=True, rule="feasibility",
-                 description="weight-free feasibility rule and seeding"))
-register(Variant("drift-first", penalizes=True, seeds=False, rule="lexicographic",
-                 description="weight-free: the lower drift wins, the objective only breaks ties"))
-register(Variant("combined-drift-first", penalizes=True, seeds=True, rule="lexicographic",
-                 description="weight-free drift-first rule and seeding"))
-register(Variant("calibrated", penalizes=True, seeds=False, rule="calibrated",
-                 description="weight-free: elites as near the selection as a held-out selected elite beat the others"))
-register(Variant("combined-calibrated", penalizes=True, seeds=True, rule="calibrated",
-                 description="weight-free calibrated feasibility rule and seeding"))
+# The weight-free rules, each alone and with seeding (docs/design.md §8).
+for _name, _rule, _alone, _seeded in (
+        ("feasibility", "feasibility", "weight-free: elites nearer the selection (drift < 1/2) beat the others",
+         "weight-free feasibility rule and seeding"),
+        ("drift-first", "lexicographic", "weight-free: the lower drift wins, the objective only breaks ties",
+         "weight-free drift-first rule and seeding"),
+        ("calibrated", "calibrated",
+         "weight-free: elites as near the selection as a held-out selected elite beat the others",
+         "weight-free calibrated feasibility rule and seeding")):
+    register(Variant(_name, penalizes=True, seeds=False, rule=_rule, description=_alone))
+    register(Variant(f"combined-{_name}", penalizes=True, seeds=True, rule=_rule, description=_seeded))
 # Gated: in the paper's combined variant the control task's incorrect elites
 # fill cells no child of the selection reaches, although the behaviour model
 # gives them a median drift of 0.68-0.91 (a penalty only orders a cell's
