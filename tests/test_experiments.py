@@ -224,3 +224,29 @@ def test_replicates_differ_by_heading_and_seed():
     assert [_task("control", r).heading_deg for r in range(6)] == [30, 90, 150, 210, 270, 330]
     seeds = [json.loads(str(first_iteration("planning", r, 2, 5)["config"]))["seed"] for r in (0, 1)]
     assert seeds == [5, 6]
+
+
+def test_the_baseline_continues_once_for_all_exits():
+    from udqd.experiments.runs import continue_exit_free, continue_run, fit_selection, first_iteration
+
+    # The baseline neither penalises nor seeds: its exits share one continuation key ...
+    runs = table1.specs("planning", 1, variants=("none", "udhm"), distances=(0.05,), generations=300,
+                        generations_after=40)
+    none = [s for s in runs if s.variant == "none"]
+    assert len({s.continuation_key for s in none}) == 1 and len({s.key for s in none}) == 3
+    assert none[0].continuation_key != _spec(variant="none", mutation_rate=0.02).continuation_key
+    steered = [s for s in runs if s.variant == "udhm"]
+    assert all(s.continuation_key == s.key for s in steered)
+    # ... and the shared continuation scores each exit as its own continuation would.
+    state = first_iteration("planning", 0, 300, 0)
+    shared = continue_exit_free(none[0], state)
+    for s in none:
+        fitted = fit_selection("planning", 0, state, s.exit)
+        own, scored = continue_run(s, state, fitted), continue_run(s, state, fitted, shared)
+        for k in ("correct", "incorrect", "drift", "elites", "selected", "objective", "run_key"):
+            assert own[k] == scored[k], k
+        assert scored["seconds"] >= float(shared["continuation_seconds"])
+    with pytest.raises(ValueError, match="steers the search"):
+        continue_exit_free(steered[0], state)
+    with pytest.raises(ValueError, match="steers the search"):
+        continue_run(steered[0], state, fit_selection("planning", 0, state, 1), shared)

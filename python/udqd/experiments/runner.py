@@ -1,8 +1,11 @@
 """The experiment runner on Dask (``dask.distributed``).
 
-Every run is a task; so are the first iterations and the fitted models,
-each submitted once and shared by the runs that need them (a run's
-:attr:`~RunSpec.first_key` and :attr:`~RunSpec.model_key`). Finished runs go
+Every run is a task; so are the first iterations, the fitted models and
+the baseline's continuations, each submitted once and shared by the runs
+that need them (a run's :attr:`~RunSpec.first_key`,
+:attr:`~RunSpec.model_key` and :attr:`~RunSpec.continuation_key`: the
+baseline neither penalises nor seeds, so its three exits score one
+continuation). Finished runs go
 to the :class:`~udqd.experiments.store.RunStore` as they finish; runs whose
 key is already there are not submitted again.
 
@@ -24,7 +27,7 @@ try:
 except ImportError:  # the `experiments` extra is not installed: connect() says so
     WorkerPlugin = object
 
-from .runs import RunSpec, continue_run, fit_selection, first_iteration
+from .runs import RunSpec, continue_exit_free, continue_run, fit_selection, first_iteration
 
 #: Seconds to wait for a scheduler before giving up (a clear error, not a hang).
 CONNECT_TIMEOUT = 5.0
@@ -119,7 +122,7 @@ def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
     # Runs of one first iteration together: a replicate's runs finish before
     # the next replicate's first iteration is needed.
     todo.sort(key=lambda s: (s.task, s.replicate, s.exit))
-    firsts, fits, futures = {}, {}, []
+    firsts, fits, shared, futures = {}, {}, {}, []
     for s in todo:
         if s.first_key not in firsts:
             firsts[s.first_key] = client.submit(first_iteration, s.task, s.replicate, s.generations, s.seed,
@@ -128,7 +131,14 @@ def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
             fits[s.model_key] = client.submit(fit_selection, s.task, s.replicate, firsts[s.first_key], s.exit,
                                               s.space, s.descriptor,
                                               key=f"fit-{s.task}-r{s.replicate}-e{s.exit}-{s.model_key}")
-        futures.append(client.submit(continue_run, s, firsts[s.first_key], fits[s.model_key],
+        continued = None
+        if s.exit_free:  # the baseline: one continuation, scored per exit
+            if s.continuation_key not in shared:
+                shared[s.continuation_key] = client.submit(
+                    continue_exit_free, s, firsts[s.first_key],
+                    key=f"continue-{s.task}-r{s.replicate}-{s.variant}-{s.continuation_key}")
+            continued = shared[s.continuation_key]
+        futures.append(client.submit(continue_run, s, firsts[s.first_key], fits[s.model_key], continued,
                                      key=f"run-{s.task}-r{s.replicate}-e{s.exit}-{s.variant}-{s.key}"))
     bar = tqdm(total=len(todo), desc=desc, unit="run", disable=not progress, smoothing=0.1)
     failed = []
@@ -146,7 +156,7 @@ def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
         bar.close()
         for f in futures:
             f.cancel()
-        for f in list(firsts.values()) + list(fits.values()):
+        for f in list(firsts.values()) + list(fits.values()) + list(shared.values()):
             f.cancel()
     if failed:
         key, exc = failed[0]

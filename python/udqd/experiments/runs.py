@@ -8,11 +8,13 @@ MAP-Elites continues for ``generations_after`` generations under
 defines a run is a field of :class:`RunSpec`, and its :attr:`RunSpec.key`
 hashes them all, so results of different settings never mix.
 
-The work splits into three functions the runner submits as tasks:
+The work splits into four functions the runner submits as tasks:
 :func:`first_iteration` (one per task, replicate, budget, seed: shared by
 every exit, variant, mutation rate and weight), :func:`fit_selection` (one
 per first iteration and exit: shared by every variant, mutation rate and
-weight) and :func:`continue_run` (one per run). They pass plain arrays, so
+weight), :func:`continue_exit_free` (the baseline's continuation, which
+no selection steers: shared by the exits) and :func:`continue_run` (one
+per run). They pass plain arrays, so
 they travel between Dask workers without pickling Rust objects.
 """
 
@@ -135,6 +137,26 @@ class RunSpec:
         return _hash(d)
 
     @property
+    def exit_free(self) -> bool:
+        """Whether the continuation ignores the selection: a variant that
+        neither penalises nor seeds (the baseline ``"none"``) continues the
+        first iteration the same way whatever exit the user picked, so the
+        runner runs it once (:attr:`continuation_key`) and scores it per exit."""
+        v = variants.get(self.variant)
+        return not (v.penalizes or v.seeds)
+
+    @property
+    def continuation_key(self) -> str:
+        """Identity of the continued archive: for an :attr:`exit_free` run,
+        its settings without the exit and the exit rule (they only score
+        it); the run key otherwise."""
+        if not self.exit_free:
+            return self.key
+        d = self.settings()
+        del d["exit"], d["exit_rule"]
+        return _hash(dict(d, continuation="exit-free"))
+
+    @property
     def model_key(self) -> str:
         """Identity of the fitted selection model this run uses."""
         if self.space == "genome":
@@ -182,10 +204,32 @@ def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str 
     return out
 
 
-def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
+def continue_exit_free(spec: RunSpec, state: dict) -> dict:
+    """The continuation of an :attr:`~RunSpec.exit_free` run (the baseline):
+    MapElites for ``generations_after`` generations at the spec's mutation
+    rate, no decision steering it. Returns the MapElites state (plain
+    arrays), which :func:`continue_run` scores for each exit."""
+    from ..map_elites import MapElites
+    from ..session import DesignSession
+
+    if not spec.exit_free:
+        raise ValueError(f"variant {spec.variant!r} steers the search: its continuation depends on the exit")
+    t0 = time.perf_counter()
+    me = MapElites.from_state(state, _task(spec.task, spec.replicate, spec.descriptor))
+    me.mutation_rate = spec.mutation_rate
+    s = DesignSession.from_map_elites(me, penalty_weight=spec.penalty_weight)
+    s.illuminate(spec.generations_after, progress=False)
+    out = s.map_elites.state()
+    out["continuation_seconds"] = np.array(time.perf_counter() - t0)
+    return out
+
+
+def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | None = None) -> dict:
     """One run: continue the first iteration under the spec's variant,
     mutation rate and weight; returns its row (settings, key, metrics,
-    seconds)."""
+    seconds). ``continued``: for an :attr:`~RunSpec.exit_free` run, the
+    continuation :func:`continue_exit_free` made (shared by the exits), which
+    is then only scored; its time counts in the row's ``seconds``."""
     from ..map_elites import MapElites
     from ..metrics import selection_metrics
     from ..session import DesignSession
@@ -193,6 +237,8 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
     from ..users import ExitSelector
     from .exit_rules import first_goal_metrics
 
+    if continued is not None and not spec.exit_free:
+        raise ValueError(f"variant {spec.variant!r} steers the search: it cannot be scored on a shared continuation")
     t0 = time.perf_counter()
     row = dict(spec.settings(), space=spec.space, descriptor=spec.descriptor, run_key=spec.key)
     if "empty" in fitted:  # nothing (or everything) to select: record, do not run
@@ -200,15 +246,21 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict) -> dict:
                    selected=int(fitted["selected"]), objective=np.nan)
     else:
         t = _task(spec.task, spec.replicate, spec.descriptor)
-        me = MapElites.from_state(state, t)
-        me.mutation_rate = spec.mutation_rate
-        s = DesignSession.from_map_elites(me, penalty_weight=spec.penalty_weight)
         fit = Decision.from_arrays(fitted)
         dec = Decision(model=fit.model, coords=fit.coords, genomes=fit.genomes, selected=fit.selected,
                        variant=spec.variant, penalty_weight=spec.penalty_weight, iteration=1,
                        space=fit.space, descriptors=fit.descriptors)
-        s.apply(dec)
-        s.illuminate(spec.generations_after, progress=False)
+        if continued is None:
+            me = MapElites.from_state(state, t)
+            me.mutation_rate = spec.mutation_rate
+            s = DesignSession.from_map_elites(me, penalty_weight=spec.penalty_weight)
+            s.apply(dec)
+            s.illuminate(spec.generations_after, progress=False)
+        else:
+            # The same archive `apply` + `illuminate` give: the decision
+            # neither re-scores nor seeds (tests/test_experiments.py).
+            s = DesignSession.from_map_elites(MapElites.from_state(continued, t), penalty_weight=spec.penalty_weight)
+            t0 -= float(continued["continuation_seconds"])
         m = selection_metrics(s.archive, spec.exit, dec)
         row.update(correct=m["correct"], incorrect=m["incorrect"], drift=m["drift"], elites=m["elites"],
                    selected=int(fit.selected.sum()))
