@@ -77,10 +77,15 @@ fn bench(c: &mut Criterion) {
     g.finish();
 
     // Summary: rays per second of CPU time (per core even on a busy
-    // machine), best of 21 rounds of 20 passes.
+    // machine), best of 21 rounds (UDQD_BENCH_ROUNDS) of 20 passes.
+    let rounds = std::env::var("UDQD_BENCH_ROUNDS")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(21);
     let per_core = |f: &dyn Fn() -> f64| {
         let mut best = f64::INFINITY;
-        for _ in 0..21 {
+        for _ in 0..rounds {
             let c0 = cpu_time();
             for _ in 0..20 {
                 f();

@@ -211,6 +211,15 @@ fn rollouts(task: &Neurocontrol, gs: &[f64], lanes: bool) -> f64 {
     })
 }
 
+/// Timed rounds of the summary: `UDQD_BENCH_ROUNDS`, else `default`.
+fn rounds(default: usize) -> usize {
+    std::env::var("UDQD_BENCH_ROUNDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(default)
+}
+
 /// CPU time of this process (all threads, finished ones included),
 /// seconds. On a shared machine the wall time of a one-thread run includes
 /// time the thread waited for a core; its CPU time does not.
@@ -257,12 +266,13 @@ fn bench(c: &mut Criterion) {
     }
     g.finish();
 
-    // Summary: best of a few timed batches, the paths interleaved; wall
-    // time and CPU time (per core: CPU time is what counts on a busy
-    // machine).
+    // Summary: best of a few timed batches (UDQD_BENCH_ROUNDS, default 7:
+    // more on a noisy machine), the paths interleaved; wall time and CPU
+    // time (per core: CPU time is what counts on a busy machine).
+    let rounds = rounds(7);
     let best = |f: &dyn Fn()| -> (f64, f64) {
         let (mut wall, mut cpu) = (f64::INFINITY, f64::INFINITY);
-        for _ in 0..7 {
+        for _ in 0..rounds {
             let (t, c) = (Instant::now(), cpu_time());
             f();
             wall = wall.min(t.elapsed().as_secs_f64());
@@ -282,7 +292,7 @@ fn bench(c: &mut Criterion) {
         n as f64 / (N * STEPS) as f64
     };
     println!(
-        "\nsummary ({N} genomes x {STEPS} steps, multimodal maze, best of 7; M steps/s per core \
+        "\nsummary ({N} genomes x {STEPS} steps, multimodal maze, best of {rounds}; M steps/s per core \
          from CPU time, wall-clock figure in brackets; load average {}):",
         load()
     );
