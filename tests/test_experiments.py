@@ -242,10 +242,10 @@ def test_the_baseline_continues_once_for_all_exits():
     shared = continue_exit_free(none[0], state)
     for s in none:
         fitted = fit_selection("planning", 0, state, s.exit)
-        own, scored = continue_run(s, state, fitted), continue_run(s, state, fitted, shared)
+        own, scored = continue_run(s, state, fitted), continue_run(s, state, fitted, shared, sharers=3)
         for k in ("correct", "incorrect", "drift", "elites", "selected", "objective", "run_key"):
             assert own[k] == scored[k], k
-        assert scored["seconds"] >= float(shared["continuation_seconds"])
+        assert scored["seconds"] >= float(shared["continuation_seconds"]) / 3  # its share of the continuation
     with pytest.raises(ValueError, match="steers the search"):
         continue_exit_free(steered[0], state)
     with pytest.raises(ValueError, match="steers the search"):

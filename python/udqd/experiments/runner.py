@@ -21,6 +21,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+from collections import Counter
 
 try:
     from distributed.diagnostics.plugin import WorkerPlugin
@@ -123,6 +124,7 @@ def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
     # the next replicate's first iteration is needed.
     todo.sort(key=lambda s: (s.task, s.replicate, s.exit))
     firsts, fits, shared, futures = {}, {}, {}, []
+    sharers = Counter(s.continuation_key for s in todo)
     for s in todo:
         if s.first_key not in firsts:
             firsts[s.first_key] = client.submit(first_iteration, s.task, s.replicate, s.generations, s.seed,
@@ -139,6 +141,7 @@ def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
                     key=f"continue-{s.task}-r{s.replicate}-{s.variant}-{s.continuation_key}")
             continued = shared[s.continuation_key]
         futures.append(client.submit(continue_run, s, firsts[s.first_key], fits[s.model_key], continued,
+                                     sharers[s.continuation_key],
                                      key=f"run-{s.task}-r{s.replicate}-e{s.exit}-{s.variant}-{s.key}"))
     bar = tqdm(total=len(todo), desc=desc, unit="run", disable=not progress, smoothing=0.1)
     failed = []

@@ -224,12 +224,13 @@ def continue_exit_free(spec: RunSpec, state: dict) -> dict:
     return out
 
 
-def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | None = None) -> dict:
+def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | None = None, sharers: int = 1) -> dict:
     """One run: continue the first iteration under the spec's variant,
     mutation rate and weight; returns its row (settings, key, metrics,
     seconds). ``continued``: for an :attr:`~RunSpec.exit_free` run, the
-    continuation :func:`continue_exit_free` made (shared by the exits), which
-    is then only scored; its time counts in the row's ``seconds``."""
+    continuation :func:`continue_exit_free` made, which is then only scored;
+    ``sharers`` runs score it, and the row's ``seconds`` includes its share
+    of the continuation's time."""
     from ..map_elites import MapElites
     from ..metrics import selection_metrics
     from ..session import DesignSession
@@ -260,7 +261,7 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
             # The same archive `apply` + `illuminate` give: the decision
             # neither re-scores nor seeds (tests/test_experiments.py).
             s = DesignSession.from_map_elites(MapElites.from_state(continued, t), penalty_weight=spec.penalty_weight)
-            t0 -= float(continued["continuation_seconds"])
+            t0 -= float(continued["continuation_seconds"]) / max(int(sharers), 1)
         m = selection_metrics(s.archive, spec.exit, dec)
         row.update(correct=m["correct"], incorrect=m["incorrect"], drift=m["drift"], elites=m["elites"],
                    selected=int(fit.selected.sum()))
