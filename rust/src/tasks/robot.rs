@@ -537,6 +537,8 @@ impl<const L: usize> LaneState<L> {
         let net = &mut self.net;
         let (ws, wd, r_disc) = (p.wheel_scale, p.wheel_distance, p.radius);
         let size = robot.maze.size();
+        let (mut tried_x, mut tried_y) = ([f64::NAN; L], [f64::NAN; L]);
+        let mut tried_hit = [false; L];
         for _ in 0..steps {
             for l in 0..L {
                 if changed[l] {
@@ -593,8 +595,14 @@ impl<const L: usize> LaneState<L> {
                     && y_ <= size[1] - r_disc;
             }
             for l in 0..L {
-                if free[l] && !in_place[l] && robot.maze.disc_hits([nx[l], ny[l]], r_disc) {
-                    free[l] = false;
+                if free[l] && !in_place[l] {
+                    // A blocked robot often tries the very same move again
+                    // (saturated outputs, pose restored): same disc, same answer.
+                    if nx[l] != tried_x[l] || ny[l] != tried_y[l] {
+                        (tried_x[l], tried_y[l]) = (nx[l], ny[l]);
+                        tried_hit[l] = robot.maze.disc_hits([nx[l], ny[l]], r_disc);
+                    }
+                    free[l] = !tried_hit[l];
                 }
             }
             let mut accept = [false; L];
