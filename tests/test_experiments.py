@@ -33,11 +33,32 @@ def test_run_key_holds_every_setting():
     assert _spec(variant="seeding", mutation_rate=0.08).model_key == a.model_key
     assert _spec(exit=2).model_key != a.model_key and _spec(exit=2).first_key == a.first_key
     assert _spec(generations=50).first_key != a.first_key
+    # Children per generation: the paper's 32 is the default and keeps the key; any other is a new
+    # run with its own first iteration.
+    assert _spec(children=32).key == a.key and _spec(children=32).children is None
+    assert "children" not in a.settings()
+    thirty = _spec(children=30)
+    assert thirty.key != a.key and thirty.first_key != a.first_key and thirty.settings()["children"] == 30
+
+
+def test_children_per_generation_reach_both_iterations():
+    import json
+
+    from udqd.experiments.runs import continue_run, fit_selection, first_iteration, with_children
+
+    state = first_iteration("planning", 0, 20, 0, children=30)
+    assert json.loads(str(state["config"]))["batch_size"] == 30
+    spec = with_children(table1.specs("planning", 1, exits=(1,), variants=("udhm",), distances=(0.05,),
+                                      generations=20, generations_after=5), 30)[0]
+    assert spec.children == 30
+    row = continue_run(spec, state, fit_selection("planning", 0, state, 1))
+    assert row["children"] == 30 and row["run_key"] == spec.key
 
 
 @pytest.mark.parametrize("bad", [dict(variant="both"), dict(generations=-1), dict(generations_after=-5),
                                  dict(exit=0), dict(mutation_rate=float("nan")), dict(penalty_weight=-1),
-                                 dict(task="walking"), dict(exit_rule="mine")])
+                                 dict(task="walking"), dict(exit_rule="mine"), dict(children=0),
+                                 dict(children=2.5), dict(children=True)])
 def test_run_spec_rejects_bad_settings(bad):
     with pytest.raises(ValueError):
         _spec(**bad)

@@ -175,6 +175,7 @@ def test_killed_run_resumes(tmp_path, counted):
     (["--generations-after", "-3"], "--generations-after must be 0 or more"),
     (["--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
     (["--workers", "0"], "--workers must be 1 or more"),
+    (["--children", "0"], "--children must be 1 or more"),
     (["--out", "FILE"], "is a file"),
 ])
 def test_bad_arguments_give_one_error_line_before_work(args, message, tmp_path, capsys, monkeypatch):

@@ -56,6 +56,9 @@ def _options(p: argparse.ArgumentParser, *, table1=False, behaviour=False, weigh
                    help="a first look in minutes: 1 replicate, short budgets (1024+256 planning, 128+64 control)")
     p.add_argument("--generations", type=int, default=None, help="first iteration (default: the paper's)")
     p.add_argument("--generations-after", type=int, default=None, help="continuation (default: 4096)")
+    p.add_argument("--children", type=int, default=None, metavar="N",
+                   help="children per generation in both iterations (default: the paper's 32; the authors' "
+                   "code makes 30; part of each run's settings)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--authors-exit-rule", action="store_true",
                    help="also measure correct/incorrect with the authors' first-goal exit rule (evalFirstGoal.m)")
@@ -81,6 +84,7 @@ def add_parser(subparsers):
 
 def _specs(args) -> list:
     from . import behaviour, mutation_sweep, penalty_sweep, table1
+    from .runs import with_children
 
     if args.replicates is not None and args.replicates < 1:
         raise ValueError(f"--replicates must be 1 or more, got {args.replicates}")
@@ -88,6 +92,9 @@ def _specs(args) -> list:
         v = getattr(args, opt)
         if v is not None and v < 0:
             raise ValueError(f"--{opt.replace('_', '-')} must be 0 or more, got {v}")
+    children = getattr(args, "children", None)
+    if children is not None and children < 1:
+        raise ValueError(f"--children must be 1 or more, got {children}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be 1 or more, got {args.workers}")
     if args.workers is not None and args.scheduler is not None:
@@ -114,7 +121,7 @@ def _specs(args) -> list:
             extra["combinations"] = behaviour.choose(args.variants, args.spaces)
         out += module.specs(t, reps, quick=args.quick, generations=args.generations,
                             generations_after=args.generations_after, seed=args.seed, exit_rule=rule, **extra)
-    return out
+    return with_children(out, children)
 
 
 def _rates(distances):

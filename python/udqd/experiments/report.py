@@ -209,9 +209,12 @@ def penalty_figure(ch, tasks):
 def _settings_md(df) -> str:
     parts = []
     for task, g in df.groupby("task"):
+        # Rows record `children` only where it is not the paper's (RunSpec).
+        kids = sorted(int(c) for c in g["children"].dropna().unique()) if "children" in g else []
+        kids = f" × {kids[0] if len(kids) == 1 else kids} children" if kids else ""
         parts.append(f"- {TASK_TITLES[task]}: {g['replicate'].nunique()} replicates, exits "
                      f"{sorted(g['exit'].unique().tolist())}, first iteration {int(g['generations'].iloc[0])} "
-                     f"generations, continuation {int(g['generations_after'].iloc[0])}, "
+                     f"generations{kids}, continuation {int(g['generations_after'].iloc[0])}, "
                      f"w_p {sorted(g['penalty_weight'].unique().tolist())}, exit rule {g['exit_rule'].iloc[0]}, "
                      f"udqd {g['version'].iloc[0]}; {len(g)} runs, {g['seconds'].sum():.0f} s of run time "
                      f"({g['seconds'].mean():.1f} s per run)")

@@ -128,7 +128,8 @@ def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
     for s in todo:
         if s.first_key not in firsts:
             firsts[s.first_key] = client.submit(first_iteration, s.task, s.replicate, s.generations, s.seed,
-                                                s.descriptor, key=f"first-{s.task}-r{s.replicate}-{s.first_key}")
+                                                s.descriptor, s.children,
+                                                key=f"first-{s.task}-r{s.replicate}-{s.first_key}")
         if s.model_key not in fits:
             fits[s.model_key] = client.submit(fit_selection, s.task, s.replicate, firsts[s.first_key], s.exit,
                                               s.space, s.descriptor,

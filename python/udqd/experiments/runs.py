@@ -83,6 +83,9 @@ class RunSpec:
     #: The behaviour descriptor's kind (:data:`udqd.tasks.maze_task.DESCRIPTORS`);
     #: only behaviour-space runs use one.
     descriptor: str = "arc"
+    #: Children per generation in both iterations; ``None``: the paper's
+    #: (the task's ``batch_size``, 32). The authors' code makes 30.
+    children: int | None = None
 
     def __post_init__(self):
         check_task(self.task)
@@ -108,6 +111,12 @@ class RunSpec:
             raise ValueError(f"mutation_rate must be a finite number >= 0, got {self.mutation_rate!r}")
         if not (np.isfinite(self.penalty_weight) and self.penalty_weight >= 0):
             raise ValueError(f"penalty_weight must be a finite number >= 0, got {self.penalty_weight!r}")
+        if self.children is not None:
+            if isinstance(self.children, bool) or int(self.children) != self.children or int(self.children) < 1:
+                raise ValueError(f"children must be an integer of at least 1, got {self.children!r}")
+            # The paper's number is the default: one run, one key.
+            paper = paper_settings(self.task).batch_size
+            object.__setattr__(self, "children", None if int(self.children) == paper else int(self.children))
         # Normalise types so equal settings give equal keys (1 == 1.0 == np.int64(1)).
         for name in ("replicate", "exit", "generations", "generations_after", "seed"):
             object.__setattr__(self, name, int(getattr(self, name)))
@@ -120,6 +129,8 @@ class RunSpec:
             del d["space"]
         if d["descriptor"] == "arc":  # likewise before the descriptor could be chosen
             del d["descriptor"]
+        if d["children"] is None:  # and before the children per generation could be
+            del d["children"]
         return d
 
     @property
@@ -134,6 +145,8 @@ class RunSpec:
                  version=self.version)
         if self.descriptor != "arc":  # the state records its task, descriptor included
             d["descriptor"] = self.descriptor
+        if self.children is not None:
+            d["children"] = self.children
         return _hash(d)
 
     @property
@@ -171,14 +184,17 @@ def _hash(d: dict) -> str:
 # -- the work --------------------------------------------------------------
 
 
-def first_iteration(task: str, replicate: int, generations: int, seed: int, descriptor: str = "arc") -> dict:
-    """The first MAP-Elites iteration at the task's paper settings; returns
-    the MapElites state (plain arrays). It does not use the descriptor, but
-    its state records the task it was run with."""
+def first_iteration(task: str, replicate: int, generations: int, seed: int, descriptor: str = "arc",
+                    children: int | None = None) -> dict:
+    """The first MAP-Elites iteration at the task's paper settings
+    (``children`` per generation: ``None`` for the paper's); returns the
+    MapElites state (plain arrays), which the continuations resume with the
+    same children per generation. It does not use the descriptor, but its
+    state records the task it was run with."""
     from ..map_elites import MapElites
 
     t = _task(task, replicate, descriptor)
-    me = MapElites(t, seed=seed + replicate)
+    me = MapElites(t, seed=seed + replicate, batch_size=children)
     me.run(generations, progress=False)
     return me.state()
 
@@ -285,6 +301,14 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
 #: ``--quick`` budgets (first iteration, continuation): a first look in
 #: seconds per run instead of the paper's 8192/2048 + 4096 generations.
 QUICK_BUDGET = {"planning": (1024, 256), "control": (128, 64)}
+
+
+def with_children(specs, children: int | None) -> list:
+    """``specs`` with ``children`` per generation in both iterations
+    (``None``: unchanged)."""
+    from dataclasses import replace
+
+    return list(specs) if children is None else [replace(s, children=children) for s in specs]
 
 
 def budget(task: str, *, quick=False, generations=None, generations_after=None) -> tuple[int, int]:
