@@ -53,6 +53,11 @@ def test_children_per_generation_reach_both_iterations():
     assert spec.children == 30
     row = continue_run(spec, state, fit_selection("planning", 0, state, 1))
     assert row["children"] == 30 and row["run_key"] == spec.key
+    # A first iteration of another batch size is refused, not silently resumed.
+    paper = table1.specs("planning", 1, exits=(1,), variants=("udhm",), distances=(0.05,), generations=20,
+                         generations_after=5)[0]
+    with pytest.raises(ValueError, match="made 30 children per generation, the run's settings say 32"):
+        continue_run(paper, state, fit_selection("planning", 0, state, 1))
 
 
 @pytest.mark.parametrize("bad", [dict(variant="both"), dict(generations=-1), dict(generations_after=-5),
@@ -255,7 +260,12 @@ def test_the_baseline_continues_once_for_all_exits():
                         generations_after=40)
     none = [s for s in runs if s.variant == "none"]
     assert len({s.continuation_key for s in none}) == 1 and len({s.key for s in none}) == 3
-    assert none[0].continuation_key != _spec(variant="none", mutation_rate=0.02).continuation_key
+    from dataclasses import replace
+
+    for change in [dict(mutation_rate=0.02), dict(generations_after=41), dict(generations=301), dict(replicate=1),
+                   dict(seed=1), dict(penalty_weight=0.5), dict(children=30)]:
+        assert replace(none[0], **change).continuation_key != none[0].continuation_key, change
+    assert replace(none[0], exit_rule="crossing+first-goal").continuation_key == none[0].continuation_key
     steered = [s for s in runs if s.variant == "udhm"]
     assert all(s.continuation_key == s.key for s in steered)
     # ... and the shared continuation scores each exit as its own continuation would.

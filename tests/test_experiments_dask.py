@@ -18,6 +18,7 @@ from distributed import LocalCluster  # noqa: E402
 import udqd  # noqa: E402
 from udqd.cli import main  # noqa: E402
 from udqd.experiments import RunStore, runner, table1  # noqa: E402
+from udqd.experiments.runs import with_children  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["--generations", "200", "--generations-after", "40"]
@@ -113,12 +114,15 @@ def test_rerun_skips_and_changed_settings_do_not_mix(tmp_path, counted):
         assert runner.run_specs(first, again, client, progress=False) == 0
         changed = _specs(after=30)
         assert runner.run_specs(changed, again, client, progress=False) == 2
+        # Another number of children per generation: new runs, from a first iteration of its own.
+        thirty = with_children(first, 30)
+        assert runner.run_specs(thirty, again, client, progress=False) == 2
     finally:
         runner.close(client)
-    assert [len(c) for c in counted] == [2, 0, 2]
+    assert [len(c) for c in counted] == [2, 0, 2, 2]
     assert set(counted[2]) == {s.key for s in changed}
     store = RunStore(tmp_path)
-    assert len(store) == 4
+    assert len(store) == 6 and set(store.rows([s.key for s in thirty])["children"]) == {30}
     old, new = store.rows([s.key for s in first]), store.rows([s.key for s in changed])
     assert set(old["generations_after"]) == {20} and set(new["generations_after"]) == {30}
     assert len(old) == len(new) == 2

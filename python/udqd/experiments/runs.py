@@ -256,6 +256,10 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
 
     if continued is not None and not spec.exit_free:
         raise ValueError(f"variant {spec.variant!r} steers the search: it cannot be scored on a shared continuation")
+    want = paper_settings(spec.task).batch_size if spec.children is None else spec.children
+    got = json.loads(str(state["config"]))["batch_size"]
+    if got != want:  # the continuation resumes the first iteration's children per generation
+        raise ValueError(f"the first iteration made {got} children per generation, the run's settings say {want}")
     t0 = time.perf_counter()
     row = dict(spec.settings(), space=spec.space, descriptor=spec.descriptor, run_key=spec.key)
     if "empty" in fitted:  # nothing (or everything) to select: record, do not run
