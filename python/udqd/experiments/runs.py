@@ -150,6 +150,11 @@ class RunSpec:
         return _hash(d)
 
     @property
+    def batch_size(self) -> int:
+        """Children per generation the run's iterations make."""
+        return paper_settings(self.task).batch_size if self.children is None else self.children
+
+    @property
     def exit_free(self) -> bool:
         """Whether the continuation ignores the selection: a variant that
         neither penalises nor seeds (the baseline ``"none"``) continues the
@@ -220,20 +225,26 @@ def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str 
     return out
 
 
+def _resume(spec: RunSpec, state: dict, task):
+    """A design session on the MapElites run saved in ``state``, at the
+    spec's mutation rate and weight."""
+    from ..map_elites import MapElites
+    from ..session import DesignSession
+
+    me = MapElites.from_state(state, task)
+    me.mutation_rate = spec.mutation_rate
+    return DesignSession.from_map_elites(me, penalty_weight=spec.penalty_weight)
+
+
 def continue_exit_free(spec: RunSpec, state: dict) -> dict:
     """The continuation of an :attr:`~RunSpec.exit_free` run (the baseline):
     MapElites for ``generations_after`` generations at the spec's mutation
     rate, no decision steering it. Returns the MapElites state (plain
     arrays), which :func:`continue_run` scores for each exit."""
-    from ..map_elites import MapElites
-    from ..session import DesignSession
-
     if not spec.exit_free:
         raise ValueError(f"variant {spec.variant!r} steers the search: its continuation depends on the exit")
     t0 = time.perf_counter()
-    me = MapElites.from_state(state, _task(spec.task, spec.replicate, spec.descriptor))
-    me.mutation_rate = spec.mutation_rate
-    s = DesignSession.from_map_elites(me, penalty_weight=spec.penalty_weight)
+    s = _resume(spec, state, _task(spec.task, spec.replicate, spec.descriptor))
     s.illuminate(spec.generations_after, progress=False)
     out = s.map_elites.state()
     out["continuation_seconds"] = np.array(time.perf_counter() - t0)
@@ -247,16 +258,14 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
     continuation :func:`continue_exit_free` made, which is then only scored;
     ``sharers`` runs score it, and the row's ``seconds`` includes its share
     of the continuation's time."""
-    from ..map_elites import MapElites
     from ..metrics import selection_metrics
-    from ..session import DesignSession
     from ..udhm import Decision
     from ..users import ExitSelector
     from .exit_rules import first_goal_metrics
 
     if continued is not None and not spec.exit_free:
         raise ValueError(f"variant {spec.variant!r} steers the search: it cannot be scored on a shared continuation")
-    want = paper_settings(spec.task).batch_size if spec.children is None else spec.children
+    want = spec.batch_size
     got = json.loads(str(state["config"]))["batch_size"]
     if got != want:  # the continuation resumes the first iteration's children per generation
         raise ValueError(f"the first iteration made {got} children per generation, the run's settings say {want}")
@@ -272,15 +281,13 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
                        variant=spec.variant, penalty_weight=spec.penalty_weight, iteration=1,
                        space=fit.space, descriptors=fit.descriptors)
         if continued is None:
-            me = MapElites.from_state(state, t)
-            me.mutation_rate = spec.mutation_rate
-            s = DesignSession.from_map_elites(me, penalty_weight=spec.penalty_weight)
+            s = _resume(spec, state, t)
             s.apply(dec)
             s.illuminate(spec.generations_after, progress=False)
         else:
             # The same archive `apply` + `illuminate` give: the decision
             # neither re-scores nor seeds (tests/test_experiments.py).
-            s = DesignSession.from_map_elites(MapElites.from_state(continued, t), penalty_weight=spec.penalty_weight)
+            s = _resume(spec, continued, t)
             t0 -= float(continued["continuation_seconds"]) / max(int(sharers), 1)
         m = selection_metrics(s.archive, spec.exit, dec)
         row.update(correct=m["correct"], incorrect=m["incorrect"], drift=m["drift"], elites=m["elites"],
