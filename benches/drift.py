@@ -6,7 +6,10 @@
   difference;
 * t-SNE of 900 points (14 and 92 dims): openTSNE vs scikit-learn, seconds;
 * the two GP fits of ``ProjectionModel.fit``, seconds, and how well T̂
-  reproduces held-out members' t-SNE coordinates.
+  reproduces held-out members' t-SNE coordinates;
+* that fit against the same fit with scikit-learn computing the likelihood
+  its search maximises (``sklearn_objective=True``), alternated, CPU time:
+  the ratio and the largest relative difference of the hyperparameters.
 
 Synthetic genomes with cluster structure (Gaussian blobs), so the benchmark
 needs no archive. Run: ``python benches/drift.py [--quick] [--skip-tsne]``.
@@ -82,6 +85,29 @@ def bench_fit_and_holdout(m: int, n: int, seed: int = 0) -> None:
     )
 
 
+def bench_fit_vs_sklearn(m: int, n: int, pairs: int, seed: int = 0) -> None:
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+
+    x, _ = blobs(m, n, seed=seed)
+    c = project(x, seed=seed)
+    times = {False: [], True: []}
+    fits = {}
+    for k in range(pairs):
+        for ref in ((False, True) if k % 2 == 0 else (True, False)):
+            t0 = time.process_time()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                fits[ref] = ProjectionModel.fit(x, c, seed=seed, sklearn_objective=ref)
+            times[ref].append(time.process_time() - t0)
+    ours, theirs = np.median(times[False]), np.median(times[True])
+    hyper = lambda f: np.concatenate([f.signal_variances, f.length_scales, f.noise])  # noqa: E731
+    rel = np.abs(hyper(fits[False]) - hyper(fits[True])) / np.abs(hyper(fits[True]))
+    print(f"GP fits m={m} n={n}, CPU median of {pairs}: udqd {ours:.2f} s, scikit-learn's objective {theirs:.2f} s: "
+          f"x{theirs / ours:.2f}; hyperparameters differ by {rel.max():.1e} (relative)", flush=True)
+
+
 def bench_drift(m: int, n: int, k: int, number: int) -> None:
     x, lab = blobs(m, n)
     rng = np.random.default_rng(1)
@@ -128,6 +154,8 @@ def main() -> None:
     if not args.skip_fit:
         for n in (14, 92):
             bench_fit_and_holdout(900, n)
+        for n in (14, 92):
+            bench_fit_vs_sklearn(900, n, 2 if args.quick else 4)
     if not args.skip_tsne:
         bench_tsne(900, (14, 92), [int(j) for j in args.jobs.split(",")])
     print(f"load average: {os.getloadavg()}")

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import io
 import os
+import warnings
 
 import numpy as np
 import pytest
+from sklearn.exceptions import ConvergenceWarning
 
 import udqd
 from udqd.udhm import Decision, ProjectionModel, mean_pairwise_distance, penalized_objective, project
@@ -118,6 +120,64 @@ def test_projection_model_arrays_roundtrip(decision, data):
     # The rebuilt scikit-learn reference (hyperparameters fixed) agrees too.
     np.testing.assert_allclose(loaded.predict_sklearn(q), decision.model.predict(q), atol=1e-8)
     np.testing.assert_array_equal(loaded.length_scales, decision.model.length_scales)
+
+
+def _sklearn_gp(x, y, theta=None):
+    """scikit-learn's regressor with T̂'s kernel, fit by its own objective and
+    search (``optimizer=None``: at ``theta``, unfitted)."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+    var, l0 = float(np.var(y)), mean_pairwise_distance(x)
+    kernel = ConstantKernel(var, (1e-4 * var, 1e4 * var)) * Matern(length_scale=l0, length_scale_bounds=(l0 / 100.0, l0 * 100.0), nu=1.5) + WhiteKernel(0.1**2, (1e-6, 10.0 * var + 1.0))
+    if theta is not None:
+        kernel.theta = theta
+    gp = GaussianProcessRegressor(kernel=kernel, alpha=1e-10, optimizer=None if theta is not None else "fmin_l_bfgs_b")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)  # the noise at its bound
+        return gp.fit(x, y - y.mean())
+
+
+def test_kept_distance_likelihood_is_scikit_learns(data):
+    """The fit's objective (distances computed once) is scikit-learn's log
+    marginal likelihood and gradient, at the start, near bounds and far off."""
+    from udqd._gp_likelihood import MaternLikelihood
+
+    x, _, c = data
+    y = c[:, 0] - c[:, 0].mean()
+    gp = _sklearn_gp(x, c[:, 0], theta=np.zeros(3))
+    lml = MaternLikelihood(x, y, 1e-10)
+    l0 = np.log(mean_pairwise_distance(x))
+    for theta in ([np.log(np.var(y)), l0, np.log(0.01)], [0.0, l0 - 4.6, np.log(1e-6)], [5.0, l0 + 4.6, 2.0], [-3.0, l0 + 1.0, -8.0]):
+        want, want_grad = gp.log_marginal_likelihood(np.array(theta), eval_gradient=True)
+        got, got_grad = lml(theta)
+        assert got == pytest.approx(want, rel=1e-11)
+        np.testing.assert_allclose(got_grad, want_grad, rtol=1e-8, atol=1e-9 * np.abs(want_grad).max())
+
+
+def test_kept_distance_likelihood_of_a_singular_kernel():
+    """A kernel matrix that is not positive definite gives −inf, as in
+    scikit-learn (which the search then steps away from)."""
+    from udqd._gp_likelihood import MaternLikelihood
+
+    x = np.zeros((4, 3))  # identical genomes: rank one without noise
+    lml, grad = MaternLikelihood(x, np.array([1.0, -1.0, 0.5, -0.5]), 0.0)([0.0, 0.0, -np.inf])
+    assert lml == -np.inf and np.array_equal(grad, np.zeros(3))
+
+
+def test_fit_reaches_scikit_learns_optimum(data, tsne_coords):
+    """T̂'s hyperparameters are those scikit-learn's own fit finds, to the
+    search's tolerance, with a likelihood as high (to 1e-8)."""
+    x = data[0]
+    ours = ProjectionModel.fit(x, tsne_coords)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        ref = ProjectionModel.fit(x, tsne_coords, sklearn_objective=True)
+    for c, gp in enumerate(ref._sklearn_models()):
+        got = [ours.signal_variances[c], ours.length_scales[c], ours.noise[c]]
+        np.testing.assert_allclose(got, [ref.signal_variances[c], ref.length_scales[c], ref.noise[c]], rtol=1e-4)
+        best = gp.log_marginal_likelihood_value_
+        assert gp.log_marginal_likelihood(np.log(got)) >= best - 1e-8 * abs(best)
 
 
 def test_projection_model_rejects_bad_input(data):

@@ -37,6 +37,7 @@ import numpy as np
 from . import variants
 from ._checks import float_array
 from ._core import DriftModel
+from ._gp_likelihood import lbfgs_optimizer
 from .tasks.base import DEFAULT_SETTINGS as _PAPER
 
 __all__ = [
@@ -64,6 +65,9 @@ SPACES = ("genome", "behaviour")
 #: Drift below this is feasible for the weight-free rule: nearer the
 #: selection than the deselection.
 FEASIBLE_DRIFT = 0.5
+
+#: Jitter on the GP kernel matrix's diagonal (scikit-learn's ``alpha``).
+_GP_ALPHA = 1e-10
 
 _FORMAT_MODEL = "udqd.projection_model/1"
 _FORMAT_DECISION = "udqd.decision/1"
@@ -160,7 +164,8 @@ class ProjectionModel:
 
     isotropic in the *raw* genome (nothing is standardised), fit by maximum
     marginal likelihood with scikit-learn's ``GaussianProcessRegressor``
-    (L-BFGS, no restarts):
+    (L-BFGS-B, no restarts; the likelihood it maximises is computed with
+    the pairwise distances kept, :mod:`udqd._gp_likelihood`):
 
     * l_c starts at L0 = mean pairwise Euclidean genome distance, bounds
       (L0/100, 100·L0);
@@ -205,8 +210,13 @@ class ProjectionModel:
     # -- fitting -----------------------------------------------------------
 
     @classmethod
-    def fit(cls, genomes, coords, *, seed: int = 0) -> "ProjectionModel":
-        """Fit T̂ to ``genomes`` (m, n) → ``coords`` (m, 2)."""
+    def fit(cls, genomes, coords, *, seed: int = 0, sklearn_objective: bool = False) -> "ProjectionModel":
+        """Fit T̂ to ``genomes`` (m, n) → ``coords`` (m, 2).
+
+        ``sklearn_objective=True`` lets scikit-learn compute the likelihood
+        its search maximises (2.5–3 times slower; the reference the default
+        is tested and benchmarked against: same optimum to the search's
+        tolerance)."""
         from sklearn.gaussian_process import GaussianProcessRegressor
         from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
         from threadpoolctl import threadpool_limits
@@ -229,7 +239,11 @@ class ProjectionModel:
             if not var > 0:
                 var = 1.0
             kernel = ConstantKernel(var, (1e-4 * var, 1e4 * var)) * Matern(length_scale=l0, length_scale_bounds=(l0 / 100.0, l0 * 100.0), nu=1.5) + WhiteKernel(0.1**2, (1e-6, 10.0 * var + 1.0))
-            gp = GaussianProcessRegressor(kernel=kernel, alpha=1e-10, normalize_y=False, n_restarts_optimizer=0, random_state=seed)
+            # The regressor's own search, on the same objective computed
+            # with the distances kept (2.5x faster: _gp_likelihood.py).
+            optimizer = "fmin_l_bfgs_b" if sklearn_objective else lbfgs_optimizer(x, yc - ym[c], _GP_ALPHA)
+            gp = GaussianProcessRegressor(kernel=kernel, alpha=_GP_ALPHA, optimizer=optimizer, normalize_y=False,
+                                          n_restarts_optimizer=0, random_state=seed)
             import warnings
 
             from sklearn.exceptions import ConvergenceWarning
@@ -269,7 +283,7 @@ class ProjectionModel:
             gps = []
             for c in range(2):
                 kernel = ConstantKernel(self.signal_variances[c], "fixed") * Matern(length_scale=self.length_scales[c], length_scale_bounds="fixed", nu=1.5) + WhiteKernel(self.noise[c], "fixed")
-                gp = GaussianProcessRegressor(kernel=kernel, alpha=1e-10, optimizer=None, normalize_y=False)
+                gp = GaussianProcessRegressor(kernel=kernel, alpha=_GP_ALPHA, optimizer=None, normalize_y=False)
                 gp.fit(self.training_genomes, self.training_coords[:, c] - self.y_mean[c])
                 gps.append(gp)
             self._gps = gps
@@ -289,7 +303,7 @@ class ProjectionModel:
         with threadpool_limits(1):  # as the fit: the result must not depend on the thread count
             for c in range(2):
                 k = self.signal_variances[c] * Matern(length_scale=self.length_scales[c], nu=1.5)(x)
-                k[np.diag_indices(m)] += self.noise[c] + 1e-10  # + scikit-learn's jitter (alpha)
+                k[np.diag_indices(m)] += self.noise[c] + _GP_ALPHA  # + scikit-learn's jitter (alpha)
                 inv = cho_solve(cho_factor(k, lower=True), np.eye(m))
                 y = self.training_coords[:, c]
                 out[:, c] = y - inv @ (y - self.y_mean[c]) / np.diag(inv)
