@@ -4,17 +4,19 @@ computed once, for fitting its hyperparameters.
 :class:`~udqd.udhm.ProjectionModel` fits each GP with scikit-learn's
 ``GaussianProcessRegressor`` and its L-BFGS-B search. At each of the ~70
 evaluations of that search, scikit-learn recomputes the pairwise distances
-of the (92-D) genomes and a 3-D kernel-gradient tensor, and gets K⁻¹ from a
-full solve against the identity. That was 2/3 of a model fit (docs/design.md
-§6, "Measurements"). Written by hand because scikit-learn has no way to reuse
-the distances between evaluations. The objective is the same: the kernel
+of the genomes (14 or 92 genes) and a 3-D kernel-gradient tensor, and gets K⁻¹ from a
+full solve against the identity: about 3/4 of a model fit. Written by hand
+because scikit-learn has no way to reuse the distances between evaluations;
+the fit is 2–3 times faster with it (docs/design.md §6, "Measurements"). The
+objective is the same: the kernel
 
     c · Matérn_{ν=3/2}(d / l) + n · δ,    Matérn_{3/2}(r) = (1 + √3 r) e^{−√3 r},
 
 the same ``alpha`` added to the diagonal, in the same log-transformed
 hyperparameters θ = (log c, log l, log n). It agrees with
-``GaussianProcessRegressor.log_marginal_likelihood`` to about 1e-13
-(tests/test_udhm.py). Here d stays fixed, each evaluation is a few
+``GaussianProcessRegressor.log_marginal_likelihood``: the likelihood to
+about 1e-13 (relative), the gradient to about 1e-12 of its largest
+component (tests/test_udhm.py). Here d stays fixed, each evaluation is a few
 element-wise passes, one Cholesky factorisation and one inverse from it
 (LAPACK ``dpotri``), and the traces use only K⁻¹'s lower triangle.
 """

@@ -214,7 +214,7 @@ class ProjectionModel:
         """Fit T̂ to ``genomes`` (m, n) → ``coords`` (m, 2).
 
         ``sklearn_objective=True`` lets scikit-learn compute the likelihood
-        its search maximises (2.5–3 times slower; the reference the default
+        its search maximises (2–3 times slower; the reference the default
         is tested and benchmarked against: same optimum to the search's
         tolerance)."""
         from sklearn.gaussian_process import GaussianProcessRegressor
@@ -240,7 +240,7 @@ class ProjectionModel:
                 var = 1.0
             kernel = ConstantKernel(var, (1e-4 * var, 1e4 * var)) * Matern(length_scale=l0, length_scale_bounds=(l0 / 100.0, l0 * 100.0), nu=1.5) + WhiteKernel(0.1**2, (1e-6, 10.0 * var + 1.0))
             # The regressor's own search, on the same objective computed
-            # with the distances kept (2.5x faster: _gp_likelihood.py).
+            # with the distances kept (2-3x faster: _gp_likelihood.py).
             optimizer = "fmin_l_bfgs_b" if sklearn_objective else lbfgs_optimizer(x, yc - ym[c], _GP_ALPHA)
             gp = GaussianProcessRegressor(kernel=kernel, alpha=_GP_ALPHA, optimizer=optimizer, normalize_y=False,
                                           n_restarts_optimizer=0, random_state=seed)
