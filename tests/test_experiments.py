@@ -281,3 +281,26 @@ def test_the_baseline_continues_once_for_all_exits():
         continue_exit_free(steered[0], state)
     with pytest.raises(ValueError, match="steers the search"):
         continue_run(steered[0], state, fit_selection("planning", 0, state, 1), shared)
+
+
+def test_the_exits_share_one_map_and_model():
+    """No selection enters the t-SNE map and T̂: the exits of a replicate
+    share one projection, and each exit's decision equals its own fit."""
+    from dataclasses import replace
+
+    from udqd.experiments.runs import fit_projection, fit_selection, first_iteration
+
+    runs = table1.specs("planning", 1, variants=("udhm",), distances=(0.05,), generations=300, generations_after=40)
+    assert len({s.projection_key for s in runs}) == 1 and len({s.model_key for s in runs}) == 3
+    for change in [dict(replicate=1), dict(generations=301), dict(seed=1), dict(space="behaviour")]:
+        assert replace(runs[0], **change).projection_key != runs[0].projection_key, change
+    state = first_iteration("planning", 0, 300, 0)
+    projection = fit_projection("planning", 0, state)
+    for s in runs:
+        own = fit_selection("planning", 0, state, s.exit)
+        shared = fit_selection("planning", 0, state, s.exit, projection=projection, sharers=3)
+        assert own.keys() == shared.keys()
+        for k in own:
+            if k != "fit_seconds":
+                np.testing.assert_array_equal(own[k], shared[k], err_msg=k)
+        assert float(shared["fit_seconds"]) >= float(projection["projection_seconds"]) / 3

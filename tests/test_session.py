@@ -273,3 +273,25 @@ def test_metrics_ring_is_checked(first_iteration):
         selection_metrics(s.archive, 1, ring=0)
     with pytest.raises(ValueError, match="ring"):
         selection_metrics(s.archive, 1, ring=4)
+
+
+def test_selecting_again_on_one_archive_fits_the_model_once(monkeypatch, first_iteration):
+    """T̂ does not depend on the selection: a second selection of the same
+    archive reuses it, and gets the model a fresh fit gives."""
+    from udqd import udhm
+
+    session = _fresh(first_iteration)
+    calls = []
+    real = udhm.ProjectionModel.fit.__func__
+    monkeypatch.setattr(udhm.ProjectionModel, "fit", classmethod(lambda cls, *a, **k: calls.append(1) or real(cls, *a, **k)))
+    n = len(session.archive)
+    first = session.select(np.arange(n) < n // 3, variant="none")
+    second = session.select(np.arange(n) >= n // 2, variant="none")
+    assert len(calls) == 1 and second.model is first.model
+    x = session.archive.data("dict", fields=["solution"])["solution"]
+    fresh = udhm.Decision.fit(x, np.arange(n) >= n // 2, variant="none", coords=first.coords,
+                              seed=session.seed + session.iteration)
+    for k, v in fresh.model.to_arrays().items():
+        np.testing.assert_array_equal(v, second.model.to_arrays()[k], err_msg=k)
+    with pytest.raises(ValueError, match="other members"):
+        udhm.Decision.fit(x[1:], np.arange(n - 1) < 3, model=first.model)

@@ -15,7 +15,7 @@ from .archives import ArchiveBase
 from .map_elites import MapElites, check_task, default_archive, task_spec
 from .tasks.base import DESCRIPTOR_FIELD, TaskResult, descriptor_dim, require_task
 from .tasks.base import evaluate as evaluate_task
-from .udhm import SPACES, Decision, penalized_objective, project
+from .udhm import SPACES, Decision, ProjectionModel, penalized_objective, project
 from .users import check_mask
 
 _FORMAT = "udqd.DesignSession/1"
@@ -74,6 +74,7 @@ class DesignSession:
         self.notes: dict = {}
         self.iteration = 0
         self._map_cache = None
+        self._model_cache = None
         if map_elites is None:
             if archive is None:
                 archive = default_archive(task, dims=dims, extra_fields=SESSION_FIELDS)
@@ -223,7 +224,7 @@ class DesignSession:
         """Run MAP-Elites for ``generations`` under the active decisions."""
         self.map_elites.run(generations, progress=progress, callback=callback)
         self.iteration += 1
-        self._map_cache = None
+        self._map_cache = self._model_cache = None
         return self.archive
 
     def similarity_map(self, space=None):
@@ -245,7 +246,20 @@ class DesignSession:
         df.insert(2, "tsne_1", coords[:, 1])
         return df
 
-    def select(self, mask, variant="combined", penalty_weight=None, space=None) -> Decision:
+    def projection_model(self, space=None) -> ProjectionModel:
+        """T̂ fit on the current :meth:`similarity_map` (genomes, or the
+        behaviour descriptors by ``space``). It does not depend on any
+        selection, so it is fit once per archive and cached with the map:
+        selecting again on the same archive does not refit it."""
+        space = self.space if space is None else self._check_space(space)
+        coords = self.similarity_map(space)[["tsne_0", "tsne_1"]].to_numpy()
+        key = self._map_cache[0]
+        if self._model_cache is None or self._model_cache[0] != key:
+            inputs = self.elite_descriptors() if space == "behaviour" else self.archive.data("dict", fields=["solution"])["solution"]
+            self._model_cache = (key, ProjectionModel.fit(inputs, coords, seed=self.seed + self.iteration))
+        return self._model_cache[1]
+
+    def select(self, mask, variant="combined", penalty_weight=None, space=None, model=None) -> Decision:
         """Record a selection of the current archive and act on it.
 
         ``mask``: bool (or 0/1) per elite in ``archive.data()`` order, True =
@@ -259,7 +273,9 @@ class DesignSession:
         genomes or the behaviour descriptors (default: the session's
         ``space``); chained decisions may mix them.
         The model (t-SNE + GPs) is fit for every variant, so drift can be
-        measured for all of them. Returns the :class:`~udqd.Decision`.
+        measured for all of them (once per archive: :meth:`projection_model`;
+        ``model``: one fit on this archive elsewhere, e.g. shared by an
+        experiment's selections). Returns the :class:`~udqd.Decision`.
         """
         variants.get(variant)  # ValueError naming the known variants
         space = self.space if space is None else self._check_space(space)
@@ -267,13 +283,14 @@ class DesignSession:
         mask = check_mask(mask, n)
         if not mask.any() or mask.all():
             raise ValueError(f"select some but not all elites (got {int(mask.sum())} of {n})")
-        coords = self.similarity_map(space)[["tsne_0", "tsne_1"]].to_numpy()
+        if model is None:
+            model = self.projection_model(space)
         desc = self.elite_descriptors() if space == "behaviour" else None
         d = self.archive.data("dict")
         w = self.penalty_weight if penalty_weight is None else float(penalty_weight)
-        dec = Decision.fit(d["solution"], mask, variant=variant, penalty_weight=w, coords=coords,
+        dec = Decision.fit(d["solution"], mask, variant=variant, penalty_weight=w, coords=model.training_coords,
                            seed=self.seed + self.iteration, iteration=self.iteration, space=space,
-                           descriptors=desc)
+                           descriptors=desc, model=model)
         return self.apply(dec)
 
     def apply(self, decision: Decision) -> Decision:

@@ -437,11 +437,14 @@ class Decision:
         self.active = bool(self.active)
 
     @classmethod
-    def fit(cls, genomes, selected, *, variant: str = "combined", penalty_weight: float = _PAPER.penalty_weight, coords=None, perplexity: float = _PAPER.perplexity, seed: int = 0, iteration: int = 0, method: str = "auto", space: str = "genome", descriptors=None) -> "Decision":
+    def fit(cls, genomes, selected, *, variant: str = "combined", penalty_weight: float = _PAPER.penalty_weight, coords=None, perplexity: float = _PAPER.perplexity, seed: int = 0, iteration: int = 0, method: str = "auto", space: str = "genome", descriptors=None, model: Optional["ProjectionModel"] = None) -> "Decision":
         """Project ``genomes`` (m, n) with t-SNE (unless ``coords`` (m, 2) are
         given), fit T̂ and record the selection mask ``selected`` (m,).
         ``space="behaviour"``: project and fit the members' ``descriptors``
-        (m, D) instead."""
+        (m, D) instead. ``model``: a T̂ already fit on these members (its
+        training inputs and coordinates are used; neither t-SNE nor the GPs
+        run): the model does not depend on the selection, so several
+        selections of one archive can share it."""
         x = float_array(genomes, "genomes", ndim=2, allow_empty=False)
         m = x.shape[0]
         s = _mask(selected, m)
@@ -457,13 +460,22 @@ class Decision:
                 raise ValueError(f"descriptors has {inputs.shape[0]} rows but genomes has {m}")
         elif descriptors is not None:
             raise ValueError("descriptors belong to behaviour-space decisions (space='behaviour')")
-        if coords is None:
+        if model is not None:
+            if not isinstance(model, ProjectionModel):
+                raise TypeError(f"model must be a ProjectionModel, got {type(model).__name__}")
+            if model.training_genomes.shape != inputs.shape or not np.array_equal(model.training_genomes, inputs):
+                raise ValueError("the model was fit on other members (its training inputs differ)")
+            if coords is not None and not np.array_equal(float_array(coords, "coords", ndim=2, width=2), model.training_coords):
+                raise ValueError("coords differ from the model's training coordinates")
+            coords = model.training_coords
+        elif coords is None:
             coords = project(inputs, perplexity=perplexity, seed=seed, method=method)
         else:
             coords = float_array(coords, "coords", ndim=2, width=2)
             if coords.shape[0] != m:
                 raise ValueError(f"coords has {coords.shape[0]} rows but genomes has {m}")
-        model = ProjectionModel.fit(inputs, coords, seed=seed)
+        if model is None:
+            model = ProjectionModel.fit(inputs, coords, seed=seed)
         return cls(model=model, coords=coords, genomes=x, selected=s, variant=variant, penalty_weight=penalty_weight,
                    iteration=iteration, space=space, descriptors=descriptors)
 

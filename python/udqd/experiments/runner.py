@@ -1,11 +1,12 @@
 """The experiment runner on Dask (``dask.distributed``).
 
-Every run is a task; so are the first iterations, the fitted models and
-the baseline's continuations, each submitted once and shared by the runs
-that need them (a run's :attr:`~RunSpec.first_key`,
-:attr:`~RunSpec.model_key` and :attr:`~RunSpec.continuation_key`: the
-baseline neither penalises nor seeds, so its three exits score one
-continuation). Finished runs go
+Every run is a task; so are the first iterations, the similarity maps
+with T̂, the fitted models and the baseline's continuations, each
+submitted once and shared by the runs that need them (a run's
+:attr:`~RunSpec.first_key`, :attr:`~RunSpec.projection_key`,
+:attr:`~RunSpec.model_key` and :attr:`~RunSpec.continuation_key`: no
+selection enters the map and T̂, so the exits share them; the baseline
+neither penalises nor seeds, so its three exits score one continuation). Finished runs go
 to the :class:`~udqd.experiments.store.RunStore` as they finish; runs whose
 key is already there are not submitted again.
 
@@ -28,7 +29,7 @@ try:
 except ImportError:  # the `experiments` extra is not installed: connect() says so
     WorkerPlugin = object
 
-from .runs import RunSpec, continue_exit_free, continue_run, fit_selection, first_iteration
+from .runs import RunSpec, continue_exit_free, continue_run, fit_projection, fit_selection, first_iteration
 
 #: Seconds to wait for a scheduler before giving up (a clear error, not a hang).
 CONNECT_TIMEOUT = 5.0
@@ -123,16 +124,22 @@ def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
     # Runs of one first iteration together: a replicate's runs finish before
     # the next replicate's first iteration is needed.
     todo.sort(key=lambda s: (s.task, s.replicate, s.exit))
-    firsts, fits, shared, futures = {}, {}, {}, []
+    firsts, projections, fits, shared, futures = {}, {}, {}, {}, []
     sharers = Counter(s.continuation_key for s in todo)
+    models_per_projection = Counter(k for k, _ in {(s.projection_key, s.model_key) for s in todo})
     for s in todo:
         if s.first_key not in firsts:
             firsts[s.first_key] = client.submit(first_iteration, s.task, s.replicate, s.generations, s.seed,
                                                 s.descriptor, s.children,
                                                 key=f"first-{s.task}-r{s.replicate}-{s.first_key}")
+        if s.projection_key not in projections:
+            projections[s.projection_key] = client.submit(
+                fit_projection, s.task, s.replicate, firsts[s.first_key], s.space, s.descriptor,
+                key=f"projection-{s.task}-r{s.replicate}-{s.projection_key}")
         if s.model_key not in fits:
             fits[s.model_key] = client.submit(fit_selection, s.task, s.replicate, firsts[s.first_key], s.exit,
-                                              s.space, s.descriptor,
+                                              s.space, s.descriptor, projections[s.projection_key],
+                                              models_per_projection[s.projection_key],
                                               key=f"fit-{s.task}-r{s.replicate}-e{s.exit}-{s.model_key}")
         continued = None
         if s.exit_free:  # the baseline: one continuation, scored per exit
@@ -160,7 +167,7 @@ def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
         bar.close()
         for f in futures:
             f.cancel()
-        for f in list(firsts.values()) + list(fits.values()) + list(shared.values()):
+        for f in list(firsts.values()) + list(projections.values()) + list(fits.values()) + list(shared.values()):
             f.cancel()
     if failed:
         key, exc = failed[0]

@@ -175,6 +175,13 @@ class RunSpec:
         return _hash(dict(d, continuation="exit-free"))
 
     @property
+    def projection_key(self) -> str:
+        """Identity of the similarity map and T̂ the run's model is made of:
+        the first iteration and the space (no selection enters them), so
+        the exits of a replicate share them."""
+        return _hash(dict(first=self.first_key, space=self.space, projection=True))
+
+    @property
     def model_key(self) -> str:
         """Identity of the fitted selection model this run uses."""
         if self.space == "genome":
@@ -204,14 +211,34 @@ def first_iteration(task: str, replicate: int, generations: int, seed: int, desc
     return me.state()
 
 
-def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str = "genome",
-                  descriptor: str = "arc") -> dict | None:
-    """The simulated user selects ring-1 ``exit``; fits the model (t-SNE +
-    GPs, on the genomes or the behaviour descriptors by ``space``) once.
-    Returns the decision as plain arrays, or ``None`` when the selection is
-    empty or everything (nothing to model)."""
+def fit_projection(task: str, replicate: int, state: dict, space: str = "genome", descriptor: str = "arc") -> dict:
+    """The similarity map (t-SNE) of the first iteration's archive and T̂
+    fit on it (on the genomes or the behaviour descriptors by ``space``),
+    as plain arrays with the seconds it took; no selection enters it, so
+    :func:`fit_selection` of every exit can share it."""
     from ..map_elites import MapElites
     from ..session import DesignSession
+
+    t = _task(task, replicate, descriptor)
+    base = DesignSession.from_map_elites(MapElites.from_state(state, t))
+    t0 = time.perf_counter()
+    out = base.projection_model(space).to_arrays()
+    out["projection_seconds"] = np.array(time.perf_counter() - t0)
+    return out
+
+
+def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str = "genome",
+                  descriptor: str = "arc", projection: dict | None = None, sharers: int = 1) -> dict | None:
+    """The simulated user selects ring-1 ``exit``; fits the model (t-SNE +
+    GPs, on the genomes or the behaviour descriptors by ``space``) once,
+    or takes ``projection`` (:func:`fit_projection` of the same archive and
+    space), which ``sharers`` selections share: its seconds are counted
+    in each one's ``fit_seconds`` by that share. Returns the decision as
+    plain arrays, or ``None`` when the selection is empty or everything
+    (nothing to model)."""
+    from ..map_elites import MapElites
+    from ..session import DesignSession
+    from ..udhm import ProjectionModel
     from ..users import ExitSelector
 
     t = _task(task, replicate, descriptor)
@@ -220,7 +247,11 @@ def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str 
     if not mask.any() or mask.all():
         return {"empty": np.array(True), "elites": np.array(len(mask)), "selected": np.array(int(mask.sum()))}
     t0 = time.perf_counter()
-    out = base.select(mask, variant="none", space=space).to_arrays()
+    model = None
+    if projection is not None:
+        model = ProjectionModel.from_arrays(projection)
+        t0 -= float(projection["projection_seconds"]) / max(int(sharers), 1)
+    out = base.select(mask, variant="none", space=space, model=model).to_arrays()
     out["fit_seconds"] = np.array(time.perf_counter() - t0)
     return out
 
