@@ -1,6 +1,7 @@
 """The Dask runner end to end: the CLI on a 2-worker LocalCluster through
 --scheduler, re-runs, a killed run, changed settings, bad arguments."""
 
+import io
 import os
 import signal
 import subprocess
@@ -148,7 +149,10 @@ def test_killed_run_resumes(tmp_path, counted):
     try:
         deadline = time.time() + 240
         while time.time() < deadline and proc.poll() is None:
-            if (out / "runs.parquet").exists() and len(pd.read_parquet(out / "runs.parquet")) >= 2:
+            # The bytes are read once: pyarrow opens a path more than once
+            # (footer, then pages), and the writer may replace the file in
+            # between (each version is whole; two mixed ones are not).
+            if (out / "runs.parquet").exists() and len(pd.read_parquet(io.BytesIO((out / "runs.parquet").read_bytes()))) >= 2:
                 break
             time.sleep(0.05)
     finally:
