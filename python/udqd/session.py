@@ -288,7 +288,7 @@ class DesignSession:
         desc = self.elite_descriptors() if space == "behaviour" else None
         d = self.archive.data("dict")
         w = self.penalty_weight if penalty_weight is None else float(penalty_weight)
-        dec = Decision.fit(d["solution"], mask, variant=variant, penalty_weight=w, coords=model.training_coords,
+        dec = Decision.fit(d["solution"], mask, variant=variant, penalty_weight=w,
                            seed=self.seed + self.iteration, iteration=self.iteration, space=space,
                            descriptors=desc, model=model)
         return self.apply(dec)
