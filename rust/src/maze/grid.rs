@@ -33,6 +33,13 @@ pub struct SegmentGrid {
     /// cell that holds a segment, 0 near walls. Rays jump across such empty
     /// space and discs far from walls answer at once.
     clear: Vec<f64>,
+    /// Per cell, [`SUB`]² sub-cells (row-major, one cache line per cell): a
+    /// lower bound on the distance from any point of the sub-cell to any
+    /// segment, in units of `cell / FINE_UNITS`, saturated at [`FINE_CAP`]
+    /// (half a cell). Most robot discs near walls are still a few units
+    /// clear of them; this answers those without the cell's segments.
+    /// Empty when the walls would make it too costly to build.
+    fine: Vec<u8>,
 }
 
 /// Segments of one cell, [`LANES`] at a time, as a structure of arrays:
@@ -52,6 +59,17 @@ struct Block {
 
 const LANES: usize = 4;
 const PADDING: u32 = u32::MAX;
+
+/// Sub-cells per cell side in the fine clearance map.
+const SUB: usize = 8;
+/// The fine map's unit is `cell / FINE_UNITS`, its largest value
+/// `FINE_CAP` units (half a cell): enough for a robot's disc, and it keeps
+/// each segment's share of the building local.
+const FINE_UNITS: f64 = 256.0;
+const FINE_CAP: u8 = 128;
+/// Most sub-cell updates the fine map may take to build (a few tenths of
+/// a second); a maze that needs more goes without it.
+const FINE_WORK: usize = 1 << 26;
 
 impl Block {
     const EMPTY: Block = Block {
@@ -114,6 +132,7 @@ impl SegmentGrid {
             blocks: vec![],
             seg_of: vec![],
             clear: vec![],
+            fine: vec![],
         };
         // Grow the cell until the grid and its per-cell copies stay small:
         // walls spread far apart (or long diagonal ones) must not allocate
@@ -227,7 +246,81 @@ impl SegmentGrid {
         self.starts = starts;
         self.blocks = blocks;
         self.seg_of = seg_of;
+        self.fine = self.fine_clearance()?;
         Ok(())
+    }
+
+    /// The fine clearance map (see [`SegmentGrid::fine`]): each segment
+    /// lowers the sub-cells within the cap of it to its distance from the
+    /// sub-cell's centre minus the half diagonal and a margin far above
+    /// rounding (so a point that rounds into a neighbouring sub-cell is
+    /// still covered), floored to the unit. Empty without segments or when
+    /// it would take more than [`FINE_WORK`] updates.
+    fn fine_clearance(&self) -> Result<Vec<u8>> {
+        if self.segments.is_empty() {
+            return Ok(vec![]);
+        }
+        let sub = self.cell / SUB as f64;
+        let unit = self.cell / FINE_UNITS;
+        let half_diag = sub * std::f64::consts::FRAC_1_SQRT_2;
+        let scale = 1.0 + self.lo.abs().max(self.hi.abs()).max_element();
+        let margin = 1e-6 * scale;
+        let reach = FINE_CAP as f64 * unit + half_diag + margin;
+        let (gnx, gny) = (self.nx * SUB, self.ny * SUB);
+        // The sub-cells within `reach` of a segment's bounding box.
+        let region = |s: &Segment| {
+            let at = |v: f64, lo: f64, n: usize| (((v - lo) / sub).max(0.0) as usize).min(n - 1);
+            let (a, b) = (s.a.min(s.b) - Vector::splat(reach), s.a.max(s.b) + Vector::splat(reach));
+            (
+                (at(a.x, self.lo.x, gnx), at(a.y, self.lo.y, gny)),
+                (at(b.x, self.lo.x, gnx), at(b.y, self.lo.y, gny)),
+            )
+        };
+        let mut work = 0usize;
+        for s in &self.segments {
+            let ((x0, y0), (x1, y1)) = region(s);
+            work = work.saturating_add((x1 - x0 + 1) * (y1 - y0 + 1));
+            if work > FINE_WORK {
+                return Ok(vec![]);
+            }
+        }
+        let len = self.nx * self.ny * SUB * SUB;
+        let mut fine: Vec<u8> = memory::with_capacity(len, "the maze grid's fine clearance")?;
+        fine.resize(len, FINE_CAP);
+        for s in &self.segments {
+            let ((x0, y0), (x1, y1)) = region(s);
+            let e = s.b - s.a;
+            for gy in y0..=y1 {
+                for gx in x0..=x1 {
+                    let c = self.lo + Vector::new((gx as f64 + 0.5) * sub, (gy as f64 + 0.5) * sub);
+                    let d = point_dist2(c, s.a, e).sqrt() - half_diag - margin;
+                    // `as u8` saturates; a negative or NaN bound gives 0.
+                    let q = ((d / unit).floor() as u8).min(FINE_CAP);
+                    let k = self.fine_index(gx, gy);
+                    fine[k] = fine[k].min(q);
+                }
+            }
+        }
+        Ok(fine)
+    }
+
+    /// Index in the fine map of global sub-cell (gx, gy).
+    #[inline(always)]
+    fn fine_index(&self, gx: usize, gy: usize) -> usize {
+        ((gy / SUB) * self.nx + gx / SUB) * SUB * SUB + (gy % SUB) * SUB + gx % SUB
+    }
+
+    /// The fine map's lower bound on the distance from `p` to any segment,
+    /// for `p` inside the grid's box [lo, hi]; 0 without a fine map.
+    #[inline(always)]
+    fn fine_bound(&self, p: Vector) -> f64 {
+        if self.fine.is_empty() {
+            return 0.0;
+        }
+        let inv_sub = self.inv_cell * SUB as f64;
+        let gx = (((p.x - self.lo.x) * inv_sub) as usize).min(self.nx * SUB - 1);
+        let gy = (((p.y - self.lo.y) * inv_sub) as usize).min(self.ny * SUB - 1);
+        self.fine[self.fine_index(gx, gy)] as f64 * (self.cell / FINE_UNITS)
     }
 
     pub fn num_segments(&self) -> usize {
@@ -460,6 +553,9 @@ impl SegmentGrid {
             && center.y >= self.lo.y
             && center.y <= self.hi.y;
         if inside {
+            if self.fine_bound(center) > radius {
+                return false;
+            }
             let (i, j) = self.cell_of(center);
             if self.clear[j * self.nx + i] > radius {
                 return false;
@@ -659,6 +755,64 @@ mod tests {
             }
         }
         assert!(hits > 1000, "{hits}");
+    }
+
+    /// The fine clearance map bounds the distance to the walls from below,
+    /// and not by much more than a sub-cell; discs a few ulps either side
+    /// of the nearest wall get the exact test's answer, also far from the
+    /// origin (where rounding is coarser).
+    #[test]
+    fn fine_clearance_is_a_tight_lower_bound() {
+        let m = crate::maze::multimodal::multimodal();
+        for shift in [0.0, 3e6] {
+            let segs: Vec<_> = m
+                .walls()
+                .iter()
+                .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
+                .map(|(a, b)| ([a[0] + shift, a[1] + shift], [b[0] + shift, b[1] + shift]))
+                .collect();
+            let grid = SegmentGrid::new(&segs, 32.0).unwrap();
+            assert!(!grid.fine.is_empty());
+            let cap = FINE_CAP as f64 * grid.cell / FINE_UNITS;
+            let slack = 2.0 * (grid.cell / SUB as f64) * std::f64::consts::FRAC_1_SQRT_2
+                + grid.cell / FINE_UNITS
+                + 1e-5 * (1.0 + shift);
+            let mut rng = Rng::new(5);
+            let mut answered = 0;
+            for _ in 0..20_000 {
+                // A point of the grid's box (the map covers it; disc_hits
+                // answers discs outside it by their cells).
+                let (lo, hi) = (grid.lo, grid.hi);
+                let p = Vector::new(
+                    lo.x + (hi.x - lo.x) * rng.next(),
+                    lo.y + (hi.y - lo.y) * rng.next(),
+                );
+                let exact = |r: f64| {
+                    segs.iter().any(|(a, b)| {
+                        let (a, b) = (Vector::new(a[0], a[1]), Vector::new(b[0], b[1]));
+                        point_dist2(p, a, b - a) < r * r
+                    })
+                };
+                let d = segs
+                    .iter()
+                    .map(|(a, b)| {
+                        let (a, b) = (Vector::new(a[0], a[1]), Vector::new(b[0], b[1]));
+                        point_dist2(p, a, b - a)
+                    })
+                    .fold(f64::INFINITY, f64::min)
+                    .sqrt();
+                let bound = grid.fine_bound(p);
+                assert!(bound <= d, "bound {bound} above the distance {d} at {p:?}");
+                assert!(bound >= d.min(cap) - slack, "bound {bound} far below {d} at {p:?}");
+                answered += (bound > 4.0) as usize;
+                for k in -3i64..=3 {
+                    let r = f64::from_bits((d.to_bits() as i64 + k) as u64);
+                    assert_eq!(grid.disc_hits(p, r), exact(r), "disc at {p:?}, radius {r}");
+                }
+            }
+            // The map answers most radius-4 discs of this maze by itself.
+            assert!(answered > 9_000, "{answered}");
+        }
     }
 
     #[test]
