@@ -105,6 +105,11 @@ MUTANTS = [
     Mutant("robot-stale-sensors", "rust/src/tasks/robot.rs",
            [("            if pose != sensed {", "            if pose == sensed {")],
            ROBOT, "sensors not re-read after the robot moved", rust=True),
+    Mutant("maze-fine-clearance-from-centre", "rust/src/maze/grid.rs",
+           [("let d = point_dist2(c, s.a, e).sqrt() - half_diag - margin;",
+             "let d = point_dist2(c, s.a, e).sqrt() - margin;")],
+           ["tests/test_maze.py", "tests/test_fuzz_maze.py"],
+           "the fine clearance map bounds the distance from each sub-cell's centre only", rust=True),
     # -- map_elites.py ----------------------------------------------------------
     Mutant("me-sobol-unscrambled", "python/udqd/map_elites.py",
            [("qmc.Sobol(self.task.solution_dim, scramble=True, seed=self.rng)",
