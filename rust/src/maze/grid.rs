@@ -68,8 +68,10 @@ const SUB: usize = 8;
 const FINE_UNITS: f64 = 256.0;
 const FINE_CAP: u8 = 128;
 /// Most sub-cell updates the fine map may take to build (a few tenths of
-/// a second); a maze that needs more goes without it.
+/// a second) and most cells it covers (16 MiB); a maze that needs more
+/// goes without it.
 const FINE_WORK: usize = 1 << 26;
+const FINE_CELLS: usize = 1 << 18;
 
 impl Block {
     const EMPTY: Block = Block {
@@ -254,10 +256,11 @@ impl SegmentGrid {
     /// lowers the sub-cells within the cap of it to its distance from the
     /// sub-cell's centre minus the half diagonal and a margin far above
     /// rounding (so a point that rounds into a neighbouring sub-cell is
-    /// still covered), floored to the unit. Empty without segments or when
-    /// it would take more than [`FINE_WORK`] updates.
+    /// still covered), floored to the unit. Empty without segments, for
+    /// more than [`FINE_CELLS`] cells, or when it would take more than
+    /// [`FINE_WORK`] updates.
     fn fine_clearance(&self) -> Result<Vec<u8>> {
-        if self.segments.is_empty() {
+        if self.segments.is_empty() || self.nx * self.ny > FINE_CELLS {
             return Ok(vec![]);
         }
         let sub = self.cell / SUB as f64;
@@ -270,7 +273,10 @@ impl SegmentGrid {
         // The sub-cells within `reach` of a segment's bounding box.
         let region = |s: &Segment| {
             let at = |v: f64, lo: f64, n: usize| (((v - lo) / sub).max(0.0) as usize).min(n - 1);
-            let (a, b) = (s.a.min(s.b) - Vector::splat(reach), s.a.max(s.b) + Vector::splat(reach));
+            let (a, b) = (
+                s.a.min(s.b) - Vector::splat(reach),
+                s.a.max(s.b) + Vector::splat(reach),
+            );
             (
                 (at(a.x, self.lo.x, gnx), at(a.y, self.lo.y, gny)),
                 (at(b.x, self.lo.x, gnx), at(b.y, self.lo.y, gny)),
@@ -803,7 +809,10 @@ mod tests {
                     .sqrt();
                 let bound = grid.fine_bound(p);
                 assert!(bound <= d, "bound {bound} above the distance {d} at {p:?}");
-                assert!(bound >= d.min(cap) - slack, "bound {bound} far below {d} at {p:?}");
+                assert!(
+                    bound >= d.min(cap) - slack,
+                    "bound {bound} far below {d} at {p:?}"
+                );
                 answered += (bound > 4.0) as usize;
                 for k in -3i64..=3 {
                     let r = f64::from_bits((d.to_bits() as i64 + k) as u64);
@@ -813,6 +822,20 @@ mod tests {
             // The map answers most radius-4 discs of this maze by itself.
             assert!(answered > 9_000, "{answered}");
         }
+    }
+
+    /// A sparse maze over a large world gets no fine map (it would be
+    /// mostly empty space) and answers discs by its cells as before.
+    #[test]
+    fn large_sparse_grids_go_without_the_fine_map() {
+        let segs = [([0.0, 0.0], [3.0, 1.0]), ([9e5, 8e5], [9e5 + 2.0, 8e5])];
+        let grid = SegmentGrid::new(&segs, 1.0).unwrap();
+        assert!(grid.nx * grid.ny > FINE_CELLS);
+        assert!(grid.fine.is_empty());
+        assert_eq!(grid.fine_bound(Vector::new(1.0, 5.0)), 0.0);
+        assert!(grid.disc_hits(Vector::new(1.5, 1.5), 1.0));
+        assert!(!grid.disc_hits(Vector::new(1.5, 3.0), 1.0));
+        assert!(grid.disc_hits(Vector::new(9e5 + 1.0, 8e5 + 0.5), 0.6));
     }
 
     #[test]
