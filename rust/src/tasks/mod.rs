@@ -1,5 +1,7 @@
 //! The tasks: genome batches in, per-solution objective, measures and exits out.
 
+#[cfg(feature = "ablation")]
+pub mod ablation;
 pub mod batch;
 pub mod descriptor;
 pub mod elman;

@@ -202,7 +202,11 @@ impl<'a> Robot<'a> {
         for (k, [c, s_]) in self.lasers.iter().enumerate() {
             // The heading's direction turned by the laser's angle.
             let dir = [pose.cos * c - pose.sin * s_, pose.sin * c + pose.cos * s_];
-            let d = self.maze.raycast_dir(origin, dir, p.laser_range);
+            let cast = || self.maze.raycast_dir(origin, dir, p.laser_range);
+            #[cfg(feature = "ablation")]
+            let d = super::ablation::cast(cast);
+            #[cfg(not(feature = "ablation"))]
+            let d = cast();
             if d.is_finite() {
                 s[k] = 1.0 - 2.0 * d / p.laser_range;
             }
@@ -576,6 +580,9 @@ impl<const L: usize> LaneState<L> {
             for l in 0..L {
                 if !straight[l] {
                     let t = normalize(turned[l]);
+                    #[cfg(feature = "ablation")]
+                    let (s, c) = super::ablation::sin_cos(t);
+                    #[cfg(not(feature = "ablation"))]
                     let (s, c) = t.sin_cos();
                     (ntheta[l], nc[l], ns[l]) = (t, c, s);
                 }
