@@ -476,7 +476,14 @@ impl SegmentGrid {
         if t0 > t1 {
             return f64::INFINITY;
         }
-        let (mut i, mut j) = self.cell_of(origin + dir * t0);
+        // An origin inside the box (every range finder's) starts in its own
+        // cell: t0 is then 0 and `origin + dir·0` is `origin`; taking the
+        // cell from the origin keeps the clip's division off that path.
+        let inside = origin.x >= self.lo.x
+            && origin.x <= self.hi.x
+            && origin.y >= self.lo.y
+            && origin.y <= self.hi.y;
+        let (mut i, mut j) = self.cell_of(if inside { origin } else { origin + dir * t0 });
         let step = |d: f64| if d > 0.0 { 1isize } else { -1isize };
         let (sx, sy) = (step(dir.x), step(dir.y));
         // Ray parameter of the next vertical / horizontal cell edge and the
