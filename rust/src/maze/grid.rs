@@ -418,16 +418,6 @@ impl SegmentGrid {
         self.cast_dispatch::<false>(origin, dir, max_range)
     }
 
-    /// [`Self::raycast`] inlined into the caller and compiled with the
-    /// caller's instruction sets, without the run-time dispatch: for code
-    /// that is itself compiled once per instruction set (the robot's lane
-    /// rollouts), which saves the call and the dispatch of every cast. The
-    /// same bits as [`Self::raycast`].
-    #[inline(always)]
-    pub fn raycast_inline(&self, origin: Vector, dir: Vector, max_range: f64) -> f64 {
-        self.cast::<false>(origin, dir, max_range)
-    }
-
     /// Whether the ray hits any segment within `max_range` (stops at the
     /// first hit found rather than looking for the nearest).
     pub fn ray_hits(&self, origin: Vector, dir: Vector, max_range: f64) -> bool {

@@ -243,17 +243,6 @@ impl Maze {
         )
     }
 
-    /// [`Maze::raycast_dir`] inlined into the caller and compiled with its
-    /// instruction sets (see `SegmentGrid::raycast_inline`); the same bits.
-    #[inline(always)]
-    pub fn raycast_dir_inline(&self, origin: [f64; 2], dir: [f64; 2], max_range: f64) -> f64 {
-        self.grid.raycast_inline(
-            Vector::new(origin[0], origin[1]),
-            Vector::new(dir[0], dir[1]),
-            max_range,
-        )
-    }
-
     /// Whether the segment a–b touches any wall.
     #[inline]
     pub fn segment_hits(&self, a: [f64; 2], b: [f64; 2]) -> bool {

@@ -196,25 +196,13 @@ impl<'a> Robot<'a> {
     /// slice the beacon lies in, −1 for the others).
     #[inline]
     pub fn sensors(&self, pose: &Pose) -> [f64; N_IN] {
-        self.sensors_with(pose, |o, d, r| self.maze.raycast_dir(o, d, r))
-    }
-
-    /// [`Self::sensors`] with the range finders cast by `cast(origin,
-    /// direction, range)`: the lane rollouts pass the cast inlined into
-    /// their per-instruction-set copies.
-    #[inline(always)]
-    fn sensors_with(
-        &self,
-        pose: &Pose,
-        cast: impl Fn([f64; 2], [f64; 2], f64) -> f64,
-    ) -> [f64; N_IN] {
         let p = self.params;
         let mut s = [-1.0; N_IN];
         let origin = [pose.x, pose.y];
         for (k, [c, s_]) in self.lasers.iter().enumerate() {
             // The heading's direction turned by the laser's angle.
             let dir = [pose.cos * c - pose.sin * s_, pose.sin * c + pose.cos * s_];
-            let cast = || cast(origin, dir, p.laser_range);
+            let cast = || self.maze.raycast_dir(origin, dir, p.laser_range);
             #[cfg(feature = "ablation")]
             let d = super::ablation::cast(cast);
             #[cfg(not(feature = "ablation"))]
@@ -565,8 +553,7 @@ impl<const L: usize> LaneState<L> {
                         cos: co[l],
                         sin: si[l],
                     };
-                    let s =
-                        robot.sensors_with(&pose, |o, d, r| robot.maze.raycast_dir_inline(o, d, r));
+                    let s = robot.sensors(&pose);
                     for i in 0..N_IN {
                         x[i][l] = s[i];
                     }
