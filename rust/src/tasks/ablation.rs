@@ -11,16 +11,21 @@
 //! per-function shares leave out).
 
 use std::cell::RefCell;
+use std::sync::atomic::{AtomicU8, Ordering::Relaxed};
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Mode {
-    Compute,
-    Record,
-    Replay { sin_cos: bool },
-}
+const COMPUTE: u8 = 0;
+const RECORD: u8 = 1;
+const REPLAY_CASTS: u8 = 2;
+const REPLAY_ALL: u8 = 3;
 
+/// What the hooks do, for the whole process: one relaxed load per call
+/// while computing, so the computed run is timed with next to no
+/// overhead (a thread-local check per call cost more than that). The
+/// tapes are per thread: record and replay on one thread.
+static MODE: AtomicU8 = AtomicU8::new(COMPUTE);
+
+#[derive(Default)]
 struct Tape {
-    mode: Mode,
     casts: Vec<f64>,
     sin_cos: Vec<(f64, f64)>,
     next_cast: usize,
@@ -28,89 +33,78 @@ struct Tape {
 }
 
 thread_local! {
-    static TAPE: RefCell<Tape> = const {
-        RefCell::new(Tape {
-            mode: Mode::Compute,
-            casts: Vec::new(),
-            sin_cos: Vec::new(),
-            next_cast: 0,
-            next_sin_cos: 0,
-        })
-    };
+    static TAPE: RefCell<Tape> = RefCell::new(Tape::default());
 }
 
-fn set(mode: Mode) {
+fn set(mode: u8) {
     TAPE.with(|t| {
         let mut t = t.borrow_mut();
-        if mode == Mode::Record {
+        if mode == RECORD {
             t.casts.clear();
             t.sin_cos.clear();
         }
-        (t.mode, t.next_cast, t.next_sin_cos) = (mode, 0, 0);
-    })
+        (t.next_cast, t.next_sin_cos) = (0, 0);
+    });
+    MODE.store(mode, Relaxed);
 }
 
 /// Compute every cast and `sin_cos` (the default).
 pub fn compute() {
-    set(Mode::Compute)
+    set(COMPUTE)
 }
 
 /// Compute them and keep their results on this thread's tape (cleared
 /// first).
 pub fn record() {
-    set(Mode::Record)
+    set(RECORD)
 }
 
-/// Hand back the tape's casts (and its `sin_cos` results if `sin_cos`)
-/// from the start, in the order they were recorded. A replaying run must
-/// make the recorded calls in the recorded order: the same genomes, one
-/// thread, the same lane code.
+/// Hand back this thread's tape of casts (and of `sin_cos` results if
+/// `sin_cos`) from the start, in the order they were recorded. A
+/// replaying run must make the recorded calls in the recorded order: the
+/// same genomes, one thread, the same lane code.
 pub fn replay(sin_cos: bool) {
-    set(Mode::Replay { sin_cos })
+    set(if sin_cos { REPLAY_ALL } else { REPLAY_CASTS })
 }
 
 /// A range finder's distance: `cast()` or the tape's next one.
 #[inline(always)]
 pub(crate) fn cast(cast: impl FnOnce() -> f64) -> f64 {
-    TAPE.with(|t| {
-        let mut t = t.borrow_mut();
-        match t.mode {
-            Mode::Compute => cast(),
-            Mode::Record => {
-                let d = cast();
-                t.casts.push(d);
-                d
-            }
-            Mode::Replay { .. } => {
-                let k = t.next_cast;
-                t.next_cast += 1;
-                *t.casts
-                    .get(k)
-                    .expect("replayed more casts than were recorded")
-            }
+    match MODE.load(Relaxed) {
+        COMPUTE => cast(),
+        RECORD => {
+            let d = cast();
+            TAPE.with(|t| t.borrow_mut().casts.push(d));
+            d
         }
-    })
+        _ => TAPE.with(|t| {
+            let mut t = t.borrow_mut();
+            let k = t.next_cast;
+            t.next_cast += 1;
+            *t.casts
+                .get(k)
+                .expect("replayed more casts than were recorded")
+        }),
+    }
 }
 
 /// `theta.sin_cos()` or the tape's next one.
 #[inline(always)]
 pub(crate) fn sin_cos(theta: f64) -> (f64, f64) {
-    TAPE.with(|t| {
-        let mut t = t.borrow_mut();
-        match t.mode {
-            Mode::Record => {
-                let v = theta.sin_cos();
-                t.sin_cos.push(v);
-                v
-            }
-            Mode::Replay { sin_cos: true } => {
-                let k = t.next_sin_cos;
-                t.next_sin_cos += 1;
-                *t.sin_cos
-                    .get(k)
-                    .expect("replayed more sin_cos calls than were recorded")
-            }
-            _ => theta.sin_cos(),
+    match MODE.load(Relaxed) {
+        RECORD => {
+            let v = theta.sin_cos();
+            TAPE.with(|t| t.borrow_mut().sin_cos.push(v));
+            v
         }
-    })
+        REPLAY_ALL => TAPE.with(|t| {
+            let mut t = t.borrow_mut();
+            let k = t.next_sin_cos;
+            t.next_sin_cos += 1;
+            *t.sin_cos
+                .get(k)
+                .expect("replayed more sin_cos calls than were recorded")
+        }),
+        _ => theta.sin_cos(),
+    }
 }
