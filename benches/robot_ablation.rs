@@ -2,7 +2,8 @@
 //! casts and `sin_cos` calls: the lane rollouts of the robot bench's
 //! genomes, timed as they are and with those calls replayed from a
 //! recording (`udqd::tasks::ablation`: the same values, so the same
-//! trajectories; checked). The difference is what the calls cost, the
+//! trajectories; every robot's path length and end pose are checked bit
+//! for bit). The difference is what the calls cost, the
 //! stalls and mispredicted branches around them included.
 //!
 //! Run: `cargo bench --bench robot_ablation --features ablation`
