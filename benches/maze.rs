@@ -10,6 +10,10 @@ use udqd::tasks::Task;
 
 use udqd::rng::Rng;
 
+#[path = "common/timing.rs"]
+mod timing;
+use timing::{process_cpu as cpu_time, rounds};
+
 fn bench(c: &mut Criterion) {
     udqd::parallel::set_num_threads(1).unwrap();
     let maze = Arc::new(multimodal());
@@ -78,11 +82,7 @@ fn bench(c: &mut Criterion) {
 
     // Summary: rays per second of CPU time (per core even on a busy
     // machine), best of 21 rounds (UDQD_BENCH_ROUNDS) of 20 passes.
-    let rounds = std::env::var("UDQD_BENCH_ROUNDS")
-        .ok()
-        .and_then(|v| v.parse::<usize>().ok())
-        .filter(|&n| n > 0)
-        .unwrap_or(21);
+    let rounds = rounds(21);
     let per_core = |f: &dyn Fn() -> f64| {
         let mut best = f64::INFINITY;
         for _ in 0..rounds {
@@ -103,20 +103,6 @@ fn bench(c: &mut Criterion) {
             .unwrap_or_default()
             .trim()
     );
-}
-
-/// CPU time of this process, seconds.
-fn cpu_time() -> f64 {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: a valid clock id and a valid pointer to a timespec.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    t.tv_sec as f64 + 1e-9 * t.tv_nsec as f64
 }
 
 criterion_group!(benches, bench);

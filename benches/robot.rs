@@ -37,7 +37,10 @@ const STEPS: usize = 1000;
 
 #[path = "common/genomes.rs"]
 mod genomes;
+#[path = "common/timing.rs"]
+mod timing;
 use genomes::{genomes, DIM, N};
+use timing::{process_cpu as cpu_time, rounds};
 
 /// Bare rollouts of every genome on the configured threads, by the scalar
 /// reference or by the lanes; returns the summed lengths (kept alive).
@@ -66,31 +69,6 @@ fn rollouts(task: &Neurocontrol, gs: &[f64], lanes: bool) -> f64 {
                 .sum()
         }
     })
-}
-
-/// Timed rounds of the summary: `UDQD_BENCH_ROUNDS`, else `default`.
-fn rounds(default: usize) -> usize {
-    std::env::var("UDQD_BENCH_ROUNDS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&n| n > 0)
-        .unwrap_or(default)
-}
-
-/// CPU time of this process (all threads, finished ones included),
-/// seconds. On a shared machine the wall time of a one-thread run includes
-/// time the thread waited for a core; its CPU time does not.
-fn cpu_time() -> f64 {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: a valid clock id and a valid pointer to a timespec.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    t.tv_sec as f64 + 1e-9 * t.tv_nsec as f64
 }
 
 fn load() -> String {

@@ -20,21 +20,12 @@ use udqd::tasks::robot::{Robot, LANES};
 
 #[path = "common/genomes.rs"]
 mod genomes;
+#[path = "common/timing.rs"]
+mod timing;
 use genomes::{genomes, DIM, N};
+use timing::{rounds, thread_cpu};
 
 const STEPS: usize = 1000;
-
-/// CPU time of this thread, seconds.
-fn thread_cpu() -> f64 {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: a valid clock id and a valid pointer to a timespec.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
-    assert_eq!(rc, 0, "clock_gettime failed");
-    t.tv_sec as f64 + 1e-9 * t.tv_nsec as f64
-}
 
 /// The lane rollouts of `gs` on this thread; every lane's path length and
 /// end pose, to check that a replayed run took the recorded paths.
@@ -55,11 +46,7 @@ fn rollouts(robot: &Robot<'_>, gs: &[f64]) -> Vec<[f64; 4]> {
 }
 
 fn main() {
-    let rounds: usize = std::env::var("UDQD_BENCH_ROUNDS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&n| n > 0)
-        .unwrap_or(15);
+    let rounds = rounds(15);
     let task = Neurocontrol::paper(Arc::new(multimodal()), 30.0, STEPS).unwrap();
     let robot = Robot::new(&task.maze, &task.params);
     let (random, sobol) = genomes();

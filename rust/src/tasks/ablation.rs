@@ -24,26 +24,52 @@ const REPLAY_ALL: u8 = 3;
 /// tapes are per thread: record and replay on one thread.
 static MODE: AtomicU8 = AtomicU8::new(COMPUTE);
 
-#[derive(Default)]
+/// Recorded results of one kind of call, and the next one to hand back.
+struct Reel<T> {
+    values: Vec<T>,
+    next: usize,
+}
+
+impl<T: Copy> Reel<T> {
+    const fn new() -> Reel<T> {
+        Reel {
+            values: Vec::new(),
+            next: 0,
+        }
+    }
+
+    fn replay(&mut self, what: &str) -> T {
+        let v = *self
+            .values
+            .get(self.next)
+            .unwrap_or_else(|| panic!("replayed more {what} than were recorded"));
+        self.next += 1;
+        v
+    }
+}
+
 struct Tape {
-    casts: Vec<f64>,
-    sin_cos: Vec<(f64, f64)>,
-    next_cast: usize,
-    next_sin_cos: usize,
+    casts: Reel<f64>,
+    sin_cos: Reel<(f64, f64)>,
 }
 
 thread_local! {
-    static TAPE: RefCell<Tape> = RefCell::new(Tape::default());
+    static TAPE: RefCell<Tape> = const {
+        RefCell::new(Tape {
+            casts: Reel::new(),
+            sin_cos: Reel::new(),
+        })
+    };
 }
 
 fn set(mode: u8) {
     TAPE.with(|t| {
         let mut t = t.borrow_mut();
         if mode == RECORD {
-            t.casts.clear();
-            t.sin_cos.clear();
+            t.casts.values.clear();
+            t.sin_cos.values.clear();
         }
-        (t.next_cast, t.next_sin_cos) = (0, 0);
+        (t.casts.next, t.sin_cos.next) = (0, 0);
     });
     MODE.store(mode, Relaxed);
 }
@@ -74,17 +100,10 @@ pub(crate) fn cast(cast: impl FnOnce() -> f64) -> f64 {
         COMPUTE => cast(),
         RECORD => {
             let d = cast();
-            TAPE.with(|t| t.borrow_mut().casts.push(d));
+            TAPE.with(|t| t.borrow_mut().casts.values.push(d));
             d
         }
-        _ => TAPE.with(|t| {
-            let mut t = t.borrow_mut();
-            let k = t.next_cast;
-            t.next_cast += 1;
-            *t.casts
-                .get(k)
-                .expect("replayed more casts than were recorded")
-        }),
+        _ => TAPE.with(|t| t.borrow_mut().casts.replay("casts")),
     }
 }
 
@@ -94,17 +113,10 @@ pub(crate) fn sin_cos(theta: f64) -> (f64, f64) {
     match MODE.load(Relaxed) {
         RECORD => {
             let v = theta.sin_cos();
-            TAPE.with(|t| t.borrow_mut().sin_cos.push(v));
+            TAPE.with(|t| t.borrow_mut().sin_cos.values.push(v));
             v
         }
-        REPLAY_ALL => TAPE.with(|t| {
-            let mut t = t.borrow_mut();
-            let k = t.next_sin_cos;
-            t.next_sin_cos += 1;
-            *t.sin_cos
-                .get(k)
-                .expect("replayed more sin_cos calls than were recorded")
-        }),
+        REPLAY_ALL => TAPE.with(|t| t.borrow_mut().sin_cos.replay("sin_cos calls")),
         _ => theta.sin_cos(),
     }
 }
