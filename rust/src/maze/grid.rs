@@ -42,6 +42,27 @@ pub struct SegmentGrid {
     fine: Vec<u8>,
 }
 
+/// A ray's walk through the grid's cells (Amanatides & Woo): the ray, its
+/// clipped end `t1`, the current cell, the ray parameters of its next
+/// vertical and horizontal edges and between two of them, and where the
+/// ray entered the cell (or started in it).
+#[derive(Debug, Clone, Copy)]
+struct Walk {
+    origin: Vector,
+    dir: Vector,
+    inv: Vector,
+    t1: f64,
+    i: usize,
+    j: usize,
+    sx: isize,
+    sy: isize,
+    tx: f64,
+    ty: f64,
+    dtx: f64,
+    dty: f64,
+    t_enter: f64,
+}
+
 /// Segments of one cell, [`LANES`] at a time, as a structure of arrays:
 /// start point `a` and direction `e = b − a` (computed as the narrow phase
 /// did, so the bits are the same). The narrow phase runs over a block's
@@ -350,37 +371,54 @@ impl SegmentGrid {
         (a, &self.blocks[a..b])
     }
 
-    /// Nearest hit among cell c's segments. Each block's lanes run
-    /// branch-free (one select per lane, vectorised); a near-parallel
-    /// segment, rare, is then handled by [`ray_segment`].
+    /// Nearest hit among cell c's segments for each of the rays from
+    /// `origin` along `dirs`. Each block's lanes run branch-free (one
+    /// select per lane, vectorised); a near-parallel segment, rare, is then
+    /// handled by [`ray_segment`]. What does not depend on the direction
+    /// (the segment's start from the origin, its cross product with the
+    /// segment, the parallel test's scale) is computed once per block for
+    /// all the rays: the same operations as one ray at a time, the same bits.
     #[inline(always)]
-    fn cell_hit(&self, c: usize, origin: Vector, dir: Vector, max_range: f64) -> f64 {
+    fn cell_hits<const K: usize>(
+        &self,
+        c: usize,
+        origin: Vector,
+        dirs: [Vector; K],
+        max_range: f64,
+    ) -> [f64; K] {
         let (first, blocks) = self.cell_blocks(c);
-        let mut best = [f64::INFINITY; LANES];
-        let mut parallel = [false; LANES];
+        let mut best = [[f64::INFINITY; LANES]; K];
+        let mut parallel = [[false; LANES]; K];
         for blk in blocks {
-            for l in 0..LANES {
-                let (ex, ey) = (blk.ex[l], blk.ey[l]);
-                let (wx, wy) = (blk.ax[l] - origin.x, blk.ay[l] - origin.y);
-                let den = dir.x * ey - dir.y * ex;
-                let we = wx * ey - wy * ex;
-                let wd = wx * dir.y - wy * dir.x;
-                let near = !(den.abs() > 1e-12 * (ex.abs() + ey.abs()));
-                let inv = 1.0 / den;
-                let (t, u) = (we * inv, wd * inv);
-                let ok = t >= 0.0 && t <= max_range && u >= 0.0 && u <= 1.0 && !near;
-                best[l] = if ok && t < best[l] { t } else { best[l] };
-                parallel[l] |= near;
+            for k in 0..K {
+                let dir = dirs[k];
+                for l in 0..LANES {
+                    let (ex, ey) = (blk.ex[l], blk.ey[l]);
+                    let (wx, wy) = (blk.ax[l] - origin.x, blk.ay[l] - origin.y);
+                    let den = dir.x * ey - dir.y * ex;
+                    let we = wx * ey - wy * ex;
+                    let wd = wx * dir.y - wy * dir.x;
+                    let near = !(den.abs() > 1e-12 * (ex.abs() + ey.abs()));
+                    let inv = 1.0 / den;
+                    let (t, u) = (we * inv, wd * inv);
+                    let ok = (t >= 0.0) & (t <= max_range) & (u >= 0.0) & (u <= 1.0) & !near;
+                    best[k][l] = if ok & (t < best[k][l]) { t } else { best[k][l] };
+                    parallel[k][l] |= near;
+                }
             }
         }
-        let mut hit = best[0];
-        for &b in &best[1..] {
-            hit = if b < hit { b } else { hit };
+        let mut hits = [f64::INFINITY; K];
+        for k in 0..K {
+            let mut hit = best[k][0];
+            for &b in &best[k][1..] {
+                hit = if b < hit { b } else { hit };
+            }
+            if parallel[k].iter().any(|&p| p) {
+                hit = hit.min(self.cell_hit_parallel(first, blocks, origin, dirs[k], max_range));
+            }
+            hits[k] = hit;
         }
-        if parallel.iter().any(|&p| p) {
-            hit = hit.min(self.cell_hit_parallel(first, blocks, origin, dir, max_range));
-        }
-        hit
+        hits
     }
 
     /// The near-parallel segments of a cell, through [`ray_segment`].
@@ -425,6 +463,66 @@ impl SegmentGrid {
             .is_finite()
     }
 
+    /// [`Self::raycast`] along each of the unit directions `dirs` from one
+    /// origin, the same bits as one cast at a time. Rays from an origin
+    /// inside the grid start in one cell, whose segments are then read and
+    /// tested for all of them at once; each ray walks on alone from there
+    /// (a robot's range finders: one call for the three).
+    pub fn raycast_fan<const K: usize>(
+        &self,
+        origin: Vector,
+        dirs: [Vector; K],
+        max_range: f64,
+    ) -> [f64; K] {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.fan_avx2(origin, dirs, max_range) };
+        }
+        self.fan(origin, dirs, max_range)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn fan_avx2<const K: usize>(
+        &self,
+        origin: Vector,
+        dirs: [Vector; K],
+        max_range: f64,
+    ) -> [f64; K] {
+        self.fan(origin, dirs, max_range)
+    }
+
+    #[inline(always)]
+    fn fan<const K: usize>(&self, origin: Vector, dirs: [Vector; K], max_range: f64) -> [f64; K] {
+        let mut out = [f64::INFINITY; K];
+        if self.segments.is_empty() || !(max_range >= 0.0) {
+            return out;
+        }
+        let (i, j) = self.cell_of(origin);
+        let c = j * self.nx + i;
+        if !self.inside(origin) || self.clear[c] >= 4.0 * self.cell {
+            // Rays that start outside the box, or in empty space they jump
+            // out of, walk alone from the start.
+            for k in 0..K {
+                out[k] = self.cast::<false>(origin, dirs[k], max_range);
+            }
+            return out;
+        }
+        let hits = self.cell_hits(c, origin, dirs, max_range);
+        for k in 0..K {
+            // Inside the box a walk always starts, in cell (i, j).
+            if let Some(mut w) = self.start_walk(origin, dirs[k], max_range) {
+                out[k] = if self.next_cell(&mut w, hits[k]) {
+                    self.walk::<false>(&mut w, max_range, hits[k])
+                } else {
+                    within(hits[k], max_range)
+                };
+            }
+        }
+        out
+    }
+
     /// [`Self::cast`] compiled for AVX2 where the CPU has it (a block's four
     /// lanes in one vector), the baseline copy elsewhere; the same bits
     /// either way (no fused multiply-add is generated).
@@ -449,10 +547,12 @@ impl SegmentGrid {
         self.cast::<ANY>(origin, dir, max_range)
     }
 
+    /// The walk of a ray through the grid from its first cell: `None`
+    /// when the ray misses the grid's box (or there is nothing to hit).
     #[inline(always)]
-    fn cast<const ANY: bool>(&self, origin: Vector, dir: Vector, max_range: f64) -> f64 {
+    fn start_walk(&self, origin: Vector, dir: Vector, max_range: f64) -> Option<Walk> {
         if self.segments.is_empty() || !(max_range >= 0.0) {
-            return f64::INFINITY;
+            return None;
         }
         // Clip the ray to the grid box (two divisions in all: they are on
         // the critical path of every range finder).
@@ -462,7 +562,7 @@ impl SegmentGrid {
             let (o, d, lo, hi) = (origin[ax], dir[ax], self.lo[ax], self.hi[ax]);
             if d.abs() < 1e-300 {
                 if o < lo || o > hi {
-                    return f64::INFINITY;
+                    return None;
                 }
             } else {
                 let (mut ta, mut tb) = ((lo - o) * inv[ax], (hi - o) * inv[ax]);
@@ -474,28 +574,17 @@ impl SegmentGrid {
             }
         }
         if t0 > t1 {
-            return f64::INFINITY;
+            return None;
         }
         // An origin inside the box (every range finder's) starts in its own
         // cell: t0 is then 0 and `origin + dir·0` is `origin`; taking the
         // cell from the origin keeps the clip's division off that path.
-        let inside = origin.x >= self.lo.x
-            && origin.x <= self.hi.x
-            && origin.y >= self.lo.y
-            && origin.y <= self.hi.y;
-        let (mut i, mut j) = self.cell_of(if inside { origin } else { origin + dir * t0 });
+        let (i, j) = self.cell_of(if self.inside(origin) {
+            origin
+        } else {
+            origin + dir * t0
+        });
         let step = |d: f64| if d > 0.0 { 1isize } else { -1isize };
-        let (sx, sy) = (step(dir.x), step(dir.y));
-        // Ray parameter of the next vertical / horizontal cell edge and the
-        // parameter between two of them.
-        let edge = |ax: usize, idx: usize| -> f64 {
-            let d = dir[ax];
-            if d.abs() < 1e-300 {
-                return f64::INFINITY;
-            }
-            let e = self.lo[ax] + (idx as f64 + if d > 0.0 { 1.0 } else { 0.0 }) * self.cell;
-            (e - origin[ax]) * inv[ax]
-        };
         let dtx = if dir.x.abs() < 1e-300 {
             f64::INFINITY
         } else {
@@ -506,52 +595,104 @@ impl SegmentGrid {
         } else {
             self.cell * inv.y.abs()
         };
-        let (mut tx, mut ty) = (edge(0, i), edge(1, j));
-        // Where the ray entered the current cell (or started in it).
-        let mut t_enter = t0;
-        let mut best = f64::INFINITY;
+        let mut w = Walk {
+            origin,
+            dir,
+            inv,
+            t1,
+            i,
+            j,
+            sx: step(dir.x),
+            sy: step(dir.y),
+            tx: 0.0,
+            ty: 0.0,
+            dtx,
+            dty,
+            t_enter: t0,
+        };
+        (w.tx, w.ty) = (self.edge(&w, 0, i), self.edge(&w, 1, j));
+        Some(w)
+    }
+
+    /// Whether `p` lies in the grid's box.
+    #[inline(always)]
+    fn inside(&self, p: Vector) -> bool {
+        p.x >= self.lo.x && p.x <= self.hi.x && p.y >= self.lo.y && p.y <= self.hi.y
+    }
+
+    /// Ray parameter of the walk's next vertical (`ax` 0) or horizontal
+    /// (`ax` 1) cell edge from cell index `idx` on that axis.
+    #[inline(always)]
+    fn edge(&self, w: &Walk, ax: usize, idx: usize) -> f64 {
+        let d = w.dir[ax];
+        if d.abs() < 1e-300 {
+            return f64::INFINITY;
+        }
+        let e = self.lo[ax] + (idx as f64 + if d > 0.0 { 1.0 } else { 0.0 }) * self.cell;
+        (e - w.origin[ax]) * w.inv[ax]
+    }
+
+    /// After the walk's current cell gave `best`: move to the next cell,
+    /// or `false` when the walk is over (the hit lies within the cells
+    /// seen, the ray is past its range, or it leaves the grid).
+    #[inline(always)]
+    fn next_cell(&self, w: &mut Walk, best: f64) -> bool {
+        let t_exit = if w.tx < w.ty { w.tx } else { w.ty };
+        if best <= t_exit || t_exit > w.t1 {
+            return false;
+        }
+        w.t_enter = t_exit;
+        // Step in x or in y, written with selects: which one comes next
+        // is a coin toss for the branch predictor.
+        let along_x = w.tx < w.ty;
+        let ni = w.i.wrapping_add(if along_x { w.sx as usize } else { 0 });
+        let nj = w.j.wrapping_add(if along_x { 0 } else { w.sy as usize });
+        // Leaving the grid (a wrapped -1 is huge too) ends the walk.
+        if ni >= self.nx || nj >= self.ny {
+            return false;
+        }
+        (w.i, w.j) = (ni, nj);
+        w.tx += if along_x { w.dtx } else { 0.0 };
+        w.ty += if along_x { 0.0 } else { w.dty };
+        true
+    }
+
+    /// Walk on from the walk's current cell with the best hit so far
+    /// `best`; the nearest hit within `max_range`, or infinity.
+    #[inline(always)]
+    fn walk<const ANY: bool>(&self, w: &mut Walk, max_range: f64, mut best: f64) -> f64 {
         loop {
-            let c = j * self.nx + i;
+            let c = w.j * self.nx + w.i;
             let clear = self.clear[c];
             if clear >= 4.0 * self.cell {
                 // No wall within `clear` of any point of this cell: jump.
-                t_enter += clear;
-                if t_enter > t1 {
+                w.t_enter += clear;
+                if w.t_enter > w.t1 {
                     break;
                 }
-                (i, j) = self.cell_of(origin + dir * t_enter);
-                (tx, ty) = (edge(0, i), edge(1, j));
+                (w.i, w.j) = self.cell_of(w.origin + w.dir * w.t_enter);
+                (w.tx, w.ty) = (self.edge(w, 0, w.i), self.edge(w, 1, w.j));
                 continue;
             }
             // Selects rather than `f64::min` (no NaN here: a cell's hit is a
             // distance or infinity), which costs a NaN test per call.
-            let hit = self.cell_hit(c, origin, dir, max_range);
+            let [hit] = self.cell_hits(c, w.origin, [w.dir], max_range);
             best = if hit < best { hit } else { best };
             if ANY && best.is_finite() {
                 return best;
             }
-            let t_exit = if tx < ty { tx } else { ty };
-            if best <= t_exit || t_exit > t1 {
+            if !self.next_cell(w, best) {
                 break;
             }
-            t_enter = t_exit;
-            // Step in x or in y, written with selects: which one comes next
-            // is a coin toss for the branch predictor.
-            let along_x = tx < ty;
-            let ni = i.wrapping_add(if along_x { sx as usize } else { 0 });
-            let nj = j.wrapping_add(if along_x { 0 } else { sy as usize });
-            // Leaving the grid (a wrapped -1 is huge too) ends the walk.
-            if ni >= self.nx || nj >= self.ny {
-                break;
-            }
-            (i, j) = (ni, nj);
-            tx += if along_x { dtx } else { 0.0 };
-            ty += if along_x { 0.0 } else { dty };
         }
-        if best <= max_range {
-            best
-        } else {
-            f64::INFINITY
+        within(best, max_range)
+    }
+
+    #[inline(always)]
+    fn cast<const ANY: bool>(&self, origin: Vector, dir: Vector, max_range: f64) -> f64 {
+        match self.start_walk(origin, dir, max_range) {
+            Some(mut w) => self.walk::<ANY>(&mut w, max_range, f64::INFINITY),
+            None => f64::INFINITY,
         }
     }
 
@@ -561,11 +702,7 @@ impl SegmentGrid {
         if self.segments.is_empty() {
             return false;
         }
-        let inside = center.x >= self.lo.x
-            && center.x <= self.hi.x
-            && center.y >= self.lo.y
-            && center.y <= self.hi.y;
-        if inside {
+        if self.inside(center) {
             if self.fine_bound(center) > radius {
                 return false;
             }
@@ -593,6 +730,16 @@ impl SegmentGrid {
             }
         }
         false
+    }
+}
+
+/// A walk's best hit, or infinity past `max_range`.
+#[inline(always)]
+fn within(best: f64, max_range: f64) -> f64 {
+    if best <= max_range {
+        best
+    } else {
+        f64::INFINITY
     }
 }
 
@@ -757,6 +904,13 @@ mod tests {
                 "{got} vs parry {parry}"
             );
             hits += got.is_finite() as usize;
+            // A fan of three rays from the origin gives each ray's cast,
+            // by both copies (the first ray is this one).
+            let turn = |a: f64| Vector::new((ang + a).cos(), (ang + a).sin());
+            let dirs = [dir, turn(-0.8 * rng.next()), turn(0.8 * rng.next())];
+            let each = dirs.map(|d| grid.raycast(o, d, range));
+            assert_eq!(grid.raycast_fan(o, dirs, range), each, "fan from {o:?}");
+            assert_eq!(grid.fan(o, dirs, range), each);
             let r = 10.0 * rng.next();
             let near = all.iter().any(|s| s.distance_to_local_point(o, true) < r);
             let d_min = all
@@ -909,6 +1063,12 @@ mod tests {
                 "from {o:?} along {dir:?}"
             );
             assert_eq!(grid.ray_hits(o, dir, 60.0), brute.is_finite());
+            // Fans along the axes: parallel and collinear segments in the
+            // shared first cell.
+            let dirs = [dir, Vector::new(dir.y, -dir.x), Vector::new(-dir.y, dir.x)];
+            let each = dirs.map(|d| grid.raycast(o, d, 60.0));
+            assert_eq!(grid.raycast_fan(o, dirs, 60.0), each, "fan from {o:?}");
+            assert_eq!(grid.fan(o, dirs, 60.0), each);
             hits += brute.is_finite() as usize;
         }
         assert!(hits > 500, "{hits}");

@@ -243,6 +243,23 @@ impl Maze {
         )
     }
 
+    /// [`Maze::raycast_dir`] along each of the unit directions `dirs` from
+    /// one origin, in one call (the same bits; the rays share their first
+    /// grid cell's reads).
+    #[inline]
+    pub fn raycast_fan<const K: usize>(
+        &self,
+        origin: [f64; 2],
+        dirs: [[f64; 2]; K],
+        max_range: f64,
+    ) -> [f64; K] {
+        self.grid.raycast_fan(
+            Vector::new(origin[0], origin[1]),
+            dirs.map(|d| Vector::new(d[0], d[1])),
+            max_range,
+        )
+    }
+
     /// Whether the segment a–b touches any wall.
     #[inline]
     pub fn segment_hits(&self, a: [f64; 2], b: [f64; 2]) -> bool {

@@ -49,7 +49,7 @@ impl<T: Copy> Reel<T> {
 }
 
 struct Tape {
-    casts: Reel<f64>,
+    casts: Reel<[f64; 3]>,
     sin_cos: Reel<(f64, f64)>,
 }
 
@@ -93,9 +93,9 @@ pub fn replay(sin_cos: bool) {
     set(if sin_cos { REPLAY_ALL } else { REPLAY_CASTS })
 }
 
-/// A range finder's distance: `cast()` or the tape's next one.
+/// The range finders' distances: `cast()` or the tape's next ones.
 #[inline(always)]
-pub(crate) fn cast(cast: impl FnOnce() -> f64) -> f64 {
+pub(crate) fn casts(cast: impl FnOnce() -> [f64; 3]) -> [f64; 3] {
     match MODE.load(Relaxed) {
         COMPUTE => cast(),
         RECORD => {

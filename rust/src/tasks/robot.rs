@@ -198,17 +198,18 @@ impl<'a> Robot<'a> {
     pub fn sensors(&self, pose: &Pose) -> [f64; N_IN] {
         let p = self.params;
         let mut s = [-1.0; N_IN];
-        let origin = [pose.x, pose.y];
-        for (k, [c, s_]) in self.lasers.iter().enumerate() {
-            // The heading's direction turned by the laser's angle.
-            let dir = [pose.cos * c - pose.sin * s_, pose.sin * c + pose.cos * s_];
-            let cast = || self.maze.raycast_dir(origin, dir, p.laser_range);
-            #[cfg(feature = "ablation")]
-            let d = super::ablation::cast(cast);
-            #[cfg(not(feature = "ablation"))]
-            let d = cast();
-            if d.is_finite() {
-                s[k] = 1.0 - 2.0 * d / p.laser_range;
+        // The heading's direction turned by each laser's angle.
+        let dirs = self
+            .lasers
+            .map(|[c, s_]| [pose.cos * c - pose.sin * s_, pose.sin * c + pose.cos * s_]);
+        let cast = || self.maze.raycast_fan([pose.x, pose.y], dirs, p.laser_range);
+        #[cfg(feature = "ablation")]
+        let d = super::ablation::casts(cast);
+        #[cfg(not(feature = "ablation"))]
+        let d = cast();
+        for k in 0..3 {
+            if d[k].is_finite() {
+                s[k] = 1.0 - 2.0 * d[k] / p.laser_range;
             }
         }
         s[3 + self.beacon_slice(pose)] = 1.0;
