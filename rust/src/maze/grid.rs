@@ -697,8 +697,25 @@ impl SegmentGrid {
     }
 
     /// Whether any segment is closer than `radius` to `center` (for radius 0:
-    /// whether the point lies on a segment).
+    /// whether the point lies on a segment). Compiled for AVX2 where the
+    /// CPU has it, as the casts are.
     pub fn disc_hits(&self, center: Vector, radius: f64) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.disc_avx2(center, radius) };
+        }
+        self.disc(center, radius)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn disc_avx2(&self, center: Vector, radius: f64) -> bool {
+        self.disc(center, radius)
+    }
+
+    #[inline(always)]
+    fn disc(&self, center: Vector, radius: f64) -> bool {
         if self.segments.is_empty() {
             return false;
         }
@@ -717,14 +734,16 @@ impl SegmentGrid {
         for j in j0..=j1 {
             for i in i0..=i1 {
                 for blk in self.cell_blocks(j * self.nx + i).1 {
+                    // A block's lanes without a branch (vectorised), then
+                    // one test of them all.
+                    let mut hit = false;
                     for l in 0..LANES {
                         // Padding lanes (NaN) compare false.
-                        let a = Vector::new(blk.ax[l], blk.ay[l]);
-                        let e = Vector::new(blk.ex[l], blk.ey[l]);
-                        let d2 = point_dist2(center, a, e);
-                        if d2 < radius * radius || (radius <= 0.0 && d2 <= 1e-24) {
-                            return true;
-                        }
+                        let d2 = point_dist2_lanes(center, blk, l);
+                        hit |= (d2 < radius * radius) | ((radius <= 0.0) & (d2 <= 1e-24));
+                    }
+                    if hit {
+                        return true;
                     }
                 }
             }
@@ -856,6 +875,22 @@ fn point_dist2(p: Vector, a: Vector, e: Vector) -> f64 {
     };
     let q = w - e * t;
     q.dot(q)
+}
+
+/// [`point_dist2`] from `p` to lane `l` of a block, the same operations
+/// written with selects (the clamp, and a division computed whether or not
+/// it is used) so that a block's lanes vectorise.
+#[inline(always)]
+fn point_dist2_lanes(p: Vector, blk: &Block, l: usize) -> f64 {
+    let (ex, ey) = (blk.ex[l], blk.ey[l]);
+    let (wx, wy) = (p.x - blk.ax[l], p.y - blk.ay[l]);
+    let ee = ex * ex + ey * ey;
+    let t = (wx * ex + wy * ey) / ee;
+    let t = if t < 0.0 { 0.0 } else { t };
+    let t = if t > 1.0 { 1.0 } else { t };
+    let t = if ee > 0.0 { t } else { 0.0 };
+    let (qx, qy) = (wx - ex * t, wy - ey * t);
+    qx * qx + qy * qy
 }
 
 #[cfg(test)]
@@ -1107,6 +1142,12 @@ mod tests {
             let d2 = point_segment_dist2(o, &s);
             let d = s.distance_to_local_point(o, true);
             assert!((d2.sqrt() - d).abs() < 1e-9);
+            // The disc test's lane copy gives the same bits.
+            let mut blk = Block::EMPTY;
+            let e = s.b - s.a;
+            (blk.ax[1], blk.ay[1], blk.ex[1], blk.ey[1]) = (a.x, a.y, e.x, e.y);
+            assert_eq!(point_dist2_lanes(o, &blk, 1).to_bits(), d2.to_bits());
+            assert!(point_dist2_lanes(o, &blk, 0).is_nan(), "padding lane");
         }
         assert!(hits > 10_000);
         // Collinear: a segment ahead on the ray, one behind, one around the origin.
