@@ -74,16 +74,36 @@ fn bench(c: &mut Criterion) {
         }
         black_box(s)
     };
+    // Each ray with two more at -45 and +45 degrees from its origin, cast
+    // in one call as a robot's three range finders are (`Maze::raycast_fan`).
+    let fans: Vec<([f64; 2], [[f64; 2]; 3])> = rays
+        .iter()
+        .map(|(o, a)| {
+            let q = std::f64::consts::FRAC_PI_4;
+            (*o, [*a, a - q, a + q].map(|t| [t.cos(), t.sin()]))
+        })
+        .collect();
+    let cast_fans = || {
+        let mut s = 0.0;
+        for (o, d) in &fans {
+            for d in maze.raycast_fan(*o, *d, 100.0) {
+                s += if d.is_finite() { d } else { 0.0 };
+            }
+        }
+        black_box(s)
+    };
     let mut g = c.benchmark_group("raycast");
     g.throughput(Throughput::Elements(rays.len() as u64));
     g.bench_function("range100", |b| b.iter(cast_all));
     g.bench_function("range100_dir", |b| b.iter(cast_dirs));
+    g.throughput(Throughput::Elements(3 * fans.len() as u64));
+    g.bench_function("range100_fan3", |b| b.iter(cast_fans));
     g.finish();
 
     // Summary: rays per second of CPU time (per core even on a busy
     // machine), best of 21 rounds (UDQD_BENCH_ROUNDS) of 20 passes.
     let rounds = rounds(21);
-    let per_core = |f: &dyn Fn() -> f64| {
+    let per_core = |f: &dyn Fn() -> f64, n: usize| {
         let mut best = f64::INFINITY;
         for _ in 0..rounds {
             let c0 = cpu_time();
@@ -92,13 +112,14 @@ fn bench(c: &mut Criterion) {
             }
             best = best.min(cpu_time() - c0);
         }
-        20.0 * rays.len() as f64 / best / 1e6
+        20.0 * n as f64 / best / 1e6
     };
     println!(
         "\nsummary: range-100 ray casts per core (CPU time): by angle {:.2} M/s, \
-         by direction {:.2} M/s (load average {})",
-        per_core(&cast_all),
-        per_core(&cast_dirs),
+         by direction {:.2} M/s, in fans of three {:.2} M/s (load average {})",
+        per_core(&cast_all, rays.len()),
+        per_core(&cast_dirs, rays.len()),
+        per_core(&cast_fans, 3 * fans.len()),
         std::fs::read_to_string("/proc/loadavg")
             .unwrap_or_default()
             .trim()

@@ -372,12 +372,13 @@ impl SegmentGrid {
     }
 
     /// Nearest hit among cell c's segments for each of the rays from
-    /// `origin` along `dirs`. Each block's lanes run branch-free (one
-    /// select per lane, vectorised); a near-parallel segment, rare, is then
-    /// handled by [`ray_segment`]. What does not depend on the direction
-    /// (the segment's start from the origin, its cross product with the
-    /// segment, the parallel test's scale) is computed once per block for
-    /// all the rays: the same operations as one ray at a time, the same bits.
+    /// `origin` along `dirs` (a fan's rays read each block once). Each
+    /// block's lanes run branch-free (one select per lane, vectorised); a
+    /// near-parallel segment, rare, is then handled by [`ray_segment`].
+    /// The tests are joined with `&`, not `&&`: with three rays, `&&`
+    /// compiled to branches. The per-ray results are gathered in plain
+    /// loops, as an `array::from_fn` closure there stopped the block loop
+    /// from vectorising.
     #[inline(always)]
     fn cell_hits<const K: usize>(
         &self,
