@@ -955,6 +955,8 @@ mod tests {
                 .fold(f64::INFINITY, f64::min);
             if (d_min - r).abs() > 1e-9 {
                 assert_eq!(grid.disc_hits(o, r), near, "disc at {o:?} radius {r}");
+                // The baseline copy.
+                assert_eq!(grid.disc(o, r), near);
             }
         }
         assert!(hits > 1000, "{hits}");
