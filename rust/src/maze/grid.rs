@@ -864,34 +864,30 @@ fn point_segment_dist2(p: Vector, s: &Segment) -> f64 {
     point_dist2(p, s.a, s.b - s.a)
 }
 
-/// Squared distance from `p` to the segment from `a` along `e`.
+/// Squared distance from `p` to the segment from `a` along `e`. Written
+/// with selects (the clamp, and a division computed whether or not it is
+/// used) so that a block's lanes vectorise in the wall test; a degenerate
+/// segment (`e` = 0) gives the distance to `a`.
 #[inline(always)]
 fn point_dist2(p: Vector, a: Vector, e: Vector) -> f64 {
     let w = p - a;
     let ee = e.dot(e);
-    let t = if ee > 0.0 {
-        (w.dot(e) / ee).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = w.dot(e) / ee;
+    let t = if t < 0.0 { 0.0 } else { t };
+    let t = if t > 1.0 { 1.0 } else { t };
+    let t = if ee > 0.0 { t } else { 0.0 };
     let q = w - e * t;
     q.dot(q)
 }
 
-/// [`point_dist2`] from `p` to lane `l` of a block, the same operations
-/// written with selects (the clamp, and a division computed whether or not
-/// it is used) so that a block's lanes vectorise.
+/// [`point_dist2`] from `p` to lane `l` of a block.
 #[inline(always)]
 fn point_dist2_lanes(p: Vector, blk: &Block, l: usize) -> f64 {
-    let (ex, ey) = (blk.ex[l], blk.ey[l]);
-    let (wx, wy) = (p.x - blk.ax[l], p.y - blk.ay[l]);
-    let ee = ex * ex + ey * ey;
-    let t = (wx * ex + wy * ey) / ee;
-    let t = if t < 0.0 { 0.0 } else { t };
-    let t = if t > 1.0 { 1.0 } else { t };
-    let t = if ee > 0.0 { t } else { 0.0 };
-    let (qx, qy) = (wx - ex * t, wy - ey * t);
-    qx * qx + qy * qy
+    point_dist2(
+        p,
+        Vector::new(blk.ax[l], blk.ay[l]),
+        Vector::new(blk.ex[l], blk.ey[l]),
+    )
 }
 
 #[cfg(test)]
