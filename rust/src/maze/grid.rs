@@ -12,6 +12,9 @@ use parry2d_f64::shape::Segment;
 use crate::error::{Error, Result};
 use crate::memory;
 
+mod fans;
+use fans::FanLists;
+
 #[derive(Debug, Clone)]
 pub struct SegmentGrid {
     segments: Vec<Segment>,
@@ -40,6 +43,9 @@ pub struct SegmentGrid {
     /// clear of them; this answers those without the cell's segments.
     /// Empty when the walls would make it too costly to build.
     fine: Vec<u8>,
+    /// The range finders' candidate lists ([`fans`]), built by the first
+    /// [`SegmentGrid::prepare_fans`]; `None` inside when they do not apply.
+    fans: std::sync::OnceLock<Option<FanLists>>,
 }
 
 /// A ray's walk through the grid's cells (Amanatides & Woo): the ray, its
@@ -156,6 +162,7 @@ impl SegmentGrid {
             seg_of: vec![],
             clear: vec![],
             fine: vec![],
+            fans: std::sync::OnceLock::new(),
         };
         // Grow the cell until the grid and its per-cell copies stay small:
         // walls spread far apart (or long diagonal ones) must not allocate
@@ -372,13 +379,7 @@ impl SegmentGrid {
     }
 
     /// Nearest hit among cell c's segments for each of the rays from
-    /// `origin` along `dirs` (a fan's rays read each block once). Each
-    /// block's lanes run branch-free (one select per lane, vectorised); a
-    /// near-parallel segment, rare, is then handled by [`ray_segment`].
-    /// The tests are joined with `&`, not `&&`: with three rays, `&&`
-    /// compiled to branches. The per-ray results are gathered in plain
-    /// loops, as an `array::from_fn` closure there stopped the block loop
-    /// from vectorising.
+    /// `origin` along `dirs` (a fan's rays read each block once).
     #[inline(always)]
     fn cell_hits<const K: usize>(
         &self,
@@ -388,6 +389,32 @@ impl SegmentGrid {
         max_range: f64,
     ) -> [f64; K] {
         let (first, blocks) = self.cell_blocks(c);
+        self.block_hits(
+            blocks,
+            &self.seg_of[first * LANES..],
+            origin,
+            dirs,
+            max_range,
+        )
+    }
+
+    /// Nearest hit among the segments of `blocks` (`seg_of`: their lanes'
+    /// segment indices) for each of the rays from `origin` along `dirs`.
+    /// Each block's lanes run branch-free (one select per lane,
+    /// vectorised); a near-parallel segment, rare, is then handled by
+    /// [`ray_segment`]. The tests are joined with `&`, not `&&`: with three
+    /// rays, `&&` compiled to branches. The per-ray results are gathered in
+    /// plain loops, as an `array::from_fn` closure there stopped the block
+    /// loop from vectorising.
+    #[inline(always)]
+    fn block_hits<const K: usize>(
+        &self,
+        blocks: &[Block],
+        seg_of: &[u32],
+        origin: Vector,
+        dirs: [Vector; K],
+        max_range: f64,
+    ) -> [f64; K] {
         let mut best = [[f64::INFINITY; LANES]; K];
         let mut parallel = [[false; LANES]; K];
         for blk in blocks {
@@ -415,20 +442,20 @@ impl SegmentGrid {
                 hit = if b < hit { b } else { hit };
             }
             if parallel[k].iter().any(|&p| p) {
-                hit = hit.min(self.cell_hit_parallel(first, blocks, origin, dirs[k], max_range));
+                hit = hit.min(self.hit_parallel(blocks, seg_of, origin, dirs[k], max_range));
             }
             hits[k] = hit;
         }
         hits
     }
 
-    /// The near-parallel segments of a cell, through [`ray_segment`].
+    /// The near-parallel segments of `blocks`, through [`ray_segment`].
     #[cold]
     #[inline(never)]
-    fn cell_hit_parallel(
+    fn hit_parallel(
         &self,
-        first: usize,
         blocks: &[Block],
+        seg_of: &[u32],
         origin: Vector,
         dir: Vector,
         max_range: f64,
@@ -438,7 +465,7 @@ impl SegmentGrid {
             for l in 0..LANES {
                 let (ex, ey) = (blk.ex[l], blk.ey[l]);
                 let den = dir.x * ey - dir.y * ex;
-                let k = self.seg_of[(first + b) * LANES + l];
+                let k = seg_of[b * LANES + l];
                 if !(den.abs() > 1e-12 * (ex.abs() + ey.abs())) && k != PADDING {
                     if let Some(t) = ray_segment(origin, dir, &self.segments[k as usize], max_range)
                     {
@@ -465,10 +492,12 @@ impl SegmentGrid {
     }
 
     /// [`Self::raycast`] along each of the unit directions `dirs` from one
-    /// origin, the same bits as one cast at a time. Rays from an origin
-    /// inside the grid start in one cell, whose segments are then read and
-    /// tested for all of them at once; each ray walks on alone from there
-    /// (a robot's range finders: one call for the three).
+    /// origin, the same bits as one cast at a time (a robot's range
+    /// finders: one call for the three). After [`Self::prepare_fans`] for
+    /// a range of at least `max_range`, each ray from inside the grid tests
+    /// its candidate list ([`fans`]). Otherwise rays from an origin inside
+    /// the grid start in one cell, whose segments are then read and tested
+    /// for all of them at once, and each ray walks on alone from there.
     pub fn raycast_fan<const K: usize>(
         &self,
         origin: Vector,
@@ -481,6 +510,22 @@ impl SegmentGrid {
             return unsafe { self.fan_avx2(origin, dirs, max_range) };
         }
         self.fan(origin, dirs, max_range)
+    }
+
+    /// Build, once, the candidate lists that [`Self::raycast_fan`] uses
+    /// for rays up to `range` (the robot's laser range: about 5 MB and a
+    /// few hundredths of a second for the multimodal maze). The first call
+    /// decides the range; fans longer than it walk the grid, as do all fans
+    /// when the lists do not apply (more than 8 cells of range, or lists
+    /// over 16 MiB). Thread-safe; the answers are the same bits either way.
+    pub fn prepare_fans(&self, range: f64) {
+        self.fans.get_or_init(|| FanLists::build(self, range));
+    }
+
+    /// The candidate lists, when built and applicable.
+    #[cfg(test)]
+    fn lists(&self) -> Option<&FanLists> {
+        self.fans.get().and_then(Option::as_ref)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -499,6 +544,17 @@ impl SegmentGrid {
         let mut out = [f64::INFINITY; K];
         if self.segments.is_empty() || !(max_range >= 0.0) {
             return out;
+        }
+        if let Some(lists) = self.fans.get().and_then(Option::as_ref) {
+            if let Some(c) = lists.cell(self, origin, max_range) {
+                for k in 0..K {
+                    out[k] = match lists.cast(self, c, origin, dirs[k], max_range) {
+                        Some(d) => d,
+                        None => self.cast::<false>(origin, dirs[k], max_range),
+                    };
+                }
+                return out;
+            }
         }
         let (i, j) = self.cell_of(origin);
         let c = j * self.nx + i;
@@ -901,6 +957,10 @@ mod tests {
     /// against brute force over every segment.
     fn check_against_brute_force(segs: &[([f64; 2], [f64; 2])], size: f64, seed: u64) {
         let grid = SegmentGrid::new(segs, 8.0).unwrap();
+        // The robot's grid and fans: 32-unit cells, lists for range 100.
+        let listed = SegmentGrid::new(segs, 32.0).unwrap();
+        listed.prepare_fans(100.0);
+        assert!(listed.lists().is_some());
         let all: Vec<Segment> = segs
             .iter()
             .map(|(a, b)| Segment::new(Vector::new(a[0], a[1]), Vector::new(b[0], b[1])))
@@ -943,6 +1003,14 @@ mod tests {
             let each = dirs.map(|d| grid.raycast(o, d, range));
             assert_eq!(grid.raycast_fan(o, dirs, range), each, "fan from {o:?}");
             assert_eq!(grid.fan(o, dirs, range), each);
+            // Through the candidate lists where the range allows (the
+            // others walk), by both copies.
+            assert_eq!(
+                listed.raycast_fan(o, dirs, range),
+                each,
+                "listed fan from {o:?}, range {range}"
+            );
+            assert_eq!(listed.fan(o, dirs, range), each);
             let r = 10.0 * rng.next();
             let near = all.iter().any(|s| s.distance_to_local_point(o, true) < r);
             let d_min = all
@@ -1061,6 +1129,107 @@ mod tests {
         check_against_brute_force(&segs, 400.0, 5);
     }
 
+    /// Robot-like fans (three rays 45° apart, range 100) from the
+    /// multimodal maze's free space, also off-grid and at its box's edges:
+    /// the lists give each ray's walk; directions the lists do not cover
+    /// (longer than unit, zero, NaN) and longer ranges walk.
+    #[test]
+    fn fans_through_lists_match_the_walk() {
+        let m = crate::maze::multimodal::multimodal();
+        let segs: Vec<_> = m
+            .walls()
+            .iter()
+            .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
+            .collect();
+        let walked = SegmentGrid::new(&segs, 32.0).unwrap();
+        let listed = SegmentGrid::new(&segs, 32.0).unwrap();
+        listed.prepare_fans(100.0);
+        // The first range prepared stays.
+        listed.prepare_fans(10.0);
+        assert_eq!(listed.lists().map(|l| l.range()), Some(100.0));
+        let mut rng = Rng::new(21);
+        let (lo, hi) = (listed.lo, listed.hi);
+        let mut hits = 0;
+        for k in 0..50_000 {
+            let o = match k % 10 {
+                // On the box's edges and corners.
+                0 => Vector::new(
+                    if rng.next() < 0.5 { lo.x } else { hi.x },
+                    lo.y + (hi.y - lo.y) * rng.next(),
+                ),
+                1 => Vector::new(
+                    lo.x + (hi.x - lo.x) * rng.next(),
+                    if rng.next() < 0.5 { lo.y } else { hi.y },
+                ),
+                2 => Vector::new(hi.x, hi.y),
+                _ => Vector::new(-20.0 + 440.0 * rng.next(), -20.0 + 440.0 * rng.next()),
+            };
+            let h = std::f64::consts::TAU * rng.next();
+            let at = |a: f64| Vector::new((h + a).cos(), (h + a).sin());
+            let mut dirs = [
+                at(-0.25 * std::f64::consts::PI),
+                at(0.0),
+                at(0.25 * std::f64::consts::PI),
+            ];
+            match k % 50 {
+                7 => dirs[1] = dirs[1] * 1.5,
+                8 => dirs[0] = Vector::ZERO,
+                9 => dirs[2] = Vector::new(f64::NAN, 0.0),
+                10 => dirs[1] = Vector::new(0.0, -1.0),
+                11 => dirs[1] = Vector::new(-1.0, -0.0),
+                _ => {}
+            }
+            let range = if k % 7 == 0 {
+                150.0
+            } else {
+                100.0 * rng.next()
+            };
+            let each = dirs.map(|d| walked.cast::<false>(o, d, range));
+            let got = listed.raycast_fan(o, dirs, range);
+            assert_eq!(
+                got.map(f64::to_bits),
+                each.map(f64::to_bits),
+                "fan from {o:?} along {dirs:?}, range {range}"
+            );
+            assert_eq!(
+                listed.fan(o, dirs, range).map(f64::to_bits),
+                each.map(f64::to_bits)
+            );
+            hits += each.iter().filter(|d| d.is_finite()).count();
+        }
+        assert!(hits > 30_000, "{hits}");
+    }
+
+    /// Lists are not built where they cannot help: no walls, a range that
+    /// is not a positive number or longer than 8 cells, or too many lists.
+    #[test]
+    fn fan_lists_are_skipped_where_they_do_not_apply() {
+        let segs = [([0.0, 0.0], [10.0, 0.0]), ([0.0, 5.0], [10.0, 7.0])];
+        for range in [0.0, -1.0, f64::NAN, f64::INFINITY, 8.0 * 32.0 + 1.0] {
+            let grid = SegmentGrid::new(&segs, 32.0).unwrap();
+            grid.prepare_fans(range);
+            assert!(grid.lists().is_none(), "range {range}");
+        }
+        let grid = SegmentGrid::new(&segs, 32.0).unwrap();
+        grid.prepare_fans(8.0 * 32.0);
+        assert!(grid.lists().is_some());
+        let empty = SegmentGrid::new(&[], 32.0).unwrap();
+        empty.prepare_fans(100.0);
+        assert!(empty.lists().is_none());
+        assert_eq!(
+            empty.raycast_fan(Vector::ZERO, [Vector::X], 100.0),
+            [f64::INFINITY]
+        );
+        // A grid of 2^20 cells (each 1 unit) would need 2^27 lists.
+        let wide = [
+            ([0.0, 0.0], [1022.0, 0.0]),
+            ([0.0, 1022.0], [1022.0, 1022.0]),
+        ];
+        let grid = SegmentGrid::new(&wide, 1.0).unwrap();
+        grid.prepare_fans(4.0);
+        assert!(grid.lists().is_none());
+    }
+
     #[test]
     fn parallel_and_collinear_rays_match_brute_force() {
         // Axis-parallel walls on a lattice and rays along the axes from
@@ -1074,6 +1243,9 @@ mod tests {
             segs.push(([x + 1.0, y + 1.0], [x + 3.0, y + 1.0]));
         }
         let grid = SegmentGrid::new(&segs, 16.0).unwrap();
+        let listed = SegmentGrid::new(&segs, 16.0).unwrap();
+        listed.prepare_fans(60.0);
+        assert!(listed.lists().is_some());
         let all: Vec<Segment> = segs
             .iter()
             .map(|(a, b)| Segment::new(Vector::new(a[0], a[1]), Vector::new(b[0], b[1])))
@@ -1103,6 +1275,12 @@ mod tests {
             let each = dirs.map(|d| grid.raycast(o, d, 60.0));
             assert_eq!(grid.raycast_fan(o, dirs, 60.0), each, "fan from {o:?}");
             assert_eq!(grid.fan(o, dirs, 60.0), each);
+            assert_eq!(
+                listed.raycast_fan(o, dirs, 60.0),
+                each,
+                "listed fan from {o:?}"
+            );
+            assert_eq!(listed.fan(o, dirs, 60.0), each);
             hits += brute.is_finite() as usize;
         }
         assert!(hits > 500, "{hits}");

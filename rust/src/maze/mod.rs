@@ -243,9 +243,18 @@ impl Maze {
         )
     }
 
+    /// Build, once per maze, the candidate lists that make
+    /// [`Maze::raycast_fan`] fast for rays up to `range`; the first call
+    /// decides the range (see `SegmentGrid::prepare_fans`). Answers are the
+    /// same bits with or without them.
+    pub fn prepare_fans(&self, range: f64) {
+        self.grid.prepare_fans(range);
+    }
+
     /// [`Maze::raycast_dir`] along each of the unit directions `dirs` from
-    /// one origin, in one call (the same bits; the rays share their first
-    /// grid cell's reads).
+    /// one origin, in one call (the same bits; after
+    /// [`Maze::prepare_fans`] each ray tests a short candidate list, else
+    /// the rays share their first grid cell's reads).
     #[inline]
     pub fn raycast_fan<const K: usize>(
         &self,

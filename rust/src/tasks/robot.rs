@@ -180,6 +180,9 @@ pub struct Rollout {
 
 impl<'a> Robot<'a> {
     pub fn new(maze: &'a Maze, params: &'a RobotParams) -> Robot<'a> {
+        // The range finders' candidate lists, built once per maze (a no-op
+        // after the first robot).
+        maze.prepare_fans(params.laser_range);
         let lasers = params.laser_angles.map(|a| {
             let (s, c) = a.sin_cos();
             [c, s]
