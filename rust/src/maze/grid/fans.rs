@@ -53,23 +53,9 @@ pub(super) struct FanLists {
     seg_of: Vec<u32>,
 }
 
-/// The diamond angle of `d` in [0, 4]: monotone in the angle, 1 per
-/// quadrant, one division (no `atan2` on the range finder's path).
-#[inline(always)]
-fn diamond(d: Vector) -> f64 {
-    let (ax, ay) = (d.x.abs(), d.y.abs());
-    let (xn, yn) = (d.x < 0.0, d.y < 0.0);
-    let f = if xn ^ yn { ax } else { ay } / (ax + ay);
-    let quadrant = match (xn, yn) {
-        (false, false) => 0.0,
-        (true, false) => 1.0,
-        (true, true) => 2.0,
-        (false, true) => 3.0,
-    };
-    quadrant + f
-}
-
-/// The point of the unit diamond (|x| + |y| = 1) at diamond angle `a`.
+/// The point of the unit diamond (|x| + |y| = 1) at diamond angle `a` in
+/// [0, 4] (1 per quadrant, counter-clockwise from +x): bucket b's cone is
+/// spanned by the points at 4b / BUCKETS and 4(b + 1) / BUCKETS.
 fn diamond_point(a: f64) -> Vector {
     if a <= 1.0 {
         Vector::new(1.0 - a, a)
@@ -82,9 +68,28 @@ fn diamond_point(a: f64) -> Vector {
     }
 }
 
+/// The direction bucket of `d`: its quadrant, then which eighth (for 32
+/// buckets) of the quadrant's diamond edge it points to, by comparisons
+/// (no division or `atan2` on the range finder's path; their rounding
+/// near a boundary is far inside [`WIDEN`]).
 #[inline(always)]
 fn bucket(d: Vector) -> usize {
-    ((diamond(d) * (BUCKETS as f64 / 4.0)) as usize).min(BUCKETS - 1)
+    const PER: usize = BUCKETS / 4;
+    let (ax, ay) = (d.x.abs(), d.y.abs());
+    let (xn, yn) = (d.x < 0.0, d.y < 0.0);
+    let num = if xn ^ yn { ax } else { ay } * PER as f64;
+    let q = ax + ay;
+    let quadrant = match (xn, yn) {
+        (false, false) => 0,
+        (true, false) => 1,
+        (true, true) => 2,
+        (false, true) => 3,
+    };
+    let mut f = 0;
+    for k in 1..PER {
+        f += (num >= k as f64 * q) as usize;
+    }
+    quadrant * PER + f
 }
 
 /// Whether the lists may answer a ray along `d`: a direction of at most
@@ -280,20 +285,19 @@ impl FanLists {
 mod tests {
     use super::*;
 
-    /// The diamond angle is monotone in the angle, covers [0, 4], and each
-    /// bucket's directions lie in the cone the lists are built for.
+    /// Buckets follow the angle round the circle, and each direction
+    /// lies in the cone its bucket's list is built for.
     #[test]
-    fn diamond_angle_is_monotone_and_buckets_match_their_cones() {
-        let mut last = -1.0;
+    fn buckets_match_their_cones() {
+        let mut last = 0;
         for k in 0..=100_000 {
             let a = std::f64::consts::TAU * k as f64 / 100_000.0;
-            let d = diamond(Vector::new(a.cos(), a.sin()));
-            assert!((0.0..=4.0).contains(&d), "{a}: {d}");
-            if k < 100_000 {
-                assert!(d >= last, "{a}: {d} after {last}");
-                last = d;
-            }
             let b = bucket(Vector::new(a.cos(), a.sin()));
+            assert!(b < BUCKETS);
+            if k < 100_000 {
+                assert!(b >= last, "{a}: {b} after {last}");
+                last = b;
+            }
             let p0 = diamond_point(4.0 * b as f64 / BUCKETS as f64);
             let p1 = diamond_point(4.0 * (b + 1) as f64 / BUCKETS as f64);
             let u = Vector::new(a.cos(), a.sin());
@@ -302,17 +306,20 @@ mod tests {
             let c1 = u.x * p1.y - u.y * p1.x;
             assert!(c0 >= -1e-12 && c1 >= -1e-12, "{a}: bucket {b}");
         }
-        // The axes' own directions, with either sign of zero.
+        // The axes' own directions, with either sign of zero: a direction
+        // between two quadrants goes to the one whose sign tests it passes
+        // (−0 counts as positive), at that quadrant's start or end.
+        let q = BUCKETS / 4;
         for (d, b) in [
             (Vector::new(1.0, 0.0), 0),
             (Vector::new(1.0, -0.0), 0),
-            (Vector::new(0.0, 1.0), BUCKETS / 4),
-            (Vector::new(-0.0, 1.0), BUCKETS / 4),
-            (Vector::new(-1.0, 0.0), BUCKETS / 2),
-            (Vector::new(-1.0, -0.0), BUCKETS / 2),
-            (Vector::new(0.0, -1.0), 3 * BUCKETS / 4),
-            (Vector::new(-0.0, -1.0), 3 * BUCKETS / 4),
-            (Vector::new(1.0, -1e-300), BUCKETS - 1),
+            (Vector::new(0.0, 1.0), q - 1),
+            (Vector::new(-0.0, 1.0), q - 1),
+            (Vector::new(-1.0, 0.0), 2 * q - 1),
+            (Vector::new(-1.0, -0.0), 2 * q - 1),
+            (Vector::new(0.0, -1.0), 3 * q),
+            (Vector::new(-0.0, -1.0), 3 * q),
+            (Vector::new(1.0, -1e-300), 4 * q - 1),
         ] {
             assert_eq!(bucket(d), b, "{d:?}");
         }
