@@ -53,7 +53,12 @@ fn bench(c: &mut Criterion) {
             )
         })
         .collect();
-    let cast_all = || {
+    // The same maze with the range finders' candidate lists for range 100
+    // (built by the first robot on a maze; `Maze::prepare_fans`): every
+    // cast below then tests one list instead of walking the grid.
+    let listed = multimodal();
+    listed.prepare_fans(100.0);
+    let cast_all = |maze: &udqd::maze::Maze| {
         let mut s = 0.0;
         for (o, a) in &rays {
             let d = maze.raycast(*o, *a, 100.0);
@@ -66,7 +71,7 @@ fn bench(c: &mut Criterion) {
     // `fastmath::sin_cos`).
     let dirs: Vec<([f64; 2], [f64; 2])> =
         rays.iter().map(|(o, a)| (*o, [a.cos(), a.sin()])).collect();
-    let cast_dirs = || {
+    let cast_dirs = |maze: &udqd::maze::Maze| {
         let mut s = 0.0;
         for (o, d) in &dirs {
             let d = maze.raycast_dir(*o, *d, 100.0);
@@ -83,7 +88,7 @@ fn bench(c: &mut Criterion) {
             (*o, [*a, a - q, a + q].map(|t| [t.cos(), t.sin()]))
         })
         .collect();
-    let cast_fans = || {
+    let cast_fans = |maze: &udqd::maze::Maze| {
         let mut s = 0.0;
         for (o, d) in &fans {
             for d in maze.raycast_fan(*o, *d, 100.0) {
@@ -94,10 +99,13 @@ fn bench(c: &mut Criterion) {
     };
     let mut g = c.benchmark_group("raycast");
     g.throughput(Throughput::Elements(rays.len() as u64));
-    g.bench_function("range100", |b| b.iter(cast_all));
-    g.bench_function("range100_dir", |b| b.iter(cast_dirs));
+    g.bench_function("range100", |b| b.iter(|| cast_all(&maze)));
+    g.bench_function("range100_dir", |b| b.iter(|| cast_dirs(&maze)));
+    g.bench_function("range100_lists", |b| b.iter(|| cast_all(&listed)));
+    g.bench_function("range100_dir_lists", |b| b.iter(|| cast_dirs(&listed)));
     g.throughput(Throughput::Elements(3 * fans.len() as u64));
-    g.bench_function("range100_fan3", |b| b.iter(cast_fans));
+    g.bench_function("range100_fan3", |b| b.iter(|| cast_fans(&maze)));
+    g.bench_function("range100_fan3_lists", |b| b.iter(|| cast_fans(&listed)));
     g.finish();
 
     // Summary: rays per second of CPU time (per core even on a busy
@@ -114,16 +122,21 @@ fn bench(c: &mut Criterion) {
         }
         20.0 * n as f64 / best / 1e6
     };
-    println!(
-        "\nsummary: range-100 ray casts per core (CPU time): by angle {:.2} M/s, \
-         by direction {:.2} M/s, in fans of three {:.2} M/s (load average {})",
-        per_core(&cast_all, rays.len()),
-        per_core(&cast_dirs, rays.len()),
-        per_core(&cast_fans, 3 * fans.len()),
-        std::fs::read_to_string("/proc/loadavg")
-            .unwrap_or_default()
-            .trim()
-    );
+    for (name, m) in [
+        ("walking the grid", &*maze),
+        ("with candidate lists", &listed),
+    ] {
+        println!(
+            "\nsummary: range-100 ray casts per core (CPU time), {name}: by angle {:.2} M/s, \
+             by direction {:.2} M/s, in fans of three {:.2} M/s (load average {})",
+            per_core(&|| cast_all(m), rays.len()),
+            per_core(&|| cast_dirs(m), rays.len()),
+            per_core(&|| cast_fans(m), 3 * fans.len()),
+            std::fs::read_to_string("/proc/loadavg")
+                .unwrap_or_default()
+                .trim()
+        );
+    }
 }
 
 criterion_group!(benches, bench);

@@ -479,9 +479,12 @@ impl SegmentGrid {
 
     /// Distance along the unit direction `dir` to the first segment within
     /// `max_range`, or infinity. Walks the grid cells the ray crosses
-    /// (Amanatides & Woo) and stops once the best hit is inside the cells seen.
+    /// (Amanatides & Woo) and stops once the best hit is inside the cells
+    /// seen; after [`Self::prepare_fans`] for a range of at least
+    /// `max_range`, tests the ray's candidate list instead (a fan of one).
     pub fn raycast(&self, origin: Vector, dir: Vector, max_range: f64) -> f64 {
-        self.cast_dispatch::<false>(origin, dir, max_range)
+        let [d] = self.raycast_fan(origin, [dir], max_range);
+        d
     }
 
     /// Whether the ray hits any segment within `max_range` (stops at the
@@ -1130,16 +1133,24 @@ mod tests {
     }
 
     /// Robot-like fans (three rays 45° apart, range 100) from the
-    /// multimodal maze's free space, also off-grid and at its box's edges:
-    /// the lists give each ray's walk; directions the lists do not cover
-    /// (longer than unit, zero, NaN) and longer ranges walk.
+    /// multimodal maze's free space, also off-grid and at its box's edges,
+    /// and with the maze moved far from the origin (where rounding is
+    /// coarser): the lists give each ray's walk; directions the lists do
+    /// not cover (longer than unit, zero, NaN) and longer ranges walk.
     #[test]
     fn fans_through_lists_match_the_walk() {
+        for shift in [0.0, 3e6] {
+            fans_through_lists_match_the_walk_at(shift);
+        }
+    }
+
+    fn fans_through_lists_match_the_walk_at(shift: f64) {
         let m = crate::maze::multimodal::multimodal();
         let segs: Vec<_> = m
             .walls()
             .iter()
             .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
+            .map(|(a, b)| ([a[0] + shift, a[1] + shift], [b[0] + shift, b[1] + shift]))
             .collect();
         let walked = SegmentGrid::new(&segs, 32.0).unwrap();
         let listed = SegmentGrid::new(&segs, 32.0).unwrap();
@@ -1162,7 +1173,10 @@ mod tests {
                     if rng.next() < 0.5 { lo.y } else { hi.y },
                 ),
                 2 => Vector::new(hi.x, hi.y),
-                _ => Vector::new(-20.0 + 440.0 * rng.next(), -20.0 + 440.0 * rng.next()),
+                _ => Vector::new(
+                    shift - 20.0 + 440.0 * rng.next(),
+                    shift - 20.0 + 440.0 * rng.next(),
+                ),
             };
             let h = std::f64::consts::TAU * rng.next();
             let at = |a: f64| Vector::new((h + a).cos(), (h + a).sin());
@@ -1185,6 +1199,11 @@ mod tests {
                 100.0 * rng.next()
             };
             let each = dirs.map(|d| walked.cast::<false>(o, d, range));
+            // Single casts through the lists too.
+            assert_eq!(
+                dirs.map(|d| listed.raycast(o, d, range).to_bits()),
+                each.map(f64::to_bits)
+            );
             let got = listed.raycast_fan(o, dirs, range);
             assert_eq!(
                 got.map(f64::to_bits),
@@ -1219,6 +1238,24 @@ mod tests {
         assert_eq!(
             empty.raycast_fan(Vector::ZERO, [Vector::X], 100.0),
             [f64::INFINITY]
+        );
+        // 4 000 short walls in the multimodal maze's box: lists of about 20
+        // blocks, over 16 MiB in all; the fans walk.
+        let mut rng = Rng::new(3);
+        let dense: Vec<_> = (0..4000)
+            .map(|_| {
+                let (x, y, a) = (400.0 * rng.next(), 400.0 * rng.next(), 7.0 * rng.next());
+                ([x, y], [x + 5.0 * a.cos(), y + 5.0 * a.sin()])
+            })
+            .collect();
+        let grid = SegmentGrid::new(&dense, 32.0).unwrap();
+        grid.prepare_fans(100.0);
+        assert!(grid.lists().is_none());
+        let dirs = [Vector::X, Vector::Y, -Vector::X];
+        let o = Vector::new(200.0, 200.0);
+        assert_eq!(
+            grid.raycast_fan(o, dirs, 100.0),
+            dirs.map(|d| grid.cast::<false>(o, d, 100.0))
         );
         // A grid of 2^20 cells (each 1 unit) would need 2^27 lists.
         let wide = [

@@ -28,10 +28,12 @@ const BUCKETS: usize = 32;
 /// 32-unit cells, 3.0 with 16-unit ones, 2.1 with 8-unit ones, for twice
 /// and four times the memory; 16 units were as fast as 8).
 const SPLIT: usize = 2;
-/// Most lists (their index) and most blocks in all lists (16 MiB): a maze
-/// that needs more walks the grid instead.
+/// Most lists (their index), most blocks in all lists (16 MiB) and most
+/// candidate tests while building (a few tenths of a second): a maze that
+/// needs more walks the grid instead.
 const MAX_LISTS: usize = 1 << 20;
-const MAX_BLOCKS: usize = 1 << 18;
+const MAX_BLOCKS: usize = 1 << 17;
+const MAX_WORK: usize = 1 << 24;
 /// Longest range the lists are built for, in grid cells: longer rays would
 /// make lists of most of the maze.
 const MAX_RANGE_CELLS: f64 = 8.0;
@@ -114,7 +116,8 @@ fn project(points: &[Vector], axis: Vector) -> (f64, f64) {
 impl FanLists {
     /// The lists of `grid` for rays up to `range`, or `None` when they do
     /// not apply (no segments, a range that is not a positive number or is
-    /// more than [`MAX_RANGE_CELLS`] cells) or would be too large.
+    /// more than [`MAX_RANGE_CELLS`] cells) or would be too large or too
+    /// slow to build.
     pub(super) fn build(grid: &SegmentGrid, range: f64) -> Option<FanLists> {
         if grid.segments.is_empty() || !(range > 0.0 && range <= MAX_RANGE_CELLS * grid.cell) {
             return None;
@@ -149,6 +152,7 @@ impl FanLists {
         let (mut blocks, mut seg_of) = (Vec::new(), Vec::new());
         let mut seen = vec![usize::MAX; grid.segments.len()];
         let mut candidates = Vec::new();
+        let mut work = 0usize;
         for c in 0..nx * ny {
             let (i, j) = ((c % nx) as f64, (c / nx) as f64);
             let lo = grid.lo + Vector::new(i * cell, j * cell) - Vector::splat(margin);
@@ -187,6 +191,10 @@ impl FanLists {
                 }
                 // In segment order, so that a list does not depend on the
                 // grid's layout.
+                work += candidates.len();
+                if work > MAX_WORK {
+                    return None;
+                }
                 candidates.sort_unstable();
                 let mut n = 0;
                 for &k in &candidates {
