@@ -1033,16 +1033,20 @@ mod tests {
     /// and not by much more than a sub-cell; discs a few ulps either side
     /// of the nearest wall get the exact test's answer, also far from the
     /// origin (where rounding is coarser).
+    /// The multimodal maze's wall segments, moved by `shift` on both axes.
+    fn multimodal_segments(shift: f64) -> Vec<([f64; 2], [f64; 2])> {
+        crate::maze::multimodal::multimodal()
+            .walls()
+            .iter()
+            .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
+            .map(|(a, b)| ([a[0] + shift, a[1] + shift], [b[0] + shift, b[1] + shift]))
+            .collect()
+    }
+
     #[test]
     fn fine_clearance_is_a_tight_lower_bound() {
-        let m = crate::maze::multimodal::multimodal();
         for shift in [0.0, 3e6] {
-            let segs: Vec<_> = m
-                .walls()
-                .iter()
-                .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
-                .map(|(a, b)| ([a[0] + shift, a[1] + shift], [b[0] + shift, b[1] + shift]))
-                .collect();
+            let segs = multimodal_segments(shift);
             let grid = SegmentGrid::new(&segs, 32.0).unwrap();
             assert!(!grid.fine.is_empty());
             let cap = FINE_CAP as f64 * grid.cell / FINE_UNITS;
@@ -1106,13 +1110,7 @@ mod tests {
 
     #[test]
     fn grid_queries_match_brute_force() {
-        let m = crate::maze::multimodal::multimodal();
-        let segs: Vec<_> = m
-            .walls()
-            .iter()
-            .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
-            .collect();
-        check_against_brute_force(&segs, 400.0, 99);
+        check_against_brute_force(&multimodal_segments(0.0), 400.0, 99);
         // Random long and short segments, axis-parallel ones included.
         let mut rng = Rng::new(7);
         let mut segs = vec![];
@@ -1145,13 +1143,7 @@ mod tests {
     }
 
     fn fans_through_lists_match_the_walk_at(shift: f64) {
-        let m = crate::maze::multimodal::multimodal();
-        let segs: Vec<_> = m
-            .walls()
-            .iter()
-            .flat_map(|w| w.windows(2).map(|s| (s[0], s[1])))
-            .map(|(a, b)| ([a[0] + shift, a[1] + shift], [b[0] + shift, b[1] + shift]))
-            .collect();
+        let segs = multimodal_segments(shift);
         let walked = SegmentGrid::new(&segs, 32.0).unwrap();
         let listed = SegmentGrid::new(&segs, 32.0).unwrap();
         listed.prepare_fans(100.0);
