@@ -89,7 +89,15 @@ def test_ctrl_c_during_big_maze_builds_is_a_keyboard_interrupt(tmp_path):
 
     p = checker_pbm(tmp_path / "checker.pbm")
     env = dict(os.environ, PYTHONPATH=str(Path(udqd.__file__).resolve().parents[1]))
+    # The child first takes Ctrl-C as a program started from a terminal
+    # does: neither blocked nor ignored. Both are inherited across exec, and
+    # a test run started in the background by a script (`cmd &` without job
+    # control ignores SIGINT) would hand the child an ignored SIGINT, so no
+    # KeyboardInterrupt: two CI runs started that way hung here.
     proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import signal
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         import udqd
         print("go", flush=True)
         while True:
@@ -98,19 +106,12 @@ def test_ctrl_c_during_big_maze_builds_is_a_keyboard_interrupt(tmp_path):
     """)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert proc.stdout.readline().strip() == b"go"
     time.sleep(1.0)
-    # Ctrl-C, and again if the first is not answered within a minute: one
-    # CI run on a loaded machine (a compile beside it) timed out after a
-    # single signal, which a rerun of the same build never repeated. What
-    # must hold is that Ctrl-C stops the loop with a KeyboardInterrupt.
-    for attempt in range(3):
-        proc.send_signal(signal.SIGINT)
-        try:
-            _, err = proc.communicate(timeout=60)
-            break
-        except subprocess.TimeoutExpired:
-            if attempt == 2:
-                proc.kill()
-                raise
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
     assert proc.returncode != 0 and b"KeyboardInterrupt" in err, err[-2000:]
 
 

@@ -2,7 +2,7 @@
 //! direction bucket, every wall segment that a ray from that cell, along a
 //! direction of that bucket, could reach within the robot's laser range.
 //!
-//! A range finder then tests one short list (2–3 blocks in the multimodal
+//! A range finder then tests one short list (about 3 blocks in the multimodal
 //! maze) in a straight loop instead of walking the grid cell by cell: the
 //! walk's loop exits and its cell-to-cell chain were most of a cast's time.
 //! The nearest hit over a list is the nearest hit over all segments (the
@@ -189,12 +189,12 @@ impl FanLists {
                         }
                     }
                 }
-                // In segment order, so that a list does not depend on the
-                // grid's layout.
                 work += candidates.len();
                 if work > MAX_WORK {
                     return None;
                 }
+                // In segment order, so that a list does not depend on the
+                // grid's layout.
                 candidates.sort_unstable();
                 let mut n = 0;
                 for &k in &candidates {
