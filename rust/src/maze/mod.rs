@@ -244,7 +244,8 @@ impl Maze {
     }
 
     /// Build, once per maze, the candidate lists that make
-    /// [`Maze::raycast_fan`] fast for rays up to `range`; the first call
+    /// [`Maze::raycast_fan`] and the single casts ([`Maze::raycast`],
+    /// [`Maze::raycast_dir`]) fast for rays up to `range`; the first call
     /// decides the range (see `SegmentGrid::prepare_fans`). Answers are the
     /// same bits with or without them.
     pub fn prepare_fans(&self, range: f64) {
