@@ -516,8 +516,8 @@ impl SegmentGrid {
     }
 
     /// Build, once, the candidate lists that [`Self::raycast_fan`] uses
-    /// for rays up to `range` (the robot's laser range: about 5 MB and a
-    /// few hundredths of a second for the multimodal maze). The first call
+    /// for rays up to `range` (the robot's laser range: about 5 MB and
+    /// 12 ms for the multimodal maze). The first call
     /// decides the range; fans longer than it walk the grid, as do all fans
     /// when the lists do not apply (more than 8 cells of range, or lists
     /// over 16 MiB). Thread-safe; the answers are the same bits either way.
@@ -1029,10 +1029,6 @@ mod tests {
         assert!(hits > 1000, "{hits}");
     }
 
-    /// The fine clearance map bounds the distance to the walls from below,
-    /// and not by much more than a sub-cell; discs a few ulps either side
-    /// of the nearest wall get the exact test's answer, also far from the
-    /// origin (where rounding is coarser).
     /// The multimodal maze's wall segments, moved by `shift` on both axes.
     fn multimodal_segments(shift: f64) -> Vec<([f64; 2], [f64; 2])> {
         crate::maze::multimodal::multimodal()
@@ -1043,6 +1039,10 @@ mod tests {
             .collect()
     }
 
+    /// The fine clearance map bounds the distance to the walls from below,
+    /// and not by much more than a sub-cell; discs a few ulps either side
+    /// of the nearest wall get the exact test's answer, also far from the
+    /// origin (where rounding is coarser).
     #[test]
     fn fine_clearance_is_a_tight_lower_bound() {
         for shift in [0.0, 3e6] {
