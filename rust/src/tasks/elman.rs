@@ -231,26 +231,35 @@ pub(crate) mod simd {
     /// `$feat`.
     macro_rules! kernels {
         ($feat:literal) => {
-            /// [`crate::fastmath::tanh`] of every lane.
+            /// [`crate::fastmath::tanh`] of every lane of `N` rows. The rows
+            /// go through each stage together: one row's activation is a
+            /// chain of about 30 dependent operations (12 of them the
+            /// polynomial's), and a row at a time left the core waiting on
+            /// the chain (the 8-lane step took 560 ns instead of 315 ns).
             #[inline]
             #[target_feature(enable = $feat)]
-            unsafe fn tanh(x: V) -> V {
+            unsafe fn tanh_rows<const N: usize>(x: [V; N]) -> [V; N] {
                 let sign = splat(-0.0);
-                let y = mul(splat(2.0), min(andnot(sign, x), splat(19.1)));
+                let y = x.map(|x| mul(splat(2.0), min(andnot(sign, x), splat(19.1))));
                 // Cody–Waite reduction of y = n·ln2 + r.
-                let t = add(mul(y, splat(LOG2E)), splat(SHIFT));
-                let nf = sub(t, splat(SHIFT));
-                let neg = xor(nf, sign);
-                let r = add(mul(neg, splat(LN2_LO)), add(mul(neg, splat(LN2_HI)), y));
-                let scale = exp2_bits(t);
-                let mut p = splat(EXPM1_C[0]);
+                let t = y.map(|y| add(mul(y, splat(LOG2E)), splat(SHIFT)));
+                let r: [V; N] = std::array::from_fn(|k| {
+                    let neg = xor(sub(t[k], splat(SHIFT)), sign);
+                    add(mul(neg, splat(LN2_LO)), add(mul(neg, splat(LN2_HI)), y[k]))
+                });
+                let mut p = [splat(EXPM1_C[0]); N];
                 for &c in &EXPM1_C[1..] {
-                    p = add(mul(p, r), splat(c));
+                    for k in 0..N {
+                        p[k] = add(mul(p[k], r[k]), splat(c));
+                    }
                 }
-                let q = mul(p, r);
-                let m = add(mul(scale, q), sub(scale, splat(1.0)));
-                let th = div(m, add(m, splat(2.0)));
-                nan_or(x, or(andnot(sign, th), and(sign, x)))
+                std::array::from_fn(|k| {
+                    let scale = exp2_bits(t[k]);
+                    let q = mul(p[k], r[k]);
+                    let m = add(mul(scale, q), sub(scale, splat(1.0)));
+                    let th = div(m, add(m, splat(2.0)));
+                    nan_or(x[k], or(andnot(sign, th), and(sign, x[k])))
+                })
             }
 
             /// [`ElmanLanes::step`] of 8 lanes.
@@ -263,8 +272,7 @@ pub(crate) mod simd {
                 let xs: [V; N_IN] = std::array::from_fn(|i| load(&x[i]));
                 let c: [V; N_HID] = std::array::from_fn(|j| load(&net.context[j]));
                 let g = splat(net.gain);
-                let mut h = [splat(0.0); N_HID];
-                for j in 0..N_HID {
+                let a: [V; N_HID] = std::array::from_fn(|j| {
                     let row = IH + j * (N_IN + 1);
                     let mut s = w(row + N_IN);
                     for i in 0..N_IN {
@@ -273,19 +281,30 @@ pub(crate) mod simd {
                     for k in 0..N_HID {
                         s = add(s, mul(w(CH + j * N_HID + k), c[k]));
                     }
-                    h[j] = tanh(mul(g, s));
-                }
+                    mul(g, s)
+                });
+                let h = tanh_rows(a);
+                // The context's and the outputs' activations, one batch.
+                let b: [V; N_HID + N_OUT] = std::array::from_fn(|j| {
+                    if j < N_HID {
+                        let b = add(add(mul(w(HC + j), h[j]), mul(w(CC + j), c[j])), w(BC + j));
+                        mul(g, b)
+                    } else {
+                        let o = j - N_HID;
+                        let mut s = w(BO + o);
+                        for k in 0..N_HID {
+                            s = add(s, mul(w(HO + o * N_HID + k), h[k]));
+                        }
+                        mul(g, s)
+                    }
+                });
+                let r = tanh_rows(b);
                 for j in 0..N_HID {
-                    let b = add(add(mul(w(HC + j), h[j]), mul(w(CC + j), c[j])), w(BC + j));
-                    store(&mut net.context[j], tanh(mul(g, b)));
+                    store(&mut net.context[j], r[j]);
                 }
                 let mut y = [[0.0; 8]; N_OUT];
                 for (o, yo) in y.iter_mut().enumerate() {
-                    let mut s = w(BO + o);
-                    for j in 0..N_HID {
-                        s = add(s, mul(w(HO + o * N_HID + j), h[j]));
-                    }
-                    store(yo, tanh(mul(g, s)));
+                    store(yo, r[N_HID + o]);
                 }
                 y
             }
