@@ -531,6 +531,18 @@ impl SegmentGrid {
         self.fans.get().and_then(Option::as_ref)
     }
 
+    /// [`Self::raycast_fan`] compiled into the caller, for the caller's
+    /// instruction set (the robot lanes' AVX2 copy calls it); the same bits.
+    #[inline(always)]
+    pub(crate) fn raycast_fan_inline<const K: usize>(
+        &self,
+        origin: Vector,
+        dirs: [Vector; K],
+        max_range: f64,
+    ) -> [f64; K] {
+        self.fan(origin, dirs, max_range)
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn fan_avx2<const K: usize>(
@@ -765,6 +777,13 @@ impl SegmentGrid {
             // SAFETY: the CPU has AVX2.
             return unsafe { self.disc_avx2(center, radius) };
         }
+        self.disc(center, radius)
+    }
+
+    /// [`Self::disc_hits`] compiled into the caller (see
+    /// [`Self::raycast_fan_inline`]); the same answers.
+    #[inline(always)]
+    pub(crate) fn disc_hits_inline(&self, center: Vector, radius: f64) -> bool {
         self.disc(center, radius)
     }
 

@@ -270,6 +270,31 @@ impl Maze {
         )
     }
 
+    /// [`Self::raycast_fan`] compiled into the caller, for the caller's
+    /// instruction set: the robot lanes' AVX2 and AVX-512 copies call it
+    /// rather than dispatch at run time and call out. The same bits.
+    #[inline(always)]
+    pub(crate) fn raycast_fan_inline<const K: usize>(
+        &self,
+        origin: [f64; 2],
+        dirs: [[f64; 2]; K],
+        max_range: f64,
+    ) -> [f64; K] {
+        self.grid.raycast_fan_inline(
+            Vector::new(origin[0], origin[1]),
+            dirs.map(|d| Vector::new(d[0], d[1])),
+            max_range,
+        )
+    }
+
+    /// [`Self::disc_hits`] compiled into the caller (see
+    /// [`Self::raycast_fan_inline`]).
+    #[inline(always)]
+    pub(crate) fn disc_hits_inline(&self, center: [f64; 2], radius: f64) -> bool {
+        self.grid
+            .disc_hits_inline(Vector::new(center[0], center[1]), radius)
+    }
+
     /// Whether the segment a–b touches any wall.
     #[inline]
     pub fn segment_hits(&self, a: [f64; 2], b: [f64; 2]) -> bool {

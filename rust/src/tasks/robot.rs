@@ -199,13 +199,23 @@ impl<'a> Robot<'a> {
     /// slice the beacon lies in, −1 for the others).
     #[inline]
     pub fn sensors(&self, pose: &Pose) -> [f64; N_IN] {
+        self.sensors_by(pose, |o, d, r| self.maze.raycast_fan(o, d, r))
+    }
+
+    /// [`Self::sensors`] with the range finders' casts by `fan`.
+    #[inline(always)]
+    fn sensors_by(
+        &self,
+        pose: &Pose,
+        fan: impl Fn([f64; 2], [[f64; 2]; 3], f64) -> [f64; 3],
+    ) -> [f64; N_IN] {
         let p = self.params;
         let mut s = [-1.0; N_IN];
         // The heading's direction turned by each laser's angle.
         let dirs = self
             .lasers
             .map(|[c, s_]| [pose.cos * c - pose.sin * s_, pose.sin * c + pose.cos * s_]);
-        let cast = || self.maze.raycast_fan([pose.x, pose.y], dirs, p.laser_range);
+        let cast = || fan([pose.x, pose.y], dirs, p.laser_range);
         #[cfg(feature = "ablation")]
         let d = super::ablation::casts(cast);
         #[cfg(not(feature = "ablation"))]
@@ -557,7 +567,9 @@ impl<const L: usize> LaneState<L> {
                         cos: co[l],
                         sin: si[l],
                     };
-                    let s = robot.sensors(&pose);
+                    // The casts compiled into this copy of the loop.
+                    let s =
+                        robot.sensors_by(&pose, |o, d, r| robot.maze.raycast_fan_inline(o, d, r));
                     for i in 0..N_IN {
                         x[i][l] = s[i];
                     }
@@ -615,7 +627,8 @@ impl<const L: usize> LaneState<L> {
             }
             for l in 0..L {
                 if free[l] && !in_place[l] {
-                    free[l] = !discs[l].get([nx[l], ny[l]], |q| robot.maze.disc_hits(q, r_disc));
+                    free[l] =
+                        !discs[l].get([nx[l], ny[l]], |q| robot.maze.disc_hits_inline(q, r_disc));
                 }
             }
             let mut accept = [false; L];
