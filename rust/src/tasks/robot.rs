@@ -555,8 +555,16 @@ impl<const L: usize> LaneState<L> {
         let net = &mut self.net;
         let (ws, wd, r_disc) = (p.wheel_scale, p.wheel_distance, p.radius);
         let size = robot.maze.size();
-        let mut turns = [Recent::new(f64::NAN, (0.0, 0.0)); L];
-        let mut discs = [Recent::new([f64::NAN; 2], false); L];
+        let sin_cos = |t: f64| {
+            #[cfg(feature = "ablation")]
+            return super::ablation::sin_cos(t);
+            #[cfg(not(feature = "ablation"))]
+            t.sin_cos()
+        };
+        // Keys are bits (0 and −0 turn differently). No NaN is tested
+        // against the walls: a disc at NaN is outside the world box.
+        let mut turns = [Recent::new(0f64.to_bits(), sin_cos(0.0)); L];
+        let mut discs = [Recent::new([f64::NAN.to_bits(); 2], false); L];
         for _ in 0..steps {
             for l in 0..L {
                 if changed[l] {
@@ -596,17 +604,11 @@ impl<const L: usize> LaneState<L> {
             for l in 0..L {
                 if !straight[l] {
                     let t = normalize(turned[l]);
-                    let sin_cos = |t: f64| {
-                        #[cfg(feature = "ablation")]
-                        return super::ablation::sin_cos(t);
-                        #[cfg(not(feature = "ablation"))]
-                        t.sin_cos()
-                    };
                     // Only a robot that stayed put turns as it tried to before.
                     let (s, c) = if changed[l] {
                         sin_cos(t)
                     } else {
-                        turns[l].get(t, sin_cos)
+                        turns[l].get(t.to_bits(), |_| sin_cos(t))
                     };
                     (ntheta[l], nc[l], ns[l]) = (t, c, s);
                 }
@@ -627,8 +629,9 @@ impl<const L: usize> LaneState<L> {
             }
             for l in 0..L {
                 if free[l] && !in_place[l] {
-                    free[l] =
-                        !discs[l].get([nx[l], ny[l]], |q| robot.maze.disc_hits_inline(q, r_disc));
+                    let q = [nx[l], ny[l]];
+                    let key = q.map(f64::to_bits);
+                    free[l] = !discs[l].get(key, |_| robot.maze.disc_hits_inline(q, r_disc));
                 }
             }
             let mut accept = [false; L];
@@ -678,11 +681,11 @@ struct Recent<K, V> {
     values: [V; 2],
 }
 
-impl<K: Copy + PartialEq, V: Copy> Recent<K, V> {
-    /// Empty: `none` must equal no key asked for (NaN does that).
-    fn new(none: K, value: V) -> Self {
+impl<K: Copy + Eq, V: Copy> Recent<K, V> {
+    /// Both entries `key` → `value`: a true answer, or a key never asked.
+    fn new(key: K, value: V) -> Self {
         Recent {
-            keys: [none; 2],
+            keys: [key; 2],
             values: [value; 2],
         }
     }
@@ -1009,6 +1012,27 @@ mod tests {
         }
         let k = ctx.len() - 1;
         poses[k - 2..].iter().all(|q| *q == pose) && ctx[k] == ctx[k - 2] && ctx[k] != ctx[k - 1]
+    }
+
+    #[test]
+    fn recent_answers_by_bits_and_forgets_the_third_last() {
+        let mut calls = 0;
+        let mut r = Recent::new(0f64.to_bits(), 0f64.sin_cos());
+        let mut get = |t: f64| {
+            r.get(t.to_bits(), |_| {
+                calls += 1;
+                t.sin_cos()
+            })
+        };
+        // 0 is the seed; −0 is another key, whose sine is −0.
+        assert_eq!(get(0.0).0.to_bits(), 0f64.to_bits());
+        assert_eq!(get(-0.0).0.to_bits(), (-0f64).to_bits());
+        for t in [1.0, -0.0, 1.0, 2.0, 1.0, -0.0] {
+            assert_eq!(get(t), t.sin_cos());
+        }
+        // −0, 1 (both kept while they alternate), 2, then −0 again after
+        // 2 and 1 pushed it out.
+        assert_eq!(calls, 4);
     }
 
     #[test]
