@@ -475,8 +475,9 @@ advance_for!(advance_avx512, "avx512f,avx512vl,avx512dq,avx2,fma", avx512);
 advance_for!(advance_avx2, "avx2,fma", avx2);
 
 /// The lanes' networks, poses (position, heading and its cosine and sine),
-/// path lengths, last sensor readings, and whether each pose changed in the
-/// last step (its sensors are then stale: the reference's `pose != sensed`).
+/// path lengths, last sensor readings, whether each pose changed in the
+/// last step (its sensors are then stale: the reference's `pose != sensed`),
+/// and each lane's memory of its last turns and wall tests.
 #[derive(Debug, Clone)]
 struct LaneState<const L: usize> {
     net: ElmanLanes<L>,
@@ -490,6 +491,10 @@ struct LaneState<const L: usize> {
     length: [f64; L],
     x: [[f64; L]; N_IN],
     changed: [bool; L],
+    /// `sin_cos` by the heading's bits.
+    turns: [Recent<u64, (f64, f64)>; L],
+    /// Whether a disc hits a wall, by its centre's bits.
+    discs: [Recent<[u64; 2], bool>; L],
 }
 
 impl<const L: usize> LaneState<L> {
@@ -517,6 +522,11 @@ impl<const L: usize> LaneState<L> {
             length: [0.0; L],
             x: std::array::from_fn(|i| [s0[i]; L]),
             changed: [false; L],
+            // Keys are bits (0 and −0 turn differently). sin_cos(0) is
+            // (0, 1) exactly (C99 Annex F). No NaN is tested against the
+            // walls: a disc at NaN is outside the world box.
+            turns: [Recent::new(0f64.to_bits(), (0.0, 1.0)); L],
+            discs: [Recent::new([f64::NAN.to_bits(); 2], false); L],
         }
     }
 
@@ -561,10 +571,7 @@ impl<const L: usize> LaneState<L> {
             #[cfg(not(feature = "ablation"))]
             t.sin_cos()
         };
-        // Keys are bits (0 and −0 turn differently). No NaN is tested
-        // against the walls: a disc at NaN is outside the world box.
-        let mut turns = [Recent::new(0f64.to_bits(), sin_cos(0.0)); L];
-        let mut discs = [Recent::new([f64::NAN.to_bits(); 2], false); L];
+        let (mut turns, mut discs) = (self.turns, self.discs);
         for _ in 0..steps {
             for l in 0..L {
                 if changed[l] {
@@ -664,6 +671,7 @@ impl<const L: usize> LaneState<L> {
         self.length = length;
         self.x = x;
         self.changed = changed;
+        (self.turns, self.discs) = (turns, discs);
         self.done += steps;
     }
 }
@@ -1016,8 +1024,14 @@ mod tests {
 
     #[test]
     fn recent_answers_by_bits_and_forgets_the_third_last() {
+        // The lanes' seed: libm's sin_cos(0) is (0, 1) to the bit.
+        let (s0, c0) = 0f64.sin_cos();
+        assert_eq!(
+            (s0.to_bits(), c0.to_bits()),
+            (0f64.to_bits(), 1f64.to_bits())
+        );
         let mut calls = 0;
-        let mut r = Recent::new(0f64.to_bits(), 0f64.sin_cos());
+        let mut r = Recent::new(0f64.to_bits(), (0.0, 1.0));
         let mut get = |t: f64| {
             r.get(t.to_bits(), |_| {
                 calls += 1;
