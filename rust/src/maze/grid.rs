@@ -532,7 +532,8 @@ impl SegmentGrid {
     }
 
     /// [`Self::raycast_fan`] compiled into the caller, for the caller's
-    /// instruction set (the robot lanes' AVX2 copy calls it); the same bits.
+    /// instruction set (the robot lanes' AVX2 and AVX-512 copies call it);
+    /// the same bits.
     #[inline(always)]
     pub(crate) fn raycast_fan_inline<const K: usize>(
         &self,
