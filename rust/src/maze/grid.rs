@@ -531,19 +531,6 @@ impl SegmentGrid {
         self.fans.get().and_then(Option::as_ref)
     }
 
-    /// [`Self::raycast_fan`] compiled into the caller, for the caller's
-    /// instruction set (the robot lanes' AVX2 and AVX-512 copies call it);
-    /// the same bits.
-    #[inline(always)]
-    pub(crate) fn raycast_fan_inline<const K: usize>(
-        &self,
-        origin: Vector,
-        dirs: [Vector; K],
-        max_range: f64,
-    ) -> [f64; K] {
-        self.fan(origin, dirs, max_range)
-    }
-
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn fan_avx2<const K: usize>(
@@ -555,8 +542,16 @@ impl SegmentGrid {
         self.fan(origin, dirs, max_range)
     }
 
+    /// [`Self::raycast_fan`] without the dispatch, compiled into the
+    /// caller for the caller's instruction set (the copies here, and the
+    /// robot lanes' AVX2 and AVX-512 loops); the same bits.
     #[inline(always)]
-    fn fan<const K: usize>(&self, origin: Vector, dirs: [Vector; K], max_range: f64) -> [f64; K] {
+    pub(crate) fn fan<const K: usize>(
+        &self,
+        origin: Vector,
+        dirs: [Vector; K],
+        max_range: f64,
+    ) -> [f64; K] {
         let mut out = [f64::INFINITY; K];
         if self.segments.is_empty() || !(max_range >= 0.0) {
             return out;
@@ -781,21 +776,15 @@ impl SegmentGrid {
         self.disc(center, radius)
     }
 
-    /// [`Self::disc_hits`] compiled into the caller (see
-    /// [`Self::raycast_fan_inline`]); the same answers.
-    #[inline(always)]
-    pub(crate) fn disc_hits_inline(&self, center: Vector, radius: f64) -> bool {
-        self.disc(center, radius)
-    }
-
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn disc_avx2(&self, center: Vector, radius: f64) -> bool {
         self.disc(center, radius)
     }
 
+    /// [`Self::disc_hits`] without the dispatch (see [`Self::fan`]).
     #[inline(always)]
-    fn disc(&self, center: Vector, radius: f64) -> bool {
+    pub(crate) fn disc(&self, center: Vector, radius: f64) -> bool {
         if self.segments.is_empty() {
             return false;
         }

@@ -280,7 +280,7 @@ impl Maze {
         dirs: [[f64; 2]; K],
         max_range: f64,
     ) -> [f64; K] {
-        self.grid.raycast_fan_inline(
+        self.grid.fan(
             Vector::new(origin[0], origin[1]),
             dirs.map(|d| Vector::new(d[0], d[1])),
             max_range,
@@ -291,8 +291,7 @@ impl Maze {
     /// [`Self::raycast_fan_inline`]).
     #[inline(always)]
     pub(crate) fn disc_hits_inline(&self, center: [f64; 2], radius: f64) -> bool {
-        self.grid
-            .disc_hits_inline(Vector::new(center[0], center[1]), radius)
+        self.grid.disc(Vector::new(center[0], center[1]), radius)
     }
 
     /// Whether the segment a–b touches any wall.

@@ -615,7 +615,7 @@ impl<const L: usize> LaneState<L> {
                     let (s, c) = if changed[l] {
                         sin_cos(t)
                     } else {
-                        turns[l].get(t.to_bits(), |_| sin_cos(t))
+                        turns[l].get(t.to_bits(), || sin_cos(t))
                     };
                     (ntheta[l], nc[l], ns[l]) = (t, c, s);
                 }
@@ -638,7 +638,7 @@ impl<const L: usize> LaneState<L> {
                 if free[l] && !in_place[l] {
                     let q = [nx[l], ny[l]];
                     let key = q.map(f64::to_bits);
-                    free[l] = !discs[l].get(key, |_| robot.maze.disc_hits_inline(q, r_disc));
+                    free[l] = !discs[l].get(key, || robot.maze.disc_hits_inline(q, r_disc));
                 }
             }
             let mut accept = [false; L];
@@ -700,14 +700,14 @@ impl<K: Copy + Eq, V: Copy> Recent<K, V> {
 
     /// `f(key)`, from memory when `key` is one of the last two asked for.
     #[inline(always)]
-    fn get(&mut self, key: K, f: impl FnOnce(K) -> V) -> V {
+    fn get(&mut self, key: K, f: impl FnOnce() -> V) -> V {
         if key == self.keys[0] {
             return self.values[0];
         }
         if key == self.keys[1] {
             return self.values[1];
         }
-        let v = f(key);
+        let v = f();
         self.keys = [key, self.keys[0]];
         self.values = [v, self.values[0]];
         v
@@ -1033,7 +1033,7 @@ mod tests {
         let mut calls = 0;
         let mut r = Recent::new(0f64.to_bits(), (0.0, 1.0));
         let mut get = |t: f64| {
-            r.get(t.to_bits(), |_| {
+            r.get(t.to_bits(), || {
                 calls += 1;
                 t.sin_cos()
             })
