@@ -212,8 +212,8 @@ impl<const L: usize> ElmanLanes<L> {
     }
 }
 
-/// [`ElmanLanes::step`] for 8 lanes in `std::arch` vectors: AVX-512 (one
-/// `__m512d` per row) and AVX2 (two `__m256d`). Written with intrinsics
+/// [`ElmanLanes::step`] for 8 or 16 lanes in `std::arch` vectors: AVX-512
+/// (one `__m512d` per row and group of 8) and AVX2 (two `__m256d`). Written with intrinsics
 /// because LLVM, given the plain lane loops with AVX-512 on, vectorised the
 /// loop over the 5 hidden neurons instead (masked gathers of the weights,
 /// slower than scalar code). Each function performs exactly the operations
@@ -231,80 +231,120 @@ pub(crate) mod simd {
     /// `$feat`.
     macro_rules! kernels {
         ($feat:literal) => {
-            /// [`crate::fastmath::tanh`] of every lane of `N` rows. The rows
-            /// go through each stage together: one row's activation is a
-            /// chain of about 30 dependent operations (12 of them the
-            /// polynomial's), and a row at a time left the core waiting on
-            /// the chain (the 8-lane step took 560 ns instead of 315 ns).
+            /// [`crate::fastmath::tanh`] of every lane of `N` rows of `G`
+            /// vectors. All of them go through each stage together: one
+            /// row's activation is a chain of about 30 dependent operations
+            /// (12 of them the polynomial's), and a row at a time left the
+            /// core waiting on the chain (the 8-lane step took 560 ns
+            /// instead of 315 ns).
             #[inline]
             #[target_feature(enable = $feat)]
-            unsafe fn tanh_rows<const N: usize>(x: [V; N]) -> [V; N] {
+            unsafe fn tanh_rows<const N: usize, const G: usize>(x: [[V; G]; N]) -> [[V; G]; N] {
                 let sign = splat(-0.0);
-                let y = x.map(|x| mul(splat(2.0), min(andnot(sign, x), splat(19.1))));
-                // Cody–Waite reduction of y = n·ln2 + r.
-                let t = y.map(|y| add(mul(y, splat(LOG2E)), splat(SHIFT)));
-                let r: [V; N] = std::array::from_fn(|k| {
-                    let neg = xor(sub(t[k], splat(SHIFT)), sign);
-                    add(mul(neg, splat(LN2_LO)), add(mul(neg, splat(LN2_HI)), y[k]))
+                let y: [[V; G]; N] = std::array::from_fn(|k| {
+                    std::array::from_fn(|g| {
+                        mul(splat(2.0), min(andnot(sign, x[k][g]), splat(19.1)))
+                    })
                 });
-                let mut p = [splat(EXPM1_C[0]); N];
+                // Cody–Waite reduction of y = n·ln2 + r.
+                let t: [[V; G]; N] = std::array::from_fn(|k| {
+                    std::array::from_fn(|g| add(mul(y[k][g], splat(LOG2E)), splat(SHIFT)))
+                });
+                let r: [[V; G]; N] = std::array::from_fn(|k| {
+                    std::array::from_fn(|g| {
+                        let neg = xor(sub(t[k][g], splat(SHIFT)), sign);
+                        add(
+                            mul(neg, splat(LN2_LO)),
+                            add(mul(neg, splat(LN2_HI)), y[k][g]),
+                        )
+                    })
+                });
+                let mut p = [[splat(EXPM1_C[0]); G]; N];
                 for &c in &EXPM1_C[1..] {
                     for k in 0..N {
-                        p[k] = add(mul(p[k], r[k]), splat(c));
+                        for g in 0..G {
+                            p[k][g] = add(mul(p[k][g], r[k][g]), splat(c));
+                        }
                     }
                 }
                 std::array::from_fn(|k| {
-                    let scale = exp2_bits(t[k]);
-                    let q = mul(p[k], r[k]);
-                    let m = add(mul(scale, q), sub(scale, splat(1.0)));
-                    let th = div(m, add(m, splat(2.0)));
-                    nan_or(x[k], or(andnot(sign, th), and(sign, x[k])))
+                    std::array::from_fn(|g| {
+                        let scale = exp2_bits(t[k][g]);
+                        let q = mul(p[k][g], r[k][g]);
+                        let m = add(mul(scale, q), sub(scale, splat(1.0)));
+                        let th = div(m, add(m, splat(2.0)));
+                        nan_or(x[k][g], or(andnot(sign, th), and(sign, x[k][g])))
+                    })
                 })
             }
 
-            /// [`ElmanLanes::step`] of 8 lanes.
+            /// [`ElmanLanes::step`] of `L` = 8 `G` lanes, `G` vectors of 8
+            /// per row: with `G` = 2 the activations of two groups of 8
+            /// run through each stage together.
             #[target_feature(enable = $feat)]
-            pub(crate) unsafe fn step(
-                net: &mut ElmanLanes<8>,
-                x: &[[f64; 8]; N_IN],
-            ) -> [[f64; 8]; N_OUT] {
-                let w = |k: usize| load(&net.w[k]);
-                let xs: [V; N_IN] = std::array::from_fn(|i| load(&x[i]));
-                let c: [V; N_HID] = std::array::from_fn(|j| load(&net.context[j]));
-                let g = splat(net.gain);
-                let a: [V; N_HID] = std::array::from_fn(|j| {
-                    let row = IH + j * (N_IN + 1);
-                    let mut s = w(row + N_IN);
-                    for i in 0..N_IN {
-                        s = add(s, mul(w(row + i), xs[i]));
-                    }
-                    for k in 0..N_HID {
-                        s = add(s, mul(w(CH + j * N_HID + k), c[k]));
-                    }
-                    mul(g, s)
+            pub(crate) unsafe fn step<const L: usize, const G: usize>(
+                net: &mut ElmanLanes<L>,
+                x: &[[f64; L]; N_IN],
+            ) -> [[f64; L]; N_OUT] {
+                const { assert!(L == 8 * G) };
+                let part = |row: &[f64; L], g: usize| -> V {
+                    let a: &[f64; 8] = row[8 * g..8 * g + 8].try_into().unwrap();
+                    load(a)
+                };
+                let w = |k: usize, g: usize| part(&net.w[k], g);
+                let xs: [[V; G]; N_IN] =
+                    std::array::from_fn(|i| std::array::from_fn(|g| part(&x[i], g)));
+                let c: [[V; G]; N_HID] =
+                    std::array::from_fn(|j| std::array::from_fn(|g| part(&net.context[j], g)));
+                let gain = splat(net.gain);
+                let a: [[V; G]; N_HID] = std::array::from_fn(|j| {
+                    std::array::from_fn(|g| {
+                        let row = IH + j * (N_IN + 1);
+                        let mut s = w(row + N_IN, g);
+                        for i in 0..N_IN {
+                            s = add(s, mul(w(row + i, g), xs[i][g]));
+                        }
+                        for k in 0..N_HID {
+                            s = add(s, mul(w(CH + j * N_HID + k, g), c[k][g]));
+                        }
+                        mul(gain, s)
+                    })
                 });
                 let h = tanh_rows(a);
                 // The context's and the outputs' activations, one batch.
-                let b: [V; N_HID + N_OUT] = std::array::from_fn(|j| {
-                    if j < N_HID {
-                        let b = add(add(mul(w(HC + j), h[j]), mul(w(CC + j), c[j])), w(BC + j));
-                        mul(g, b)
-                    } else {
-                        let o = j - N_HID;
-                        let mut s = w(BO + o);
-                        for k in 0..N_HID {
-                            s = add(s, mul(w(HO + o * N_HID + k), h[k]));
+                let b: [[V; G]; N_HID + N_OUT] = std::array::from_fn(|j| {
+                    std::array::from_fn(|g| {
+                        if j < N_HID {
+                            let b = add(
+                                add(mul(w(HC + j, g), h[j][g]), mul(w(CC + j, g), c[j][g])),
+                                w(BC + j, g),
+                            );
+                            mul(gain, b)
+                        } else {
+                            let o = j - N_HID;
+                            let mut s = w(BO + o, g);
+                            for k in 0..N_HID {
+                                s = add(s, mul(w(HO + o * N_HID + k, g), h[k][g]));
+                            }
+                            mul(gain, s)
                         }
-                        mul(g, s)
-                    }
+                    })
                 });
                 let r = tanh_rows(b);
+                let out = |row: &mut [f64; L], g: usize, v: V| {
+                    let a: &mut [f64; 8] = (&mut row[8 * g..8 * g + 8]).try_into().unwrap();
+                    store(a, v)
+                };
                 for j in 0..N_HID {
-                    store(&mut net.context[j], r[j]);
+                    for g in 0..G {
+                        out(&mut net.context[j], g, r[j][g]);
+                    }
                 }
-                let mut y = [[0.0; 8]; N_OUT];
+                let mut y = [[0.0; L]; N_OUT];
                 for (o, yo) in y.iter_mut().enumerate() {
-                    store(yo, r[N_HID + o]);
+                    for g in 0..G {
+                        out(yo, g, r[N_HID + o][g]);
+                    }
                 }
                 y
             }
@@ -583,6 +623,13 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn simd_kernels_match_the_scalar_network() {
+        simd_kernels_match_at::<8, 1>();
+        simd_kernels_match_at::<16, 2>();
+    }
+
+    /// Each kernel's step of `L` = 8 `G` lanes against `L` scalar networks.
+    #[cfg(target_arch = "x86_64")]
+    fn simd_kernels_match_at<const L: usize, const G: usize>() {
         let has = |f: &str| match f {
             "avx512" => {
                 std::arch::is_x86_feature_detected!("avx512f")
@@ -601,27 +648,27 @@ mod tests {
             if !has(kernel) {
                 continue;
             }
-            let gs: Vec<Vec<f64>> = (0..8)
+            let gs: Vec<Vec<f64>> = (0..L)
                 .map(|k| {
                     let s = [3.0, 0.3, 1e-3, 30.0][k % 4];
                     rng.vec(N_WEIGHTS, -s, s)
                 })
                 .collect();
-            let mut lanes = ElmanLanes::<8>::new(std::array::from_fn(|l| &gs[l][..]), 5.0);
+            let mut lanes = ElmanLanes::<L>::new(std::array::from_fn(|l| &gs[l][..]), 5.0);
             let mut nets: Vec<Elman> = gs.iter().map(|g| Elman::new(g, 5.0)).collect();
             for _ in 0..200 {
-                let x: [[f64; 8]; N_IN] =
+                let x: [[f64; L]; N_IN] =
                     std::array::from_fn(|_| std::array::from_fn(|_| 2.0 * rng.next() - 1.0));
                 // SAFETY: the CPU has the kernel's features (checked above).
                 let y = unsafe {
                     match kernel {
-                        "avx512" => simd::avx512::step(&mut lanes, &x),
-                        _ => simd::avx2::step(&mut lanes, &x),
+                        "avx512" => simd::avx512::step::<L, G>(&mut lanes, &x),
+                        _ => simd::avx2::step::<L, G>(&mut lanes, &x),
                     }
                 };
                 for (l, net) in nets.iter_mut().enumerate() {
                     let want = net.step(&std::array::from_fn(|i| x[i][l]));
-                    assert_eq!([y[0][l], y[1][l]], want, "{kernel}");
+                    assert_eq!([y[0][l], y[1][l]], want, "{kernel}, {L} lanes, lane {l}");
                     assert_eq!(std::array::from_fn(|j| lanes.context[j][l]), net.context);
                 }
             }

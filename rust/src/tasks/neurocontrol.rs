@@ -18,7 +18,7 @@ use crate::maze::Maze;
 
 /// Steps a group of lanes runs before its thread picks the group furthest
 /// behind again (see [`Neurocontrol::evaluate_wave`]): a piece is about
-/// 0.1 ms, against well under a microsecond to pick.
+/// 0.2 ms, against well under a microsecond to pick.
 const PIECE: usize = 50;
 
 thread_local! {
