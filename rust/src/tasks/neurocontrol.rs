@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use super::batch::{self, Evaluation, Slot, MAZE_MEASURES};
 use super::elman::{N_IN, N_WEIGHTS};
-use super::robot::{LaneRollout, Pose, Robot, RobotParams, Rollout, LANES};
+use super::robot::{LaneRollout, Pose, Robot, RobotParams, Rollout, LANES, NARROW};
 use super::{descriptor, Task};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
@@ -25,6 +25,20 @@ thread_local! {
     /// Per-thread trajectory buffers (one per lane) for the exit test,
     /// reused across rollouts.
     static TRAJ: RefCell<Vec<Vec<[f64; 2]>>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Robots per group for a batch of `n` on `threads` threads: a wide group
+/// of [`LANES`] where every thread gets at least two (one thread, or a
+/// large batch), else [`NARROW`]. Wide groups step faster (their Elman
+/// step interleaves two groups of 8), but two of them on two threads could
+/// not be shared out evenly: a MAP-Elites generation of 32 children took
+/// ×1.05–1.15 the wall time in groups of 16 than of 8.
+fn group_size(n: usize, threads: usize) -> usize {
+    if threads <= 1 || n >= 2 * threads * LANES {
+        LANES
+    } else {
+        NARROW
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -238,8 +252,8 @@ impl Neurocontrol {
         Ok(out)
     }
 
-    /// The batch in groups of [`LANES`] robots run side by side, in
-    /// parallel over the groups; with `width` > 0 also each trajectory's
+    /// The batch in groups of robots run side by side (see [`group_size`]),
+    /// in parallel over the groups; with `width` > 0 also each trajectory's
     /// descriptor (`width / 2` points).
     fn evaluate_lanes(&self, genomes: &[f64], width: usize) -> Result<Evaluation> {
         let n = batch::check_genomes(genomes, N_WEIGHTS)?;
@@ -264,14 +278,15 @@ impl Neurocontrol {
             (&mut desc, width)
         };
         // Each group's output rows and descriptor rows.
+        let per = group_size(n, crate::parallel::num_threads());
         let mut groups: Vec<(&[f64], Vec<Slot<'_>>, &mut [f64])> = genomes
-            .chunks(LANES * N_WEIGHTS)
-            .zip(ev.valid.chunks_mut(LANES))
-            .zip(ev.objective.chunks_mut(LANES))
-            .zip(ev.measures.chunks_mut(MAZE_MEASURES * LANES))
-            .zip(exits.chunks_mut(LANES * w))
-            .zip(ev.escaped.chunks_mut(LANES))
-            .zip(descs.chunks_mut(LANES * dw))
+            .chunks(per * N_WEIGHTS)
+            .zip(ev.valid.chunks_mut(per))
+            .zip(ev.objective.chunks_mut(per))
+            .zip(ev.measures.chunks_mut(MAZE_MEASURES * per))
+            .zip(exits.chunks_mut(per * w))
+            .zip(ev.escaped.chunks_mut(per))
+            .zip(descs.chunks_mut(per * dw))
             .map(
                 |((((((g, valid), objective), measures), exits), escaped), d)| {
                     let slots = valid

@@ -338,14 +338,20 @@ impl<'a> Robot<'a> {
     }
 }
 
-/// Robots [`Robot::rollout_lanes`] steps side by side: two AVX-512
+/// Most robots [`Robot::rollout_lanes`] steps side by side: two AVX-512
 /// registers of 8 `f64` lanes, or four AVX2 ones. The Elman step is a chain
 /// of dependent operations (the activation's polynomial, its division)
-/// that the lanes' independent chains hide: 16 lanes measured ×1.07
-/// (random genomes) and ×1.2 (Sobol) faster than 8 with AVX-512 and
-/// ×1.01 / ×1.15 with AVX2 on a Skylake Xeon; 32 lanes were slower than 16
-/// (registers spilled).
+/// that the lanes' independent chains hide: 16 lanes measured ×1.06–1.10
+/// (random genomes), ×1.09 (evolved) and ×1.2 (Sobol) faster than 8 with
+/// AVX-512, and ×1.01 / — / ×1.15 with AVX2, on a Skylake Xeon; 32 lanes
+/// were slower than 16 (registers spilled).
 pub const LANES: usize = 16;
+
+/// The lanes of a group of at most 8 robots (one AVX-512 register, two
+/// AVX2 ones): a small batch, or a batch cut into more groups to share
+/// among threads ([`crate::tasks::neurocontrol`]), does not run a wide
+/// group's padding lanes.
+pub const NARROW: usize = 8;
 
 impl<'a> Robot<'a> {
     /// Run up to [`LANES`] genomes (`genomes` flat, rows of 92) side by side;
@@ -395,11 +401,17 @@ impl<'a> Robot<'a> {
             "rollout_lanes takes 1 to {LANES} genomes of {N_WEIGHTS} weights"
         );
         // Padding lanes repeat the last genome; nothing of theirs is recorded.
-        let rows: [&[f64]; LANES] =
-            std::array::from_fn(|l| &genomes[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+        fn rows<const L: usize>(genomes: &[f64], n: usize) -> [&[f64]; L] {
+            std::array::from_fn(|l| &genomes[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS])
+        }
+        let state = if n <= NARROW {
+            Lanes::Narrow(LaneState::start(self, rows(genomes, n), n, &mut record))
+        } else {
+            Lanes::Wide(LaneState::start(self, rows(genomes, n), n, &mut record))
+        };
         LaneRollout {
             robot: *self,
-            state: LaneState::start(self, rows, n, &mut record),
+            state,
         }
     }
 }
@@ -411,47 +423,77 @@ impl<'a> Robot<'a> {
 #[derive(Debug, Clone)]
 pub struct LaneRollout<'a> {
     robot: Robot<'a>,
-    state: LaneState<LANES>,
+    state: Lanes,
+}
+
+/// A group's lanes: [`NARROW`] for up to that many robots, else [`LANES`].
+#[derive(Debug, Clone)]
+enum Lanes {
+    Narrow(LaneState<NARROW>),
+    Wide(LaneState<LANES>),
 }
 
 impl LaneRollout<'_> {
     /// Steps still to run.
     pub fn steps_left(&self) -> usize {
-        self.robot.params.steps - self.state.done
+        let done = match &self.state {
+            Lanes::Narrow(s) => s.done,
+            Lanes::Wide(s) => s.done,
+        };
+        self.robot.params.steps - done
     }
 
     /// Run the next `steps` steps (at most [`Self::steps_left`]);
     /// `record(lane, position)` sees each new position.
     pub fn advance(&mut self, steps: usize, mut record: impl FnMut(usize, [f64; 2])) {
         let steps = steps.min(self.steps_left());
-        let (robot, state) = (&self.robot, &mut self.state);
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512vl")
-                && std::arch::is_x86_feature_detected!("avx512dq")
-                && std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the CPU has the instruction sets the function is
-                // compiled for.
-                return unsafe { advance_avx512(robot, state, steps, &mut record) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: as above.
-                return unsafe { advance_avx2(robot, state, steps, &mut record) };
-            }
+        match &mut self.state {
+            Lanes::Narrow(s) => advance::<NARROW, 1, _>(&self.robot, s, steps, &mut record),
+            Lanes::Wide(s) => advance::<LANES, 2, _>(&self.robot, s, steps, &mut record),
         }
-        state.advance(robot, steps, &mut record, ElmanLanes::step)
     }
 
     /// Path lengths and poses so far, one per lane (the rollouts' results
-    /// once [`Self::steps_left`] is 0).
+    /// once [`Self::steps_left`] is 0); a narrow group's are padded with
+    /// its last lane's.
     pub fn finish(&self) -> [Rollout; LANES] {
-        self.state.rollouts()
+        match &self.state {
+            Lanes::Narrow(s) => {
+                let r = s.rollouts();
+                std::array::from_fn(|l| r[l.min(NARROW - 1)])
+            }
+            Lanes::Wide(s) => s.rollouts(),
+        }
     }
+}
+
+/// [`LaneState::advance`] of `L` = 8 `G` lanes in the copy for the CPU's
+/// instruction set (AVX-512, AVX2, or the baseline).
+fn advance<const L: usize, const G: usize, F: FnMut(usize, [f64; 2])>(
+    robot: &Robot<'_>,
+    state: &mut LaneState<L>,
+    steps: usize,
+    record: &mut F,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU has the instruction sets the function is
+            // compiled for.
+            return unsafe { advance_avx512::<L, G, F>(robot, state, steps, record) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: as above.
+            return unsafe { advance_avx2::<L, G, F>(robot, state, steps, record) };
+        }
+    }
+    state.advance(robot, steps, record, ElmanLanes::step)
 }
 
 /// A copy of [`LaneState::advance`] compiled for one instruction set, its
@@ -461,16 +503,16 @@ macro_rules! advance_for {
     ($name:ident, $features:literal, $kernel:ident) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
-        unsafe fn $name<F: FnMut(usize, [f64; 2])>(
+        unsafe fn $name<const L: usize, const G: usize, F: FnMut(usize, [f64; 2])>(
             robot: &Robot<'_>,
-            state: &mut LaneState<LANES>,
+            state: &mut LaneState<L>,
             steps: usize,
             record: &mut F,
         ) {
             state.advance(robot, steps, record, |net, x| {
                 // SAFETY: this function runs only where the CPU has the
                 // instruction sets it is compiled for.
-                unsafe { super::elman::simd::$kernel::step::<LANES, { LANES / 8 }>(net, x) }
+                unsafe { super::elman::simd::$kernel::step::<L, G>(net, x) }
             })
         }
     };
@@ -954,7 +996,7 @@ mod tests {
                 .filter(|(t, _)| t.windows(2).any(|w| w[0] == w[1]))
                 .count();
             assert!(blocked > n / 2, "only {blocked} robots ever stood still");
-            for width in [1, 3, LANES] {
+            for width in [1, 3, NARROW, NARROW + 1, LANES] {
                 let got = lane_runs(&genomes, width, |g, rec| {
                     let n = g.len() / N_WEIGHTS;
                     r.rollout_lanes(g, rec)[..n].to_vec()
@@ -998,8 +1040,19 @@ mod tests {
                     let mut s = LaneState::<LANES>::start(&r, rows, n, &mut |l, q| rec(l, q));
                     for piece in [100, 250, 50] {
                         // SAFETY: the CPU has AVX2 and FMA.
-                        unsafe { advance_avx2(&r, &mut s, piece, &mut |l, q| rec(l, q)) };
+                        unsafe {
+                            advance_avx2::<LANES, 2, _>(&r, &mut s, piece, &mut |l, q| rec(l, q))
+                        };
                     }
+                    s.rollouts()[..n].to_vec()
+                });
+                assert_eq!(got, want);
+                let got = lane_runs(&genomes, NARROW, |g, rec| {
+                    let n = g.len() / N_WEIGHTS;
+                    let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+                    let mut s = LaneState::<NARROW>::start(&r, rows, n, &mut |l, q| rec(l, q));
+                    // SAFETY: the CPU has AVX2 and FMA.
+                    unsafe { advance_avx2::<NARROW, 1, _>(&r, &mut s, 400, &mut |l, q| rec(l, q)) };
                     s.rollouts()[..n].to_vec()
                 });
                 assert_eq!(got, want);
