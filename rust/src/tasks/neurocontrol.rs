@@ -32,7 +32,7 @@ thread_local! {
 /// large batch), else [`NARROW`]. Wide groups step faster (their Elman
 /// step interleaves two groups of 8), but two of them on two threads could
 /// not be shared out evenly: a MAP-Elites generation of 32 children took
-/// ×1.05–1.15 the wall time in groups of 16 than of 8.
+/// ×1.02–1.17 the wall time in groups of 16 than in groups of 8 (4 runs).
 fn group_size(n: usize, threads: usize) -> usize {
     if threads <= 1 || n >= 2 * threads * LANES {
         LANES
