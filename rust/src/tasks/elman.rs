@@ -212,11 +212,11 @@ impl<const L: usize> ElmanLanes<L> {
     }
 }
 
-/// [`ElmanLanes::step`] for 8 or 16 lanes in `std::arch` vectors: AVX-512
-/// (one `__m512d` per row and group of 8) and AVX2 (two `__m256d`). Written with intrinsics
-/// because LLVM, given the plain lane loops with AVX-512 on, vectorised the
-/// loop over the 5 hidden neurons instead (masked gathers of the weights,
-/// slower than scalar code). Each function performs exactly the operations
+/// [`ElmanLanes::step`] for 8 or 16 lanes in `std::arch` vectors: per row
+/// and group of 8 lanes, one `__m512d` (AVX-512) or two `__m256d` (AVX2).
+/// Written with intrinsics because LLVM, given the plain lane loops with
+/// AVX-512 on, vectorised the loop over the 5 hidden neurons instead
+/// (masked gathers of the weights, slower than scalar code). Each function performs exactly the operations
 /// of the scalar [`Elman::step`] and [`crate::fastmath::tanh`] (no fused
 /// multiply-add), so the bits are the same.
 #[cfg(target_arch = "x86_64")]
