@@ -429,6 +429,19 @@ mod tests {
     }
 
     #[test]
+    fn groups_are_wide_unless_threads_would_go_short() {
+        // One thread: always wide (a part-full wide group is still one
+        // group). Two threads: wide once each gets two wide groups.
+        assert_eq!(group_size(5, 1), LANES);
+        assert_eq!(group_size(32, 1), LANES);
+        assert_eq!(group_size(32, 2), NARROW);
+        assert_eq!(group_size(63, 2), NARROW);
+        assert_eq!(group_size(64, 2), LANES);
+        assert_eq!(group_size(95, 3), NARROW);
+        assert_eq!(group_size(96, 3), LANES);
+    }
+
+    #[test]
     fn trajectories_match_evaluation_and_threads_do_not_matter() {
         let t = task(300);
         let g = genomes(27, 3.0, 7);
