@@ -278,7 +278,8 @@ impl Neurocontrol {
             (&mut desc, width)
         };
         // Each group's output rows and descriptor rows.
-        let per = group_size(n, crate::parallel::num_threads());
+        let threads = crate::parallel::num_threads();
+        let per = group_size(n, threads);
         let mut groups: Vec<(&[f64], Vec<Slot<'_>>, &mut [f64])> = genomes
             .chunks(per * N_WEIGHTS)
             .zip(ev.valid.chunks_mut(per))
@@ -308,7 +309,6 @@ impl Neurocontrol {
             )
             .collect();
         crate::parallel::install(|| {
-            let threads = rayon::current_num_threads();
             if threads == 1 || groups.len() == 1 {
                 for (g, slots, d) in groups.drain(..) {
                     self.evaluate_group(g, slots, d, width);

@@ -400,20 +400,32 @@ impl<'a> Robot<'a> {
             (1..=LANES).contains(&n) && genomes.len() == n * N_WEIGHTS,
             "rollout_lanes takes 1 to {LANES} genomes of {N_WEIGHTS} weights"
         );
-        // Padding lanes repeat the last genome; nothing of theirs is recorded.
-        fn rows<const L: usize>(genomes: &[f64], n: usize) -> [&[f64]; L] {
-            std::array::from_fn(|l| &genomes[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS])
-        }
         let state = if n <= NARROW {
-            Lanes::Narrow(LaneState::start(self, rows(genomes, n), n, &mut record))
+            Lanes::Narrow(LaneState::start(
+                self,
+                padded_rows(genomes, n),
+                n,
+                &mut record,
+            ))
         } else {
-            Lanes::Wide(LaneState::start(self, rows(genomes, n), n, &mut record))
+            Lanes::Wide(LaneState::start(
+                self,
+                padded_rows(genomes, n),
+                n,
+                &mut record,
+            ))
         };
         LaneRollout {
             robot: *self,
             state,
         }
     }
+}
+
+/// The `L` lanes' genomes for the `n` rows of `genomes`: padding lanes
+/// repeat the last genome (nothing of theirs is recorded).
+fn padded_rows<const L: usize>(genomes: &[f64], n: usize) -> [&[f64]; L] {
+    std::array::from_fn(|l| &genomes[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS])
 }
 
 /// Up to [`LANES`] robots part-way through their rollouts (see
@@ -744,7 +756,8 @@ impl<K: Copy + Eq, V: Copy> Recent<K, V> {
         }
     }
 
-    /// `f(key)`, from memory when `key` is one of the last two asked for.
+    /// The value for `key`: from memory when `key` is one of the last two
+    /// asked for, else `f()`, remembered.
     #[inline(always)]
     fn get(&mut self, key: K, f: impl FnOnce() -> V) -> V {
         if key == self.keys[0] {
@@ -1008,14 +1021,14 @@ mod tests {
             for piece in [p.steps, 1, 37] {
                 let got = lane_runs(&genomes, LANES, |g, rec| {
                     let n = g.len() / N_WEIGHTS;
-                    let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+                    let rows = padded_rows(g, n);
                     lanes::<LANES, _>(&r, rows, n, &mut |l, q| rec(l, q), piece)[..n].to_vec()
                 });
                 assert_eq!(got, want, "pieces of {piece}");
             }
             let got = lane_runs(&genomes, 4, |g, rec| {
                 let n = g.len() / N_WEIGHTS;
-                let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+                let rows = padded_rows(g, n);
                 lanes::<4, _>(&r, rows, n, &mut |l, q| rec(l, q), 64)[..n].to_vec()
             });
             assert_eq!(got, want);
@@ -1036,7 +1049,7 @@ mod tests {
             {
                 let got = lane_runs(&genomes, LANES, |g, rec| {
                     let n = g.len() / N_WEIGHTS;
-                    let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+                    let rows = padded_rows(g, n);
                     let mut s = LaneState::<LANES>::start(&r, rows, n, &mut |l, q| rec(l, q));
                     for piece in [100, 250, 50] {
                         // SAFETY: the CPU has AVX2 and FMA.
@@ -1049,7 +1062,7 @@ mod tests {
                 assert_eq!(got, want);
                 let got = lane_runs(&genomes, NARROW, |g, rec| {
                     let n = g.len() / N_WEIGHTS;
-                    let rows = std::array::from_fn(|l| &g[l.min(n - 1) * N_WEIGHTS..][..N_WEIGHTS]);
+                    let rows = padded_rows(g, n);
                     let mut s = LaneState::<NARROW>::start(&r, rows, n, &mut |l, q| rec(l, q));
                     // SAFETY: the CPU has AVX2 and FMA.
                     unsafe { advance_avx2::<NARROW, 1, _>(&r, &mut s, 400, &mut |l, q| rec(l, q)) };
