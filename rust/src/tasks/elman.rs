@@ -216,9 +216,10 @@ impl<const L: usize> ElmanLanes<L> {
 /// and group of 8 lanes, one `__m512d` (AVX-512) or two `__m256d` (AVX2).
 /// Written with intrinsics because LLVM, given the plain lane loops with
 /// AVX-512 on, vectorised the loop over the 5 hidden neurons instead
-/// (masked gathers of the weights, slower than scalar code). Each function performs exactly the operations
-/// of the scalar [`Elman::step`] and [`crate::fastmath::tanh`] (no fused
-/// multiply-add), so the bits are the same.
+/// (masked gathers of the weights, slower than scalar code). Each function
+/// performs exactly the operations of the scalar [`Elman::step`] and
+/// [`crate::fastmath::tanh`] (no fused multiply-add), so the bits are the
+/// same.
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod simd {
     use super::{ElmanLanes, BC, BO, CC, CH, HC, HO, IH, N_HID, N_IN, N_OUT};
