@@ -53,6 +53,10 @@ def test_children_per_generation_reach_both_iterations():
     assert spec.children == 30
     row = continue_run(spec, state, fit_selection("planning", 0, state, 1))
     assert row["children"] == 30 and row["run_key"] == spec.key
+    # The row records the BLAS kernels its model was computed with (here: this process's).
+    from udqd.experiments import blas
+
+    assert row["blas"] == blas.kernels() and row["blas"] != blas.NOT_RECORDED
     # A first iteration of another batch size is refused, not silently resumed.
     paper = table1.specs("planning", 1, exits=(1,), variants=("udhm",), distances=(0.05,), generations=20,
                          generations_after=5)[0]
@@ -191,6 +195,64 @@ def test_report_layout(tmp_path):
     md = (tmp_path / "penalty_sweep.md").read_text()
     assert "| task | w_p | runs | Δ correct (pp) | Δ incorrect (pp) | drift |" in md
     assert "| planning | 10 | 3 | 0.0 [0.0, 0.0] | 0.0 [0.0, 0.0] |" in md
+
+
+def test_reports_name_the_blas_kernels_and_warn_when_they_are_mixed(tmp_path):
+    runs = [(40.0, 10.0, 0.05), (42.0, 12.0, 0.07), (44.0, 14.0, 0.09)]
+    df = _rows("planning", [table1.SINGLE_DISTANCE["planning"]],
+               {v: [runs] for v in ("none", "udhm", "seeding", "combined")})
+    warning = "These runs mix"
+    # Rows from before udqd recorded kernels.
+    report.write_table1(df, tmp_path)
+    md = (tmp_path / "table1.md").read_text()
+    assert "- BLAS kernels of the selection model: not recorded" in md and warning not in md
+    # One set: named, no warning.
+    df["blas"] = "openblas 0.3.30 SkylakeX"
+    report.write_table1(df, tmp_path)
+    md = (tmp_path / "table1.md").read_text()
+    assert "- BLAS kernels of the selection model: openblas 0.3.30 SkylakeX\n" in md and warning not in md
+    # Two sets, or a set and rows without one: both named, and the warning.
+    for other in ("openblas 0.3.30 Haswell", None):
+        df.loc[df["variant"] == "udhm", "blas"] = other
+        report.write_penalty_sweep(df, tmp_path)
+        md = (tmp_path / "penalty_sweep.md").read_text()
+        assert f"{other or 'not recorded'} | openblas 0.3.30 SkylakeX" in md or \
+            f"openblas 0.3.30 SkylakeX | {other or 'not recorded'}" in md
+        assert "**These runs mix 2 sets of BLAS kernels**" in md
+
+
+def test_blas_kernels_are_this_process_s_libraries():
+    from threadpoolctl import threadpool_info
+
+    from udqd.experiments import blas
+
+    libs = [i for i in threadpool_info() if i["user_api"] == "blas"]
+    got = blas.kernels()
+    for lib in libs:
+        assert f"{lib['internal_api']} {lib['version']}" in got
+    assert got == blas.join([got, got])
+    # A run's processes: each library once, in a fixed order; 0-d arrays as Dask hands them over.
+    assert blas.join([np.array("b 1 X; a 2 Y"), None, "a 2 Y"]) == "a 2 Y; b 1 X"
+    assert blas.join([None]) == ""
+
+
+def test_openblas_coretype_shows_in_the_record():
+    """The documented way to give two machines the same kernels
+    (``OPENBLAS_CORETYPE``) is what the record then names."""
+    import subprocess
+    import sys
+
+    from threadpoolctl import threadpool_info
+
+    numpy_blas = [i for i in threadpool_info() if i["user_api"] == "blas" and "numpy" in i["filepath"]]
+    if not numpy_blas or numpy_blas[0]["internal_api"] != "openblas" or not numpy_blas[0].get("architecture"):
+        pytest.skip("numpy's BLAS is not an OpenBLAS that reports its kernels")
+    if "avx2" not in open("/proc/cpuinfo").read():
+        pytest.skip("the Haswell kernels need AVX2")
+    code = "import numpy; from udqd.experiments.blas import kernels; print(kernels())"
+    env = dict(__import__("os").environ, OPENBLAS_CORETYPE="Haswell")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert "Haswell" in out
 
 
 def test_a_single_distance_table_has_no_paper_aggregation(tmp_path):

@@ -218,7 +218,22 @@ def _settings_md(df) -> str:
                      f"w_p {sorted(g['penalty_weight'].unique().tolist())}, exit rule {g['exit_rule'].iloc[0]}, "
                      f"udqd {g['version'].iloc[0]}; {len(g)} runs, {g['seconds'].sum():.0f} s of run time "
                      f"({g['seconds'].mean():.1f} s per run)")
+    parts.append(_blas_md(df))
     return "\n".join(parts) + "\n"
+
+
+def _blas_md(df) -> str:
+    """The BLAS kernels the rows' models were computed with, and a warning
+    when there is more than one set (docs/design.md §6, "Across machines")."""
+    from .blas import of_rows
+
+    found = of_rows(df)
+    line = f"- BLAS kernels of the selection model: {' | '.join(found)}"
+    if len(found) > 1:
+        line += (f"\n- **These runs mix {len(found)} sets of BLAS kernels** (or rows that did not record "
+                 "theirs): the model's numbers, and the runs its penalty steers, can differ between kernels. "
+                 "To compare with one set, rerun on one kind of machine or with the same `OPENBLAS_CORETYPE`.")
+    return line
 
 
 def _first_goal_md(df, group) -> str:

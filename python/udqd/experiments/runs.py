@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import __version__
 from .. import variants
+from . import blas
 
 #: ``exit_rule`` values: the crossing rule of docs/design.md §2 only, or also
 #: the authors' first-goal rule (``evalFirstGoal.m``) as a second metric.
@@ -224,6 +225,7 @@ def fit_projection(task: str, replicate: int, state: dict, space: str = "genome"
     t0 = time.perf_counter()
     out = base.projection_model(space).to_arrays()
     out["projection_seconds"] = np.array(time.perf_counter() - t0)
+    out["blas"] = np.array(blas.kernels())
     return out
 
 
@@ -245,7 +247,8 @@ def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str 
     base = DesignSession.from_map_elites(MapElites.from_state(state, t))
     mask = ExitSelector(exit)(base.archive)
     if not mask.any() or mask.all():
-        return {"empty": np.array(True), "elites": np.array(len(mask)), "selected": np.array(int(mask.sum()))}
+        return {"empty": np.array(True), "elites": np.array(len(mask)), "selected": np.array(int(mask.sum())),
+                "blas": np.array(blas.kernels())}
     t0 = time.perf_counter()
     model = None
     if projection is not None:
@@ -253,6 +256,7 @@ def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str 
         t0 -= float(projection["projection_seconds"]) / max(int(sharers), 1)
     out = base.select(mask, variant="none", space=space, model=model).to_arrays()
     out["fit_seconds"] = np.array(time.perf_counter() - t0)
+    out["blas"] = np.array(blas.join([blas.kernels(), (projection or {}).get("blas")]))
     return out
 
 
@@ -279,13 +283,15 @@ def continue_exit_free(spec: RunSpec, state: dict) -> dict:
     s.illuminate(spec.generations_after, progress=False)
     out = s.map_elites.state()
     out["continuation_seconds"] = np.array(time.perf_counter() - t0)
+    out["blas"] = np.array(blas.kernels())
     return out
 
 
 def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | None = None, sharers: int = 1) -> dict:
     """One run: continue the first iteration under the spec's variant,
     mutation rate and weight; returns its row (settings, key, metrics,
-    seconds). ``continued``: for an :attr:`~RunSpec.exit_free` run, the
+    seconds, and the BLAS kernels its model was computed with: :mod:`.blas`).
+    ``continued``: for an :attr:`~RunSpec.exit_free` run, the
     continuation :func:`continue_exit_free` made, which is then only scored;
     ``sharers`` runs score it, and the row's ``seconds`` includes its share
     of the continuation's time."""
@@ -336,6 +342,9 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
     if spec.exit_rule == "crossing+first-goal":
         row.setdefault("correct_first_goal", np.nan)
         row.setdefault("incorrect_first_goal", np.nan)
+    # The kernels of every process whose work the row holds (they differ
+    # only on a cluster of unlike machines).
+    row["blas"] = blas.join([blas.kernels(), fitted.get("blas"), (continued or {}).get("blas")])
     row["seconds"] = time.perf_counter() - t0
     return row
 
