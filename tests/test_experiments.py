@@ -205,19 +205,19 @@ def test_reports_name_the_blas_kernels_and_warn_when_they_are_mixed(tmp_path):
     # Rows from before udqd recorded kernels.
     report.write_table1(df, tmp_path)
     md = (tmp_path / "table1.md").read_text()
-    assert "- BLAS kernels of the selection model: not recorded" in md and warning not in md
+    assert "- BLAS kernels of the selection model: `not recorded`" in md and warning not in md
     # One set: named, no warning.
     df["blas"] = "openblas 0.3.30 SkylakeX"
     report.write_table1(df, tmp_path)
     md = (tmp_path / "table1.md").read_text()
-    assert "- BLAS kernels of the selection model: openblas 0.3.30 SkylakeX\n" in md and warning not in md
+    assert "- BLAS kernels of the selection model: `openblas 0.3.30 SkylakeX`\n" in md and warning not in md
     # Two sets, or a set and rows without one: both named, and the warning.
     for other in ("openblas 0.3.30 Haswell", None):
         df.loc[df["variant"] == "udhm", "blas"] = other
         report.write_penalty_sweep(df, tmp_path)
         md = (tmp_path / "penalty_sweep.md").read_text()
-        assert f"{other or 'not recorded'} | openblas 0.3.30 SkylakeX" in md or \
-            f"openblas 0.3.30 SkylakeX | {other or 'not recorded'}" in md
+        sets = sorted([other or "not recorded", "openblas 0.3.30 SkylakeX"])
+        assert f"kernels of the selection model: `{sets[0]}` and `{sets[1]}`\n" in md
         assert "**These runs mix 2 sets of BLAS kernels**" in md
 
 

@@ -228,7 +228,7 @@ def _blas_md(df) -> str:
     from .blas import of_rows
 
     found = of_rows(df)
-    line = f"- BLAS kernels of the selection model: {' | '.join(found)}"
+    line = "- BLAS kernels of the selection model: " + " and ".join(f"`{k}`" for k in found)
     if len(found) > 1:
         line += (f"\n- **These runs mix {len(found)} sets of BLAS kernels** (or rows that did not record "
                  "theirs): the model's numbers, and the runs its penalty steers, can differ between kernels. "
