@@ -236,25 +236,6 @@ def test_blas_kernels_are_this_process_s_libraries():
     assert blas.join([None]) == ""
 
 
-def test_openblas_coretype_shows_in_the_record():
-    """The documented way to give two machines the same kernels
-    (``OPENBLAS_CORETYPE``) is what the record then names."""
-    import subprocess
-    import sys
-
-    from threadpoolctl import threadpool_info
-
-    numpy_blas = [i for i in threadpool_info() if i["user_api"] == "blas" and "numpy" in i["filepath"]]
-    if not numpy_blas or numpy_blas[0]["internal_api"] != "openblas" or not numpy_blas[0].get("architecture"):
-        pytest.skip("numpy's BLAS is not an OpenBLAS that reports its kernels")
-    if "avx2" not in open("/proc/cpuinfo").read():
-        pytest.skip("the Haswell kernels need AVX2")
-    code = "import numpy; from udqd.experiments.blas import kernels; print(kernels())"
-    env = dict(__import__("os").environ, OPENBLAS_CORETYPE="Haswell")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
-    assert "Haswell" in out
-
-
 def test_a_single_distance_table_has_no_paper_aggregation(tmp_path):
     runs = [(40.0, 10.0, 0.05), (42.0, 12.0, 0.07), (44.0, 14.0, 0.09)]
     df = _rows("planning", [table1.SINGLE_DISTANCE["planning"]],

@@ -185,6 +185,7 @@ def test_killed_run_resumes(tmp_path, counted):
     (["--workers", "0"], "--workers must be 1 or more"),
     (["--children", "0"], "--children must be 1 or more"),
     (["--out", "FILE"], "is a file"),
+    (["--scheduler", "tcp://127.0.0.1:9", "--native-blas"], "--native-blas sets a local cluster's kernels"),
 ])
 def test_bad_arguments_give_one_error_line_before_work(args, message, tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(runner, "CONNECT_TIMEOUT", 1.0)
@@ -196,3 +197,31 @@ def test_bad_arguments_give_one_error_line_before_work(args, message, tmp_path, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("udqd: error: ") and message in err[0]
     assert not (tmp_path / "exp").exists()  # nothing written
+
+
+def test_local_workers_run_the_pinned_blas_kernels(monkeypatch):
+    """A local cluster's workers compute the model with OpenBLAS's AVX2
+    kernels on any CPU that has them, whatever this CPU's own are;
+    --native-blas gives them this CPU's own; this process's environment is
+    left as it was."""
+    from udqd.experiments import blas
+
+    if not blas.can_pin() or "openblas" not in blas.kernels():
+        pytest.skip("needs an x86-64 CPU with AVX2 and numpy's OpenBLAS")
+    import scipy.linalg  # noqa: F401  (its OpenBLAS too, as a model fit loads it)
+
+    monkeypatch.delenv("OPENBLAS_CORETYPE", raising=False)
+    own = blas.kernels()  # "<library> <version> <kernels>; ..."
+    pinned = "; ".join(" ".join(lib.split()[:2] + [blas.PINNED]) for lib in own.split("; "))
+    for native, want in [(False, pinned), (True, own)]:
+        client = runner.connect(workers=1, quiet=True, native_blas=native)
+        try:
+            got = client.run(lambda: (__import__("scipy.linalg"), blas.kernels())[1])
+        finally:
+            runner.close(client)
+        assert "OPENBLAS_CORETYPE" not in os.environ
+        assert list(got.values()) == [want], native
+    # The user's own choice wins over the pinned kernels.
+    assert blas.worker_env() == {"OPENBLAS_CORETYPE": blas.PINNED} and blas.worker_env(native=True) == {}
+    monkeypatch.setenv("OPENBLAS_CORETYPE", "Zen")
+    assert blas.worker_env() == {}

@@ -52,6 +52,10 @@ def _options(p: argparse.ArgumentParser, *, table1=False, behaviour=False, weigh
                    help="an existing Dask scheduler (tcp://host:port); default: a local cluster")
     p.add_argument("--workers", type=int, default=None,
                    help="local cluster: worker processes (default: one per core)")
+    p.add_argument("--native-blas", action="store_true",
+                   help="local cluster: let OpenBLAS pick this CPU's own kernels (default: its AVX2 'Haswell' "
+                   "ones on every x86-64 CPU that has them, so that the selection model's numbers agree between "
+                   "machines; OPENBLAS_CORETYPE, when set, wins)")
     p.add_argument("--quick", action="store_true",
                    help="a first look in minutes: 1 replicate, short budgets (1024+256 planning, 128+64 control)")
     p.add_argument("--generations", type=int, default=None, help="first iteration (default: the paper's)")
@@ -99,6 +103,8 @@ def _specs(args) -> list:
         raise ValueError(f"--workers must be 1 or more, got {args.workers}")
     if args.workers is not None and args.scheduler is not None:
         raise ValueError("--workers sizes a local cluster; it cannot be used with --scheduler")
+    if getattr(args, "native_blas", False) and args.scheduler is not None:
+        raise ValueError("--native-blas sets a local cluster's kernels; a scheduler's workers keep their own")
     w = getattr(args, "penalty_weight", None)
     if w is not None and not (np.isfinite(w) and w >= 0):
         raise ValueError(f"--penalty-weight must be a finite number >= 0, got {w}")
@@ -160,7 +166,7 @@ def main(args) -> int:
             missing = {s.key for s in specs} - store.done_keys()
             print(f"{args.experiment}: {len(specs)} runs, {len(specs) - len(missing)} already in {store.path}")
             if missing:
-                client = client or connect(None, args.workers, quiet=args.quiet)
+                client = client or connect(None, args.workers, quiet=args.quiet, native_blas=args.native_blas)
                 t0 = time.perf_counter()
                 n = run_specs(specs, store, client, progress=not args.quiet, desc=args.experiment)
                 print(f"ran {n} runs in {time.perf_counter() - t0:.0f} s")

@@ -14,7 +14,8 @@ key is already there are not submitted again.
 worker process per core by default, or an existing scheduler's address
 (``tcp://host:port``) — the same code path either way. Every worker runs
 Rust on one thread and BLAS on one thread (:class:`SingleThreaded`), so
-``n`` workers use ``n`` cores and no more.
+``n`` workers use ``n`` cores and no more; a local cluster's workers run
+OpenBLAS's AVX2 kernels (:mod:`udqd.experiments.blas`).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ try:
 except ImportError:  # the `experiments` extra is not installed: connect() says so
     WorkerPlugin = object
 
+from . import blas
 from .runs import RunSpec, continue_exit_free, continue_run, fit_projection, fit_selection, first_iteration
 
 #: Seconds to wait for a scheduler before giving up (a clear error, not a hang).
@@ -62,19 +64,27 @@ def cores() -> int:
 
 
 def connect(scheduler: str | None = None, workers: int | None = None, *, timeout: float | None = None,
-            quiet: bool = False):
+            quiet: bool = False, native_blas: bool = False):
     """A Dask client: on ``scheduler`` (an address such as
     ``tcp://host:8786``) or on a new ``LocalCluster`` of ``workers``
     single-threaded worker processes (default: one per core). Prints the
     dashboard link. Raises ``ValueError`` when the scheduler cannot be
     reached within ``timeout`` seconds (default :data:`CONNECT_TIMEOUT`). Close it with ``client.close()``
-    (a local cluster closes with it)."""
+    (a local cluster closes with it).
+
+    A local cluster's workers run OpenBLAS's AVX2 kernels on any x86-64
+    CPU that has them (:func:`udqd.experiments.blas.worker_env`), so that
+    the selection model's numbers agree between machines; ``native_blas``
+    lets OpenBLAS pick this CPU's own. An existing scheduler's workers keep
+    whatever their machines were started with (each run records it)."""
     try:
+        import dask
         from distributed import Client, LocalCluster
     except ImportError:
         raise RuntimeError("the experiments need Dask: pip install 'udqd[experiments]'") from None
 
     timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
+    env = {}
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=timeout)
@@ -84,13 +94,28 @@ def connect(scheduler: str | None = None, workers: int | None = None, *, timeout
         n = cores() if workers is None else int(workers)
         if n < 1:
             raise ValueError(f"workers must be 1 or more, got {workers!r}")
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.ERROR)
+        env = blas.worker_env(native_blas)
+        # Set before each worker process is spawned (a Nanny's `env` is set
+        # after the worker's imports, too late for OpenBLAS). The Nanny writes
+        # them into this process's environment, which is put back afterwards
+        # (a worker the Nanny restarts gets them again).
+        saved = {k: os.environ.get(k) for k in env}
+        try:
+            with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in env.items()}):
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                       silence_logs=logging.ERROR)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
         client = Client(cluster)
         client._udqd_cluster = cluster  # closed by close()
     client.register_plugin(SingleThreaded())
     if not quiet:
-        where = scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} workers"
+        kernels = f" (OpenBLAS kernels {env['OPENBLAS_CORETYPE']})" if env else ""
+        where = scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} workers{kernels}"
         print(f"Dask: {where}; dashboard {client.dashboard_link}", file=sys.stderr)
     return client
 
