@@ -208,6 +208,8 @@ def test_local_workers_run_the_pinned_blas_kernels(monkeypatch):
 
     if not blas.can_pin() or "openblas" not in blas.kernels():
         pytest.skip("needs an x86-64 CPU with AVX2 and numpy's OpenBLAS")
+    if "OPENBLAS_CORETYPE" in os.environ:
+        pytest.skip("this process's own kernels were set by OPENBLAS_CORETYPE")
     import scipy.linalg  # noqa: F401  (its OpenBLAS too, as a model fit loads it)
 
     monkeypatch.delenv("OPENBLAS_CORETYPE", raising=False)
