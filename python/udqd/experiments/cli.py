@@ -103,7 +103,7 @@ def _specs(args) -> list:
         raise ValueError(f"--workers must be 1 or more, got {args.workers}")
     if args.workers is not None and args.scheduler is not None:
         raise ValueError("--workers sizes a local cluster; it cannot be used with --scheduler")
-    if getattr(args, "native_blas", False) and args.scheduler is not None:
+    if args.native_blas and args.scheduler is not None:
         raise ValueError("--native-blas sets a local cluster's kernels; a scheduler's workers keep their own")
     w = getattr(args, "penalty_weight", None)
     if w is not None and not (np.isfinite(w) and w >= 0):
