@@ -212,7 +212,6 @@ def test_local_workers_run_the_pinned_blas_kernels(monkeypatch):
         pytest.skip("this process's own kernels were set by OPENBLAS_CORETYPE")
     import scipy.linalg  # noqa: F401  (its OpenBLAS too, as a model fit loads it)
 
-    monkeypatch.delenv("OPENBLAS_CORETYPE", raising=False)
     own = blas.kernels()  # "<library> <version> <kernels>; ..."
     pinned = "; ".join(" ".join(lib.split()[:2] + [blas.PINNED]) for lib in own.split("; "))
     for native, want in [(False, pinned), (True, own)]:
