@@ -107,8 +107,10 @@ class MapElites:
             ``mutation_rate``, ``init``, ``n_init``) come from
             ``task.settings``, the paper's settings for the maze tasks.
         init: ``"normal"`` (genes ~ N(0, init_sigma^2), clipped), ``"sobol"``
-            (scrambled Sobol points in [-init_range, init_range]^n) or an
-            (N, n) array of initial solutions.
+            (scrambled Sobol points in [-init_range, init_range]^n),
+            ``"uniform"`` (genes uniform between the task's bounds, for tasks
+            whose genes are not centred on 0) or an (N, n) array of initial
+            solutions.
         n_init: valid initial solutions to collect (default 2000 for
             ``"normal"``, 200 for ``"sobol"``).
         max_redraws: how many rounds of redrawing invalid children (each round
@@ -140,8 +142,8 @@ class MapElites:
             raise ValueError(f"batch_size must be an integer of at least 1, got {batch_size!r}")
         if not (float(mutation_rate) >= 0 and np.isfinite(mutation_rate)):
             raise ValueError("mutation_rate must be a finite number >= 0")
-        if isinstance(init, str) and init not in ("normal", "sobol"):
-            raise ValueError(f"init must be 'normal', 'sobol' or an array, got {init!r}")
+        if isinstance(init, str) and init not in ("normal", "sobol", "uniform"):
+            raise ValueError(f"init must be 'normal', 'sobol', 'uniform' or an array, got {init!r}")
         self.batch_size = int(batch_size)
         self.mutation_rate = float(mutation_rate)
         self.init = init
@@ -195,6 +197,8 @@ class MapElites:
         if isinstance(self.init, str) and self.init == "sobol":
             r = self.init_range
             return np.clip(sobol.random(n) * 2 * r - r, self._lo, self._hi)
+        if isinstance(self.init, str) and self.init == "uniform":
+            return self.rng.uniform(self._lo, self._hi, (n, self.task.solution_dim))
         return np.clip(self.rng.normal(0.0, self.init_sigma, (n, self.task.solution_dim)), self._lo, self._hi)
 
     def initialize(self):
@@ -424,8 +428,9 @@ class MapElites:
         _checks.json_number(config, "seed", f"{where} config", integer_only=True)
         for k in ("mutation_rate", "init_sigma", "init_range"):
             _checks.json_number(config, k, f"{where} config", minimum=0)
-        if config["init"] not in ("normal", "sobol", "array"):
-            raise ValueError(f"{where}: config init must be 'normal', 'sobol' or 'array', got {config['init']!r}")
+        if config["init"] not in ("normal", "sobol", "uniform", "array"):
+            raise ValueError(f"{where}: config init must be 'normal', 'sobol', 'uniform' or 'array', "
+                             f"got {config['init']!r}")
         if config["init"] == "array":
             config["init"] = "normal"
         generation = _checks.state_int(state, "generation", where, minimum=0)
