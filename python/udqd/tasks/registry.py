@@ -16,6 +16,8 @@ import inspect
 import json
 from typing import Any, Callable
 
+# The airfoil task imports without its extra (NeuralFoil is loaded when one is made).
+from .airfoil import Airfoil
 from .base import DEFAULT_SETTINGS, TaskSettings
 from .neurocontrol import Neurocontrol
 from .planning import PathPlanning
@@ -152,3 +154,4 @@ def task_spec(task) -> dict:
 
 register("planning", PathPlanning)
 register("control", Neurocontrol)
+register("airfoil", Airfoil)
