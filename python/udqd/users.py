@@ -14,7 +14,8 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["ExitSelector", "LikeSelection", "Mask", "Selector", "Where", "as_selector", "check_mask"]
+__all__ = ["AboveQuantile", "ExitSelector", "LikeSelection", "Mask", "Selector", "Where", "as_selector",
+           "check_mask"]
 
 
 @runtime_checkable
@@ -100,6 +101,58 @@ class Mask:
 
     def __repr__(self) -> str:
         return f"Mask({int(np.sum(self.mask))} of {len(self.mask)}, {self.label!r})"
+
+
+class AboveQuantile:
+    """Select the elites whose value of a property is in the archive's upper
+    share: ``AboveQuantile("solution", 0.0, 2 / 3)`` selects the elites whose
+    gene 0 is at or above the 2/3 quantile of the archive's (the upper
+    third), the airfoil task's simulated designer (a nose radius, which is
+    not a measure).
+
+    The threshold is fixed by the first archive it sees (the one the user
+    selects from), or given as ``threshold``, so that applied to a later
+    archive the same rule decides what "matches the selection" (the
+    correct % of the metrics). ``field``: an archive field;
+    ``column``: its column, for a field with several (None for one).
+    """
+
+    def __init__(self, field: str, column: int | None = None, quantile: float = 2 / 3, *,
+                 threshold: float | None = None, label: str | None = None):
+        if not 0 <= float(quantile) <= 1:
+            raise ValueError(f"quantile must be in [0, 1], got {quantile!r}")
+        if threshold is not None and not np.isfinite(threshold):
+            raise ValueError(f"threshold must be finite, got {threshold!r}")
+        self.field, self.column, self.quantile = str(field), column, float(quantile)
+        self.threshold = None if threshold is None else float(threshold)
+        name = self.field if column is None else f"{self.field}[{int(column)}]"
+        self.label = label or f"{name} in the upper {1 - self.quantile:.0%}"
+
+    def values(self, archive) -> np.ndarray:
+        """The property of each elite (elites,)."""
+        if self.field not in ("solution", "objective", "measures") and self.field not in archive.extra_fields:
+            raise ValueError(f"the archive has no field {self.field!r}")
+        d = archive.data("dict", fields=[self.field])
+        v = np.asarray(d[self.field], dtype=np.float64)
+        if self.column is not None:
+            if v.ndim != 2 or not 0 <= int(self.column) < v.shape[1]:
+                raise ValueError(f"field {self.field!r} has no column {self.column!r} (shape {v.shape})")
+            v = v[:, int(self.column)]
+        elif v.ndim != 1:
+            raise ValueError(f"field {self.field!r} has {v.shape[1]} columns: name one (column=...)")
+        return v
+
+    def __call__(self, archive) -> np.ndarray:
+        v = self.values(archive)
+        if self.threshold is None:
+            if len(v) == 0:
+                return np.zeros(0, bool)
+            self.threshold = float(np.quantile(v, self.quantile))
+        return v >= self.threshold
+
+    def __repr__(self) -> str:
+        return f"AboveQuantile({self.field!r}, column={self.column!r}, quantile={self.quantile}, " \
+               f"threshold={self.threshold!r})"
 
 
 class LikeSelection:

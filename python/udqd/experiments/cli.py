@@ -43,8 +43,9 @@ def _options(p: argparse.ArgumentParser, *, table1=False, behaviour=False, weigh
                        help="which combined variants to compare (default: all of " + ", ".join(VARIANTS) + ")")
         p.add_argument("--spaces", nargs="+", choices=["genome", "behaviour"], default=None, metavar="SPACE",
                        help="which model spaces: genome, behaviour (default: both)")
-    p.add_argument("--task", choices=["planning", "control", "both"], default="both",
-                   help="which task (default: both)")
+    p.add_argument("--task", choices=["planning", "control", "both", "airfoil"], default="both",
+                   help="which task (default: both of the paper's; airfoil: the design case, selected by nose "
+                   "radius, NeuralFoil)")
     p.add_argument("--replicates", type=int, default=None, help="replicates per setting (default 6; --quick: 1)")
     p.add_argument("--out", default="udqd-out/experiments",
                    help="output folder; experiments in one folder share runs (default: udqd-out/experiments)")

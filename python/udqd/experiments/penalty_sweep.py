@@ -24,8 +24,13 @@ MUTATION_RATE = 0.05
 VARIANT = "udhm"
 
 
-def exit_of(replicate: int) -> int:
-    return 1 + int(replicate) % 3
+def exit_of(replicate: int, task: str = "planning") -> int:
+    """The selection replicate r makes: exit 1 + r mod 3 in the maze tasks,
+    the airfoil task's one rule."""
+    from .selections import exits
+
+    choices = exits(task)
+    return choices[int(replicate) % len(choices)]
 
 
 def specs(task: str, replicates=6, *, weights=None, quick=False, generations=None, generations_after=None,
@@ -36,7 +41,7 @@ def specs(task: str, replicates=6, *, weights=None, quick=False, generations=Non
     weights = (QUICK_WEIGHTS if quick else WEIGHTS) if weights is None else tuple(float(w) for w in weights)
     if 0.0 not in weights:
         raise ValueError("the weights must contain 0 (the baseline)")
-    return [RunSpec(name, r, exit_of(r), VARIANT, g, a, mutation_rate, w, seed=seed, exit_rule=exit_rule)
+    return [RunSpec(name, r, exit_of(r, name), VARIANT, g, a, mutation_rate, w, seed=seed, exit_rule=exit_rule)
             for r in check_replicates(replicates) for w in weights]
 
 

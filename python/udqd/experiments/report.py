@@ -10,7 +10,9 @@ import numpy as np
 from .._io import atomic_savefig, atomic_write_text
 from .stats import METRICS, quantiles
 
-TASK_TITLES = {"planning": "Path planning", "control": "Control"}
+TASK_TITLES = {"planning": "Path planning", "control": "Control", "airfoil": "Airfoil"}
+#: The order tasks appear in the reports.
+TASK_ORDER = tuple(TASK_TITLES)
 VARIANT_TITLES = {"none": "none", "udhm": "UDHM", "seeding": "Seeding", "combined": "Combined"}
 METRIC_TITLES = {"correct": "correct %", "incorrect": "incorrect %", "drift": "drift $d_M$"}
 METRIC_MD = {"correct": "correct %", "incorrect": "incorrect %", "drift": "drift"}
@@ -52,7 +54,7 @@ def table1_markdown(table, *, title: str) -> str:
 
     lines = [f"**{title}**", "", "| | " + " | ".join(VARIANT_TITLES[v] for v in VARIANTS) + " |",
              "|---" * (len(VARIANTS) + 1) + "|"]
-    for task in ("planning", "control"):
+    for task in TASK_ORDER:
         if task not in table.index.get_level_values(0):
             continue
         runs = int(table.loc[task]["runs"].max())
@@ -92,6 +94,8 @@ def target_check(table, *, tolerance=10.0) -> str:
                 out.append(f"- {TASK_TITLES[task]}: combined's incorrect % ({c:.1f}) is above "
                            + ", ".join(worse))
     if not out:
+        if not any(np.isfinite(v) for v in table.filter(like="(paper)").to_numpy(dtype=float).ravel()):
+            return "Combined has the lowest incorrect % (the paper has no figures for this task).\n"
         return f"Every cell is within {tolerance:g} pp (drift 0.1) of the paper; combined has the lowest incorrect %.\n"
     return f"Cells more than {tolerance:g} pp (drift: 0.1) from the paper, and ordering misses:\n\n" + "\n".join(out) + "\n"
 
@@ -274,7 +278,7 @@ def write_table1(df, out) -> list[Path]:
     from .table1 import DISTANCES, SINGLE_DISTANCE, per_distance, summarize
 
     out = Path(out)
-    tasks = [t for t in ("planning", "control") if t in set(df["task"])]
+    tasks = [t for t in TASK_ORDER if t in set(df["task"])]
     paper = summarize(df, "paper")
     single = summarize(df, "single")
     per = per_distance(df)
@@ -315,7 +319,7 @@ def write_mutation_sweep(df, out) -> list[Path]:
     from .mutation_sweep import summarize
 
     out = Path(out)
-    tasks = [t for t in ("planning", "control") if t in set(df["task"])]
+    tasks = [t for t in TASK_ORDER if t in set(df["task"])]
     per, base, ks = summarize(df)
     md = [
         "# Mutation-distance sweep (paper Fig. 9)", "",
@@ -341,7 +345,7 @@ def write_penalty_sweep(df, out) -> list[Path]:
     from .penalty_sweep import changes, summarize
 
     out = Path(out)
-    tasks = [t for t in ("planning", "control") if t in set(df["task"])]
+    tasks = [t for t in TASK_ORDER if t in set(df["task"])]
     s = summarize(df)
     lines = ["| task | w_p | runs | Δ correct (pp) | Δ incorrect (pp) | drift |", "|---|---|---|---|---|---|"]
     for _, r in s.iterrows():
@@ -373,7 +377,7 @@ def behaviour_markdown(table, *, title: str) -> str:
 
     cols = [label(*c) for c in COMBINATIONS if label(*c) in table.columns]  # the ones that ran
     lines = [f"**{title}**", "", "| | " + " | ".join(cols) + " | paper, combined |", "|---" * (len(cols) + 2) + "|"]
-    for task in ("planning", "control"):
+    for task in TASK_ORDER:
         if task not in table.index.get_level_values(0):
             continue
         runs = int(table.loc[task]["runs"].max())
@@ -506,7 +510,7 @@ def write_behaviour(df, out) -> list[Path]:
     note = (f"{partial} runs of (replicate, exit) blocks that lack a combination (a stopped run) are left out: "
             "every cell compares the same selections.\n" if partial else "")
     df = full
-    tasks = [t for t in ("planning", "control") if t in set(df["task"])]
+    tasks = [t for t in TASK_ORDER if t in set(df["task"])]
     per = per_distance(df)
     dists = "; ".join(f"{TASK_TITLES[t]} " + ", ".join(pct(r) for r in sorted(df[df["task"] == t]["mutation_rate"].unique()))
                       for t in tasks)

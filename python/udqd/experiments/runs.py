@@ -38,11 +38,15 @@ EXIT_RULES = ("crossing", "crossing+first-goal")
 
 #: The paper's two tasks, the ones its protocols are defined for.
 PAPER_TASKS = ("planning", "control")
+#: The tasks the protocols run on: the paper's, and the airfoil design case
+#: its authors transfer the results to (its user selects by nose shape:
+#: :mod:`udqd.experiments.selections`).
+TASKS = PAPER_TASKS + ("airfoil",)
 
 
 def check_task(name: str) -> str:
-    if name not in PAPER_TASKS:
-        raise ValueError(f"the paper's experiments cover the tasks {PAPER_TASKS}, got {name!r}")
+    if name not in TASKS:
+        raise ValueError(f"the experiments cover the tasks {TASKS}, got {name!r}")
     return name
 
 
@@ -61,6 +65,8 @@ def _task(name: str, replicate: int, descriptor: str = "arc"):
 
     if name == "control":
         return registry.make(name, heading_deg=30.0 + 60.0 * replicate, descriptor=descriptor)
+    if name == "airfoil":  # replicates differ by seed; one descriptor (the outline)
+        return registry.make(name)
     return registry.make(check_task(name), descriptor=descriptor)
 
 
@@ -241,11 +247,12 @@ def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str 
     from ..map_elites import MapElites
     from ..session import DesignSession
     from ..udhm import ProjectionModel
-    from ..users import ExitSelector
+    from .selections import selector
 
     t = _task(task, replicate, descriptor)
     base = DesignSession.from_map_elites(MapElites.from_state(state, t))
-    mask = ExitSelector(exit)(base.archive)
+    user = selector(task, exit)
+    mask = user(base.archive)
     if not mask.any() or mask.all():
         return {"empty": np.array(True), "elites": np.array(len(mask)), "selected": np.array(int(mask.sum())),
                 "blas": np.array(blas.kernels())}
@@ -257,6 +264,8 @@ def fit_selection(task: str, replicate: int, state: dict, exit: int, space: str 
     out = base.select(mask, variant="none", space=space, model=model).to_arrays()
     out["fit_seconds"] = np.array(time.perf_counter() - t0)
     out["blas"] = np.array(blas.join([blas.kernels(), (projection or {}).get("blas")]))
+    if getattr(user, "threshold", None) is not None:  # a rule fixed at selection time
+        out["rule_threshold"] = np.array(user.threshold)
     return out
 
 
@@ -297,8 +306,8 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
     of the continuation's time."""
     from ..metrics import selection_metrics
     from ..udhm import Decision
-    from ..users import ExitSelector
     from .exit_rules import first_goal_metrics
+    from .selections import selector
 
     if continued is not None and not spec.exit_free:
         raise ValueError(f"variant {spec.variant!r} steers the search: it cannot be scored on a shared continuation")
@@ -326,13 +335,15 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
             # neither re-scores nor seeds (tests/test_experiments.py).
             s = _resume(spec, continued, t)
             t0 -= float(continued["continuation_seconds"]) / max(int(sharers), 1)
-        m = selection_metrics(s.archive, spec.exit, dec)
+        threshold = fitted.get("rule_threshold")
+        user = selector(spec.task, spec.exit, None if threshold is None else float(threshold))
+        m = selection_metrics(s.archive, user, dec)
         row.update(correct=m["correct"], incorrect=m["incorrect"], drift=m["drift"], elites=m["elites"],
                    selected=int(fit.selected.sum()))
         # What the user gets: the median raw objective (path or trajectory
         # length, lower is better) of the elites that take the selected exit,
         # to weigh what a rule costs in quality.
-        hit = ExitSelector(spec.exit)(s.archive)
+        hit = user(s.archive)
         raw = s.archive.data("dict", fields="raw_objective")
         row["objective"] = float(np.median(raw[hit])) if hit.any() else np.nan
         if "fit_seconds" in fitted:
@@ -351,7 +362,7 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
 
 #: ``--quick`` budgets (first iteration, continuation): a first look in
 #: seconds per run instead of the paper's 8192/2048 + 4096 generations.
-QUICK_BUDGET = {"planning": (1024, 256), "control": (128, 64)}
+QUICK_BUDGET = {"planning": (1024, 256), "control": (128, 64), "airfoil": (128, 64)}
 
 
 def with_children(specs, children: int | None) -> list:

@@ -35,17 +35,23 @@ PAPER_TABLE1 = {
     ("control", "drift"): {"none": None, "udhm": 0.03, "seeding": 0.48, "combined": 0.02},
 }
 
-#: The four mutation distances (σ / gene range) Table 1 averages over.
-DISTANCES = {"planning": (0.015, 0.02, 0.05, 0.08), "control": (1e-5, 1e-4, 1e-3, 1e-2)}
+#: The four mutation distances (σ / gene range) Table 1 averages over; the
+#: airfoil task (not in the paper) runs at its own one (its settings').
+DISTANCES = {"planning": (0.015, 0.02, 0.05, 0.08), "control": (1e-5, 1e-4, 1e-3, 1e-2), "airfoil": (0.05,)}
 #: The distance the paper's text states (the single-distance table).
-SINGLE_DISTANCE = {"planning": 0.05, "control": 0.01}
+SINGLE_DISTANCE = {"planning": 0.05, "control": 0.01, "airfoil": 0.05}
 AGGREGATIONS = ("paper", "single")
 
 
-def specs(task: str, replicates=6, *, exits=(1, 2, 3), variants=VARIANTS, distances=None, quick=False,
+def specs(task: str, replicates=6, *, exits=None, variants=VARIANTS, distances=None, quick=False,
           generations=None, generations_after=None, penalty_weight=None, seed=0, exit_rule="crossing"):
-    """The runs of Table 1 for one task (a list of :class:`RunSpec`)."""
+    """The runs of Table 1 for one task (a list of :class:`RunSpec`);
+    ``exits``: the selections (default: the task's, the maze tasks' three
+    exits, the airfoil task's nose-radius rule)."""
+    from .selections import exits as task_exits
+
     name = check_task(task)
+    exits = task_exits(name) if exits is None else tuple(exits)
     g, a = budget(name, quick=quick, generations=generations, generations_after=generations_after)
     w = paper_settings(name).penalty_weight if penalty_weight is None else float(penalty_weight)
     rates = DISTANCES[name] if distances is None else tuple(distances)
@@ -65,7 +71,10 @@ def summarize(df, aggregation: str = "paper"):
     if aggregation not in AGGREGATIONS:
         raise ValueError(f"aggregation must be one of {AGGREGATIONS}, got {aggregation!r}")
     out = []
-    for (task, metric), paper in PAPER_TABLE1.items():
+    keys = list(PAPER_TABLE1) + [(t, m) for t in sorted(set(df["task"]) - {t for t, _ in PAPER_TABLE1})
+                                 for m in ("correct", "incorrect", "drift")]
+    for task, metric in keys:
+        paper = PAPER_TABLE1.get((task, metric), dict.fromkeys(VARIANTS))
         sub = df[df["task"] == task]
         if aggregation == "single":
             sub = sub[np.isclose(sub["mutation_rate"], SINGLE_DISTANCE[task])]
