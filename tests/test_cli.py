@@ -66,6 +66,9 @@ def test_any_task_by_module_factory_and_no_silent_overwrite(tmp_path, capsys):
     assert code == 2 and "--force" in text.err
     sel = tmp_path / "sel"
     argv = ["select", "--run", str(run), "--selector", "cli_tasks:right_half", "--out", str(sel), "--quiet"]
+    code, text = _run(capsys, *argv)  # run.json names the user's factory: it is not imported from the file
+    assert code == 2 and "pass --task cli_tasks:Sphere" in text.err and not sel.exists()
+    argv += ["--task", "cli_tasks:Sphere"]
     code, text = _run(capsys, *argv)
     assert code == 0, text.err
     m = json.loads((sel / "metrics.json").read_text())
@@ -74,7 +77,8 @@ def test_any_task_by_module_factory_and_no_silent_overwrite(tmp_path, capsys):
     assert code == 2 and "--force" in text.err  # a second select does not overwrite
     code, text = _run(capsys, *argv, "--force")
     assert code == 0
-    code, text = _run(capsys, "select", "--run", str(run), "--exit", "1", "--out", str(tmp_path / "s2"))
+    code, text = _run(capsys, "select", "--run", str(run), "--exit", "1", "--out", str(tmp_path / "s2"),
+                      "--task", "cli_tasks:Sphere")
     assert code == 2 and "has no ring exits" in text.err
 
 
@@ -84,7 +88,10 @@ def test_ctrl_c_saves_and_resume_equals_an_uninterrupted_run(tmp_path, capsys):
     assert code == 130
     assert "resume with: udqd illuminate --resume --out" in text.err and (out / "checkpoint.npz").exists()
     assert not (out / "run.npz").exists()
+    assert "--task cli_tasks:Interrupted" in text.err  # the resume command names the user's task again
     code, text = _run(capsys, "illuminate", "--resume", "--out", str(out), "--quiet")
+    assert code == 2 and "pass --task cli_tasks:Interrupted" in text.err  # run.json never names code to run
+    code, text = _run(capsys, "illuminate", "--resume", "--out", str(out), "--quiet", "--task", "cli_tasks:Interrupted")
     assert code == 0, text.err
     assert not (out / "checkpoint.npz").exists()
     whole = tmp_path / "whole"
@@ -123,10 +130,16 @@ def test_ctrl_c_in_loop_and_resume(tmp_path, capsys):
             "--out", str(out), "--quiet"]
     code, text = _run(capsys, *argv)
     assert code == 130 and "resume with: udqd loop --resume --out" in text.err
+    assert "--task cli_tasks:Interrupted --selector cli_tasks:right_half" in text.err  # named again to resume
     assert (out / "checkpoint" / "session.npz").exists() and not (out / "metrics.json").exists()
     code, text = _run(capsys, *argv)
     assert code == 2 and "--force" in text.err  # a new loop does not overwrite the interrupted one
     code, text = _run(capsys, "loop", "--resume", "--out", str(out), "--quiet")
+    assert code == 2 and "pass --task cli_tasks:Interrupted" in text.err  # loop.json never names code to run
+    code, text = _run(capsys, "loop", "--resume", "--out", str(out), "--quiet", "--task", "cli_tasks:Interrupted")
+    assert code == 2 and "pass --selector cli_tasks:right_half" in text.err
+    code, text = _run(capsys, "loop", "--resume", "--out", str(out), "--quiet", "--task", "cli_tasks:Interrupted",
+                      "--selector", "cli_tasks:right_half")
     assert code == 0, text.err
     m = json.loads((out / "metrics.json").read_text())
     assert m["variant"] == "udhm" and m["selection"] == "right_half"
@@ -151,7 +164,7 @@ def test_select_by_mask_and_a_second_round_of_a_session(tmp_path, capsys):
     mask[: n // 3] = True
     np.save(tmp_path / "pick.npy", mask)
     code, text = _run(capsys, "select", "--run", str(run), "--mask", str(tmp_path / "pick.npy"),
-                      "--variant", "udhm", "--quiet")
+                      "--variant", "udhm", "--quiet", "--task", "cli_tasks:Sphere")
     assert code == 0, text.err
     assert "selecting pick: " + f"{n // 3} of {n}" in text.out
     session_dir = run / "select-pick-udhm" / "session"
@@ -159,13 +172,17 @@ def test_select_by_mask_and_a_second_round_of_a_session(tmp_path, capsys):
     (tmp_path / "cells.csv").write_text("index\n" + "\n".join(str(c) for c in cells) + "\n")
     code, text = _run(capsys, "select", "--session", str(session_dir), "--mask", str(tmp_path / "cells.csv"),
                       "--quiet")
+    assert code == 2 and "pass --task cli_tasks:Sphere" in text.err
+    code, text = _run(capsys, "select", "--session", str(session_dir), "--mask", str(tmp_path / "cells.csv"),
+                      "--quiet", "--task", "cli_tasks:Sphere")
     assert code == 0, text.err
     back = udqd.DesignSession.load(session_dir, __import__("cli_tasks").Sphere())
     assert len(back.decisions) == 2 and int(back.decisions[1].selected.sum()) == 3
     with pytest.raises(SystemExit):  # --mask, --exit and --selector exclude each other
         main(["select", "--run", str(run), "--mask", str(tmp_path / "pick.npy"), "--exit", "1"])
     np.save(tmp_path / "short.npy", mask[:-1])
-    code, text = _run(capsys, "select", "--run", str(run), "--mask", str(tmp_path / "short.npy"), "--force")
+    code, text = _run(capsys, "select", "--run", str(run), "--mask", str(tmp_path / "short.npy"), "--force",
+                      "--task", "cli_tasks:Sphere")
     assert code == 2 and "one entry per elite" in text.err
 
 
@@ -189,7 +206,8 @@ def test_ctrl_c_after_the_selection_saves_and_resume_equals_an_uninterrupted_loo
     assert code == 130 and "resume with: udqd loop --resume --out" in text.err, text.err
     assert (out / "checkpoint" / "continue.json").exists() and not (out / "metrics.json").exists()
     assert (out / "before_archive.csv").exists()  # the first iteration's outputs are written
-    code, text = _run(capsys, "loop", "--resume", "--out", str(out), "--quiet")
+    code, text = _run(capsys, "loop", "--resume", "--out", str(out), "--quiet", "--task", "cli_tasks:Interrupted",
+                      "--selector", "cli_tasks:right_half")
     assert code == 0, text.err
     assert "resuming the continuation" in text.out and not (out / "checkpoint").exists()
     a = udqd.DesignSession.load(out / "session", cli_tasks.Interrupted())
@@ -211,7 +229,8 @@ def test_ctrl_c_in_select_prints_the_resume_command_and_resumes(tmp_path, capsys
     n = len(udqd.MapElites.load(run / "run.npz", cli_tasks.Interrupted()).archive)
     np.save(mask, np.arange(n) % 3 == 0)
     cli_tasks.Interrupted.stop_at_override = 4  # the 4th evaluation after loading: in the continuation
-    argv = ["select", "--run", str(run), "--mask", str(mask), "--out", str(tmp_path / "sel"), "--quiet"]
+    argv = ["select", "--run", str(run), "--mask", str(mask), "--out", str(tmp_path / "sel"), "--quiet",
+            "--task", "cli_tasks:Interrupted"]
     try:
         code, text = _run(capsys, *argv)
     finally:

@@ -14,8 +14,8 @@ from fastapi.testclient import TestClient  # noqa: E402
 import udqd  # noqa: E402
 from udqd import palette, plot  # noqa: E402
 from udqd.session import DesignSession  # noqa: E402
-from udqd.tasks.registry import from_spec  # noqa: E402
-from udqd.ui.server import create_app  # noqa: E402
+from udqd.tasks.registry import SavedTaskError, from_spec  # noqa: E402
+from ui_client import client_for  # noqa: E402
 from udqd.ui.service import SessionService  # noqa: E402
 
 
@@ -35,7 +35,7 @@ def app(saved, tmp_path):
 
     shutil.copytree(saved, tmp_path / "s")
     svc = SessionService(DesignSession.load(tmp_path / "s"), tmp_path / "s", task_name="planning")
-    client = TestClient(create_app(svc), raise_server_exceptions=False)
+    client = client_for(svc)
     yield client, svc
     svc.wait(60)
 
@@ -142,9 +142,9 @@ def test_selection_edits_and_undo(app):
     assert s["cells"] == [] and s["deselected"] == n
     assert client.get("/api/status").json()["selected"] == 0
     for expect in ([cells[0]] + cells[7:], cells[1:7], cells[:8], cells[:5], []):
-        r = client.post("/api/selection/undo")
+        r = client.post("/api/selection/undo", json={})
         assert r.status_code == 200 and r.json()["cells"] == expect
-    r = client.post("/api/selection/undo")
+    r = client.post("/api/selection/undo", json={})
     assert r.status_code == 400 and "nothing to undo" in r.json()["detail"]
     assert client.get("/api/selection").json()["cells"] == []
 
@@ -240,15 +240,15 @@ def test_illuminate_bad_requests(app, body):
 def test_cancel_keeps_what_was_found(app):
     client, svc = app
     n0, g0 = len(svc.session.archive), svc.session.map_elites.generation
-    assert client.post("/api/illuminate/cancel").status_code == 404  # nothing runs
+    assert client.post("/api/illuminate/cancel", json={}).status_code == 404  # nothing runs
     assert client.post("/api/illuminate", json={"generations": 500000}).status_code == 202
     time.sleep(0.3)
     # while it runs: edits and decisions are refused, reading works
     assert client.post("/api/selection", json={"op": "clear", "version": 0}).status_code == 409
-    assert client.post("/api/decisions", json={"variant": "udhm"}).status_code == 409
-    assert client.post("/api/decisions/0/retract").status_code in (404, 409)
+    assert client.post("/api/decisions", json={"variant": "udhm", "version": 0, "cells": [0]}).status_code == 409
+    assert client.post("/api/decisions/0/retract", json={}).status_code in (404, 409)
     assert client.get("/api/archive").status_code == 200
-    r = client.post("/api/illuminate/cancel")
+    r = client.post("/api/illuminate/cancel", json={})
     assert r.status_code == 200 and r.json()["job"]["cancelling"]
     st = _wait(client)
     assert g0 < st["generation"] < g0 + 500000 and st["elites"] >= n0
@@ -260,7 +260,7 @@ def test_decision_combined_then_illuminate_then_retract(app):
     v, cells = _exit_cells(client, 2)
     assert client.post("/api/selection", json={"op": "set", "version": v, "cells": cells}).status_code == 200
     before_n = len(svc.session.archive)
-    r = client.post("/api/decisions", json={"variant": "combined", "version": v})
+    r = client.post("/api/decisions", json={"variant": "combined", "version": v, "cells": cells})
     assert r.status_code == 201, r.text
     row = r.json()
     assert row["k"] == 0 and row["variant"] == "combined" and row["penalty_weight"] == 10.0 and row["active"]
@@ -277,20 +277,20 @@ def test_decision_combined_then_illuminate_then_retract(app):
     _wait(client)
     row = client.get("/api/decisions").json()[0]
     assert row["after"] is not None and row["after"]["elites"] == len(svc.session.archive)
-    r = client.post("/api/decisions/0/retract")
+    r = client.post("/api/decisions/0/retract", json={})
     assert r.status_code == 200 and r.json()["active"] is False
     assert not svc.session.decisions[0].active and DesignSession.load(svc.directory).decisions[0].active is False
-    assert client.post("/api/decisions/0/retract").status_code == 400  # already retracted
-    assert client.post("/api/decisions/5/retract").status_code == 404
-    assert client.post("/api/decisions/-1/retract").status_code == 404
-    assert client.post("/api/decisions/x/retract").status_code == 422
+    assert client.post("/api/decisions/0/retract", json={}).status_code == 400  # already retracted
+    assert client.post("/api/decisions/5/retract", json={}).status_code == 404
+    assert client.post("/api/decisions/-1/retract", json={}).status_code == 404
+    assert client.post("/api/decisions/x/retract", json={}).status_code == 422
 
 
 def test_decision_udhm_keeps_the_archive_and_colours_drift(app):
     client, svc = app
     v, cells = _exit_cells(client, 1)
     client.post("/api/selection", json={"op": "set", "version": v, "cells": cells})
-    r = client.post("/api/decisions", json={"variant": "udhm", "penalty_weight": 3.5})
+    r = client.post("/api/decisions", json={"variant": "udhm", "penalty_weight": 3.5, "version": v, "cells": cells})
     assert r.status_code == 201 and r.json()["penalty_weight"] == 3.5
     a = _archive(client)
     assert a["version"] == v  # same elites, re-scored
@@ -313,7 +313,7 @@ def test_decision_bad_requests(app, body, status):
     client, svc = app
     v, cells = _exit_cells(client, 1)
     client.post("/api/selection", json={"op": "set", "version": v, "cells": cells})
-    r = client.post("/api/decisions", json=body)
+    r = client.post("/api/decisions", json={"variant": "combined", "version": v, "cells": cells, **body})
     assert r.status_code == status, r.text
     assert r.json()["detail"]
     assert svc.session.decisions == []
@@ -321,12 +321,16 @@ def test_decision_bad_requests(app, body, status):
 
 def test_decision_needs_some_but_not_all(app):
     client, svc = app
-    v = _archive(client)["version"]
-    r = client.post("/api/decisions", json={"variant": "combined"})
+    a = _archive(client)
+    v = a["version"]
+    r = client.post("/api/decisions", json={"variant": "combined", "version": v, "cells": []})
     assert r.status_code == 400 and "empty" in r.json()["detail"]
-    client.post("/api/selection", json={"op": "invert", "version": v})
-    r = client.post("/api/decisions", json={"variant": "combined"})
+    r = client.post("/api/decisions", json={"variant": "combined", "version": v, "cells": a["columns"]["cell"]})
     assert r.status_code == 400 and "all" in r.json()["detail"]
+    for missing in ("version", "cells"):  # an apply names what it applies, and on which archive
+        body = {"variant": "combined", "version": v, "cells": a["columns"]["cell"][:3]}
+        del body[missing]
+        assert client.post("/api/decisions", json=body).status_code == 422
     assert svc.session.decisions == []
 
 
@@ -352,7 +356,7 @@ def test_exports(app):
 def test_save(app):
     client, svc = app
     (svc.directory / "session.npz").unlink()
-    r = client.post("/api/save")
+    r = client.post("/api/save", json={})
     assert r.status_code == 200 and (svc.directory / "session.npz").exists()
     back = DesignSession.load(svc.directory)
     assert np.array_equal(back.archive.data("dict")["solution"], svc.session.archive.data("dict")["solution"])
@@ -378,7 +382,7 @@ def test_task_from_spec_and_load_checks():
     assert t.n_nodes == 5
     c = from_spec(udqd.tasks.Neurocontrol(heading_deg=90.0, steps=50).spec())
     assert c.heading_deg == 90.0 and c.steps == 50
-    with pytest.raises(ValueError, match="no registered task"):
+    with pytest.raises(ValueError, match="not built in"):
         from_spec({"type": "Mystery"})
     with pytest.raises(ValueError):
         from_spec("PathPlanning")
@@ -396,7 +400,7 @@ def test_control_task_trajectories_are_thinned(tmp_path):
     s = DesignSession(task, seed=0, n_init=40)
     s.illuminate(3, progress=False)
     svc = SessionService(s, tmp_path / "c", task_name="control")
-    client = TestClient(create_app(svc), raise_server_exceptions=False)
+    client = client_for(svc)
     assert client.get("/api/task").json()["default_penalty_weight"] == 200.0
     cells = _archive(client)["columns"]["cell"][:3]
     p = np.asarray(client.post("/api/paths", json={"cells": cells, "max_points": 50}).json()["paths"])
@@ -421,7 +425,7 @@ def test_any_task_module_factory_without_maze(tmp_path, monkeypatch):
     s, name = open_session(tmp_path / "s", "my_tasks:sphere", seed=0)
     s.illuminate(30, progress=False)
     svc = SessionService(s, tmp_path / "s", task_name=name)
-    client = TestClient(create_app(svc), raise_server_exceptions=False)
+    client = client_for(svc)
     t = client.get("/api/task").json()
     assert t["name"] == "my_tasks:sphere" and not t["has_exits"] and not t["has_maze"]
     assert t["default_generations"] == [1024, 1024]  # the default TaskSettings
@@ -429,13 +433,17 @@ def test_any_task_module_factory_without_maze(tmp_path, monkeypatch):
     a = _archive(client)
     assert a["columns"]["exit"] is None
     assert client.post("/api/paths", json={"cells": a["columns"]["cell"][:1]}).status_code == 404
-    r = client.post("/api/decisions", json={"variant": "udhm", "cells": a["columns"]["cell"][:10]})
+    r = client.post("/api/decisions", json={"variant": "udhm", "version": a["version"],
+                                            "cells": a["columns"]["cell"][:10]})
     assert r.status_code == 201 and r.json()["exit"] is None and r.json()["before"] is None
     assert client.get("/api/export/picture.png").status_code == 400  # nothing selected
     client.post("/api/selection", json={"op": "set", "version": a["version"], "cells": a["columns"]["cell"][:5]})
     assert client.get("/api/export/picture.png").content[:4] == b"\x89PNG"
-    # the spec records the factory: the session reopens without the task
-    back = DesignSession.load(tmp_path / "s")
+    # the spec records the factory, but a file never names code to run: the
+    # session reopens only with the task named (or made) by the user now
+    with pytest.raises(SavedTaskError, match="pass --task my_tasks:sphere"):
+        DesignSession.load(tmp_path / "s")
+    back = DesignSession.load(tmp_path / "s", "my_tasks:sphere")
     assert len(back.decisions) == 1 and back.task.factory == "my_tasks:sphere"
     assert len(DesignSession.load(tmp_path / "s", make_task("my_tasks:sphere")).decisions) == 1
 
@@ -449,8 +457,10 @@ def test_ui_sessions_keep_their_descriptor(tmp_path):
     assert name == "planning" and s.task.descriptor_kind == "multiscale"
     back, _ = open_session(tmp_path / "m")  # the task comes back from the saved spec
     assert back.task.descriptor_kind == "multiscale"
-    with pytest.raises(ValueError, match="another task"):
-        open_session(tmp_path / "m", "planning")  # an arc task does not open a multiscale session
+    again, _ = open_session(tmp_path / "m", "planning")  # naming the task keeps its saved settings
+    assert again.task.descriptor_kind == "multiscale"
+    with pytest.raises(ValueError, match="made with task planning, not control"):
+        open_session(tmp_path / "m", "control")  # names the fix, not a field-by-field difference
     open_session(tmp_path / "a", "planning", seed=0)
     with pytest.raises(ValueError, match="uses the 'arc' descriptor"):
         open_session(tmp_path / "a", descriptor="multiscale")  # not silently ignored
@@ -461,14 +471,15 @@ def test_ui_sessions_keep_their_descriptor(tmp_path):
 def test_empty_archive(tmp_path):
     """A new session before its first illumination: empty views, clear refusals."""
     svc = SessionService(DesignSession(udqd.tasks.PathPlanning(), seed=0), tmp_path / "e", task_name="planning")
-    client = TestClient(create_app(svc), raise_server_exceptions=False)
+    client = client_for(svc)
     a = _archive(client)
     assert a["elites"] == 0 and a["columns"]["cell"] == [] and a["provisional"]
     assert client.get("/api/task").json()["default_generations"] == [8192, 4096]
     r = client.post("/api/selection", json={"op": "set", "version": a["version"], "cells": [5]})
     assert r.status_code == 400 and "hold no elite" in r.json()["detail"]
     assert client.post("/api/paths", json={"cells": [5]}).status_code == 400
-    assert client.post("/api/decisions", json={"variant": "combined"}).status_code == 400
+    assert client.post("/api/decisions", json={"variant": "combined", "version": a["version"],
+                                               "cells": []}).status_code == 400
     assert client.post("/api/selection", json={"op": "invert", "version": a["version"]}).json()["cells"] == []
 
 
@@ -488,5 +499,5 @@ def test_a_decision_in_behaviour_space_through_the_api(app, variant):
     assert len(drift) > 0 and all(0 <= d <= 1 for d in drift)
     back = DesignSession.load(svc.directory).decisions[0]
     assert (back.space, back.variant) == ("behaviour", variant)
-    r = client.post("/api/decisions", json={"space": "phenotype", "cells": cells[:1]})
+    r = client.post("/api/decisions", json={"space": "phenotype", "version": v, "cells": cells[:1]})
     assert r.status_code == 400 and "space must be one of" in r.json()["detail"]

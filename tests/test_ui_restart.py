@@ -22,6 +22,18 @@ from udqd.session import DesignSession  # noqa: E402
 PYTHON_DIR = str(Path(udqd.__file__).resolve().parent.parent)
 
 
+TOKEN = "token-of-the-restart-tests"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
+
+def _get(url, **kw):
+    return httpx.get(url, headers=AUTH, **kw)
+
+
+def _post(url, **kw):
+    return httpx.post(url, headers=AUTH, **kw)
+
+
 def _free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -31,6 +43,7 @@ def _free_port():
 def _env():
     env = dict(os.environ)
     env["PYTHONPATH"] = PYTHON_DIR + os.pathsep + env.get("PYTHONPATH", "")
+    env["UDQD_UI_TOKEN"] = TOKEN
     return env
 
 
@@ -41,7 +54,7 @@ def _start(session_dir, port, *extra):
     t0 = time.time()
     while time.time() - t0 < 60:
         try:
-            if httpx.get(base + "/api/status", timeout=1).status_code == 200:
+            if _get(base + "/api/status", timeout=1).status_code == 200:
                 return p, base
         except httpx.HTTPError:
             pass
@@ -55,7 +68,7 @@ def _start(session_dir, port, *extra):
 def _wait_idle(base, timeout=120):
     t0 = time.time()
     while time.time() - t0 < timeout:
-        st = httpx.get(base + "/api/status").json()
+        st = _get(base + "/api/status").json()
         if not st["busy"]:
             return st
         time.sleep(0.2)
@@ -63,8 +76,8 @@ def _wait_idle(base, timeout=120):
 
 
 def _view(base):
-    a = httpx.get(base + "/api/archive").json()
-    return a, httpx.get(base + "/api/decisions").json()
+    a = _get(base + "/api/archive").json()
+    return a, _get(base + "/api/decisions").json()
 
 
 def test_sigkill_and_restart_show_the_same_session(tmp_path):
@@ -72,13 +85,14 @@ def test_sigkill_and_restart_show_the_same_session(tmp_path):
     port = _free_port()
     p, base = _start(d, port, "--seed", "2")
     try:
-        assert httpx.post(base + "/api/illuminate", json={"generations": 150}).status_code == 202
+        assert _post(base + "/api/illuminate", json={"generations": 150}).status_code == 202
         _wait_idle(base)
-        a = httpx.get(base + "/api/archive").json()
+        a = _get(base + "/api/archive").json()
         cells = [c for c, e in zip(a["columns"]["cell"], a["columns"]["exit"]) if e == 1]
-        r = httpx.post(base + "/api/selection", json={"op": "set", "version": a["version"], "cells": cells})
+        r = _post(base + "/api/selection", json={"op": "set", "version": a["version"], "cells": cells})
         assert r.status_code == 200
-        r = httpx.post(base + "/api/decisions", json={"variant": "udhm", "penalty_weight": 4.0}, timeout=120)
+        r = _post(base + "/api/decisions", json={"variant": "udhm", "penalty_weight": 4.0, "version": a["version"],
+                                                 "cells": cells}, timeout=120)
         assert r.status_code == 201, r.text
         _wait_idle(base)
         before, history = _view(base)
@@ -111,17 +125,29 @@ def test_host_other_than_localhost_warns(tmp_path, monkeypatch, capsys):
 
     from udqd.cli import main
 
+    from udqd.ui import cli as ui_cli
+
     calls = []
-    monkeypatch.setattr(uvicorn, "run", lambda app, **kw: calls.append(kw))
-    assert main(["ui", "--session", str(tmp_path / "s"), "--host", "0.0.0.0", "--port", "9999"]) == 0
+
+    class FakeServer:
+        def __init__(self, config, service):
+            self.config = config
+
+        def run(self, sockets):
+            calls.append(sockets[0].getsockname()[:2])
+
+    monkeypatch.setattr(ui_cli, "_make_server", FakeServer)
+    monkeypatch.setenv("UDQD_UI_TOKEN", TOKEN)
+    port = _free_port()
+    assert main(["ui", "--session", str(tmp_path / "s"), "--host", "0.0.0.0", "--port", str(port)]) == 0
     err = capsys.readouterr()
-    assert "warning" in err.err and "0.0.0.0" in err.err and "http://0.0.0.0:9999/" in err.out
-    assert calls == [{"host": "0.0.0.0", "port": 9999, "log_level": "warning"}]
-    assert main(["ui", "--session", str(tmp_path / "s"), "--port", "9999"]) == 0  # the saved session opens again
+    assert "warning" in err.err and "0.0.0.0" in err.err and f"http://0.0.0.0:{port}/?token={TOKEN}" in err.out
+    assert calls == [("0.0.0.0", port)]
+    assert main(["ui", "--session", str(tmp_path / "s"), "--port", str(port)]) == 0  # the saved session opens again
     err = capsys.readouterr()
-    assert "warning" not in err.err and calls[-1]["host"] == "127.0.0.1"
-    assert main(["ui", "--session", str(tmp_path / "s"), "--task", "control"]) == 2  # not the saved task
-    assert "another task" in capsys.readouterr().err
+    assert "warning" not in err.err and calls[-1][0] == "127.0.0.1"
+    assert main(["ui", "--session", str(tmp_path / "s"), "--task", "control", "--port", str(port)]) == 2
+    assert "made with task planning, not control" in capsys.readouterr().err  # names the fix
 
 
 def test_select_session_with_masks_runs_further_rounds(tmp_path):

@@ -125,8 +125,10 @@ def _agg():
 def _add_task_options(p: argparse.ArgumentParser, *, heading=True) -> None:
     from .tasks import registry
 
-    p.add_argument("--task", default="planning", metavar="NAME|MODULE:FACTORY",
-                   help=f"the task: one of {', '.join(registry.names())}, or MODULE:FACTORY for your own")
+    p.add_argument("--task", default=None, metavar="NAME|MODULE:FACTORY",
+                   help=f"the task: one of {', '.join(registry.names())}, or MODULE:FACTORY for your own "
+                   "(default: planning; with --resume, the saved run's built-in task; a run of your own task "
+                   "resumes only with its --task again, since a saved file never names code to run)")
     if heading:
         p.add_argument("--heading", type=_finite, default=None,
                        help="robot start heading in degrees (control task only; default 30)")
@@ -135,6 +137,8 @@ def _add_task_options(p: argparse.ArgumentParser, *, heading=True) -> None:
 
 
 def _task_kwargs(args) -> dict:
+    if args.task is None:
+        args.task = "planning"
     kwargs = dict(getattr(args, "task_arg", []) or [])
     heading = getattr(args, "heading", None)
     if heading is not None:
@@ -148,6 +152,22 @@ def _make_task(name: str, kwargs: dict):
     from .tasks import registry
 
     return registry.make(name, **kwargs)
+
+
+def _saved_task(meta: dict, args, where: str):
+    """The task a saved ``run.json`` / ``loop.json`` names: a built-in one from
+    its plain settings, the user's own only when ``--task`` names it again."""
+    from .tasks import registry
+
+    kwargs = meta.get("task_kwargs")
+    if kwargs is None and meta.get("heading_deg") is not None:
+        kwargs = {"heading_deg": meta["heading_deg"]}
+    return registry.make_saved(meta.get("task"), kwargs, given=getattr(args, "task", None), where=where)
+
+
+def _task_flag(name: str) -> str:
+    """`` --task NAME`` where a resume needs it (the user's own task), else ''."""
+    return f" --task {name}" if isinstance(name, str) and ":" in name else ""
 
 
 def _out_dir(path, outputs, force: bool) -> Path:
@@ -347,7 +367,7 @@ def _illuminate(args) -> int:
         if not meta_path.exists() or not ckpt.exists():
             raise UsageError(f"{out} holds no interrupted run (needs run.json and checkpoint.npz)")
         meta = json.loads(meta_path.read_text())
-        task = _make_task(meta["task"], meta.get("task_kwargs", {}))
+        task = _saved_task(meta, args, f"the run in {out}")
         me = MapElites.load(ckpt, task)
         generations = int(meta["generations"])
         print(f"resuming {meta['task']} at generation {me.generation} of {generations}")
@@ -370,7 +390,7 @@ def _illuminate(args) -> int:
                            on_interrupt=lambda m: m.save(out / "checkpoint.npz"))
     if not ok:
         return _interrupted(f"generation {me.generation} of {generations}", out / "checkpoint.npz",
-                            f"udqd illuminate --resume --out {out}")
+                            f"udqd illuminate --resume --out {out}{_task_flag(meta['task'])}")
     run = me.save(out / "run.npz")
     (out / "checkpoint.npz").unlink(missing_ok=True)
     written = [run, out / "run.json"] + write_archive_outputs(task, me.archive, out, "",
@@ -568,6 +588,9 @@ def _setup_select(p):
     src.add_argument("--run", help="folder written by `udqd illuminate`")
     src.add_argument("--session", help="a saved design session (`udqd ui`, or an earlier round): continue it "
                      "for another round and save it back")
+    p.add_argument("--task", default=None, metavar="MODULE:FACTORY",
+                   help="the task of a run or session made with your own task (a saved file never names code "
+                   "to run; built-in tasks need no --task)")
     _add_selection_options(p, exit_default=None, mask=True)
     p.add_argument("--generations", type=_generations, default=None,
                    help="generations after the selection (default: the task's, 4096)")
@@ -624,9 +647,10 @@ def _select(args) -> int:
     from .session import DesignSession
 
     if args.session is not None:  # a further round of a saved design session
-        session = DesignSession.load(args.session)  # the task is rebuilt from the saved spec
+        # a built-in task is rebuilt from the saved spec; the user's own only with --task
+        session = DesignSession.load(args.session, args.task)
         task, base = session.task, Path(args.session)
-        args.task = type(task).__name__
+        args.task = args.task or type(task).__name__
     else:
         base = Path(args.run)
         meta_path = base / "run.json"
@@ -634,9 +658,8 @@ def _select(args) -> int:
             raise FileNotFoundError(f"{base} holds no finished illuminate run (missing run.json or run.npz); "
                                     f"run `udqd illuminate --out {base}` first")
         meta = json.loads(meta_path.read_text())
+        task = _saved_task(meta, args, f"the run in {base}")
         args.task = meta["task"]
-        task = _make_task(meta["task"], meta.get("task_kwargs") or (
-            {"heading_deg": meta["heading_deg"]} if meta.get("heading_deg") is not None else {}))
         session = None
     if args.mask is not None:  # argparse keeps --mask, --exit and --selector apart
         selector, tag = None, Path(args.mask).stem
@@ -690,20 +713,31 @@ def _setup_loop(p):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _loop_resume_command(out: Path, meta: dict) -> str:
+    """The command that resumes an interrupted loop: the user's own task and
+    selector are named again, since loop.json never names code to run."""
+    return f"udqd loop --resume --out {out}{_task_flag(meta['task'])}" + (
+        f" --selector {meta['selector']}" if meta.get("selector") else "")
+
+
 def _loop(args) -> int:
     from ._io import atomic_write_text
     from .session import DesignSession
 
     out = Path(args.out)
     ckpt = out / _CHECKPOINT
-    resume = f"udqd loop --resume --out {out}"
     if args.resume:
         if not (out / "loop.json").exists() or not (ckpt / "session.npz").exists():
             raise UsageError(f"{out} holds no interrupted loop (needs loop.json and {_CHECKPOINT}/session.npz)")
         meta = json.loads((out / "loop.json").read_text())
-        task = _make_task(meta["task"], meta["task_kwargs"])
-        args.task, args.exit, args.selector = meta["task"], meta["exit"], meta["selector"]
+        task = _saved_task(meta, args, f"the loop in {out}")
+        saved_selector = meta.get("selector")
+        if saved_selector is not None and args.selector != saved_selector:  # it names code: the user names it
+            raise UsageError(f"the loop in {out} selected with {saved_selector}; pass --selector {saved_selector} "
+                             "to resume it (a saved file never names code to run)")
+        args.task, args.exit = meta["task"], meta["exit"]
         selector = _selector(args, task)
+        resume = _loop_resume_command(out, meta)
         if (ckpt / "continue.json").exists():  # stopped after the selection
             metrics = resume_continuation(out, selector, task, progress=not args.quiet, resume_command=resume)
             return 0 if metrics is not None else EXIT_INTERRUPTED
@@ -724,6 +758,7 @@ def _loop(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "loop.json", json.dumps(meta, indent=2))
         print(f"{args.task}: first iteration, {meta['generations']} generations, seed {meta['seed']}")
+    resume = _loop_resume_command(out, meta)
     me = session.map_elites
     ok = run_interruptible(me, meta["generations"] - me.generation, progress=not args.quiet,
                            on_interrupt=lambda m: session.save(ckpt))

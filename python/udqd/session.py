@@ -348,14 +348,21 @@ class DesignSession:
         rewritten by :meth:`load` when a kill between the two left it
         describing the previous save)."""
         directory = Path(directory)
+        arrays = self.state()
+        atomic_savez(directory / "session.npz", **arrays)
+        meta = json.loads(str(arrays["meta"]))
+        atomic_write_text(directory / "session.json", json.dumps(self._summary(meta), indent=2))
+        return directory
+
+    def state(self) -> dict:
+        """The whole session as plain arrays (what :meth:`save` writes;
+        :meth:`from_state` rebuilds it): the MapElites state with its RNG,
+        the decisions and their models, and ``meta`` (JSON)."""
         arrays = {f"me__{k}": v for k, v in self.map_elites.state().items()}
         for i, dec in enumerate(self.decisions):
             arrays.update({f"decision{i:03d}__{k}": v for k, v in dec.to_arrays().items()})
-        meta = self._meta()
-        arrays["meta"] = np.array(json.dumps(meta))
-        atomic_savez(directory / "session.npz", **arrays)
-        atomic_write_text(directory / "session.json", json.dumps(self._summary(meta), indent=2))
-        return directory
+        arrays["meta"] = np.array(json.dumps(self._meta()))
+        return arrays
 
     def _meta(self) -> dict:
         return {"format": _FORMAT, "seed": self.seed, "iteration": self.iteration,
@@ -365,37 +372,53 @@ class DesignSession:
 
     @classmethod
     def load(cls, directory, task=None) -> "DesignSession":
-        """Open a session saved with :meth:`save`. Without ``task`` the task
-        is rebuilt from the spec saved with the session
-        (:func:`udqd.tasks.registry.from_spec`); a given ``task`` must be the
-        task it was saved with (checked).
+        """Open a session saved with :meth:`save`.
 
-        Raises ``FileNotFoundError`` when there is no ``session.npz`` and
+        Without ``task``, a built-in task (``planning``, ``control``, any
+        registered name) is rebuilt from the plain settings saved with the
+        session (:func:`udqd.tasks.registry.from_spec`). A session made with
+        your own task is opened only with that task, made by your code now:
+        ``DesignSession.load(directory, task=make_task())``; the file never
+        names code to run, so udqd never imports what it says. ``task`` may
+        also be the name you made it with (``task="mymod:make_task"``): that
+        factory is then called with the session's saved settings. A given
+        ``task`` must be the task the session was saved with (checked).
+
+        Raises ``FileNotFoundError`` when there is no ``session.npz``,
+        :class:`udqd.tasks.registry.SavedTaskError` when the session needs
+        your task (the message names the factory it was made with), and
         ``ValueError`` (naming the file and the problem) for a damaged or
         edited one; every field is checked."""
+        from .tasks.registry import SavedTaskError
+
         path = Path(directory) / "session.npz"
         if not path.exists():
             raise FileNotFoundError(f"no session at {directory} (missing session.npz)")
         arrays = load_npz(path, "udqd design session")
         try:
-            s = cls._from_arrays(arrays, task)
+            s = cls.from_state(arrays, task, where=f"the session in {directory}")
+        except SavedTaskError:
+            raise
         except ValueError as exc:
             raise ValueError(f"{path}: {exc}") from None
         s._refresh_summary(Path(directory))
         return s
 
     @classmethod
-    def _from_arrays(cls, arrays: dict, task) -> "DesignSession":
+    def from_state(cls, arrays: dict, task=None, *, where: str = "this session") -> "DesignSession":
+        """The session whose :meth:`state` is ``arrays`` (``task`` as in
+        :meth:`load`; ``where`` names the source in error messages)."""
+        saved_where = where
         where = "design session"
         meta = _checks.state_json(arrays, "meta", where)
         if meta.get("format") != _FORMAT:
             raise ValueError(f"not a udqd design session (format {meta.get('format')!r}, expected {_FORMAT!r})")
         if "task" not in meta:
             raise ValueError(f"{where}: meta has no task spec")
-        if task is None:
+        if task is None or isinstance(task, str):
             from .tasks.registry import from_spec
 
-            task = from_spec(meta["task"])
+            task = from_spec(meta["task"], where=saved_where, given=task)
         else:
             check_task(meta["task"], task)
         m = f"{where} meta"

@@ -2,7 +2,15 @@
 
 ``make("planning")``, ``make("control", heading_deg=90)``, or
 ``make("mypackage.arm:make_arm", links=5)`` for any factory (a class or a
-function) importable as ``MODULE:NAME``. Each task class owns its settings
+function) importable as ``MODULE:NAME``.
+
+**A saved file never names code to run.** :func:`from_spec` and
+:func:`make_saved` rebuild only registered tasks from what a file says; a
+task the user made from their own code (``MODULE:FACTORY``) is rebuilt only
+from the code the user names again now (``--task MODULE:FACTORY``, or
+``DesignSession.load(directory, task=...)``), and the saved spec is then
+only compared with it. Sessions are files that people share, and importing
+a name found in one would run whatever it names. Each task class owns its settings
 (``cls.settings``, a :class:`~udqd.tasks.base.TaskSettings`): the paper's
 settings live on :class:`PathPlanning` and :class:`Neurocontrol` and nowhere
 else. A new task is registered with :func:`register` (see docs/design.md,
@@ -22,7 +30,8 @@ from .base import DEFAULT_SETTINGS, TaskSettings
 from .neurocontrol import Neurocontrol
 from .planning import PathPlanning
 
-__all__ = ["check_name", "factory", "from_spec", "make", "names", "register", "settings"]
+__all__ = ["SavedTaskError", "check_name", "factory", "from_spec", "make", "make_saved", "names", "register",
+           "settings"]
 
 _TASKS: dict[str, Callable[..., Any]] = {}
 #: spec key that names how a task was made when it is not a registered class
@@ -110,6 +119,55 @@ def make(name: str, **kwargs):
     return task
 
 
+class SavedTaskError(ValueError):
+    """A saved file names a task that only the user's own code can rebuild
+    (or another task than the one asked for); the message says what to pass."""
+
+
+def _user_task_error(made_by: str, where: str) -> SavedTaskError:
+    return SavedTaskError(
+        f"{where} was made with task {made_by}; pass --task {made_by} to open it "
+        f"(in Python: the task made by {made_by}, as task=...). A saved file never names code to run, "
+        "so udqd does not import it from the file")
+
+
+def make_saved(name, kwargs, *, given=None, where: str = "this run"):
+    """The task a saved file names (``run.json``, ``loop.json``): ``name``
+    with its keyword arguments ``kwargs``.
+
+    A registered name is built from the file's plain settings. A
+    ``MODULE:FACTORY`` name is built only when the user names the same
+    factory now (``given``, from ``--task``); otherwise a
+    :class:`SavedTaskError` says what to pass. ``given`` naming another
+    task than the file's is an error too (it would be compared, and fail,
+    field by field)."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{where}: the saved task name must be a non-empty string, got {name!r}")
+    if kwargs is None:
+        kwargs = {}
+    if not isinstance(kwargs, dict) or not all(isinstance(k, str) for k in kwargs):
+        raise ValueError(f"{where}: the saved task options must be a JSON object, got {kwargs!r}")
+    kwargs = json.loads(json.dumps(kwargs))  # plain values only
+    if given is not None and given != name:
+        raise SavedTaskError(f"{where} was made with task {name}, not {given}: leave --task out (or pass "
+                             f"--task {name}) to open it, or choose another folder for a {given} run")
+    if name in _TASKS:
+        return make(name, **kwargs)
+    if ":" in name:
+        if given != name:
+            raise _user_task_error(name, where)
+        return make(name, **kwargs)
+    raise ValueError(f"{where}: unknown task {name!r}; expected one of {', '.join(names())}")
+
+
+def _name_of_type(type_name: str) -> str:
+    """The registered name of a task type (the type itself when none)."""
+    for name, f in _TASKS.items():
+        if getattr(f, "__name__", None) == type_name:
+            return name
+    return str(type_name)
+
+
 def _class_for(type_name: str):
     for f in _TASKS.values():
         if getattr(f, "__name__", None) == type_name:
@@ -117,23 +175,38 @@ def _class_for(type_name: str):
     return None
 
 
-def from_spec(spec: dict):
-    """Rebuild a task from its ``task.spec()``: the registered class named by
-    ``spec["type"]`` (or the ``factory`` a spec records) with the spec's
-    fields as arguments; the rebuilt task's spec must equal ``spec`` (so a
-    maze task made with another maze than the default cannot be rebuilt: pass
-    that task instead)."""
+def from_spec(spec: dict, where: str = "this session", *, given: str | None = None):
+    """Rebuild a registered task from its saved ``task.spec()``: the
+    registered class named by ``spec["type"]`` with the spec's plain fields
+    as arguments; the rebuilt task's spec must equal ``spec`` (so a maze
+    task made with another maze than the default cannot be rebuilt: pass
+    that task instead).
+
+    A spec that records a ``factory`` (a task made from the user's own code)
+    is never rebuilt from the file alone: :class:`SavedTaskError` names the
+    factory to pass. When the user names it now (``given``, from
+    ``--task``), that factory is called with the spec's plain fields. A
+    ``given`` registered name must be the spec's task."""
     if not isinstance(spec, dict) or "type" not in spec:
         raise ValueError(f"cannot rebuild the task from its spec: a task spec is a dict with a 'type', got {spec!r}")
     spec = json.loads(json.dumps(spec))
+    made_by = spec.get(FACTORY_KEY)
     args = {k: v for k, v in spec.items() if k not in ("type", "maze", FACTORY_KEY)}
-    if FACTORY_KEY in spec:
-        task = make(spec[FACTORY_KEY], **args)
+    saved_name = made_by if made_by is not None else _name_of_type(spec["type"])
+    if given is not None and given != saved_name:
+        raise SavedTaskError(f"{where} was made with task {saved_name}, not {given}: leave --task out"
+                             + (f" (or pass --task {saved_name})" if made_by is not None else "")
+                             + f" to open it, or choose another folder for a new {given} session")
+    if made_by is not None:
+        if given != made_by:
+            raise _user_task_error(made_by if isinstance(made_by, str) else repr(made_by), where)
+        task = make(made_by, **args)
     else:
         cls = _class_for(spec["type"])
         if cls is None:
-            raise ValueError(f"cannot rebuild the task: no registered task of type {spec['type']!r}; pass the "
-                             f"task (registered: {', '.join(names())})")
+            raise SavedTaskError(f"{where} was made with a task of type {spec['type']!r}, which is not built in "
+                                 f"(built in: {', '.join(names())}); pass that task (--task MODULE:FACTORY, or "
+                                 "task=... in Python) to open it")
         task = cls(**args)
     got = json.loads(json.dumps(task_spec(task)))
     if got != spec:

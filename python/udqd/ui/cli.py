@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import socket
 import sys
 from pathlib import Path
 
 LOCAL = ("127.0.0.1", "localhost", "::1")
+#: files a session folder holds (anything else means it is not one)
+SESSION_FILES = ("session.npz", "session.json")
 
 
 def add_parser(subparsers):
@@ -47,14 +50,39 @@ def make_task(name: str, heading: float = 30.0, descriptor: str = "arc"):
     return registry.make(name, **kwargs)
 
 
+def check_session_folder(directory) -> bool:
+    """True when ``directory`` holds a session, False when it is missing or
+    empty (a new session goes there); a ``ValueError`` for a file or a folder
+    of other files, which udqd will not write into."""
+    directory = Path(directory)
+    if not directory.exists():
+        return False
+    if not directory.is_dir():
+        raise ValueError(f"--session {directory} is a file, not a folder")
+    if (directory / "session.npz").exists():
+        return True
+    others = sorted(p.name for p in directory.iterdir())
+    if others:
+        shown = ", ".join(others[:5]) + (" ..." if len(others) > 5 else "")
+        raise ValueError(f"--session {directory} holds other files ({shown}) and no session; choose an empty "
+                         "or new folder for a new session")
+    return False
+
+
 def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30.0, descriptor="arc"):
     """The session in ``directory`` (checked against ``task_name`` if given),
-    or a new one on ``task_name`` (default planning). Returns (session, name)."""
+    or a new one on ``task_name`` (default planning) in a new or empty
+    folder. A session made with your own task opens only with ``task_name``
+    naming it (``MODULE:FACTORY``): the saved files never name code to run.
+    Returns (session, name)."""
     from ..session import DesignSession
 
     directory = Path(directory)
-    if (directory / "session.npz").exists():
-        task = make_task(task_name, heading, descriptor) if task_name else None
+    if check_session_folder(directory):
+        if task_name is not None and ":" not in task_name and (heading != 30.0 or descriptor != "arc"):
+            task = make_task(task_name, heading, descriptor)
+        else:
+            task = task_name  # rebuilt from the saved settings; the user's own task only by its name
         s = DesignSession.load(directory, task)
         kind = getattr(s.task, "descriptor_kind", "arc")
         if descriptor != "arc" and kind != descriptor:  # an option that would be ignored is an error
@@ -77,29 +105,93 @@ def _task_name(task) -> str:
     return getattr(task, "factory", None) or type(task).__name__
 
 
+def bind_socket(host: str, port: int) -> socket.socket:
+    """A listening socket on ``host:port``, bound before anything is created,
+    so a busy port is a clear error and leaves no session folder behind."""
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        raise ValueError(f"--host {host}: not an address of this machine ({exc})") from None
+    family, _, _, _, addr = infos[0]
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind(addr)
+    except OSError as exc:
+        sock.close()
+        raise ValueError(f"cannot listen on {host}:{port}: {exc.strerror or exc}; is another `udqd ui` running? "
+                         "Pass --port for another port") from None
+    sock.listen(128)
+    sock.set_inheritable(True)
+    return sock
+
+
+def app_url(host: str, port: int, token: str) -> str:
+    """The address to open: the page with its token."""
+    shown = f"[{host}]" if ":" in host else host
+    return f"http://{shown}:{port}/?token={token}"
+
+
 def run(args) -> int:
     import uvicorn
 
+    from .security import allowed_hosts, resolve_token
     from .server import create_app
     from .service import SessionService
 
-    session, name = open_session(args.session, args.task, seed=args.seed, dims=args.dims, heading=args.heading,
-                                 descriptor=args.descriptor)
-    service = SessionService(session, args.session, task_name=name)
-    app = create_app(service)
     host = args.host
+    hosts = allowed_hosts(host)  # a bad --host fails before anything is created
+    token = resolve_token()
+    sock = bind_socket(host, args.port)
+    try:
+        session, name = open_session(args.session, args.task, seed=args.seed, dims=args.dims,
+                                     heading=args.heading, descriptor=args.descriptor)
+    except BaseException:
+        sock.close()
+        raise
+    service = SessionService(session, args.session, task_name=name)
+    app = create_app(service, token=token, host=host)
     if host not in LOCAL:
-        print(f"udqd ui: warning: binding to {host}: anyone who can reach this machine on port {args.port} "
-              "can drive the session (there is no login)", file=sys.stderr)
-    shown = f"[{host}]" if ":" in host else host
-    url = f"http://{shown}:{args.port}/"
+        print(f"udqd ui: warning: listening on {host}: anyone who can reach this machine on port {args.port} "
+              "and has the token can drive the session", file=sys.stderr)
+    url = app_url(host, args.port, token)
     print(f"udqd ui: {name} session in {args.session} ({len(session.archive)} elites, "
           f"{len(session.decisions)} decisions)", flush=True)
-    print(f"udqd ui: serving {url}  (API docs: {url}docs; Ctrl-C stops)", flush=True)
+    print(f"udqd ui: serving {url}", flush=True)
+    print(f"udqd ui: served as {', '.join(hosts)} only; API docs at /docs; Ctrl-C stops and saves", flush=True)
     if args.open:
         import threading
         import webbrowser
 
         threading.Timer(1.0, webbrowser.open, args=(url,)).start()
-    uvicorn.run(app, host=host, port=args.port, log_level="warning")
+    server = _make_server(uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=5), service)
+    try:
+        server.run(sockets=[sock])
+    except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C it handled
+        pass
+    finally:
+        sock.close()
+        print("udqd ui: stopping: saving the session ...", file=sys.stderr, flush=True)
+        if service.shutdown():
+            print(f"udqd ui: the session is saved in {args.session}", file=sys.stderr, flush=True)
     return 0
+
+
+def _make_server(config, service):
+    """A uvicorn server over ``config`` that stops ``service`` first on Ctrl-C."""
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        """uvicorn's server that, on Ctrl-C, first stops an illumination (it
+        saves its generations), so the open event stream ends and the
+        graceful shutdown can proceed."""
+
+        def __init__(self, config, service):
+            super().__init__(config)
+            self.service = service
+
+        def handle_exit(self, sig, frame):
+            self.service.stop()
+            super().handle_exit(sig, frame)
+
+    return Server(config, service)

@@ -2,7 +2,11 @@
 
 Every request is validated: wrong types and shapes give 422 (pydantic),
 bad values 400, unknown ids 404, a busy session or a stale archive version
-409, each with a message in ``detail``.
+409, a session that could not be written 507 (disk full) or 500, each with a
+message in ``detail``. A request that fails changes nothing.
+
+Who may send them is :mod:`udqd.ui.security`'s job: the Host allow-list,
+the token, the same-origin rule, JSON-only changes and the body cap.
 """
 
 from __future__ import annotations
@@ -13,12 +17,16 @@ from importlib import resources
 from pathlib import Path
 from typing import Literal, Optional
 
+import errno
+
 from fastapi import FastAPI, Request
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
 from .. import palette
+from .security import RequestGuard, allowed_hosts, resolve_token
 from .service import MAX_GENERATIONS, MAX_PATHS, Busy, NotFound, SessionService, Stale
 
 STATIC = Path(str(resources.files("udqd.ui") / "static"))
@@ -54,8 +62,8 @@ class DecisionRequest(_Strict):
                                  "(default: the session's; behaviour needs a task with a descriptor)")
     penalty_weight: Optional[float] = Field(default=None, ge=0, le=1e6,
                                             description="w_p (default: the task's paper value)")
-    version: Optional[int] = Field(default=None, description="archive version the selection refers to")
-    cells: Optional[list[int]] = Field(default=None, description="cells to select (default: the current selection)")
+    version: int = Field(description="archive version the cells refer to (from /api/archive)")
+    cells: list[int] = Field(description="the selected cells (what this page shows as selected)")
 
 
 class PathsRequest(_Strict):
@@ -63,15 +71,37 @@ class PathsRequest(_Strict):
     max_points: int = Field(default=200, ge=2, le=5000)
 
 
-def create_app(service: SessionService) -> FastAPI:
-    """The app serving ``service``'s session."""
+def save_error_detail(exc: OSError) -> tuple[int, str]:
+    """The status and the words for a session that could not be written."""
+    if getattr(exc, "errno", None) == errno.ENOSPC:
+        return 507, f"disk full: the session was not saved ({exc})"
+    return 500, f"the session could not be written, so it was not saved: {exc}"
+
+
+def create_app(service: SessionService, *, token: str | None = None, host: str | None = None) -> FastAPI:
+    """The app serving ``service``'s session.
+
+    ``token``: the per-launch token every API request must carry (default:
+    ``$UDQD_UI_TOKEN``, else a new random one; ``app.state.token``).
+    ``host``: the ``--host`` the server listens on, served beside
+    127.0.0.1, localhost and [::1]; requests naming any other Host get 400.
+    """
     app = FastAPI(title="udqd design session", version="1",
-                  description="User driven quality diversity: select by hand, steer the search.")
+                  description="User driven quality diversity: select by hand, steer the search. Every /api/ "
+                              "request carries the token that `udqd ui` printed: Authorization: Bearer TOKEN.")
     app.state.service = service
+    app.state.token = resolve_token(token)
+    app.add_middleware(RequestGuard, token=app.state.token, max_body=service.max_body)
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts(host))  # outermost: added last
 
     def _err(status, exc):
         return JSONResponse({"detail": str(exc)}, status_code=status)
 
+    def _os_err(request, exc):
+        status, detail = save_error_detail(exc)
+        return JSONResponse({"detail": detail}, status_code=status)
+
+    app.add_exception_handler(OSError, _os_err)
     app.add_exception_handler(Busy, lambda r, e: _err(409, e))
     app.add_exception_handler(Stale, lambda r, e: _err(409, e))
     app.add_exception_handler(NotFound, lambda r, e: _err(404, e))
@@ -81,6 +111,10 @@ def create_app(service: SessionService) -> FastAPI:
     @app.get("/", include_in_schema=False)
     def index():
         return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-cache"})
+
+    @app.get("/favicon.ico", include_in_schema=False)
+    def favicon():
+        return FileResponse(STATIC / "favicon.svg", media_type="image/svg+xml")
 
     @app.get("/static/plotly.min.js", include_in_schema=False)
     def plotly_bundle():

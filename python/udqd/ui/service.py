@@ -3,12 +3,19 @@ selection, a worker thread for the long jobs and an immutable snapshot of the
 archive that requests read.
 
 Concurrency: ``lock`` is held around every access to the session (the
-archive is not thread-safe). Long jobs (illumination, the similarity map) run
-in one worker thread per session, one at a time; while one runs, requests
-that would change the session are refused (:class:`Busy`) instead of
+archive is not thread-safe). One job at a time holds the session's job
+slot: an illumination, the similarity map, or a decision being applied
+(claimed atomically before anything changes, so a request refused as
+:class:`Busy` has changed nothing). Long jobs run in one worker thread; while
+one runs, requests that would change the session are refused instead of
 waiting, and reading requests are served from the last :class:`Snapshot`,
 which the worker replaces about every 0.5 s during an illumination. The Rust
 evaluation releases the GIL, so the server stays responsive.
+
+Failures change nothing: a decision or retraction that fails (the model, or
+writing the session to a full disk) is rolled back to the session as it was,
+and says so. An illumination that cannot be saved keeps its generations in
+memory and says so (Save writes them once there is space).
 """
 
 from __future__ import annotations
@@ -33,6 +40,11 @@ SNAPSHOT_EVERY = 0.5
 MAX_GENERATIONS = 1_000_000
 #: Most elites whose paths one request may ask for.
 MAX_PATHS = 1000
+#: Request bodies: this much for the fields, plus this much per archive cell
+#: (a selection is never longer than the archive; a cell index is at most 20
+#: characters and a comma in JSON).
+BODY_BASE_BYTES = 64 * 1024
+BODY_BYTES_PER_CELL = 24
 
 
 class Busy(RuntimeError):
@@ -156,6 +168,7 @@ class SessionService:
         self._view = 0
         self._selection = np.zeros(0, np.int64)
         self._undo: list[np.ndarray] = []
+        self._stopping = threading.Event()
         self._ui = session.notes.setdefault("ui", {"decisions": [], "pending_after": []})
         self._ui.setdefault("decisions", [])
         self._ui.setdefault("pending_after", [])
@@ -166,6 +179,10 @@ class SessionService:
             self.snapshot = self._build_snapshot(final=len(session.archive) >= 4, bump=True)
 
     # -- facts about the task ----------------------------------------------------
+
+    def max_body(self) -> int:
+        """The largest request body this session takes, in bytes."""
+        return BODY_BASE_BYTES + BODY_BYTES_PER_CELL * int(self.session.archive.cells)
 
     @property
     def has_exits(self) -> bool:
@@ -295,8 +312,10 @@ class SessionService:
                 "decisions": len(self.session.decisions), "selected": int(len(sel)),
                 "deselected": int(len(snap) - len(sel))}
 
-    def _start(self, kind: str, target, total: int = 0):
-        """Run ``target`` in the worker thread; ``Busy`` if a job runs."""
+    def _claim(self, kind: str, total: int = 0) -> dict:
+        """Take the job slot for ``kind`` (atomically); ``Busy`` if a job has it."""
+        if self._stopping.is_set():
+            raise Busy("the app is shutting down")
         with self._sel_lock:
             if self._job is not None:
                 raise Busy(f"the session is busy ({self._job['kind']}, {self._job['phase']}); "
@@ -305,15 +324,31 @@ class SessionService:
                          "started": time.time(), "cancelling": False}
             self._cancel.clear()
             self._error = None
+            return self._job
+
+    def _release(self):
+        with self._sel_lock:
+            self._job = None
+
+    def _start(self, kind: str, target, total: int = 0, *, claimed: bool = False):
+        """Run ``target`` in the worker thread; ``Busy`` if a job runs.
+        ``claimed``: the caller holds the slot already and hands it on."""
+        if claimed:
+            self._job.update(kind=kind, phase="starting", done=0, total=int(total))
+        else:
+            self._claim(kind, total)
 
         def run():
             try:
                 target()
+            except OSError as exc:  # the work is kept in memory; Save writes it once there is space
+                from .server import save_error_detail
+
+                self._error = f"{kind}: {save_error_detail(exc)[1]}; what was found is kept in memory (Save again)"
             except Exception as exc:  # shown in the page; the server keeps running
                 self._error = f"{kind} failed: {type(exc).__name__}: {exc}"
             finally:
-                with self._sel_lock:
-                    self._job = None
+                self._release()
 
         self._job_thread = threading.Thread(target=run, name=f"udqd-ui-{kind}", daemon=True)
         self._job_thread.start()
@@ -324,6 +359,23 @@ class SessionService:
         if t is not None:
             t.join(timeout)
         return self._job is None
+
+    def stop(self) -> None:
+        """Shutting down (Ctrl-C): refuse new jobs and stop an illumination
+        after its current generation; it saves what it found."""
+        self._stopping.set()
+        self._cancel.set()
+
+    def shutdown(self, timeout=None) -> bool:
+        """:meth:`stop`, then wait for an illumination to save its
+        generations (a similarity map in progress is not waited for: the
+        session is saved before it starts). True when nothing was lost."""
+        self.stop()
+        job, t = self._job, self._job_thread
+        if job is not None and job["kind"] == "illuminate" and t is not None:
+            t.join(timeout)
+            return not t.is_alive()
+        return True
 
     def illuminate(self, generations: int) -> dict:
         """Start ``generations`` generations of MAP-Elites in the worker."""
@@ -348,11 +400,16 @@ class SessionService:
                     last[0] = time.monotonic()
                 return not self._cancel.is_set()
 
-            self.session.illuminate(generations, progress=False, callback=callback)
-            job["done"] = self.session.map_elites.generation - start_gen
-            self.snapshot = self._build_snapshot(final=False, bump=True)
-            self._fill_after()
-            self.session.save(self.directory)
+            try:
+                self.session.illuminate(generations, progress=False, callback=callback)
+            finally:  # an error or a stop keeps the generations done
+                job["done"] = self.session.map_elites.generation - start_gen
+                self.snapshot = self._build_snapshot(final=False, bump=True)
+                self._fill_after()
+                job["phase"] = "saving"
+                self.session.save(self.directory)
+            if self._stopping.is_set():
+                return
             job["phase"] = "similarity map"
             if len(self.session.archive) >= 4:
                 self.snapshot = self._build_snapshot(final=True, bump=False)
@@ -427,16 +484,50 @@ class SessionService:
 
     @contextmanager
     def _exclusive(self, what: str):
-        """Hold ``lock`` for a change made on the request path; ``Busy``
-        at once (no waiting) while a job has the session."""
-        if self._job is not None:
-            raise Busy(f"the session is busy ({self._job['kind']}): {what} when it is done")
-        if not self.lock.acquire(blocking=False):
-            raise Busy("the session is busy: try again in a moment")
+        """Hold the job slot and ``lock`` for a change made on the request
+        path; ``Busy`` at once (no waiting, nothing changed) while a job has
+        the session. A failure inside rolls the session back to what it was
+        and re-raises. Yields a list; append ``(kind, target)`` to hand the
+        slot on to a worker job instead of releasing it."""
         try:
-            yield
-        finally:
-            self.lock.release()
+            self._claim(what)
+        except Busy:
+            raise Busy(f"the session is busy ({self._job['kind'] if self._job else 'a job'}): "
+                       f"{what} when it is done") from None
+        follow: list = []
+        try:
+            if not self.lock.acquire(blocking=False):
+                raise Busy("the session is busy: try again in a moment")
+            try:
+                before = self._capture()
+                try:
+                    yield follow
+                except BaseException:
+                    self._restore(before)
+                    raise
+            finally:
+                self.lock.release()
+        except BaseException:
+            self._release()
+            raise
+        if follow:
+            kind, target = follow[0]
+            self._start(kind, target, claimed=True)
+        else:
+            self._release()
+
+    def _capture(self) -> tuple:
+        """What a failed change restores: the session's state and the views'."""
+        return (self.session.state(), self.snapshot, self._version, self._view,
+                self._selection.copy(), list(self._undo))
+
+    def _restore(self, before: tuple) -> None:
+        arrays, snapshot, version, view, selection, undo = before
+        self.session = DesignSession.from_state(arrays, self.session.task)
+        self._ui = self.session.notes["ui"]
+        self.snapshot, self._version, self._view = snapshot, version, view
+        with self._sel_lock:
+            self._selection, self._undo = selection, undo
 
     def decide(self, variant: str, penalty_weight=None, version=None, cells=None, space=None) -> dict:
         """Apply the selection (or ``cells``) as a decision, its model on
@@ -450,7 +541,11 @@ class SessionService:
             w = float(penalty_weight)
             if not (np.isfinite(w) and 0 <= w <= 1e6):
                 raise ValueError(f"penalty_weight must be between 0 and 1e6, got {penalty_weight!r}")
-        with self._exclusive("apply"):
+        if cells is not None and version is None:
+            raise ValueError("a decision on given cells needs the archive version they refer to")
+        if cells is not None and len(cells) > self.session.archive.cells:
+            raise ValueError(f"the selection names {len(cells)} cells; the archive has {self.session.archive.cells}")
+        with self._exclusive("apply") as follow:
             snap = self.snapshot
             if version is not None and version != snap.version:
                 raise Stale(f"the decision refers to archive version {version}, the archive is now version "
@@ -479,8 +574,8 @@ class SessionService:
             # (provisional) until the worker has the new map.
             self.snapshot = self._build_snapshot(final=False, bump=changed)
             s.save(self.directory)
-        if changed:
-            self._start("similarity map", self._refresh_map)
+            if changed:
+                follow.append(("similarity map", self._refresh_map))
         return self.decision_rows()[-1]
 
     def _refresh_map(self):
@@ -525,6 +620,7 @@ class SessionService:
     # -- saving and export -------------------------------------------------------
 
     def save(self) -> dict:
+        """Write the session to its folder; ``OSError`` (disk full) changes nothing."""
         if not self.lock.acquire(timeout=5):
             raise Busy("the session is busy: it is saved when the job ends")
         try:

@@ -20,9 +20,23 @@ const PLOT_CONFIG = { responsive: true, displaylogo: false, scrollZoom: true,
 const MAX_DRAWN_PATHS = 300, MAX_THUMBS = 48;
 
 // ---- server ------------------------------------------------------------
+// The per-launch token: the address `udqd ui` printed carries it (?token=...);
+// the tab keeps it (sessionStorage) and takes it out of the address bar.
+const TOKEN = (() => {
+  const url = new URL(window.location.href), t = url.searchParams.get("token");
+  if (t) {
+    sessionStorage.setItem("udqd-token", t);
+    url.searchParams.delete("token");
+    history.replaceState(null, "", url.pathname + url.search + url.hash);
+  }
+  return t || sessionStorage.getItem("udqd-token") || "";
+})();
 async function api(method, path, body) {
-  const opt = { method, headers: {} };
-  if (body !== undefined) { opt.body = JSON.stringify(body); opt.headers["Content-Type"] = "application/json"; }
+  const opt = { method, headers: { Authorization: `Bearer ${TOKEN}` } };
+  if (method !== "GET") {  // every change is JSON (the server refuses anything else)
+    opt.headers["Content-Type"] = "application/json";
+    opt.body = JSON.stringify(body === undefined ? {} : body);
+  }
   const r = await fetch(path, opt);
   const type = r.headers.get("Content-Type") || "";
   const payload = type.includes("json") ? await r.json() : await r.blob();
@@ -293,7 +307,7 @@ function showStatus(st) {
 }
 function follow() {
   if (S.events) return;
-  const es = new EventSource("/api/events");
+  const es = new EventSource(`/api/events?token=${encodeURIComponent(TOKEN)}`);
   S.events = es;
   es.onmessage = (ev) => {
     const st = JSON.parse(ev.data);
@@ -393,7 +407,8 @@ function wireActions() {
     $("btn-apply").disabled = true;
     message("applying: fitting the model of the selection (t-SNE map → GP) …", true);
     try {
-      const row = await api("POST", "/api/decisions", { variant: $("variant").value, space: $("space").value, penalty_weight: w, version: S.version });
+      const row = await api("POST", "/api/decisions", { variant: $("variant").value, space: $("space").value, penalty_weight: w, version: S.version,
+                                                      cells: [...S.selected] });
       message(`decision ${row.k}: ${row.selected} of ${row.members} elites, ${row.variant}, w_p ${row.penalty_weight}`, true);
       await loadDecisions();
       await loadArchive();
