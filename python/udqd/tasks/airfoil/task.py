@@ -42,8 +42,9 @@ def drag_fit(cd, cl, area, base_area: float, base_cl: float) -> np.ndarray:
 def drag_fitness(cd, cl, area, base_area: float, base_cl: float) -> np.ndarray:
     """The task's objective (maximised, ≥ 0): ``−log(cD) · areaPenalty ·
     liftPenalty``, SAIL's :func:`drag_fit` negated, each factor clipped at 0
-    (the area penalty's odd power turns negative for an area over twice A0,
-    and −log(cD) for cD over 1) so that a worse shape never scores higher."""
+    so that a worse shape never scores higher: SAIL's area penalty (power 7)
+    turns negative for an area over twice A0, its lift penalty (squared)
+    grows again for a lift below 0, and −log(cD) is negative for cD over 1."""
     cd, cl, area = (np.asarray(v, dtype=np.float64) for v in (cd, cl, area))
     area_penalty = np.clip(1 - np.abs(area - base_area) / base_area, 0, None) ** 7
     lift_penalty = np.where(cl > base_cl, 1.0, np.clip(1 - np.abs(cl - base_cl) / base_cl, 0, None) ** 2)
@@ -65,8 +66,7 @@ class Airfoil(BaseTask):
     ``dragFit`` is ``log(cD) · areaPenalty · liftPenalty``, minimised and
     negative; udqd's selection penalty f · (1 − w_p · d) needs a
     non-negative objective, so the task maximises its negation). The two
-    penalty factors are clipped at 0 (SAIL's odd power 7 turns negative
-    for an area over twice the base's). A0 and cL0 are the base shape's area
+    penalty factors are clipped at 0 (:func:`drag_fitness`). A0 and cL0 are the base shape's area
     and lift from the same solver, so each solver's objective is its own.
 
     Measures: the upper crest's position X_up and Z_up (genes 1 and 2, in
@@ -217,7 +217,7 @@ class Airfoil(BaseTask):
         x, zu, zl = parsec.surfaces(parsec.BASE_GENOME[None])
         o = parsec.outline(x, zu, zl)
         cl, cd, conf, status = self.solve(o)
-        if status[0] != EVALUATED:
+        if status[0] not in (EVALUATED, LOW_CONFIDENCE):  # the reference counts whatever min_confidence says
             raise RuntimeError(f"the {self.solver} solver gives no result for the RAE2822 base "
                                f"({STATUS[int(status[0])]}), so the objective has no reference lift")
         return {"area": float(parsec.area(o)[0]), "cl": float(cl[0]), "cd": float(cd[0])}
