@@ -131,17 +131,26 @@ class ArchiveCore:
         minimize: bool = False,
         epsilon: float = 1e-6,
     ) -> None:
-        """A grid archive. ``ValueError`` for dims beyond 2^64 or more than
-        2^63 cells, ``MemoryError`` for an archive larger than the memory
-        available."""
+        """A grid archive (``solution_dim`` 0: solutions are kept elsewhere).
+        ``ValueError`` for dims beyond 2^64 or more than 2^63 cells,
+        ``MemoryError`` for an archive larger than the memory available."""
     @staticmethod
     def cvt(solution_dim: int, centroids: CentroidIndex, minimize: bool = False) -> "ArchiveCore":
         """A CVT archive: one cell per centroid."""
     @property
     def cells(self) -> int: ...
     def __len__(self) -> int: ...
-    def add(self, solution: F64, objective: F64, measures: F64) -> tuple[npt.NDArray[np.int32], I64, I64]:
-        """→ (status (N,), cell index (N,), kept rows (K,))."""
+    def set_rule(self, batch: bool, learning_rate: Optional[float] = None,
+                 threshold_min: Optional[float] = None) -> None:
+        """Insertion rule (``batch``: pyribs's) and CMA-MAE's soft archive
+        (both ``learning_rate`` and a finite ``threshold_min``, or neither);
+        on an empty archive."""
+    def thresholds(self, cells: I64) -> F64:
+        """Thresholds of occupied cells (their objectives unless soft)."""
+    def set_thresholds(self, cells: I64, values: F64) -> None:
+        """Set thresholds of occupied cells of a soft archive."""
+    def add(self, solution: F64, objective: F64, measures: F64) -> tuple[npt.NDArray[np.int32], I64, I64, F64]:
+        """→ (status (N,), cell index (N,), kept rows (K,), value (N,))."""
     def index_of(self, measures: F64) -> I64: ...
     def occupied_indices(self) -> I64: ...
     def gather(self, cells: I64) -> tuple[F64, F64, F64]:

@@ -6,9 +6,9 @@ them from its saved state. A new archive subclasses :class:`ArchiveBase`
 (see docs/design.md, "Where to extend").
 """
 
-from .base import IMPROVED, NEW, NOT_ADDED, ArchiveBase, ArchiveStats, from_state
+from .base import IMPROVED, NEW, NOT_ADDED, AddStatus, ArchiveBase, ArchiveStats, EmptyArchiveError, from_state
 from .cvt import CVTArchive, kmeans_centroids
 from .grid import GridArchive
 
-__all__ = ["ArchiveBase", "ArchiveStats", "CVTArchive", "GridArchive", "IMPROVED", "NEW", "NOT_ADDED",
-           "from_state", "kmeans_centroids"]
+__all__ = ["AddStatus", "ArchiveBase", "ArchiveStats", "CVTArchive", "EmptyArchiveError", "GridArchive", "IMPROVED",
+           "NEW", "NOT_ADDED", "from_state", "kmeans_centroids"]

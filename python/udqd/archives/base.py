@@ -18,6 +18,14 @@ Behaviour shared by all archives, both deliberate differences from pyribs:
   ``Σ (qd_score_offset − objective)`` over the elites (for maximising it is
   pyribs's ``Σ (objective − qd_score_offset)``).
 
+``insertion="pyribs"`` (what :mod:`udqd.pyribs`'s archives use) switches the
+batch rule to pyribs's: every row compared with the archive as it was before
+the batch. ``learning_rate`` and ``threshold_min`` make the archive CMA-MAE's
+soft archive (per-cell thresholds, updated in Rust as the insertion is), in
+either rule. The rest of pyribs's archive API is here too: the dtype
+arguments, a ``solution_dim`` that is a shape, ``add_single``, ``retrieve``,
+``data(fields, return_type)``, ``best_elite`` (docs/pyribs.md).
+
 Archives are safe to share between threads: every read and write holds the
 archive's lock, so concurrent adds run one after the other and a read sees
 the archive before or after an add, never half of one.
@@ -25,6 +33,7 @@ the archive before or after an add, never half of one.
 
 from __future__ import annotations
 
+import enum
 import functools
 import os
 import threading
@@ -35,13 +44,34 @@ import numpy as np
 
 from .. import _checks
 
-__all__ = ["ArchiveBase", "ArchiveStats", "IMPROVED", "NEW", "NOT_ADDED", "from_state"]
+__all__ = ["AddStatus", "ArchiveBase", "ArchiveStats", "EmptyArchiveError", "IMPROVED", "NEW", "NOT_ADDED",
+           "from_state"]
 
-NOT_ADDED = 0
-IMPROVED = 1
-NEW = 2
+
+class AddStatus(enum.IntEnum):
+    """What an insertion did to a row (pyribs's ``AddStatus``)."""
+
+    NOT_ADDED = 0
+    IMPROVE_EXISTING = 1
+    NEW = 2
+
+
+NOT_ADDED = AddStatus.NOT_ADDED
+IMPROVED = AddStatus.IMPROVE_EXISTING
+NEW = AddStatus.NEW
+
+
+class EmptyArchiveError(ValueError, IndexError):
+    """Sampling from an empty archive (a ``ValueError`` as udqd raises, an
+    ``IndexError`` as pyribs's archives raise)."""
+
+
+#: ``insertion`` values: udqd's in-order rule, pyribs's batch rule.
+INSERTIONS = ("ordered", "pyribs")
 
 RESERVED_FIELDS = ("index", "objective", "measures", "solution", "threshold")
+#: Key of solutions kept beside the Rust store among a batch's extras (not an identifier, so never an extra's name).
+_SOLUTION_KEY = " solution"
 _F64 = np.dtype(np.float64)
 #: How load errors name a saved archive.
 _WHERE = "archive state"
@@ -165,27 +195,111 @@ class ArchiveBase:
 
     #: Tag of the state; :func:`from_state` dispatches on it.
     format: ClassVar[str] = ""
+    #: Fewest genes a solution may have (pyribs's archives allow 0).
+    _min_solution_dim: ClassVar[int] = 1
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        if cls.format:
+        if cls.__dict__.get("format"):  # a subclass that only changes defaults keeps its parent's tag
             _FORMATS[cls.format] = cls
 
-    def _init_store(self, core, solution_dim: int, measure_dim: int, *, minimize: bool, qd_score_offset,
-                    extra_fields) -> None:
-        """Set the shared attributes."""
+    @classmethod
+    def _parse_solution(cls, solution_dim, solution_dtype, dtype, objective_dtype, measures_dtype):
+        """``(solution_dim as given, shape, width, solution dtype, objective
+        dtype, measures dtype, width kept in Rust)``, pyribs's rules: an int or
+        a shape; ``dtype`` for all three, or each on its own."""
+        if isinstance(solution_dim, (tuple, list)):
+            shape = tuple(_checks.integer(d, "every entry of solution_dim", minimum=0) for d in solution_dim)
+            given = shape
+        else:
+            given = _checks.integer(solution_dim, "solution_dim", minimum=cls._min_solution_dim)
+            shape = (given,)
+        width = int(np.prod(shape, dtype=np.int64))
+        if isinstance(dtype, dict):
+            raise ValueError("dtype must be one dtype; use solution_dtype, objective_dtype and measures_dtype")
+        if dtype is not None and any(d is not None for d in (solution_dtype, objective_dtype, measures_dtype)):
+            raise ValueError("dtype cannot be used together with solution_dtype, objective_dtype or measures_dtype")
+        if dtype is not None:
+            solution_dtype = objective_dtype = measures_dtype = dtype
+        dts = []
+        for name, d in (("solution_dtype", solution_dtype), ("objective_dtype", objective_dtype),
+                        ("measures_dtype", measures_dtype)):
+            try:
+                dts.append(np.dtype(np.float64 if d is None else d))
+            except TypeError as exc:
+                raise TypeError(f"{name}: {exc}") from None
+        sol_dt, obj_dt, meas_dt = dts
+        for name, d in (("objective_dtype", obj_dt), ("measures_dtype", meas_dt)):
+            if d.kind != "f":
+                raise ValueError(f"{name} must be a floating dtype (float32 or float64), got {d}")
+        if sol_dt.kind == "V":
+            raise TypeError(f"solution_dtype {sol_dt} is not plain data")
+        # Float solutions live in the Rust store (as float64, exactly); others
+        # (ints, strings, objects) beside it, as the extras do.
+        core_width = width if sol_dt.kind == "f" and sol_dt.itemsize <= 8 else 0
+        return given, shape, width, sol_dt, obj_dt, meas_dt, core_width
+
+    @staticmethod
+    def _parse_soft(learning_rate, threshold_min, minimize: bool):
+        """``(learning_rate, threshold_min, soft)`` by pyribs's rules; ``soft``:
+        the archive keeps thresholds apart from objectives (a finite
+        ``threshold_min``)."""
+        tmin = float(threshold_min)
+        if np.isnan(tmin):
+            raise ValueError("threshold_min must not be NaN")
+        soft = np.isfinite(tmin)
+        if soft and learning_rate is None:
+            raise ValueError("threshold_min was set without learning_rate; threshold_min is CMA-MAE's, "
+                             "so set learning_rate as well")
+        lr = 1.0 if learning_rate is None else float(learning_rate)
+        if not 0.0 < lr <= 1.0:
+            raise ValueError(f"learning_rate must be in (0, 1], got {learning_rate!r}")
+        if not soft and lr != 1.0:
+            raise ValueError("threshold_min can only be infinite (no bound) when learning_rate is 1.0")
+        return lr, tmin, soft
+
+    def _init_store(self, core, solution_dim, measure_dim: int, *, minimize: bool, qd_score_offset,
+                    extra_fields, solution=None, learning_rate=None, threshold_min=-np.inf,
+                    insertion: str = "ordered", seed=None) -> None:
+        """Set the shared attributes. ``solution``: what
+        :meth:`_parse_solution` gave (default: ``solution_dim`` float64 genes)."""
         offset = float(qd_score_offset)
         if not np.isfinite(offset):
             raise ValueError(f"qd_score_offset must be finite, got {qd_score_offset!r}")
+        if insertion not in INSERTIONS:
+            raise ValueError(f"insertion must be one of {INSERTIONS}, got {insertion!r}")
+        if solution is None:
+            solution = (solution_dim, (solution_dim,), solution_dim, _F64, _F64, _F64, solution_dim)
+        (self._solution_dim, self._sol_shape, self._sol_width, self._sol_dtype, self._obj_dtype,
+         self._meas_dtype, self._core_width) = solution
+        self._learning_rate, self._threshold_min, self._soft = self._parse_soft(learning_rate, threshold_min,
+                                                                                 minimize)
+        self._insertion = insertion
+        self._rng = np.random.default_rng(seed)
         self._lock = threading.RLock()
         self._core = core
-        self._solution_dim = solution_dim
+        if insertion != "ordered" or self._soft:
+            core.set_rule(insertion == "pyribs", self._learning_rate if self._soft else None,
+                          self._threshold_min if self._soft else None)
         self._measure_dim = measure_dim
         self._minimize = bool(minimize)
         self._offset = offset
         self._extra_fields = extra_fields
-        cells = core.cells
-        self._extras = {n: np.zeros((cells, *shape), dtype=dt) for n, (shape, dt) in extra_fields.items()}
+        self._alloc_side_stores()
+
+    def _alloc_side_stores(self) -> None:
+        """The per-cell arrays kept in Python: extras, and solutions that
+        are not floats."""
+        cells = self._core.cells
+        self._extras = {n: np.zeros((cells, *shape), dtype=dt) for n, (shape, dt) in self._extra_fields.items()}
+        self._solutions = (np.zeros((cells, *self._sol_shape), dtype=self._sol_dtype)
+                           if self._core_width != self._sol_width or self._sol_width == 0 and
+                           self._sol_dtype != _F64 else None)
+
+    @property
+    def _pyribs_like(self) -> bool:
+        """Whether ``data`` and ``field_list`` show pyribs's ``threshold``."""
+        return self._insertion == "pyribs" or self._soft
 
     # -- what subclasses provide ------------------------------------------------
 
@@ -203,8 +317,33 @@ class ArchiveBase:
     # -- attributes -----------------------------------------------------------
 
     @property
-    def solution_dim(self) -> int:
+    def solution_dim(self):
+        """Genes of a solution: an int, or the shape given (pyribs)."""
         return self._solution_dim
+
+    @property
+    def dtypes(self) -> dict[str, np.dtype]:
+        """The dtype of each field (pyribs's ``dtypes``)."""
+        d = {"solution": self._sol_dtype, "objective": self._obj_dtype, "measures": self._meas_dtype,
+             "threshold": self._obj_dtype}
+        d.update({n: dt for n, (_, dt) in self._extra_fields.items()})
+        d["index"] = np.dtype(np.int64)
+        return d
+
+    @property
+    def learning_rate(self) -> float:
+        """CMA-MAE's learning rate of the thresholds (1: thresholds are the elites' objectives)."""
+        return self._learning_rate
+
+    @property
+    def threshold_min(self) -> float:
+        """The threshold of an empty cell (``-inf``: none, CMA-ME's archive)."""
+        return self._threshold_min
+
+    @property
+    def insertion(self) -> str:
+        """``"ordered"`` (udqd's in-order batch rule) or ``"pyribs"``."""
+        return self._insertion
 
     @property
     def measure_dim(self) -> int:
@@ -235,6 +374,11 @@ class ArchiveBase:
     def upper_bounds(self) -> np.ndarray:
         return np.array([r[1] for r in self._ranges])
 
+    @property
+    def interval_size(self) -> np.ndarray:
+        """``upper_bounds − lower_bounds``."""
+        return self.upper_bounds - self.lower_bounds
+
     def _ranges_state(self) -> dict[str, np.ndarray]:
         return {"lower_bounds": np.array([r[0] for r in self._ranges], dtype=np.float64),
                 "upper_bounds": np.array([r[1] for r in self._ranges], dtype=np.float64)}
@@ -260,7 +404,8 @@ class ArchiveBase:
 
     @property
     def field_list(self) -> list[str]:
-        return ["index", "objective", "measures", "solution", *self._extra_fields]
+        thr = ["threshold"] if self._pyribs_like else []
+        return ["index", "objective", "measures", "solution", *thr, *self._extra_fields]
 
     @property
     def empty(self) -> bool:
@@ -298,35 +443,90 @@ class ArchiveBase:
             out[name] = a
         return out
 
+    def _solution_in(self, solution, n: int | None = None):
+        """``(Rust's (N, core width) float64 solutions, the batch as stored
+        beside Rust or None)``."""
+        if self._sol_dtype == _F64 and self._sol_shape == (self._sol_width,):
+            return float2(solution, "solution", self._sol_width), None
+        if self._core_width:
+            try:
+                a = np.asarray(solution, dtype=self._sol_dtype)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"solution must be an array of numbers: {exc}") from None
+        else:
+            a = np.asarray(solution, dtype=self._sol_dtype)
+        if a.ndim < 1 or a.shape[1:] != self._sol_shape:
+            if not (a.shape == (0,) and n in (None, 0)):
+                raise ValueError(f"solution must have shape (N, *{self._sol_shape}), got {a.shape}")
+            a = np.empty((0, *self._sol_shape), dtype=self._sol_dtype)
+        flat = np.ascontiguousarray(a.reshape(a.shape[0], self._sol_width), dtype=np.float64) \
+            if self._core_width else np.empty((a.shape[0], 0))
+        return flat, (a if self._solutions is not None else None)
+
+    def _floats_in(self, x, name: str, dtype: np.dtype, width: int | None):
+        """A batch of objectives (``width`` None) or measures as float64,
+        rounded first to the archive's ``dtype`` (as pyribs stores them)."""
+        a = float1(x, name) if width is None else float2(x, name, width)
+        if dtype != _F64:
+            a = a.astype(dtype).astype(np.float64)
+        return a
+
     @_locked
     def add(self, solution, objective, measures, **extras) -> dict[str, np.ndarray]:
-        """Inserts a batch in row order.
+        """Inserts a batch (udqd's in-order rule, or pyribs's with
+        ``insertion="pyribs"``).
 
         Args:
-            solution: (N, solution_dim) array.
+            solution: ``(N, *solution_dim)`` array.
             objective: (N,) array.
             measures: (N, measure_dim) array.
             **extras: one (N, *shape) array per declared extra field.
 
         Returns:
-            ``{"status": int32 (N,), "index": int64 (N,)}``: status 0 (not
-            added), 1 (improved an elite) or 2 (filled an empty cell), each
-            relative to the archive when that row went in, and the row's cell.
+            ``{"status": int32 (N,), "value": (N,), "index": int64 (N,)}``:
+            status 0 (not added), 1 (improved an elite) or 2 (filled an empty
+            cell) (:class:`AddStatus`); value, pyribs's improvement: how far
+            the objective beats (> 0) or misses the threshold it met (the
+            elite's objective, or for an empty cell 0, or ``threshold_min``
+            in a soft archive); the row's cell. With the in-order rule both
+            are relative to the archive when that row went in; with
+            pyribs's, to the archive before the batch.
 
         Raises:
             ValueError: wrong widths or row counts, NaN or inf in solution,
                 objective or measures, missing or unknown extras. A batch that
                 raises leaves the archive unchanged.
         """
-        s = float2(solution, "solution", self._solution_dim)
-        o = float1(objective, "objective")
-        m = float2(measures, "measures", self._measure_dim)
+        o = self._floats_in(objective, "objective", self._obj_dtype, None)
+        s, side = self._solution_in(solution, o.shape[0])
+        m = self._floats_in(measures, "measures", self._meas_dtype, self._measure_dim)
         if not self._extra_fields and extras:
             raise ValueError(f"this archive has no extra fields; got {sorted(extras)}")
         ex = self._extras_for(o.shape[0], extras) if self._extra_fields else {}
-        status, index, kept = self._core.add(s, o, m)
+        if side is not None:
+            if side.shape[0] != o.shape[0]:
+                raise ValueError(f"solution has {side.shape[0]} rows but objective has {o.shape[0]}")
+            ex = dict(ex, **{_SOLUTION_KEY: side})
+        status, index, kept, value = self._core.add(s, o, m)
         self._store_kept(index, kept, ex)
-        return {"status": status, "index": index}
+        if self._obj_dtype != _F64:
+            value = value.astype(self._obj_dtype)
+        return {"status": status, "value": value, "index": index}
+
+    def add_single(self, solution, objective, measures, **extras) -> dict[str, Any]:
+        """Inserts one solution (pyribs's ``add_single``): :meth:`add` of a
+        batch of one. Returns ``{"status", "value", "index"}`` as scalars."""
+        obj = np.asarray(objective)
+        if obj.ndim != 0:
+            raise ValueError(f"objective must be a scalar, got shape {obj.shape}")
+        sol = np.asarray(solution, dtype=None if self._solutions is None else self._sol_dtype)
+        if sol.shape != self._sol_shape:
+            raise ValueError(f"solution must have shape {self._sol_shape}, got {sol.shape}")
+        meas = np.asarray(measures)
+        if meas.shape != (self._measure_dim,):
+            raise ValueError(f"measures must have shape ({self._measure_dim},), got {meas.shape}")
+        info = self.add(sol[None], obj[None], meas[None], **{k: np.asarray(v)[None] for k, v in extras.items()})
+        return {"status": info["status"][0], "value": info["value"][0], "index": int(info["index"][0])}
 
     def _store_kept(self, index, kept, extras) -> None:
         """After the Rust store took a batch: keep the extras of its ``kept``
@@ -334,7 +534,7 @@ class ArchiveBase:
         if kept.size:
             cells = index[kept]
             for name, a in extras.items():
-                self._extras[name][cells] = a[kept]
+                (self._solutions if name == _SOLUTION_KEY else self._extras[name])[cells] = a[kept]
 
     @_locked
     def clear(self) -> None:
@@ -389,41 +589,87 @@ class ArchiveBase:
         """Filled cells, ascending (int64)."""
         return self._core.occupied_indices()
 
-    def _dict(self, index, obj, meas, sol) -> dict[str, np.ndarray]:
+    def _dict(self, index, obj, meas, sol, threshold: bool | None = None) -> dict[str, np.ndarray]:
+        """The elites of cells ``index`` as a dict, in the archive's dtypes
+        and shapes (``threshold``: include pyribs's field; default: as
+        :attr:`field_list` says)."""
+        if self._solutions is not None:
+            sol = self._solutions[index]
+        else:
+            if self._sol_shape != (self._sol_width,):
+                sol = sol.reshape(sol.shape[0], *self._sol_shape)
+            if self._sol_dtype != _F64:
+                sol = sol.astype(self._sol_dtype)
+        if self._obj_dtype != _F64:
+            obj = obj.astype(self._obj_dtype)
+        if self._meas_dtype != _F64:
+            meas = meas.astype(self._meas_dtype)
         d = {"index": index, "objective": obj, "measures": meas, "solution": sol}
+        if self._pyribs_like if threshold is None else threshold:
+            thr = self._core.thresholds(index)
+            d["threshold"] = thr.astype(self._obj_dtype) if self._obj_dtype != _F64 else thr
         for name, store in self._extras.items():
             d[name] = store[index]
         return d
 
     @_locked
-    def data(self, return_type: str = "dict", fields=None):
-        """The elites, ordered by cell.
+    def data(self, *args, **kwargs):
+        """The elites, ordered by cell (pyribs's ``data``).
 
         Args:
+            fields: ``None`` for all of :attr:`field_list`, a list of names
+                for those (in that order), or one name for that field's
+                array alone (with ``"dict"`` and ``"tuple"``).
             return_type: ``"dict"`` for ``{"index": (K,), "objective": (K,),
-                "measures": (K, M), "solution": (K, D), <extra>: (K, *shape)}``,
-                or ``"pandas"`` for a DataFrame with columns ``index,
-                objective, measures_0.., solution_0..`` and each extra as
-                ``<name>`` (scalar) or ``<name>_0..`` (flattened, C order).
-            fields: ``None`` for all fields, a list of names for those (in
-                that order), or one name: with ``"dict"`` that field's array
-                alone.
+                "measures": (K, M), "solution": (K, *solution_dim), <extra>:
+                (K, *shape)}``; ``"tuple"`` for the same arrays as a tuple in
+                ``fields`` order; or ``"pandas"`` for a DataFrame (pyribs's
+                ``ArchiveDataFrame`` where pyribs is installed) with columns
+                ``index, objective, measures_0.., solution_0..`` and each extra
+                as ``<name>`` (scalar) or ``<name>_0..`` (flattened, C order).
+
+        The signature is ``data(fields=None, return_type="dict")``;
+        ``data("dict", fields)`` and ``data("pandas", fields)`` (the return
+        type first, as udqd's archives took it) still work: those names are
+        not fields.
         """
-        if return_type not in ("dict", "pandas"):
-            raise ValueError(f'return_type must be "dict" or "pandas", got {return_type!r}')
+        rt = ("dict", "tuple", "pandas")
+        unknown_kw = set(kwargs) - {"fields", "return_type"}
+        if unknown_kw or len(args) > 2:
+            raise TypeError(f"data() takes fields and return_type, got {len(args)} positional and {sorted(kwargs)}")
+        if args and isinstance(args[0], str) and args[0] in ("dict", "pandas"):  # the older order
+            return_type = args[0]
+            if len(args) > 1 and "fields" in kwargs:
+                raise TypeError("data() got two values for fields")
+            fields = args[1] if len(args) > 1 else kwargs.get("fields")
+            if "return_type" in kwargs:
+                raise TypeError("data() got two values for return_type")
+        else:
+            names = ("fields", "return_type")
+            given = dict(zip(names, args))
+            for k, v in kwargs.items():
+                if k in given:
+                    raise TypeError(f"data() got two values for {k}")
+                given[k] = v
+            fields, return_type = given.get("fields"), given.get("return_type", "dict")
+        if return_type not in ("dict", "tuple", "pandas"):
+            raise ValueError(f'return_type must be "dict", "tuple" or "pandas", got {return_type!r}')
         index, (obj, meas, sol) = self._core.data()
-        d = self._dict(index, obj, meas, sol)
         single = isinstance(fields, str)
-        if fields is not None:
-            names = [fields] if single else list(fields)
+        names = None if fields is None else [fields] if single else list(fields)
+        d = self._dict(index, obj, meas, sol, threshold=None if names is None or not self._pyribs_like
+                       and "threshold" not in names else True)
+        if names is not None:
             unknown = [f for f in names if f not in d]
             if unknown:
-                raise ValueError(f"unknown fields {unknown}; the archive has {list(d)}")
+                hint = (" (the return_type goes second: data(fields, return_type))"
+                        if any(f in rt for f in unknown) else "")
+                raise ValueError(f"unknown fields {unknown}; the archive has {list(d)}{hint}")
             d = {f: d[f] for f in names}
         if return_type == "dict":
             return d[fields] if single else d
-        import pandas as pd
-
+        if return_type == "tuple":
+            return d[fields] if single else tuple(d.values())
         cols: dict[str, np.ndarray] = {}
         for name, a in d.items():
             if a.ndim == 1:
@@ -432,7 +678,58 @@ class ArchiveBase:
                 flat = a.reshape(a.shape[0], int(np.prod(a.shape[1:])))
                 for i in range(flat.shape[1]):
                     cols[f"{name}_{i}"] = flat[:, i]
-        return pd.DataFrame(cols)
+        try:
+            from ribs.archives import ArchiveDataFrame as frame
+        except ImportError:  # pyribs is optional
+            from pandas import DataFrame as frame
+        return frame(cols)
+
+    @_locked
+    def retrieve(self, measures) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The elites of the cells of a batch of measures (pyribs's
+        ``retrieve``): ``(occupied bool (N,), data)``, ``data`` as
+        :meth:`data` with, for rows whose cell is empty, index −1, NaN in
+        float fields, 0 in integer ones and None in object ones."""
+        m = self._floats_in(measures, "measures", self._meas_dtype, self._measure_dim)
+        cells = self.index_of(m)
+        occupied = np.isin(cells, self._core.occupied_indices())
+        d = self._dict(cells[occupied], *self._core.gather(np.ascontiguousarray(cells[occupied])))
+        out = {}
+        for name, a in d.items():
+            full = np.empty((len(cells), *a.shape[1:]), dtype=a.dtype)
+            full[occupied] = a
+            fill = (None if a.dtype == object else -1 if name == "index" else 0 if a.dtype.kind in "iub"
+                    else np.nan if a.dtype.kind in "fc" else "")
+            full[~occupied] = fill
+            out[name] = full
+        return occupied, out
+
+    def retrieve_single(self, measures) -> tuple[bool, dict[str, Any]]:
+        """:meth:`retrieve` of one measure vector: ``(occupied, elite)``."""
+        m = np.asarray(measures)
+        if m.shape != (self._measure_dim,):
+            raise ValueError(f"measures must have shape ({self._measure_dim},), got {m.shape}")
+        occ, d = self.retrieve(m[None])
+        return bool(occ[0]), {k: v[0] for k, v in d.items()}
+
+    def index_of_single(self, measures) -> int:
+        """The cell of one measure vector (pyribs's ``index_of_single``)."""
+        m = np.asarray(measures)
+        if m.shape != (self._measure_dim,):
+            raise ValueError(f"measures must have shape ({self._measure_dim},), got {m.shape}")
+        return int(self.index_of(m[None])[0])
+
+    @property
+    @_locked
+    def best_elite(self) -> dict[str, Any] | None:
+        """The elite with the best objective (the first cell on ties), or
+        None for an empty archive (pyribs's ``best_elite``)."""
+        index, (obj, meas, sol) = self._core.data()
+        if index.shape[0] == 0:
+            return None
+        k = int(np.argmin(obj) if self._minimize else np.argmax(obj))
+        d = self._dict(index[k:k + 1], obj[k:k + 1], meas[k:k + 1], sol[k:k + 1])
+        return {n: v[0] for n, v in d.items()}
 
     @property
     @_locked
@@ -442,32 +739,43 @@ class ArchiveBase:
         return ArchiveStats(num_elites=n, coverage=cov, qd_score=qd, norm_qd_score=qd / self.cells,
                             obj_max=omax, obj_min=omin, obj_mean=omean)
 
+    def _sample_cells(self, n: int, rng, replace: bool) -> np.ndarray:
+        occ = self._core.occupied_indices()
+        if occ.shape[0] == 0:
+            raise EmptyArchiveError("cannot sample elites from an empty archive")
+        if rng is None:
+            rng = self._rng
+        elif not isinstance(rng, np.random.Generator):
+            rng = np.random.default_rng(rng)
+        if replace:
+            return occ[rng.integers(0, occ.shape[0], n)]
+        if n > occ.shape[0]:
+            raise ValueError(f"cannot draw {n} distinct elites from {occ.shape[0]} (replace=False)")
+        return occ[rng.choice(occ.shape[0], size=n, replace=False)]
+
     @_locked
-    def sample_elites(self, n: int, rng) -> dict[str, np.ndarray]:
-        """``n`` elites drawn uniformly with replacement, as ``data("dict")``.
+    def sample_elites(self, n: int, rng=None, replace: bool = True) -> dict[str, np.ndarray]:
+        """``n`` elites drawn uniformly (with replacement unless ``replace``
+        is False), as ``data("dict")``.
 
         The draw is ``rng.integers(0, len(self), n)`` over the occupied cells in
         index order, so it is fixed by the state of ``rng`` (a
-        ``numpy.random.Generator``; an int or None seeds a new one).
+        ``numpy.random.Generator``; an int seeds a new one; None, as pyribs's
+        emitters call it, uses the archive's own generator, seeded by the
+        archive's ``seed``). An empty archive raises
+        :class:`EmptyArchiveError` (a ``ValueError`` and an ``IndexError``).
         """
-        occ = self._core.occupied_indices()
-        if occ.shape[0] == 0:
-            raise ValueError("cannot sample elites from an empty archive")
-        if not isinstance(rng, np.random.Generator):
-            rng = np.random.default_rng(rng)
-        cells = occ[rng.integers(0, occ.shape[0], n)]
+        cells = self._sample_cells(n, rng, replace)
         return self._dict(cells, *self._core.gather(cells))
 
     @_locked
     def sample_solutions(self, n: int, rng) -> np.ndarray:
         """The ``solution`` of :meth:`sample_elites` (same draw, same
         ``rng`` use) without building the rest of the elite records."""
-        occ = self._core.occupied_indices()
-        if occ.shape[0] == 0:
-            raise ValueError("cannot sample elites from an empty archive")
-        if not isinstance(rng, np.random.Generator):
-            rng = np.random.default_rng(rng)
-        return self._core.solutions(occ[rng.integers(0, occ.shape[0], n)])
+        cells = self._sample_cells(n, rng, True)
+        if self._solutions is not None or self._sol_shape != (self._sol_width,) or self._sol_dtype != _F64:
+            return self._dict(cells, *self._core.gather(cells), threshold=False)["solution"]
+        return self._core.solutions(cells)
 
     def __iter__(self) -> Iterator[dict[str, Any]]:
         d = self.data("dict")
@@ -475,7 +783,8 @@ class ArchiveBase:
         for r in range(d["index"].shape[0]):
             e = {k: d[k][r] for k in names}
             e["index"] = int(e["index"])
-            e["objective"] = float(e["objective"])
+            if self._obj_dtype == _F64:
+                e["objective"] = float(e["objective"])
             yield e
 
     # -- saving and restoring ---------------------------------------------------
@@ -487,22 +796,71 @@ class ArchiveBase:
         ``type(a).from_state(a.state())`` (or :func:`udqd.archives.from_state`)
         gives back the same archive, bit for bit.
         """
+        if self._sol_dtype == object:
+            raise TypeError("an archive of object solutions has no plain-data state (udqd never pickles)")
         index, (obj, meas, sol) = self._core.data()
-        d = self._dict(index, obj, meas, sol)
+        d = self._dict(index, obj, meas, sol, threshold=False)
         st: dict[str, np.ndarray] = {"format": np.array(self.format)}
         st.update(self._config_state())
         st.update(
-            solution_dim=np.array(self._solution_dim, dtype=np.int64),
+            solution_dim=np.array(self._sol_width, dtype=np.int64),
             minimize=np.array(self._minimize),
             qd_score_offset=np.array(self._offset, dtype=np.float64),
-            index=index, objective=obj, measures=d["measures"], solution=sol,
+            index=index, objective=obj, measures=meas,
+            solution=sol if self._solutions is None and self._sol_shape == (self._sol_width,) else d["solution"],
             extra_names=np.array(list(self._extra_fields), dtype=str),
         )
+        st.update(self._common_state())
+        if self._soft:
+            st["threshold"] = self._core.thresholds(index)
         for name, (shape, dtype) in self._extra_fields.items():
             st[f"extra_shape__{name}"] = np.array(shape, dtype=np.int64)
             st[f"extra_dtype__{name}"] = np.array(dtype.str)
             st[f"extra__{name}"] = d[name]
         return st
+
+    def _common_state(self) -> dict[str, np.ndarray]:
+        """The pyribs settings that differ from udqd's defaults (so that the
+        state of an archive without them is as it always was)."""
+        st: dict[str, np.ndarray] = {}
+        if self._sol_shape != (self._sol_width,):
+            st["solution_shape"] = np.array(self._sol_shape, dtype=np.int64)
+        for key, dt in (("solution_dtype", self._sol_dtype), ("objective_dtype", self._obj_dtype),
+                        ("measures_dtype", self._meas_dtype)):
+            if dt != _F64:
+                st[key] = np.array(dt.str)
+        if self._insertion != "ordered":
+            st["insertion"] = np.array(self._insertion)
+        if self._soft:
+            st["learning_rate"] = np.array(self._learning_rate)
+            st["threshold_min"] = np.array(self._threshold_min)
+        return st
+
+    @staticmethod
+    def _common_kwargs(state: Mapping[str, Any], where: str) -> dict[str, Any]:
+        """Constructor arguments from :meth:`_common_state`'s entries."""
+        kw: dict[str, Any] = {}
+        for key in ("solution_dtype", "objective_dtype", "measures_dtype"):
+            if key in state:
+                name = _checks.state_str(state, key, where)
+                try:
+                    kw[key] = np.dtype(name)
+                except TypeError:
+                    raise ValueError(f"{where}: {key} {name!r} is not a dtype") from None
+                if kw[key].kind not in "iufb":
+                    raise ValueError(f"{where}: {key} must be a numeric dtype, got {name!r}")
+        if "insertion" in state:
+            kw["insertion"] = _checks.state_str(state, "insertion", where)
+        if "learning_rate" in state or "threshold_min" in state:
+            kw["learning_rate"] = _checks.state_float(state, "learning_rate", where)
+            kw["threshold_min"] = _checks.state_float(state, "threshold_min", where)
+        return kw
+
+    @staticmethod
+    def _saved_solution_dim(state: Mapping[str, Any], where: str):
+        if "solution_shape" in state:
+            return tuple(int(x) for x in _state_vector(state, "solution_shape", "iu"))
+        return _checks.state_int(state, "solution_dim", where, minimum=0)
 
     def __reduce__(self):
         # pickle / copy.deepcopy / Dask transport go through the plain state
@@ -529,6 +887,8 @@ class ArchiveBase:
             raise ValueError("not an archive state: no 'format' entry")
         fmt = _checks.state_str(state, "format", _WHERE)
         target = _FORMATS.get(fmt)
+        if target is not None and cls is not ArchiveBase and issubclass(cls, target):
+            target = cls
         if target is None or (cls is not ArchiveBase and not issubclass(target, cls)):
             want = cls.format or ", ".join(sorted(_FORMATS))
             raise ValueError(f"not a {cls.__name__} state: format {fmt!r}, expected {want!r}")
@@ -548,8 +908,9 @@ class ArchiveBase:
         """An empty archive with the same settings (cells, ranges, direction,
         offset, ...) and ``extra_fields`` (default: this archive's)."""
         fields = self._extra_fields if extra_fields is None else extra_fields
-        st = dict(self._config_state(), solution_dim=np.array(self._solution_dim),
-                  minimize=np.array(self._minimize), qd_score_offset=np.array(self._offset))
+        st = dict(self._config_state(), solution_dim=np.array(self._sol_width),
+                  minimize=np.array(self._minimize), qd_score_offset=np.array(self._offset),
+                  **self._common_state())
         return type(self)._from_config(st, extra_fields=fields)
 
     def _restore(self, state: Mapping[str, Any]) -> None:
@@ -565,8 +926,23 @@ class ArchiveBase:
         obj = _checks.float_array(state["objective"], "objective", ndim=1)
         meas = np.ascontiguousarray(
             _checks.float_array(state["measures"], "measures", ndim=2, width=self._measure_dim))
-        sol = np.ascontiguousarray(
-            _checks.float_array(state["solution"], "solution", ndim=2, width=self._solution_dim))
+        side = None
+        if self._solutions is not None:
+            side = np.asarray(state["solution"])
+            if side.shape != (k, *self._sol_shape) or not np.can_cast(side.dtype, self._sol_dtype, "same_kind"):
+                raise ValueError(f"{_WHERE}: solution must be {self._sol_dtype} of shape {(k, *self._sol_shape)}, "
+                                 f"got {side.dtype} {side.shape}")
+            sol = np.empty((k, 0))
+        else:
+            raw = np.asarray(state["solution"])
+            if self._sol_shape != (self._sol_width,) and raw.shape == (k, *self._sol_shape):
+                raw = raw.reshape(k, self._sol_width)
+            sol = np.ascontiguousarray(_checks.float_array(raw, "solution", ndim=2, width=self._sol_width))
+        thr = None
+        if self._soft and "threshold" in state:
+            thr = _checks.float_array(state["threshold"], "threshold", ndim=1)
+            if thr.shape != (k,):
+                raise ValueError(f"{_WHERE}: threshold must have one entry per elite ({k}), got {thr.shape}")
         extras = {}
         for name, (shape, dtype) in self._extra_fields.items():
             key = f"extra__{name}"
@@ -581,6 +957,10 @@ class ArchiveBase:
         with self._lock:
             # Rust refuses elites whose measures do not bin to their cell.
             self._core.restore(index, obj, meas, sol)
+            if thr is not None:
+                self._core.set_thresholds(index, thr)
+            if side is not None:
+                self._solutions[index] = side
             for name, e in extras.items():
                 self._extras[name][index] = e
 

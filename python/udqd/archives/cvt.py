@@ -12,13 +12,15 @@ same centroids and stream of solutions, the elites equal pyribs's
 
 from __future__ import annotations
 
+import os
+import warnings
 from typing import Any, Mapping
 
 import numpy as np
 
 from .. import _checks
 from .._core import ArchiveCore, CentroidIndex
-from .base import ArchiveBase, check_storage, float2, parse_extra_fields
+from .base import ArchiveBase, check_storage, parse_extra_fields
 
 __all__ = ["CVTArchive", "kmeans_centroids"]
 
@@ -39,54 +41,105 @@ def kmeans_centroids(cells: int, ranges, *, samples: int = 100_000, seed=None, k
     return np.ascontiguousarray(KMeans(n_clusters=cells, **kw).fit(x).cluster_centers_, dtype=np.float64)
 
 
+#: pyribs's nearest-neighbour back ends; udqd answers all of them with its
+#: own exact Euclidean search (Rust), so they give the same cells.
+NEAREST_NEIGHBORS = ("scipy_kd_tree", "brute_force", "sklearn_nn")
+
+
+def _check_euclidean(kdtree_query_kwargs, sklearn_nn_kwargs) -> None:
+    """Refuse pyribs's options for another distance than Euclidean's: udqd's
+    nearest-centroid search is Euclidean only, and a silent other answer
+    would be wrong."""
+    p = (kdtree_query_kwargs or {}).get("p", 2)
+    metric = (sklearn_nn_kwargs or {}).get("metric", "minkowski")
+    sk_p = (sklearn_nn_kwargs or {}).get("p", 2)
+    if p != 2 or metric not in ("minkowski", "euclidean", "l2") or (metric == "minkowski" and sk_p != 2):
+        raise ValueError("udqd's CVTArchive finds the nearest centroid by Euclidean distance only; "
+                         f"got kdtree_query_kwargs={kdtree_query_kwargs!r}, sklearn_nn_kwargs={sklearn_nn_kwargs!r}")
+
+
 class CVTArchive(ArchiveBase):
     """An archive whose cells are the Voronoi cells of ``centroids``.
 
     Args:
-        solution_dim: number of genes of a solution.
-        cells: number of centroids (ignored when ``custom_centroids`` is given).
+        solution_dim: number of genes of a solution (an int, or a shape).
+        centroids: the number of cells (centroids from k-means), or an
+            (cells, measure_dim) array of centroids, or the path of a
+            ``.npy`` file holding one (pyribs's ``centroids``).
         ranges: ``(lower, upper)`` of each measure dimension (where k-means
             draws its samples; measures outside still go to the nearest cell).
         minimize: lower objectives are better (default: higher is better).
         qd_score_offset: as in :class:`~udqd.GridArchive`.
         extra_fields: as in :class:`~udqd.GridArchive`.
-        custom_centroids: an (cells, measure_dim) array of centroids to use.
         samples: points k-means clusters (pyribs's default 100 000).
-        seed: seed of the samples and of k-means.
+        seed: seed of the samples, of k-means and of the archive's own
+            generator.
         k_means_kwargs: passed to ``sklearn.cluster.KMeans``.
+        learning_rate, threshold_min, solution_dtype, objective_dtype,
+            measures_dtype, dtype, insertion: as in :class:`~udqd.GridArchive`.
+        nearest_neighbors, chunk_size, kdtree_query_kwargs, sklearn_nn_kwargs:
+            pyribs's search options, accepted for its code: every back end
+            gives the exact Euclidean nearest centroid (udqd's Rust search);
+            another distance is refused.
+        cells, custom_centroids: udqd's former names of ``centroids``
+            (deprecated).
     """
 
     format = "udqd.CVTArchive/1"
 
-    def __init__(self, solution_dim: int, cells: int, ranges, *, minimize: bool = False,
-                 qd_score_offset: float = 0.0, extra_fields=None, custom_centroids=None,
-                 samples: int = 100_000, seed=None, k_means_kwargs=None) -> None:
-        solution_dim = _checks.integer(solution_dim, "solution_dim", minimum=1)
+    def __init__(self, solution_dim, centroids=None, ranges=None, *, minimize: bool = False,
+                 qd_score_offset: float = 0.0, extra_fields=None, samples: int = 100_000, seed=None,
+                 k_means_kwargs=None, learning_rate: float | None = None, threshold_min: float = -np.inf,
+                 solution_dtype=None, objective_dtype=None, measures_dtype=None, dtype=None,
+                 insertion: str = "ordered", nearest_neighbors: str = "scipy_kd_tree", chunk_size=None,
+                 kdtree_query_kwargs=None, sklearn_nn_kwargs=None, cells=None, custom_centroids=None) -> None:
+        if cells is not None or custom_centroids is not None:
+            warnings.warn("CVTArchive's cells= and custom_centroids= are deprecated; pass centroids= "
+                          "(a number of cells or an array of centroids), as pyribs does", DeprecationWarning,
+                          stacklevel=2)
+            if centroids is None or isinstance(centroids, (int, np.integer)) and custom_centroids is not None:
+                centroids = custom_centroids if custom_centroids is not None else cells
+        if centroids is None:
+            raise TypeError("CVTArchive needs centroids (a number of cells or an array of centroids)")
+        if ranges is None:
+            raise TypeError("CVTArchive needs ranges, one (lower, upper) pair per measure")
+        if nearest_neighbors not in NEAREST_NEIGHBORS:
+            raise ValueError(f"nearest_neighbors must be one of {NEAREST_NEIGHBORS}, got {nearest_neighbors!r}")
+        _check_euclidean(kdtree_query_kwargs, sklearn_nn_kwargs)
+        sol = self._parse_solution(solution_dim, solution_dtype, dtype, objective_dtype, measures_dtype)
         ranges_t = self._parse_ranges(ranges)
         if not ranges_t or not all(np.isfinite(lo) and np.isfinite(hi) and lo < hi for lo, hi in ranges_t):
             raise ValueError(f"ranges must be finite (lower, upper) pairs with lower < upper, got {ranges_t}")
         fields = parse_extra_fields(extra_fields)
-        if custom_centroids is None:
-            cells = _checks.integer(cells, "cells", minimum=1)
-            check_storage(cells, solution_dim, len(ranges_t), fields, "cells")
-            centroids = kmeans_centroids(cells, ranges_t, samples=_checks.integer(samples, "samples", minimum=1), seed=seed,
-                                         k_means_kwargs=k_means_kwargs)
+        fields_sz = fields if sol[6] == sol[2] else dict(fields, **{" solution": (sol[1], sol[3])})
+        if isinstance(centroids, (str, os.PathLike)):
+            centroids = np.load(centroids, allow_pickle=False)
+        if np.ndim(centroids) == 0:  # a number of cells (a float or bool is a TypeError)
+            n = _checks.integer(centroids, "centroids", minimum=1)
+            check_storage(n, sol[6], len(ranges_t), fields_sz, "centroids")
+            cents = kmeans_centroids(n, ranges_t, samples=_checks.integer(samples, "samples", minimum=1), seed=seed,
+                                     k_means_kwargs=k_means_kwargs)
         else:
-            centroids = np.ascontiguousarray(
-                _checks.float_array(custom_centroids, "custom_centroids", ndim=2, width=len(ranges_t)))
-            if len(centroids) == 0:
-                raise ValueError("custom_centroids must hold at least one centroid")
-            check_storage(len(centroids), solution_dim, len(ranges_t), fields, "custom_centroids")
-        self._index = CentroidIndex(centroids)
+            arr = np.asarray(centroids)
+            if arr.ndim != 2 or arr.shape[1] != len(ranges_t):
+                raise ValueError(f"Expected centroids to be an array with shape (num_centroids, {len(ranges_t)}) "
+                                 f"(one column per measure), got shape {arr.shape}")
+            cents = np.ascontiguousarray(_checks.float_array(arr, "centroids", ndim=2, width=len(ranges_t)))
+            if len(cents) == 0:
+                raise ValueError("centroids must hold at least one centroid")
+            check_storage(len(cents), sol[6], len(ranges_t), fields_sz, "centroids")
+        self._index = CentroidIndex(cents)
         self._ranges = ranges_t
-        core = ArchiveCore.cvt(solution_dim, self._index, bool(minimize))
-        self._init_store(core, solution_dim, len(ranges_t), minimize=minimize, qd_score_offset=qd_score_offset,
-                         extra_fields=fields)
+        core = ArchiveCore.cvt(sol[6], self._index, bool(minimize))
+        self._init_store(core, sol[0], len(ranges_t), minimize=minimize, qd_score_offset=qd_score_offset,
+                         extra_fields=fields, solution=sol, learning_rate=learning_rate,
+                         threshold_min=threshold_min, insertion=insertion, seed=seed)
 
     @property
     def centroids(self) -> np.ndarray:
-        """The centroids, (cells, measure_dim)."""
-        return self._index.centroids()
+        """The centroids, (cells, measure_dim), in the measures' dtype."""
+        c = self._index.centroids()
+        return c if self._meas_dtype == np.float64 else c.astype(self._meas_dtype)
 
     def __repr__(self) -> str:
         kind = "min" if self._minimize else "max"
@@ -95,7 +148,7 @@ class CVTArchive(ArchiveBase):
 
     def index_of(self, measures) -> np.ndarray:
         """The nearest centroid (int64) of each row of ``measures``."""
-        return self._index.index_of(float2(measures, "measures", self._measure_dim))
+        return self._index.index_of(self._floats_in(measures, "measures", self._meas_dtype, self._measure_dim))
 
     def _config_state(self) -> dict[str, np.ndarray]:
         return {
@@ -108,7 +161,9 @@ class CVTArchive(ArchiveBase):
         centroids = np.asarray(state["centroids"], dtype=np.float64)
         where = "CVTArchive state"
         kw = dict(minimize=_checks.state_bool(state, "minimize", where),
-                  qd_score_offset=_checks.state_float(state, "qd_score_offset", where))
+                  qd_score_offset=_checks.state_float(state, "qd_score_offset", where),
+                  **cls._common_kwargs(state, where))
         kw.update(overrides)
-        return cls(_checks.state_int(state, "solution_dim", where, minimum=1), len(centroids), cls._saved_ranges(state),
-                   custom_centroids=centroids, **kw)
+        if centroids.ndim != 2:
+            raise ValueError(f"{where}: centroids must be a 2-D array, got shape {centroids.shape}")
+        return cls(cls._saved_solution_dim(state, where), centroids, cls._saved_ranges(state), **kw)

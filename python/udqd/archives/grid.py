@@ -13,10 +13,14 @@ import numpy as np
 
 from .. import _checks
 from .._core import ArchiveCore
-from .base import (IMPROVED, NEW, NOT_ADDED, ArchiveBase, ArchiveStats, check_storage, float2,
-                   parse_extra_fields)
+from .base import IMPROVED, NEW, NOT_ADDED, ArchiveBase, ArchiveStats, check_storage, parse_extra_fields
 
 __all__ = ["ArchiveStats", "GridArchive", "NOT_ADDED", "IMPROVED", "NEW"]
+
+
+def threshold_free_fields(archive: ArchiveBase) -> list[str]:
+    """The fields an archive's elites are re-added from."""
+    return [f for f in archive.field_list if f != "threshold"]
 
 
 class GridArchive(ArchiveBase):
@@ -33,6 +37,18 @@ class GridArchive(ArchiveBase):
             ``{name: (shape, dtype)}``, e.g.
             ``{"exits": ((3,), np.int64), "escaped": ((), bool)}``.
         epsilon: pyribs's epsilon in the cell computation.
+        learning_rate, threshold_min: CMA-MAE's soft archive (pyribs's
+            names and rules): with a finite ``threshold_min`` each cell keeps a
+            threshold that a new solution must beat, moved towards each
+            inserted objective by ``learning_rate``. Default: none (the
+            threshold is the elite's objective).
+        seed: seed of the archive's own generator (``sample_elites`` without
+            an ``rng``).
+        solution_dtype, objective_dtype, measures_dtype, dtype: pyribs's
+            dtypes (default float64; ``dtype`` sets all three). Values are
+            rounded to them when they go in and read back in them.
+        insertion: ``"ordered"`` (udqd's rule: a batch goes in row by row)
+            or ``"pyribs"`` (every row against the archive before the batch).
     """
 
     format = "udqd.GridArchive/1"
@@ -47,8 +63,16 @@ class GridArchive(ArchiveBase):
         qd_score_offset: float = 0.0,
         extra_fields=None,
         epsilon: float = 1e-6,
+        learning_rate: float | None = None,
+        threshold_min: float = -np.inf,
+        seed=None,
+        solution_dtype=None,
+        objective_dtype=None,
+        measures_dtype=None,
+        dtype=None,
+        insertion: str = "ordered",
     ) -> None:
-        solution_dim = _checks.integer(solution_dim, "solution_dim", minimum=1)
+        sol = self._parse_solution(solution_dim, solution_dtype, dtype, objective_dtype, measures_dtype)
         try:
             dims_t = tuple(dims)
         except TypeError:
@@ -58,17 +82,71 @@ class GridArchive(ArchiveBase):
             raise ValueError("dims must have at least one entry")
         ranges_t = self._parse_ranges(ranges)
         fields = parse_extra_fields(extra_fields)
-        check_storage(int(np.prod(dims_t, dtype=object)), solution_dim, len(dims_t), fields)
-        core = ArchiveCore(solution_dim, list(dims_t), list(ranges_t), bool(minimize), float(epsilon))
+        if sol[3].kind != "f" or sol[3].itemsize > 8:  # solutions beside the store count too
+            fields_sz = dict(fields, **{" solution": (sol[1], sol[3])})
+        else:
+            fields_sz = fields
+        check_storage(int(np.prod(dims_t, dtype=object)), sol[6], len(dims_t), fields_sz)
+        if len(ranges_t) != len(dims_t):
+            raise ValueError(f"dims (length {len(dims_t)}) and ranges (length {len(ranges_t)}) must be the same length")
+        core = ArchiveCore(sol[6], list(dims_t), list(ranges_t), bool(minimize), float(epsilon))
         self._dims = dims_t
         self._ranges = ranges_t
         self._epsilon = float(epsilon)
-        self._init_store(core, solution_dim, len(dims_t), minimize=minimize, qd_score_offset=qd_score_offset,
-                         extra_fields=fields)
+        self._init_store(core, sol[0], len(dims_t), minimize=minimize, qd_score_offset=qd_score_offset,
+                         extra_fields=fields, solution=sol, learning_rate=learning_rate,
+                         threshold_min=threshold_min, insertion=insertion, seed=seed)
 
     @property
     def dims(self) -> tuple[int, ...]:
         return self._dims
+
+    @property
+    def boundaries(self) -> list[np.ndarray]:
+        """Per measure, the ``dims[i] + 1`` cell edges (pyribs's ``boundaries``)."""
+        return [np.linspace(lo, hi, d + 1) for d, (lo, hi) in zip(self._dims, self._ranges)]
+
+    def grid_to_int_index(self, grid_indices) -> np.ndarray:
+        """Cells (int64) of a batch of grid coordinates (N, measure_dim), row-major."""
+        g = np.asarray(grid_indices)
+        if g.ndim != 2 or g.shape[1] != len(self._dims):
+            raise ValueError(f"grid_indices must have shape (N, {len(self._dims)}), got {g.shape}")
+        if g.dtype.kind not in "iu":
+            raise ValueError(f"grid_indices must be integers, got {g.dtype}")
+        return np.ravel_multi_index(tuple(g.T), self._dims).astype(np.int64)
+
+    def int_to_grid_index(self, int_indices) -> np.ndarray:
+        """Grid coordinates (N, measure_dim) of a batch of cells (N,)."""
+        i = np.asarray(int_indices)
+        if i.ndim != 1:
+            raise ValueError(f"int_indices must have shape (N,), got {i.shape}")
+        return np.asarray(np.unravel_index(i, self._dims), dtype=np.int64).T.reshape(len(i), len(self._dims))
+
+    def retessellate(self, new_dims) -> None:
+        """Re-bins the elites on a grid of ``new_dims`` over the same ranges
+        (pyribs's ``retessellate``): where elites now share a cell, the best
+        stays (the first on ties). Not for a soft archive (its thresholds
+        measure how a cell was explored; there is no rule to split them)."""
+        if self._learning_rate != 1.0:
+            raise ValueError("cannot retessellate an archive with a learning_rate other than 1")
+        try:
+            dims_t = tuple(_checks.integer(d, "every entry of new_dims", minimum=1) for d in new_dims)
+        except TypeError:
+            raise TypeError(f"new_dims must be a sequence of ints, got {new_dims!r}") from None
+        if len(dims_t) != self._measure_dim:
+            raise ValueError(f"new_dims has {len(dims_t)} dimensions, but the archive has {self._measure_dim} "
+                             "measures")
+        with self._lock:
+            d = self.data(threshold_free_fields(self))
+            check_storage(int(np.prod(dims_t, dtype=object)), self._core_width, self._measure_dim,
+                          self._extra_fields)
+            core = ArchiveCore(self._core_width, list(dims_t), list(self._ranges), self._minimize, self._epsilon)
+            if self._insertion != "ordered" or self._soft:
+                core.set_rule(self._insertion == "pyribs", self._learning_rate if self._soft else None,
+                              self._threshold_min if self._soft else None)
+            self._core, self._dims = core, dims_t
+            self._alloc_side_stores()
+            self.add(d["solution"], d["objective"], d["measures"], **{n: d[n] for n in self._extra_fields})
 
     @property
     def epsilon(self) -> float:
@@ -83,7 +161,7 @@ class GridArchive(ArchiveBase):
 
     def index_of(self, measures) -> np.ndarray:
         """Cells (int64, row-major over ``dims``) of a batch of measures."""
-        m = float2(measures, "measures", len(self._dims))
+        m = self._floats_in(measures, "measures", self._meas_dtype, len(self._dims))
         with self._lock:
             return self._core.index_of(m)
 
@@ -99,14 +177,14 @@ class GridArchive(ArchiveBase):
         where = "GridArchive state"
         kw = dict(minimize=_checks.state_bool(state, "minimize", where),
                   qd_score_offset=_checks.state_float(state, "qd_score_offset", where),
-                  epsilon=_checks.state_float(state, "epsilon", where, minimum=0.0))
+                  epsilon=_checks.state_float(state, "epsilon", where, minimum=0.0),
+                  **cls._common_kwargs(state, where))
         kw.update(overrides)
         dims = np.asarray(state["dims"])
         ranges = cls._saved_ranges(state)
         if dims.ndim != 1 or dims.dtype.kind not in "iu" or len(dims) != len(ranges):
             raise ValueError(f"{where}: dims must be integers, one per measure, got {dims.dtype} {dims.shape}")
-        return cls(_checks.state_int(state, "solution_dim", where, minimum=1),
-                   tuple(int(d) for d in dims), ranges, **kw)
+        return cls(cls._saved_solution_dim(state, where), tuple(int(d) for d in dims), ranges, **kw)
 
     @classmethod
     def from_data(cls, solution_dim: int, dims, ranges, data: Mapping[str, Any], **kwargs) -> "GridArchive":

@@ -14,7 +14,7 @@ pub mod store;
 
 pub use cvt::Centroids;
 pub use grid::{Grid, DEFAULT_EPSILON};
-pub use store::{AddResult, EliteStore, Stats, IMPROVED, NEW, NOT_ADDED};
+pub use store::{AddResult, EliteStore, Rule, Soft, Stats, IMPROVED, NEW, NOT_ADDED};
 
 use crate::error::{invalid, Result};
 
@@ -67,7 +67,7 @@ impl std::ops::Deref for Archive {
 
 impl Archive {
     /// A grid archive (see [`Grid::new`] for the rules on `dims` and
-    /// `ranges`); `solution_dim ≥ 1`.
+    /// `ranges`); `solution_dim` 0 keeps no solutions (the caller keeps them).
     pub fn grid(
         solution_dim: usize,
         dims: &[usize],
@@ -75,9 +75,6 @@ impl Archive {
         minimize: bool,
         epsilon: f64,
     ) -> Result<Self> {
-        if solution_dim == 0 {
-            return invalid("solution_dim must be at least 1");
-        }
         Archive::new(
             Binning::Grid(Grid::new(dims, ranges, epsilon)?),
             solution_dim,
@@ -164,6 +161,19 @@ impl Archive {
     /// Removes every elite.
     pub fn clear(&mut self) {
         self.store.clear()
+    }
+
+    /// See [`EliteStore::set_rule`]; the archive must be empty.
+    pub fn set_rule(&mut self, rule: Rule, soft: Option<Soft>) -> Result<()> {
+        if !self.store.is_empty() {
+            return invalid("the insertion rule can only be set on an empty archive");
+        }
+        self.store.set_rule(rule, soft)
+    }
+
+    /// See [`EliteStore::set_thresholds`].
+    pub fn set_thresholds(&mut self, cells: &[i64], values: &[f64]) -> Result<()> {
+        self.store.set_thresholds(cells, values)
     }
 
     /// Replaces the contents by saved elites ([`EliteStore::restore`]'s
@@ -275,7 +285,6 @@ mod tests {
 
     #[test]
     fn bad_construction() {
-        assert!(Archive::grid(0, &[2], &[(0.0, 1.0)], false, 1e-6).is_err());
         assert!(Archive::grid(1, &[], &[], false, 1e-6).is_err());
         assert!(Archive::grid(1, &[2, 2], &[(0.0, 1.0)], false, 1e-6).is_err());
         assert!(Archive::grid(1, &[0], &[(0.0, 1.0)], false, 1e-6).is_err());
@@ -392,5 +401,145 @@ mod tests {
         b.restore(&[1], &[1.0], &[0.9, 0.1], &[1.0]).unwrap();
         assert_eq!(b.len(), 1);
         assert!(a.add(&[1.0], &[1.0], &[0.0, f64::NAN]).is_err());
+    }
+
+    fn pyribs_grid(rule: Rule, soft: Option<Soft>) -> Archive {
+        let mut a = Archive::grid(1, &[10, 10], &[(-1.0, 1.0); 2], false, DEFAULT_EPSILON).unwrap();
+        a.set_rule(rule, soft).unwrap();
+        a
+    }
+
+    fn close(a: &[f64], b: &[f64]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9)
+    }
+
+    #[test]
+    fn batch_rule_compares_with_the_archive_before_the_batch() {
+        let mut a = pyribs_grid(Rule::Batch, None);
+        a.add(&[0.0], &[1.0], &[0.25, 0.25]).unwrap();
+        let m = [
+            0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.0, 0.0, 0.0, 0.0,
+        ];
+        let s = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let r = a.add(&s, &[0.0, -1.0, 2.0, 3.0, 1.0, 2.0], &m).unwrap();
+        assert_eq!(
+            r.status,
+            vec![NOT_ADDED, NOT_ADDED, IMPROVED, IMPROVED, NEW, NEW]
+        );
+        assert!(close(&r.value, &[-1.0, -2.0, 1.0, 2.0, 1.0, 2.0]));
+        assert_eq!(r.kept, vec![3, 5]);
+        // the same batch in order: the later rows meet the earlier ones
+        let mut b = pyribs_grid(Rule::Ordered, None);
+        b.add(&[0.0], &[1.0], &[0.25, 0.25]).unwrap();
+        let r = b.add(&s, &[0.0, -1.0, 2.0, 3.0, 1.0, 2.0], &m).unwrap();
+        assert_eq!(
+            r.status,
+            vec![NOT_ADDED, NOT_ADDED, IMPROVED, IMPROVED, NEW, IMPROVED]
+        );
+        assert!(close(&r.value, &[-1.0, -2.0, 1.0, 1.0, 1.0, 1.0]));
+        assert_eq!(
+            a.gather(&a.occupied_indices()).unwrap(),
+            b.gather(&b.occupied_indices()).unwrap()
+        );
+        // ties: the first row wins
+        let r = a
+            .add(&[7.0, 8.0], &[9.0, 9.0], &[0.0, 0.0, 0.0, 0.0])
+            .unwrap();
+        assert_eq!(r.kept, vec![0]);
+    }
+
+    #[test]
+    fn soft_archive_follows_pyribs_threshold_updates() {
+        let soft = Some(Soft {
+            learning_rate: 0.1,
+            threshold_min: -1.0,
+        });
+        // pyribs's test_add_batch_threshold_update
+        let mut a = pyribs_grid(Rule::Batch, soft);
+        let (m1, m2) = ([0.1, 0.1], [-0.1, -0.1]);
+        let m: Vec<f64> = [m1, m1, m1, m2, m2, m2].concat();
+        let r = a
+            .add(&[0.0; 6], &[0.0, 1.0, 2.0, 10.0, 100.0, -10.0], &m)
+            .unwrap();
+        assert_eq!(r.status, vec![NEW, NEW, NEW, NEW, NEW, NOT_ADDED]);
+        assert!(close(&r.value, &[1.0, 2.0, 3.0, 11.0, 101.0, -9.0]));
+        let t = a
+            .thresholds_of(&a.index_of(&[m1, m2].concat()).unwrap())
+            .unwrap();
+        let t1 = 0.9f64.powi(3) * -1.0 + 1.0 * (1.0 - 0.9f64.powi(3));
+        let t2 = 0.9f64.powi(2) * -1.0 + 55.0 * (1.0 - 0.9f64.powi(2));
+        assert!(close(&t, &[t1, t2]));
+        // the elite is the best row, its threshold the batch's update
+        let (obj, _, _) = a.gather(&a.index_of(&[m1, m2].concat()).unwrap()).unwrap();
+        assert_eq!(obj, vec![2.0, 100.0]);
+        // pyribs's test_add_single_threshold_update, row after row
+        let mut b = pyribs_grid(Rule::Ordered, soft);
+        let r = b
+            .add(&[0.0; 3], &[0.0, -0.95, -0.8], &[m1, m1, m1].concat())
+            .unwrap();
+        assert_eq!(r.status, vec![NEW, NOT_ADDED, IMPROVED]);
+        assert!(close(&r.value, &[1.0, -0.05, 0.1]));
+        let t = b.thresholds_of(&b.index_of(&m1).unwrap()).unwrap();
+        assert!(close(&t, &[0.9 * -0.9 + 0.1 * -0.8]));
+        // a soft archive keeps a worse elite that beats the threshold
+        let (obj, _, _) = b.gather(&b.index_of(&m1).unwrap()).unwrap();
+        assert_eq!(obj, vec![-0.8]);
+        // restoring keeps the thresholds apart from the objectives
+        let mut c = pyribs_grid(Rule::Ordered, soft);
+        let occ = b.occupied_indices();
+        let (o, mm, s) = b.gather(&occ).unwrap();
+        c.restore(&occ, &o, &mm, &s).unwrap();
+        c.set_thresholds(&occ, &b.thresholds_of(&occ).unwrap())
+            .unwrap();
+        assert_eq!(
+            c.thresholds_of(&occ).unwrap(),
+            b.thresholds_of(&occ).unwrap()
+        );
+        assert!(c.set_thresholds(&occ, &[f64::NAN]).is_err());
+        assert!(c.set_thresholds(&[0], &[1.0]).is_err());
+    }
+
+    #[test]
+    fn minimising_soft_archive_mirrors_maximising() {
+        let soft = Some(Soft {
+            learning_rate: 0.5,
+            threshold_min: 1.0,
+        });
+        for rule in [Rule::Ordered, Rule::Batch] {
+            let mut a = Archive::grid(1, &[2], &[(0.0, 1.0)], true, DEFAULT_EPSILON).unwrap();
+            a.set_rule(rule, soft).unwrap();
+            let r = a.add(&[0.0, 0.0], &[2.0, 0.0], &[0.1, 0.9]).unwrap();
+            assert_eq!(r.status, vec![NOT_ADDED, NEW]);
+            assert!(close(&r.value, &[-1.0, 1.0]));
+            assert_eq!(a.thresholds_of(&[1]).unwrap(), vec![0.5]);
+        }
+    }
+
+    #[test]
+    fn bad_rule_settings() {
+        let mut a = pyribs_grid(Rule::Ordered, None);
+        let bad = |lr: f64, t: f64| {
+            Some(Soft {
+                learning_rate: lr,
+                threshold_min: t,
+            })
+        };
+        assert!(a.set_rule(Rule::Batch, bad(0.0, 0.0)).is_err());
+        assert!(a.set_rule(Rule::Batch, bad(1.5, 0.0)).is_err());
+        assert!(a.set_rule(Rule::Batch, bad(f64::NAN, 0.0)).is_err());
+        assert!(a
+            .set_rule(Rule::Batch, bad(0.5, f64::NEG_INFINITY))
+            .is_err());
+        a.add(&[0.0], &[1.0], &[0.0, 0.0]).unwrap();
+        assert!(a.set_rule(Rule::Batch, None).is_err());
+        assert!(a.set_thresholds(&[0], &[1.0]).is_err());
+    }
+
+    #[test]
+    fn zero_genes_keep_no_solutions() {
+        let mut a = Archive::grid(0, &[4], &[(0.0, 1.0)], false, DEFAULT_EPSILON).unwrap();
+        let r = a.add(&[], &[1.0, 2.0], &[0.1, 0.9]).unwrap();
+        assert_eq!(r.status, vec![NEW, NEW]);
+        assert_eq!(a.gather(&[0, 3]).unwrap().2, Vec::<f64>::new());
     }
 }

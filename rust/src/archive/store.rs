@@ -8,6 +8,24 @@
 //! higher when maximising); ties keep the elite already there ([`NOT_ADDED`]).
 //! The whole batch is checked before anything changes, so a bad batch leaves
 //! the archive as it was.
+//!
+//! Two further settings follow pyribs (both off by default, where the rule
+//! above is unchanged):
+//! - [`Rule::Batch`]: pyribs's batch rule. Every row is compared with the
+//!   archive as it was before the batch; per cell the first row with the
+//!   best objective among those that beat it is kept.
+//! - [`Soft`]: CMA-MAE's soft archive (Fontaine & Nikolaidis 2023). Each cell
+//!   has a threshold apart from its elite's objective; a row enters when it
+//!   beats the threshold (an empty cell's is `threshold_min`), and the
+//!   threshold moves towards the row's objective by the learning rate. In
+//!   order ([`Rule::Ordered`]) that is pyribs's `add_single` row after row;
+//!   in a batch ([`Rule::Batch`]) it is pyribs's batch update
+//!   `t ← (1−lr)^n · t + (1 − (1−lr)^n) · mean`, over the `n` rows that beat `t`.
+//!
+//! Each row also gets a value, pyribs's improvement: how far its objective
+//! beats (positive) or misses (negative) the threshold it was compared with
+//! (the elite's objective without [`Soft`]); for an empty cell, relative to
+//! `threshold_min`, or to 0 without [`Soft`].
 
 use crate::error::{invalid, Error, Result};
 
@@ -26,6 +44,9 @@ pub struct AddResult {
     pub status: Vec<i32>,
     /// The row's cell.
     pub index: Vec<i64>,
+    /// How far the row's objective beats the threshold it was compared with
+    /// (positive: better; see the module's notes).
+    pub value: Vec<f64>,
     /// Rows whose data are in the archive after the batch (each cell's last
     /// successful row), ascending. Callers that store per-cell extras on
     /// their side copy exactly these rows.
@@ -45,6 +66,27 @@ pub struct Stats {
     pub obj_max: Option<f64>,
     pub obj_min: Option<f64>,
     pub obj_mean: Option<f64>,
+}
+
+/// How a batch is inserted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Rule {
+    /// Row by row, each row's status relative to the archive as the rows
+    /// before it left it (udqd's rule).
+    #[default]
+    Ordered,
+    /// pyribs's rule: every row relative to the archive before the batch.
+    Batch,
+}
+
+/// CMA-MAE's soft archive: per-cell thresholds that move towards the
+/// objectives inserted there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Soft {
+    /// In (0, 1]; 1 makes the threshold the last inserted objective.
+    pub learning_rate: f64,
+    /// The threshold of an empty cell (finite).
+    pub threshold_min: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -69,6 +111,14 @@ pub struct EliteStore {
     pending_obj: Vec<f64>,
     pending_row: Vec<u32>,
     pub(super) batch: u32,
+    rule: Rule,
+    soft: Option<Soft>,
+    /// Per-cell thresholds (only with [`Soft`]).
+    threshold: Vec<f64>,
+    /// Per-cell scratch of the batch rule: rows that beat the threshold, and
+    /// the sum of their objectives.
+    pending_count: Vec<u32>,
+    pending_sum: Vec<f64>,
 }
 
 fn zeros<T: crate::memory::Zeroable>(n: usize, what: &str) -> Result<Vec<T>> {
@@ -134,16 +184,14 @@ pub(super) fn check_rows(values: &[f64], n: usize, width: usize, name: &str) -> 
 
 impl EliteStore {
     /// An empty store of `cells` cells for solutions of `solution_dim`
-    /// genes and `measure_dim` measures (all at least 1).
+    /// genes (0 for an archive that keeps its solutions elsewhere) and
+    /// `measure_dim` measures (both at least 1).
     pub fn new(
         solution_dim: usize,
         measure_dim: usize,
         cells: usize,
         minimize: bool,
     ) -> Result<Self> {
-        if solution_dim == 0 {
-            return invalid("solution_dim must be at least 1");
-        }
         if measure_dim == 0 || cells == 0 {
             return invalid("an archive needs at least one measure and one cell");
         }
@@ -168,7 +216,86 @@ impl EliteStore {
             pending_obj: zeros(cells, "scratch")?,
             pending_row: zeros(cells, "scratch")?,
             batch: 0,
+            rule: Rule::Ordered,
+            soft: None,
+            threshold: Vec::new(),
+            pending_count: Vec::new(),
+            pending_sum: Vec::new(),
         })
+    }
+
+    /// Sets the insertion rule and the soft archive (`None`: thresholds are
+    /// the elites' objectives). Call on an empty store.
+    pub fn set_rule(&mut self, rule: Rule, soft: Option<Soft>) -> Result<()> {
+        if let Some(s) = soft {
+            if !(s.learning_rate > 0.0 && s.learning_rate <= 1.0) {
+                return invalid(format!(
+                    "learning_rate must be in (0, 1], got {}",
+                    s.learning_rate
+                ));
+            }
+            if !s.threshold_min.is_finite() {
+                return invalid(format!(
+                    "threshold_min must be finite for a soft archive, got {}",
+                    s.threshold_min
+                ));
+            }
+            if self.threshold.is_empty() {
+                self.threshold = zeros(self.cells, "thresholds")?;
+            }
+        }
+        if rule == Rule::Batch && self.pending_count.is_empty() {
+            self.pending_count = zeros(self.cells, "scratch")?;
+            self.pending_sum = zeros(self.cells, "scratch")?;
+        }
+        self.rule = rule;
+        self.soft = soft;
+        Ok(())
+    }
+
+    pub fn rule(&self) -> Rule {
+        self.rule
+    }
+    pub fn soft(&self) -> Option<Soft> {
+        self.soft
+    }
+
+    /// The thresholds of the given occupied cells (the objectives without
+    /// [`Soft`]).
+    pub fn thresholds_of(&self, cells: &[i64]) -> Result<Vec<f64>> {
+        let src = if self.soft.is_some() {
+            &self.threshold
+        } else {
+            &self.objective
+        };
+        let mut out = Vec::with_capacity(cells.len());
+        for &c in cells {
+            if c < 0 || c as u64 >= self.cells as u64 || !self.occupied[c as usize] {
+                return invalid(format!("cell {c} holds no elite"));
+            }
+            out.push(src[c as usize]);
+        }
+        Ok(out)
+    }
+
+    /// Sets the thresholds of occupied cells (restoring a soft archive).
+    pub fn set_thresholds(&mut self, cells: &[i64], values: &[f64]) -> Result<()> {
+        if self.soft.is_none() {
+            return invalid("only a soft archive (learning_rate, threshold_min) keeps thresholds");
+        }
+        if cells.len() != values.len() {
+            return invalid("one threshold per cell is needed");
+        }
+        check_finite(values, 0, "threshold")?;
+        for &c in cells {
+            if c < 0 || c as u64 >= self.cells as u64 || !self.occupied[c as usize] {
+                return invalid(format!("cell {c} holds no elite"));
+            }
+        }
+        for (&c, &v) in cells.iter().zip(values) {
+            self.threshold[c as usize] = v;
+        }
+        Ok(())
     }
 
     pub fn solution_dim(&self) -> usize {
@@ -218,16 +345,54 @@ impl EliteStore {
     /// [`commit`](Self::commit) with the same batch then applies the result;
     /// nothing else may change the store in between.
     pub fn decide(&mut self, objective: &[f64], cells: &[usize]) -> AddResult {
-        let n = objective.len();
-        debug_assert_eq!(cells.len(), n);
+        debug_assert_eq!(cells.len(), objective.len());
         self.batch = self.batch.wrapping_add(1);
         if self.batch == 0 {
             self.stamp.iter_mut().for_each(|s| *s = 0);
             self.batch = 1;
         }
+        match (self.rule, self.soft) {
+            (Rule::Ordered, None) => self.decide_ordered(objective, cells),
+            (Rule::Ordered, Some(soft)) => self.decide_ordered_soft(objective, cells, soft),
+            (Rule::Batch, soft) => self.decide_batch(objective, cells, soft),
+        }
+    }
+
+    /// `a` beats `b` in this store's direction.
+    #[inline(always)]
+    fn beats(&self, a: f64, b: f64) -> bool {
+        if self.minimize {
+            a < b
+        } else {
+            a > b
+        }
+    }
+
+    /// How far `a` beats `b` (positive: better).
+    #[inline(always)]
+    fn margin(&self, a: f64, b: f64) -> f64 {
+        if self.minimize {
+            b - a
+        } else {
+            a - b
+        }
+    }
+
+    /// Each cell's last successful row, ascending.
+    fn kept_rows(&self, status: &[i32], index: &[i64], added: usize) -> Vec<usize> {
+        let mut kept = Vec::with_capacity(added);
+        kept.extend((0..status.len()).filter(|&r| {
+            status[r] != NOT_ADDED && self.pending_row[index[r] as usize] as usize == r
+        }));
+        kept
+    }
+
+    fn decide_ordered(&mut self, objective: &[f64], cells: &[usize]) -> AddResult {
+        let n = objective.len();
         let batch = self.batch;
         let mut status = Vec::with_capacity(n);
         let mut index = Vec::with_capacity(n);
+        let mut value = Vec::with_capacity(n);
         let mut added = 0usize;
         for (r, (obj, &cell)) in objective.iter().copied().zip(cells).enumerate() {
             // The cell as this batch has left it so far.
@@ -251,15 +416,139 @@ impl EliteStore {
             }
             status.push(st);
             index.push(cell as i64);
+            value.push(self.margin(obj, if occupied { cur } else { 0.0 }));
         }
-        // Each cell's last successful row.
+        let kept = self.kept_rows(&status, &index, added);
+        AddResult {
+            status,
+            index,
+            value,
+            kept,
+        }
+    }
+
+    /// pyribs's `add_single`, row after row; `pending_obj` holds the
+    /// threshold the batch has left in a cell so far.
+    fn decide_ordered_soft(&mut self, objective: &[f64], cells: &[usize], soft: Soft) -> AddResult {
+        let n = objective.len();
+        let batch = self.batch;
+        let lr = soft.learning_rate;
+        let mut status = Vec::with_capacity(n);
+        let mut index = Vec::with_capacity(n);
+        let mut value = Vec::with_capacity(n);
+        let mut added = 0usize;
+        for (r, (obj, &cell)) in objective.iter().copied().zip(cells).enumerate() {
+            let (occupied, thr) = if self.stamp[cell] == batch {
+                (true, self.pending_obj[cell])
+            } else if self.occupied[cell] {
+                (true, self.threshold[cell])
+            } else {
+                (false, soft.threshold_min)
+            };
+            let st = if !self.beats(obj, thr) {
+                NOT_ADDED
+            } else if occupied {
+                IMPROVED
+            } else {
+                NEW
+            };
+            if st != NOT_ADDED {
+                self.stamp[cell] = batch;
+                self.pending_obj[cell] = thr * (1.0 - lr) + obj * lr;
+                self.pending_row[cell] = r as u32;
+                added += 1;
+            }
+            status.push(st);
+            index.push(cell as i64);
+            value.push(self.margin(obj, thr));
+        }
+        let kept = self.kept_rows(&status, &index, added);
+        AddResult {
+            status,
+            index,
+            value,
+            kept,
+        }
+    }
+
+    /// pyribs's batch `add`: rows against the archive before the batch; per
+    /// cell the first best row that beats its threshold is kept, and
+    /// `pending_obj` ends as the cell's new threshold.
+    fn decide_batch(
+        &mut self,
+        objective: &[f64],
+        cells: &[usize],
+        soft: Option<Soft>,
+    ) -> AddResult {
+        let n = objective.len();
+        let batch = self.batch;
+        let mut status = Vec::with_capacity(n);
+        let mut index = Vec::with_capacity(n);
+        let mut value = Vec::with_capacity(n);
+        let mut added = 0usize;
+        for (r, (obj, &cell)) in objective.iter().copied().zip(cells).enumerate() {
+            let occupied = self.occupied[cell];
+            let thr = match (occupied, soft) {
+                (true, Some(_)) => self.threshold[cell],
+                (true, None) => self.objective[cell],
+                (false, Some(s)) => s.threshold_min,
+                (false, None) => f64::NAN, // no bound
+            };
+            let can = if occupied || soft.is_some() {
+                self.beats(obj, thr)
+            } else {
+                true
+            };
+            let st = match (can, occupied) {
+                (false, _) => NOT_ADDED,
+                (true, true) => IMPROVED,
+                (true, false) => NEW,
+            };
+            if can {
+                if self.stamp[cell] != batch {
+                    self.stamp[cell] = batch;
+                    self.pending_row[cell] = r as u32;
+                    self.pending_obj[cell] = obj;
+                    self.pending_count[cell] = 1;
+                    self.pending_sum[cell] = obj;
+                    added += 1;
+                } else {
+                    if self.beats(obj, objective[self.pending_row[cell] as usize]) {
+                        self.pending_row[cell] = r as u32;
+                    }
+                    self.pending_count[cell] += 1;
+                    self.pending_sum[cell] += obj;
+                }
+            }
+            status.push(st);
+            index.push(cell as i64);
+            value.push(self.margin(obj, if thr.is_nan() { 0.0 } else { thr }));
+        }
+        // One kept row per cell: its first best row.
         let mut kept = Vec::with_capacity(added);
         kept.extend((0..n).filter(|&r| {
             status[r] != NOT_ADDED && self.pending_row[index[r] as usize] as usize == r
         }));
+        for &r in &kept {
+            let cell = index[r] as usize;
+            self.pending_obj[cell] = match soft {
+                None => objective[r],
+                Some(s) => {
+                    let cur = if self.occupied[cell] {
+                        self.threshold[cell]
+                    } else {
+                        s.threshold_min
+                    };
+                    let k = self.pending_count[cell];
+                    let ratio = (1.0 - s.learning_rate).powi(k as i32);
+                    ratio * cur + (self.pending_sum[cell] / k as f64) * (1.0 - ratio)
+                }
+            };
+        }
         AddResult {
             status,
             index,
+            value,
             kept,
         }
     }
@@ -283,6 +572,9 @@ impl EliteStore {
                 self.filled.push(cell);
             }
             self.objective[cell] = objective[row];
+            if self.soft.is_some() {
+                self.threshold[cell] = self.pending_obj[cell];
+            }
             self.measures[cell * m..(cell + 1) * m]
                 .copy_from_slice(&measures[row * m..(row + 1) * m]);
             self.solutions[cell * d..(cell + 1) * d]
@@ -408,6 +700,10 @@ impl EliteStore {
         for (r, &c) in cells.iter().enumerate() {
             let c = c as usize;
             self.objective[c] = objective[r];
+            if self.soft.is_some() {
+                // until set_thresholds gives the saved ones
+                self.threshold[c] = objective[r];
+            }
             self.measures[c * m..(c + 1) * m].copy_from_slice(&measures[r * m..(r + 1) * m]);
             self.solutions[c * d..(c + 1) * d].copy_from_slice(&solutions[r * d..(r + 1) * d]);
         }

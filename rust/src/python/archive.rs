@@ -21,7 +21,7 @@ use pyo3::sync::MutexExt;
 
 use super::convert::{array, c_order, rows_cow, size_arg};
 use super::cvt::PyCentroidIndex;
-use crate::archive::{AddResult, Archive, Centroids, Stats};
+use crate::archive::{AddResult, Archive, Centroids, Rule, Soft, Stats};
 use crate::memory;
 
 /// Batches with at least this many objective and measure values are
@@ -44,14 +44,21 @@ pub struct PyArchive {
 }
 
 type Gathered<'py> = (Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>);
+type Added<'py> = (
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+);
 
-fn add_result(py: Python<'_>, r: AddResult, n: usize) -> PyResult<Gathered<'_>> {
+fn add_result(py: Python<'_>, r: AddResult, n: usize) -> PyResult<Added<'_>> {
     let k = r.kept.len();
     let kept: Vec<i64> = r.kept.into_iter().map(|x| x as i64).collect();
     Ok((
         array(py, r.status, &[n])?,
         array(py, r.index, &[n])?,
         array(py, kept, &[k])?,
+        array(py, r.value, &[n])?,
     ))
 }
 
@@ -122,7 +129,7 @@ impl PyArchive {
         minimize: bool,
         epsilon: f64,
     ) -> PyResult<Self> {
-        let solution_dim = size_arg(solution_dim, "solution_dim", 1)?;
+        let solution_dim = size_arg(solution_dim, "solution_dim", 0)?;
         let dims = dims
             .iter()
             .enumerate()
@@ -148,7 +155,7 @@ impl PyArchive {
         centroids: PyRef<'_, PyCentroidIndex>,
         minimize: bool,
     ) -> PyResult<Self> {
-        let solution_dim = size_arg(solution_dim, "solution_dim", 1)?;
+        let solution_dim = size_arg(solution_dim, "solution_dim", 0)?;
         let c: Centroids = centroids.inner.clone();
         PyArchive::sized(c.cells(), c.dim(), solution_dim, || {
             Archive::cvt(solution_dim, c, minimize)
@@ -164,15 +171,67 @@ impl PyArchive {
         self.lock(py).inner.len()
     }
 
-    /// `(status int32 (N,), index int64 (N,), kept int64 (K,))`; `kept` are the
-    /// rows whose data are in the archive after the batch.
+    /// Sets the insertion rule (`batch`: pyribs's, else udqd's in-order
+    /// rule) and CMA-MAE's soft archive (`learning_rate` and a finite
+    /// `threshold_min`, or neither). Only on an empty archive.
+    #[pyo3(signature = (batch, learning_rate=None, threshold_min=None))]
+    fn set_rule(
+        &self,
+        py: Python<'_>,
+        batch: bool,
+        learning_rate: Option<f64>,
+        threshold_min: Option<f64>,
+    ) -> PyResult<()> {
+        let soft = match (learning_rate, threshold_min) {
+            (Some(learning_rate), Some(threshold_min)) => Some(Soft {
+                learning_rate,
+                threshold_min,
+            }),
+            (None, None) => None,
+            _ => {
+                return Err(PyValueError::new_err(
+                    "a soft archive needs both learning_rate and threshold_min",
+                ))
+            }
+        };
+        let rule = if batch { Rule::Batch } else { Rule::Ordered };
+        Ok(self.lock(py).inner.set_rule(rule, soft)?)
+    }
+
+    /// The thresholds of the given occupied cells (their objectives unless
+    /// the archive is soft).
+    fn thresholds<'py>(
+        &self,
+        py: Python<'py>,
+        cells: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let c = c_order(&cells)?;
+        let t = self.lock(py).inner.thresholds_of(&c)?;
+        array(py, t, &[c.len()])
+    }
+
+    /// Sets the thresholds of occupied cells of a soft archive.
+    fn set_thresholds(
+        &self,
+        py: Python<'_>,
+        cells: PyReadonlyArray1<'_, i64>,
+        values: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<()> {
+        let (c, v) = (c_order(&cells)?, c_order(&values)?);
+        Ok(self.lock(py).inner.set_thresholds(&c, &v)?)
+    }
+
+    /// `(status int32 (N,), index int64 (N,), kept int64 (K,), value
+    /// float64 (N,))`; `kept` are the rows whose data are in the archive
+    /// after the batch, `value` each row's improvement over the threshold
+    /// it met.
     fn add<'py>(
         &self,
         py: Python<'py>,
         solution: PyReadonlyArray2<'py, f64>,
         objective: PyReadonlyArray1<'py, f64>,
         measures: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<Gathered<'py>> {
+    ) -> PyResult<Added<'py>> {
         // For a big batch the decisions run detached on owned copies of
         // objective and measures; solutions are checked and only the kept
         // rows copied in afterwards, with the GIL held, so a big batch of
