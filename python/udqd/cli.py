@@ -629,13 +629,18 @@ def read_mask(path, archive):
         return Mask(check_mask(raw, len(cells), f"{path}: the mask"), path.stem)
     import pandas as pd
 
-    col = pd.read_csv(path, header=None).iloc[:, 0]
-    if len(col) and str(col.iloc[0]).strip() in ("index", "cell"):
-        col = col.iloc[1:]
+    # Read as text: a cell index is a whole number; 18.7 is not cell 18, and
+    # a number beyond int64 is an error, not an overflow.
     try:
-        chosen = col.astype(np.int64).to_numpy()
-    except (TypeError, ValueError):
-        raise ValueError(f"{path}: expected one column of cell indices") from None
+        col = pd.read_csv(path, header=None, dtype=str, keep_default_na=False).iloc[:, 0].str.strip()
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise ValueError(f"{path}: expected one column of cell indices ({exc})") from None
+    if len(col) and col.iloc[0] in ("index", "cell"):
+        col = col.iloc[1:]
+    bad = [v for v in col if not (v.isdigit() and len(v) <= 18)]
+    if bad:
+        raise ValueError(f"{path}: expected one column of cell indices (whole numbers >= 0), got {bad[0]!r}")
+    chosen = col.astype(np.int64).to_numpy()
     unknown = np.setdiff1d(chosen, cells)
     if len(unknown):
         raise ValueError(f"{path}: {len(unknown)} cell(s) hold no elite, e.g. {unknown[:5].tolist()}")

@@ -16,6 +16,36 @@ from pathlib import Path
 from .._io import atomic_write_bytes
 
 FILENAME = "runs.parquet"
+#: Columns every stored run has (what the summaries and reports read).
+REQUIRED_COLUMNS = ("run_key", "correct", "incorrect", "drift")
+#: The metrics' ranges: correct % and incorrect % of the archive's cells, the
+#: median drift (NaN where no model was fitted, as for ``none``).
+METRIC_BOUNDS = {"correct": (0.0, 100.0, False), "incorrect": (0.0, 100.0, False), "drift": (0.0, 1.0, True)}
+
+
+def check_rows(df, where) -> None:
+    """A ``ValueError`` naming ``where`` when ``df`` lacks a required column,
+    has a run key twice or a metric out of its range (NaN, 1e308, ...)."""
+    import numpy as np
+
+    if not len(df):
+        return
+    missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
+    if missing:
+        raise ValueError(f"{where}: not a udqd results store: no {', '.join(missing)} column(s) "
+                         f"(it has {', '.join(map(str, df.columns[:8]))})")
+    if df["run_key"].duplicated().any():
+        raise ValueError(f"{where}: run {df['run_key'][df['run_key'].duplicated()].iloc[0]!r} is stored twice")
+    for col, (lo, hi, nan_ok) in METRIC_BOUNDS.items():
+        try:
+            v = df[col].to_numpy(dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: column {col!r} must be numbers") from None
+        bad = ~((v >= lo) & (v <= hi)) & ~(np.isnan(v) if nan_ok else False)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"{where}: run {df['run_key'].iloc[i]!r} has {col} = {v[i]!r}, outside "
+                             f"[{lo:g}, {hi:g}]" + (" (or NaN)" if nan_ok else ""))
 
 
 class RunStore:
@@ -76,7 +106,12 @@ class RunStore:
 
         if self._rows is None:
             if self.path.exists():
-                self._rows = pd.read_parquet(self.path).to_dict("records")
+                try:
+                    df = pd.read_parquet(self.path)
+                except (OSError, ValueError) as exc:  # pyarrow's errors for a file that is not Parquet
+                    raise ValueError(f"{self.path}: not a Parquet results store ({exc})") from None
+                check_rows(df, self.path)
+                self._rows = df.to_dict("records")
             else:
                 self._rows = []
         return self._rows
@@ -90,9 +125,11 @@ class RunStore:
         import pandas as pd
 
         rows = self._load()
+        df = pd.DataFrame(rows + [dict(row)])
+        check_rows(df, f"the run {row.get('run_key')!r}")  # a bad row never reaches the file
         rows.append(dict(row))
         buf = io.BytesIO()
-        pd.DataFrame(rows).to_parquet(buf, index=False, engine="pyarrow")
+        df.to_parquet(buf, index=False, engine="pyarrow")
         self.directory.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(self.path, buf.getvalue())
 
