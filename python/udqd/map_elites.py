@@ -120,12 +120,28 @@ class MapElites:
             applied to the valid solutions just before they are inserted (the
             design session uses it for the drift penalty); rows it returns as
             invalid are not inserted (a gated decision's rejects).
+        emitters: pyribs emitters (``ribs.emitters``: CMA-ME's and CMA-MAE's
+            ``EvolutionStrategyEmitter``, ``GaussianEmitter``,
+            ``IsoLineEmitter``, ...) that make each generation's children
+            instead of udqd's Gaussian mutation, all built on one udqd
+            archive. That archive may be ``archive`` itself (CMA-ME) or
+            another (CMA-MAE's soft archive, ``learning_rate`` < 1), which
+            then gets every batch too, while ``archive`` keeps the result.
+            The children are clipped to the task's bounds; the objective
+            transform (a session's drift penalty) is applied before the
+            emitters' archive and rankers see the objective; invalid children
+            are not inserted and rank last. Emitters see higher-is-better
+            objectives (negated for a task that minimises; an archive's
+            ``value`` is already positive for an improvement). With emitters
+            the run starts from the emitters' own starting points, without
+            initial samples, and a checkpoint holds the archive and counters
+            but not the emitters' state (pass the emitters again on load).
         seed: seed of the random stream; same seed, same run.
     """
 
     def __init__(self, task, archive=None, *, batch_size=None, mutation_rate=None, init=None,
                  n_init=None, init_sigma=20.0, init_range=0.3, max_redraws=100,
-                 objective_transform=None, seed=0):
+                 objective_transform=None, seed=0, emitters=None):
         self.task = require_task(task)
         self.archive = archive if archive is not None else default_archive(task)
         if not isinstance(self.archive, ArchiveBase):
@@ -171,6 +187,29 @@ class MapElites:
         self._core_fields = self.task.extra_fields if self._core_task is not None else None
         self._generation_key = None
         self._generation_core = None
+        self.emitters = self._check_emitters(emitters)
+
+    def _check_emitters(self, emitters):
+        """``emitters`` as a list, all on one udqd archive of this task's width."""
+        if emitters is None:
+            return None
+        emitters = list(emitters)
+        if not emitters:
+            raise ValueError("emitters must hold at least one emitter (or be None for udqd's mutation)")
+        for e in emitters:
+            if not (callable(getattr(e, "ask", None)) and callable(getattr(e, "tell", None))):
+                raise TypeError(f"an emitter needs ask() and tell() (a ribs.emitters emitter), got {type(e).__name__}")
+        archives = {id(getattr(e, "archive", None)) for e in emitters}
+        arch = getattr(emitters[0], "archive", None)
+        if len(archives) != 1 or not isinstance(arch, ArchiveBase):
+            raise ValueError("all emitters must be built on one udqd archive (udqd.GridArchive, udqd.CVTArchive "
+                             "or udqd.pyribs's)")
+        if arch.solution_dim != self.task.solution_dim:
+            raise ValueError(f"the emitters' archive holds solutions of width {arch.solution_dim}, "
+                             f"the task has {self.task.solution_dim}")
+        if arch.minimize != self.archive.minimize:
+            raise ValueError("the emitters' archive and the archive must both minimise or both maximise")
+        return emitters
 
     # -- evaluation ------------------------------------------------------------
 
@@ -272,6 +311,8 @@ class MapElites:
 
         Returns the add result of the valid children
         (``{"status", "index"}``)."""
+        if self.emitters is not None:
+            return self._emitter_step()
         # While descriptors are asked for (a behaviour-space decision
         # steers), the Rust generation evaluates with them when they are the
         # core's; otherwise the Python loop does.
@@ -322,6 +363,60 @@ class MapElites:
                 extras[DESCRIPTOR_FIELD] = desc
             res = TaskResult(obj, meas, np.ones(len(obj), dtype=bool), extras)
             out = self._insert(x, res)
+        self.generation += 1
+        return out
+
+    def _emitter_step(self):
+        """:meth:`step` with pyribs emitters: ask each, evaluate all children
+        at once, insert the valid ones (transformed) into the emitters'
+        archive and the result archive, tell each emitter its rows."""
+        asked = [np.asarray(e.ask(), dtype=np.float64) for e in self.emitters]
+        sizes = [len(a) for a in asked]
+        x = np.clip(np.concatenate(asked).reshape(-1, self.task.solution_dim), self._lo, self._hi)
+        res = self.evaluate(x)
+        ok = np.asarray(res.valid, dtype=bool).copy()
+        sol, good = x[ok], res.subset(ok)
+        if self.objective_transform is not None and len(sol):
+            good = self.objective_transform(sol, good)
+            keep = np.asarray(good.valid, dtype=bool)
+            if not keep.all():  # a gated decision's rejects count as invalid
+                rows = np.flatnonzero(ok)
+                ok[rows[~keep]] = False
+                sol, good = sol[keep], good.subset(keep)
+        n = len(x)
+        soft = self.emitters[0].archive
+        objective = np.zeros(n)
+        measures = np.zeros((n, soft.measure_dim))
+        status = np.zeros(n, dtype=np.int32)
+        value = np.zeros(n)
+        out = {"status": np.zeros(0, dtype=np.int32), "index": np.zeros(0, dtype=np.int64)}
+        if len(sol):
+            if soft is not self.archive:
+                fields = soft.extra_fields
+                info = soft.add(sol, good.objective, good.measures,
+                                **{k: v for k, v in good.extras.items() if k in fields})
+                out = self.archive.add(sol, good.objective, good.measures, **good.extras)
+            else:
+                info = out = soft.add(sol, good.objective, good.measures, **good.extras)
+            objective[ok] = good.objective
+            measures[ok] = good.measures
+            status[ok] = info["status"]
+            value[ok] = info["value"]
+        # Emitters rank higher as better; invalid children rank last.
+        if self.archive.minimize:
+            objective = -objective
+        if ok.any() and not ok.all():
+            objective[~ok] = objective[ok].min() - 1.0
+            value[~ok] = value[ok].min() - 1.0
+            measures[~ok] = np.clip(measures[ok][0], soft.lower_bounds, soft.upper_bounds)
+        elif not ok.any():
+            value[:] = -1.0
+            measures[:] = soft.lower_bounds
+        start = 0
+        for e, k in zip(self.emitters, sizes):
+            rows = slice(start, start + k)
+            e.tell(x[rows], objective[rows], measures[rows], {"status": status[rows], "value": value[rows]})
+            start += k
         self.generation += 1
         return out
 
@@ -409,7 +504,7 @@ class MapElites:
         return atomic_savez(path, **self.state())
 
     @classmethod
-    def from_state(cls, state, task, objective_transform=None) -> "MapElites":
+    def from_state(cls, state, task, objective_transform=None, emitters=None) -> "MapElites":
         """The run saved by :meth:`state`. Every field is checked (kind,
         shape, range) and the task must be the one the run was saved with;
         any problem is a ``ValueError`` that names the field."""
@@ -441,7 +536,7 @@ class MapElites:
         minimize = getattr(task, "minimize", None)
         if minimize is not None and bool(minimize) != archive.minimize:
             raise ValueError(f"{where}: the archive has minimize={archive.minimize}, the task minimize={bool(minimize)}")
-        me = cls(task, archive, objective_transform=objective_transform, **config)
+        me = cls(task, archive, objective_transform=objective_transform, emitters=emitters, **config)
         try:
             me.rng.bit_generator.state = rng_state
         except (TypeError, ValueError, KeyError) as exc:
@@ -452,7 +547,7 @@ class MapElites:
         return me
 
     @classmethod
-    def load(cls, path, task, objective_transform=None) -> "MapElites":
+    def load(cls, path, task, objective_transform=None, emitters=None) -> "MapElites":
         """Resume a run saved with :meth:`save`; ``task`` must be the same task.
 
         Raises ``FileNotFoundError`` for a missing file and ``ValueError``
@@ -460,7 +555,7 @@ class MapElites:
         one."""
         state = load_npz(path, "MapElites checkpoint")
         try:
-            return cls.from_state(state, task, objective_transform)
+            return cls.from_state(state, task, objective_transform, emitters)
         except ValueError as exc:
             raise ValueError(f"{path}: {exc}") from None
 

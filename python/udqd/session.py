@@ -47,7 +47,10 @@ class DesignSession:
             trajectories; docs/design.md §8). :meth:`select` can override it
             per decision.
         **map_elites_options: passed to :class:`~udqd.MapElites`
-            (``batch_size``, ``mutation_rate``, ``init``, ``n_init``, ...).
+            (``batch_size``, ``mutation_rate``, ``init``, ``n_init``, ...;
+            ``emitters=[...]``: pyribs emitters make the children, and the
+            session's drift penalty is applied before their archive and
+            rankers see the objective, docs/pyribs.md).
 
     Behaviour space: the elites' descriptors are kept in the archive's extra
     field ``"descriptor"`` (added when first needed); while a behaviour-space
