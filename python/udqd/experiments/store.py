@@ -44,7 +44,7 @@ def check_rows(df, where) -> None:
         bad = ~((v >= lo) & (v <= hi)) & ~(np.isnan(v) if nan_ok else False)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"{where}: run {df['run_key'].iloc[i]!r} has {col} = {v[i]!r}, outside "
+            raise ValueError(f"{where}: run {df['run_key'].iloc[i]!r} has {col} = {float(v[i])!r}, outside "
                              f"[{lo:g}, {hi:g}]" + (" (or NaN)" if nan_ok else ""))
 
 
@@ -126,7 +126,7 @@ class RunStore:
 
         rows = self._load()
         df = pd.DataFrame(rows + [dict(row)])
-        check_rows(df, f"the run {row.get('run_key')!r}")  # a bad row never reaches the file
+        check_rows(df, "the new row")  # a bad row never reaches the file
         rows.append(dict(row))
         buf = io.BytesIO()
         df.to_parquet(buf, index=False, engine="pyarrow")
