@@ -1,18 +1,18 @@
 """The ``udqd`` command: ``udqd loop`` (the default), ``illuminate``,
-``select``, ``demo``, ``experiment`` and ``table1``.
+``select``, ``demo``, ``ui``, ``experiment`` and ``table1``.
 
 Subcommands are registered with :func:`register_command` (one call each, see
 docs/design.md, "Where to extend"). Every argument is checked before any
 work starts; outputs that exist are never overwritten without ``--force``;
 Ctrl-C during an illumination or the continuation after a selection stops at
 the end of the generation, saves a checkpoint and prints the command that
-resumes it (``--resume``).
+resumes it (``--resume``). The workflow itself is :mod:`udqd.workflow`, the
+pictures :mod:`udqd.pictures`, the task options :mod:`udqd.task_options`.
 """
 
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import sys
 from dataclasses import dataclass
@@ -21,7 +21,12 @@ from typing import Callable
 
 import numpy as np
 
-EXIT_INTERRUPTED = 130
+from . import pictures
+from .task_options import add_task_options, finite, task_kwargs
+from .workflow import (CHECKPOINT, EXIT_INTERRUPTED, interrupted, read_mask, resume_continuation,
+                       run_interruptible, select_and_continue)
+
+__all__ = ["EXIT_INTERRUPTED", "UsageError", "build_parser", "main", "read_mask", "register_command"]
 
 
 class UsageError(ValueError):
@@ -30,31 +35,26 @@ class UsageError(ValueError):
 
 @dataclass(frozen=True)
 class Command:
+    """A registered subcommand (see :func:`register_command`)."""
+
     name: str
     help: str
     description: str
     setup: Callable[[argparse.ArgumentParser], None]
-    run: Callable[[argparse.Namespace], int]
+    run: Callable[[argparse.Namespace], int] | None
 
 
 _COMMANDS: dict[str, Command] = {}
-_PARSER_HOOKS: list = []
 
 
-def register_command(name: str, *, help: str, description: str, setup, run) -> None:
+def register_command(name: str, *, help: str, description: str, setup, run=None) -> None:
     """Add a subcommand: ``setup(parser)`` adds its arguments, ``run(args)``
-    does the work and returns the exit status."""
+    does the work and returns the exit status. A command with subcommands
+    of its own (``udqd experiment``) adds them in ``setup``, each with its
+    ``func``, and passes no ``run``."""
     if name in _COMMANDS:
         raise ValueError(f"the command {name!r} is registered already")
     _COMMANDS[name] = Command(name, help, description, setup, run)
-
-
-def register_parser(add_parser) -> None:
-    """Add subcommands by a function ``add_parser(subparsers)`` that calls
-    ``subparsers.add_parser(...)`` itself and sets ``func`` (for packages
-    that build their own parsers, e.g. ``udqd ui``)."""
-    if add_parser not in _PARSER_HOOKS:
-        _PARSER_HOOKS.append(add_parser)
 
 
 # -- argument types (argparse reports a bad value before anything runs) -------
@@ -74,78 +74,22 @@ def _int_at_least(low: int):
     return parse
 
 
-def _float_at_least(low: float, *, strict=False):
+def _float_at_least(low: float):
     def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not np.isfinite(v) or v < low or (strict and v == low):
-            raise argparse.ArgumentTypeError(f"must be a finite number {'>' if strict else '>='} {low}, got {text}")
+        v = finite(text)
+        if v < low:
+            raise argparse.ArgumentTypeError(f"must be a finite number >= {low}, got {text}")
         return v
 
     parse.__name__ = "number"
     return parse
 
 
-def _finite(text: str) -> float:
-    return _float_at_least(-np.inf)(text)
-
-
-_finite.__name__ = "number"
 _generations = _int_at_least(1)
 _seed = _int_at_least(0)
 
 
-def _task_arg(text: str):
-    key, eq, value = text.partition("=")
-    if not eq or not key.isidentifier():
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
-        return key, value  # a plain string
-
-
-_task_arg.__name__ = "KEY=VALUE"
-
-
 # -- helpers -------------------------------------------------------------------
-
-
-def _agg():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _add_task_options(p: argparse.ArgumentParser, *, heading=True) -> None:
-    from .tasks import registry
-
-    p.add_argument("--task", default=None, metavar="NAME|MODULE:FACTORY",
-                   help=f"the task: one of {', '.join(registry.names())}, or MODULE:FACTORY for your own "
-                   "(default: planning; with --resume, the saved run's built-in task; a run of your own task "
-                   "resumes only with its --task again, since a saved file never names code to run)")
-    if heading:
-        p.add_argument("--heading", type=_finite, default=None,
-                       help="robot start heading in degrees (control task only; default 30)")
-    p.add_argument("--task-arg", type=_task_arg, action="append", default=[], metavar="KEY=VALUE",
-                   help="a keyword argument for the task (VALUE as JSON, else a string); repeatable")
-
-
-def _task_kwargs(args) -> dict:
-    if args.task is None:
-        args.task = "planning"
-    kwargs = dict(getattr(args, "task_arg", []) or [])
-    heading = getattr(args, "heading", None)
-    if heading is not None:
-        if args.task != "control":
-            raise UsageError(f"--heading applies to the control task only, not to {args.task!r}")
-        kwargs["heading_deg"] = heading
-    return kwargs
 
 
 def _make_task(name: str, kwargs: dict):
@@ -205,104 +149,6 @@ def _selector(args, task):
     return ExitSelector(1 if exit_ is None else exit_)
 
 
-class _StopOnCtrlC:
-    """While active, Ctrl-C (SIGINT) asks the run to stop after the
-    generation in progress instead of raising in the middle of it, so the
-    saved checkpoint is a generation boundary and costs nothing until then.
-    A second Ctrl-C raises ``KeyboardInterrupt`` at once (nothing saved)."""
-
-    def __init__(self):
-        self.asked = False
-        self._old = None
-
-    def _handler(self, signum, frame):
-        if self.asked:
-            raise KeyboardInterrupt
-        self.asked = True
-        print("\nstopping after this generation to save a checkpoint (Ctrl-C again to quit without saving)",
-              file=sys.stderr)
-
-    def __enter__(self):
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread():  # signal handlers live in the main thread
-            self._old = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    def __exit__(self, *exc):
-        import signal
-
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-        return False
-
-
-def run_interruptible(me, generations: int, *, progress: bool, on_interrupt) -> bool:
-    """Run ``me`` (a MapElites) for ``generations``. A Ctrl-C stops it after
-    the generation in progress: ``on_interrupt(me)`` is called (to save a
-    checkpoint) and False returned; True when all generations ran. A run
-    resumed from that checkpoint equals an uninterrupted one."""
-    target = me.generation + int(generations)
-    with _StopOnCtrlC() as ctrl_c:
-        me.run(generations, progress=progress, callback=lambda m: not ctrl_c.asked)
-    if me.generation < target:
-        on_interrupt(me)
-        return False
-    return True
-
-
-def _interrupted(what: str, path: Path, resume: str) -> int:
-    print(f"\ninterrupted: {what}; saved {path}", file=sys.stderr)
-    print(f"resume with: {resume}", file=sys.stderr)
-    return EXIT_INTERRUPTED
-
-
-def _objective_limits(*archives) -> tuple:
-    """(min, max) of the raw objective over the archives: shared colour limits."""
-    vals = [a.data("dict", fields="raw_objective" if "raw_objective" in a.extra_fields else "objective")
-            for a in archives if len(a)]
-    vals = np.concatenate(vals) if vals else np.zeros(0)
-    return (float(vals.min()), float(vals.max())) if len(vals) else (None, None)
-
-
-def write_archive_outputs(task, archive, out: Path, prefix: str, title: str, limits=(None, None)) -> list[Path]:
-    """The archive as CSV and its pictures: objective (2 measures; colour
-    limits ``limits``), ring-1 exit (maze tasks), every 5th elite's path
-    (tasks with trajectories)."""
-    plt = _agg()
-    from . import plot
-    from ._io import atomic_savefig, atomic_write_text
-
-    written = []
-    buf = io.StringIO()
-    archive.data("pandas").to_csv(buf, index=False)
-    written.append(atomic_write_text(out / f"{prefix}archive.csv", buf.getvalue()))
-    if archive.measure_dim != 2 or not len(archive):
-        return written
-    fig, ax = plt.subplots(figsize=(5.5, 5))
-    plot.archive(archive, "objective", ax=ax, title=f"{title}: objective of each cell's elite",
-                 vmin=limits[0], vmax=limits[1])
-    written.append(atomic_savefig(fig, out / f"{prefix}archive_objective.png", dpi=120, bbox_inches="tight"))
-    plt.close(fig)
-    if "exits" in archive.extra_fields:
-        fig, ax = plt.subplots(figsize=(5.5, 5))
-        plot.archive(archive, "exit", ax=ax, title=f"{title}: where each elite leaves the inner ring")
-        written.append(atomic_savefig(fig, out / f"{prefix}archive_exits.png", dpi=120, bbox_inches="tight"))
-        plt.close(fig)
-    if hasattr(task, "trajectories"):
-        fig, ax = plt.subplots(figsize=(6, 6))
-        p = plot.elite_paths(task, archive, every=5)
-        if getattr(task, "maze", None) is not None:
-            plot.maze(task.maze, p, ax=ax)
-        else:
-            plot.lines(p, ax=ax)
-        ax.set_title(f"{title}: one elite in 5")
-        written.append(atomic_savefig(fig, out / f"{prefix}paths.png", dpi=120, bbox_inches="tight"))
-        plt.close(fig)
-    return written
-
-
 # -- demo ------------------------------------------------------------------------
 
 
@@ -315,24 +161,7 @@ def _setup_demo(p):
 
 def _demo(args) -> int:
     out = _out_dir(args.out, ["maze.png"], args.force)
-    plt = _agg()
-    from . import plot
-    from ._io import atomic_savefig
-    from .tasks import PathPlanning
-
-    task = PathPlanning()
-    rng = np.random.default_rng(args.seed)
-    found = []
-    while sum(len(f) for f in found) < args.paths:
-        x = np.clip(rng.normal(0, 20, (4 * args.paths, task.solution_dim)), -200, 200)
-        found.append(x[task.evaluate(x).valid])
-    x = np.concatenate(found)[: args.paths]
-    fig, ax = plt.subplots(figsize=(6, 6))
-    plot.maze(task.maze, task.paths(x), ax=ax)
-    ax.set_title(f"{len(x)} random valid paths, coloured by where they leave the inner ring")
-    path = atomic_savefig(fig, out / "maze.png", dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    print(f"wrote {path}")
+    print(f"wrote {pictures.write_random_paths(out / 'maze.png', args.paths, args.seed)}")
     return 0
 
 
@@ -342,7 +171,7 @@ _RUN_OUTPUTS = ["run.npz", "run.json", "archive.csv"]
 
 
 def _setup_illuminate(p):
-    _add_task_options(p)
+    add_task_options(p)
     p.add_argument("--generations", type=_generations, default=None,
                    help="generations (default: the task's first iteration, 8192 planning / 2048 control)")
     p.add_argument("--seed", type=_seed, default=0, help="random seed")
@@ -373,7 +202,7 @@ def _illuminate(args) -> int:
         print(f"resuming {meta['task']} at generation {me.generation} of {generations}")
     else:
         out = _out_dir(args.out, _RUN_OUTPUTS, args.force)
-        kwargs = _task_kwargs(args)
+        kwargs = task_kwargs(args)
         task = _make_task(args.task, kwargs)
         opts = {k: v for k, v in (("batch_size", args.batch_size), ("mutation_rate", args.mutation_rate))
                 if v is not None}  # unset options: the task's settings
@@ -389,11 +218,11 @@ def _illuminate(args) -> int:
     ok = run_interruptible(me, max(left, 0), progress=not args.quiet,
                            on_interrupt=lambda m: m.save(out / "checkpoint.npz"))
     if not ok:
-        return _interrupted(f"generation {me.generation} of {generations}", out / "checkpoint.npz",
+        return interrupted(f"generation {me.generation} of {generations}", out / "checkpoint.npz",
                             f"udqd illuminate --resume --out {out}{_task_flag(meta['task'])}")
     run = me.save(out / "run.npz")
     (out / "checkpoint.npz").unlink(missing_ok=True)
-    written = [run, out / "run.json"] + write_archive_outputs(task, me.archive, out, "",
+    written = [run, out / "run.json"] + pictures.write_archive_outputs(task, me.archive, out, "",
                                                               f"{meta['task']}, {generations} generations")
     st = me.archive.stats
     print(f"archive: {st.num_elites} elites ({st.coverage:.1%} of {me.archive.cells} cells), "
@@ -406,148 +235,6 @@ def _illuminate(args) -> int:
 # -- select ------------------------------------------------------------------------
 
 _SELECT_OUTPUTS = ["metrics.json", "selection.png", "session", "checkpoint"]
-
-
-def _fmt(m: dict) -> str:
-    drift = "-" if m["drift"] != m["drift"] else f"{m['drift']:.3f}"
-    return f"correct {m['correct']:.1f}%  incorrect {m['incorrect']:.1f}%  drift {drift}  ({m['elites']} elites)"
-
-
-_CHECKPOINT = "checkpoint"  # OUT/checkpoint/: the session, the before archive and continue.json
-
-
-def select_and_continue(session, selector, variant, generations, penalty_weight, out: Path, progress=True,
-                        resume_command=None, space="genome") -> dict | None:
-    """Select the elites that match ``selector`` (a selector or, for the maze
-    tasks, an exit number); the session continues for ``generations``;
-    writes the after pictures, the Fig. 6-7 figure, the drift map,
-    metrics.json and the session. Returns the metrics. ``space``: the
-    selection model describes the genomes or the behaviour descriptors.
-
-    A Ctrl-C during the continuation saves ``OUT/checkpoint`` (resumed by
-    :func:`resume_continuation`), prints ``resume_command`` and returns None."""
-    from .archives import from_state
-    from .metrics import selection_metrics
-    from .users import LikeSelection, Mask, as_selector
-
-    selector = as_selector(selector)
-    before_archive = from_state(session.archive.state())
-    before_coords = session.similarity_map(space)[["tsne_0", "tsne_1"]].to_numpy()
-    mask = selector(session.archive)
-    print(f"selecting {selector.label}: {int(mask.sum())} of {len(mask)} elites, variant {variant}, "
-          f"model on the {space}")
-    dec = session.select(mask, variant=variant, penalty_weight=penalty_weight, space=space)
-    if isinstance(selector, Mask):  # a fixed mask fits one archive: measure by the decision's model
-        selector = LikeSelection(dec, selector.label)
-    before = selection_metrics(before_archive, selector, dec)
-    plan = {"generations": int(generations), "target": session.map_elites.generation + int(generations),
-            "variant": variant, "before": before}
-    return _continue(session, selector, plan, before_archive, before_coords, out, progress, resume_command)
-
-
-def resume_continuation(out: Path, selector, task, progress=True, resume_command=None) -> dict | None:
-    """Finish a continuation that a Ctrl-C stopped (``OUT/checkpoint``).
-    ``selector`` is the one of the first call; a hand mask is replaced by
-    the decision's model, as there."""
-    from ._io import load_npz
-    from .archives import from_state
-    from .session import DesignSession
-    from .users import LikeSelection, Mask
-
-    ckpt = Path(out) / _CHECKPOINT
-    plan = json.loads((ckpt / "continue.json").read_text())
-    session = DesignSession.load(ckpt, task)
-    before = load_npz(ckpt / "before.npz", "before-selection archive")
-    before_archive = from_state({k[len("archive__"):]: v for k, v in before.items() if k.startswith("archive__")})
-    if selector is None or isinstance(selector, Mask):
-        selector = LikeSelection(session.decisions[-1], plan.get("selection", "hand selection"))
-    print(f"resuming the continuation at generation {session.map_elites.generation} of {plan['target']}")
-    return _continue(session, selector, plan, before_archive, before["coords"], Path(out), progress, resume_command)
-
-
-def _continue(session, selector, plan, before_archive, before_coords, out, progress, resume_command):
-    from ._io import atomic_savez, atomic_write_text
-
-    me = session.map_elites
-    ckpt = out / _CHECKPOINT
-
-    def save(_):
-        session.save(ckpt)
-        atomic_savez(ckpt / "before.npz", coords=before_coords,
-                     **{f"archive__{k}": v for k, v in before_archive.state().items()})
-        atomic_write_text(ckpt / "continue.json", json.dumps(dict(plan, selection=selector.label), indent=2))
-
-    print(f"continuing for {plan['target'] - me.generation} generations")
-    if not run_interruptible(me, plan["target"] - me.generation, progress=progress, on_interrupt=save):
-        _interrupted(f"the continuation at generation {me.generation} of {plan['target']}", ckpt,
-                     resume_command or "the same command with --resume")
-        return None
-    session.iteration += 1  # the similarity map's cache is keyed by the generation: no reset needed
-    metrics = _write_after(session, selector, plan, before_archive, before_coords, out)
-    if ckpt.exists():
-        import shutil
-
-        shutil.rmtree(ckpt)
-    return metrics
-
-
-def _write_after(session, selector, plan, before_archive, before_coords, out: Path) -> dict:
-    """The outputs of a finished continuation: pictures, metrics.json, the session."""
-    plt = _agg()
-    from . import plot
-    from ._io import atomic_savefig, atomic_write_text
-    from .metrics import selection_metrics
-    from .udhm import archive_drift
-    from .users import ExitSelector
-
-    task, dec, before = session.task, session.decisions[-1], plan["before"]
-    after = selection_metrics(session.archive, selector, dec)
-    if dec.space == "behaviour":
-        after_coords = dec.predict(session.elite_descriptors())
-    else:
-        after_coords = dec.predict(session.archive.data("dict", fields="solution"))
-    # before and after maps share their colour limits
-    limits = _objective_limits(before_archive, session.archive)
-    written = []
-    if before_archive.measure_dim == 2:
-        fig, ax = plt.subplots(figsize=(5.5, 5))
-        plot.archive(before_archive, "objective", ax=ax, title="before selecting: objective of each cell's elite",
-                     vmin=limits[0], vmax=limits[1])
-        written.append(atomic_savefig(fig, out / "before_archive_objective.png", dpi=120, bbox_inches="tight"))
-        plt.close(fig)
-    written += write_archive_outputs(task, session.archive, out, "after_", f"after selecting {selector.label}",
-                                     limits)
-    axes = plot.selection_figure(task, [("before", before_archive, before_coords),
-                                        ("after", session.archive, after_coords)], selector)
-    fig = axes[0, 0].figure
-    written.append(atomic_savefig(fig, out / "selection.png", dpi=110))
-    plt.close(fig)
-    drift = archive_drift(dec, session.archive)
-    fig, ax = plt.subplots(figsize=(5.5, 5))
-    plot.similarity_map(after_coords, drift, ax=ax, label="drift from the selection (0 = like it)", vmin=0, vmax=1,
-                        cmap=plot.DRIFT_CMAP, title="after: the elites on the similarity map, by drift")
-    written.append(atomic_savefig(fig, out / "drift_map.png", dpi=120, bbox_inches="tight"))
-    plt.close(fig)
-    if session.archive.measure_dim == 2:
-        fig, ax = plt.subplots(figsize=(5.5, 5))
-        plot.archive(session.archive, drift, ax=ax, label="drift from the selection (0 = like it)",
-                     cmap=plot.DRIFT_CMAP, vmin=0, vmax=1, title="after: drift of each cell's elite")
-        written.append(atomic_savefig(fig, out / "after_archive_drift.png", dpi=120, bbox_inches="tight"))
-        plt.close(fig)
-    metrics = {"selection": selector.label, "variant": plan["variant"], "space": dec.space,
-               "penalty_weight": dec.penalty_weight, "generations_after": plan["generations"],
-               "before": before, "after": after}
-    if isinstance(selector, ExitSelector):
-        metrics["exit"] = selector.exit
-    # NaN (no drift without a model) is not JSON: write null.
-    clean = json.loads(json.dumps(metrics), parse_constant=lambda c: None)
-    written.append(atomic_write_text(out / "metrics.json", json.dumps(clean, indent=2)))
-    written.append(session.save(out / "session"))
-    print(f"before: {_fmt(before)}")
-    print(f"after:  {_fmt(after)}")
-    for p in written:
-        print(f"wrote {p}")
-    return metrics
 
 
 def _add_selection_options(p, *, exit_default, mask=False):
@@ -610,43 +297,6 @@ def _resume_command(args) -> str:
     return "udqd " + shlex.join(argv if "--resume" in argv else argv + ["--resume"])
 
 
-def read_mask(path, archive):
-    """A hand selection from a file as a :class:`~udqd.users.Mask`: a
-    ``.npy`` bool (or 0/1) array with one entry per elite in
-    ``archive.data()`` order, or a CSV with one column of cell indices
-    (optional header ``index`` or ``cell``)."""
-    from .users import Mask, check_mask
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no selection file {path}")
-    cells = archive.data("dict", fields="index")
-    if path.suffix == ".npy":
-        try:
-            raw = np.load(path, allow_pickle=False)
-        except ValueError as exc:
-            raise ValueError(f"{path}: not a plain .npy array ({exc})") from None
-        return Mask(check_mask(raw, len(cells), f"{path}: the mask"), path.stem)
-    import pandas as pd
-
-    # Read as text: a cell index is a whole number; 18.7 is not cell 18, and
-    # a number beyond int64 is an error, not an overflow.
-    try:
-        col = pd.read_csv(path, header=None, dtype=str, keep_default_na=False).iloc[:, 0].str.strip()
-    except (ValueError, pd.errors.ParserError) as exc:
-        raise ValueError(f"{path}: expected one column of cell indices ({exc})") from None
-    if len(col) and col.iloc[0] in ("index", "cell"):
-        col = col.iloc[1:]
-    bad = [v for v in col if not (v.isdigit() and len(v) <= 18)]
-    if bad:
-        raise ValueError(f"{path}: expected one column of cell indices (whole numbers >= 0), got {bad[0]!r}")
-    chosen = col.astype(np.int64).to_numpy()
-    unknown = np.setdiff1d(chosen, cells)
-    if len(unknown):
-        raise ValueError(f"{path}: {len(unknown)} cell(s) hold no elite, e.g. {unknown[:5].tolist()}")
-    return Mask(np.isin(cells, chosen), path.stem)
-
-
 def _select(args) -> int:
     from .map_elites import MapElites
     from .session import DesignSession
@@ -678,8 +328,8 @@ def _select(args) -> int:
     out = Path(args.out or base / name)
     resume = _resume_command(args)
     if args.resume:
-        if not (out / _CHECKPOINT / "continue.json").exists():
-            raise UsageError(f"{out} holds no interrupted select (needs {_CHECKPOINT}/continue.json)")
+        if not (out / CHECKPOINT / "continue.json").exists():
+            raise UsageError(f"{out} holds no interrupted select (needs {CHECKPOINT}/continue.json)")
         metrics = resume_continuation(out, selector, task, progress=not args.quiet, resume_command=resume)
         session = None if metrics is None else DesignSession.load(out / "session", task)
     else:
@@ -705,7 +355,7 @@ _LOOP_OUTPUTS = ["loop.json", "before_archive.csv", "metrics.json", "session"]
 
 
 def _setup_loop(p):
-    _add_task_options(p)
+    add_task_options(p)
     _add_selection_options(p, exit_default=None)
     p.add_argument("--generations", type=_generations, default=None,
                    help="generations of the first iteration (default: the task's, 8192 planning / 2048 control)")
@@ -730,10 +380,10 @@ def _loop(args) -> int:
     from .session import DesignSession
 
     out = Path(args.out)
-    ckpt = out / _CHECKPOINT
+    ckpt = out / CHECKPOINT
     if args.resume:
         if not (out / "loop.json").exists() or not (ckpt / "session.npz").exists():
-            raise UsageError(f"{out} holds no interrupted loop (needs loop.json and {_CHECKPOINT}/session.npz)")
+            raise UsageError(f"{out} holds no interrupted loop (needs loop.json and {CHECKPOINT}/session.npz)")
         meta = json.loads((out / "loop.json").read_text())
         task = _saved_task(meta, args, f"the loop in {out}")
         saved_selector = meta.get("selector")
@@ -750,7 +400,7 @@ def _loop(args) -> int:
         print(f"resuming the first iteration at generation {session.map_elites.generation} of {meta['generations']}")
     else:
         out = _out_dir(out, _LOOP_OUTPUTS, args.force)
-        kwargs = _task_kwargs(args)
+        kwargs = task_kwargs(args)
         task = _make_task(args.task, kwargs)
         selector = _selector(args, task)
         st = task.settings
@@ -768,9 +418,9 @@ def _loop(args) -> int:
     ok = run_interruptible(me, meta["generations"] - me.generation, progress=not args.quiet,
                            on_interrupt=lambda m: session.save(ckpt))
     if not ok:
-        return _interrupted(f"generation {me.generation} of {meta['generations']}", ckpt, resume)
+        return interrupted(f"generation {me.generation} of {meta['generations']}", ckpt, resume)
     session.iteration = 1
-    for path in write_archive_outputs(task, session.archive, out, "before_", f"{meta['task']}, first iteration"):
+    for path in pictures.write_archive_outputs(task, session.archive, out, "before_", f"{meta['task']}, first iteration"):
         print(f"wrote {path}")
     w = meta["penalty_weight"] if meta["penalty_weight"] is not None else session.penalty_weight
     metrics = select_and_continue(session, selector, meta["variant"], meta["generations_after"], w, out,
@@ -798,22 +448,47 @@ register_command("demo", help="draw random valid paths in the multimodal maze",
                  "coloured by where they leave the inner ring (maze.png).", setup=_setup_demo, run=_demo)
 
 
-def _register_experiments():
-    from .experiments.cli import add_parser
+def _setup_ui(p):
+    from .ui.cli import setup  # `udqd ui`: the web app (the ui extra)
 
-    register_parser(add_parser)  # `udqd experiment ...` and the `udqd table1` alias
-
-
-_register_experiments()
+    setup(p)
 
 
-def _ui_parser(sub):
-    from .ui.cli import add_parser  # `udqd ui`: the web app's own parser
+def _ui(args) -> int:
+    from .ui.cli import run
 
-    add_parser(sub)
+    return run(args)
 
 
-register_parser(_ui_parser)
+def _setup_experiment(p):
+    from .experiments.cli import setup
+
+    setup(p)  # one subcommand per experiment, each with its func
+
+
+def _setup_table1(p):
+    from .experiments.cli import setup_table1
+
+    setup_table1(p)
+
+
+def _experiment(args) -> int:
+    from .experiments.cli import main as run_experiment
+
+    return run_experiment(args)
+
+
+register_command("ui", help="select by hand in the browser: a local server over a design session",
+                 description="Start a local web app over a design session: the similarity map, the archive "
+                 "grid and the maze, selection by lasso, box or click, illumination with live progress, "
+                 "decisions and their history. The session is saved after every decision and illumination.",
+                 setup=_setup_ui, run=_ui)
+register_command("experiment", help="the paper's evaluation on Dask (resumable)",
+                 description="Run one of the paper's experiments on Dask; finished runs are kept in "
+                 "OUT/runs.parquet and skipped when the command is run again.", setup=_setup_experiment)
+register_command("table1", help="alias of `udqd experiment table1`",
+                 description="the paper's Table 1: 4 mutation distances x 6 replicates x 3 exits x 4 variants",
+                 setup=_setup_table1, run=_experiment)
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
@@ -842,9 +517,8 @@ def build_parser() -> argparse.ArgumentParser:
     for c in _COMMANDS.values():
         sp = sub.add_parser(c.name, help=c.help, description=c.description, formatter_class=fmt)
         c.setup(sp)
-        sp.set_defaults(func=c.run)
-    for add_parser in _PARSER_HOOKS:
-        add_parser(sub)
+        if c.run is not None:
+            sp.set_defaults(func=c.run)
     return p
 
 

@@ -11,15 +11,11 @@ LOCAL = ("127.0.0.1", "localhost", "::1")
 SESSION_FILES = ("session.npz", "session.json")
 
 
-def add_parser(subparsers):
-    """Register ``udqd ui`` on the ``udqd`` command's subparsers."""
-    p = subparsers.add_parser(
-        "ui", help="select by hand in the browser: a local server over a design session",
-        description="Start a local web app over a design session: the similarity map, the archive grid and "
-                    "the maze, selection by lasso, box or click, illumination with live progress, decisions "
-                    "and their history. The session is saved after every decision and illumination.")
-    p.add_argument("--task", default=None,
-                   help="planning, control or MODULE:FACTORY (default: the saved session's task, else planning)")
+def setup(p):
+    """The arguments of ``udqd ui`` (registered by :mod:`udqd.cli`)."""
+    from ..task_options import add_descriptor, add_heading, add_task
+
+    add_task(p, help="planning, control or MODULE:FACTORY (default: the saved session's task, else planning)")
     p.add_argument("--session", default="udqd-out/session",
                    help="session folder: opened if it holds a session, else a new one is saved there "
                         "(default: udqd-out/session)")
@@ -29,13 +25,8 @@ def add_parser(subparsers):
     p.add_argument("--seed", type=int, default=0, help="seed of a new session")
     p.add_argument("--dims", type=int, nargs=2, default=(30, 30), metavar=("X", "Y"),
                    help="archive grid of a new session (default 30 30)")
-    p.add_argument("--heading", type=float, default=30.0, help="robot start heading in degrees (control)")
-    p.add_argument("--descriptor", choices=["arc", "multiscale"], default="arc",
-                   help="behaviour descriptor of a new planning or control session: arc (the path at 32 equal "
-                        "steps of arc length, the default) or multiscale (where it has led after 32 geometric arc "
-                        "lengths: which way a robot left the start counts as much as where it ended)")
-    p.set_defaults(func=run)
-    return p
+    add_heading(p, default=30.0)
+    add_descriptor(p)
 
 
 def make_task(name: str, heading: float = 30.0, descriptor: str = "arc"):
