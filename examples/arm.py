@@ -6,7 +6,8 @@ are better. It runs through everything udqd has (MapElites, DesignSession,
 the metrics and the pictures) because it has the :class:`udqd.tasks.Task`
 attributes: subclass :class:`udqd.tasks.BaseTask`, set ``settings``,
 ``measure_ranges`` and ``minimize``, write ``evaluate``. ``trajectories``
-(the joint positions) lets the pictures draw arms.
+(the joint positions) lets the pictures draw arms, and ``draw`` shows each
+arm in the web app's shop window and in ``udqd.plot.gallery``.
 
 Use it from the command line with ``--task arm:PlanarArm`` when this folder
 is on ``PYTHONPATH``.
@@ -47,6 +48,16 @@ class PlanarArm(BaseTask):
         cum = np.cumsum(x, axis=1)
         steps = np.stack([np.cos(cum), np.sin(cum)], axis=2) / self.links
         return np.concatenate([np.zeros((len(x), 1, 2)), np.cumsum(steps, axis=1)], axis=1)
+
+    #: What the measures are, for axes and the app.
+    measure_labels = ("hand x", "hand y")
+
+    def draw(self, solutions) -> list:
+        """One drawing per arm: its links from the base to the hand, in the
+        arm's frame (the shop window and ``udqd.plot.gallery`` show them)."""
+        from udqd.drawing import Polylines
+
+        return [Polylines((joints,), (-1.05, 1.05, -1.05, 1.05)) for joints in self.trajectories(solutions)]
 
     def evaluate(self, solutions) -> TaskResult:
         x = self.check_solutions(solutions)

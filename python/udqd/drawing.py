@@ -31,22 +31,23 @@ class Polylines:
     ``(xmin, xmax, ymin, ymax)``, the frame the drawing is shown in; the
     same bounds for every solution of a task make drawings comparable.
     ``closed``: fill the first line (an outline) where the renderer can.
+    ``background``: lines drawn under the solution in a muted colour, the
+    same for every solution of a task (a maze's walls; a line whose first
+    and last points coincide is filled). ``y_down``: the task's y axis
+    points down (a maze's rows), so renderers flip it.
     """
 
     lines: tuple
     bounds: tuple
     closed: bool = False
+    background: tuple = ()
+    y_down: bool = False
 
     def __post_init__(self):
-        lines = []
-        for i, line in enumerate(self.lines):
-            a = np.asarray(line, dtype=np.float64)
-            if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 2:
-                raise ValueError(f"polyline {i} must have shape (k, 2) with k >= 2, got {a.shape}")
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"polyline {i} has non-finite points")
-            lines.append(a)
-        object.__setattr__(self, "lines", tuple(lines))
+        object.__setattr__(self, "lines", _checked_lines(self.lines, "polyline"))
+        object.__setattr__(self, "background", _checked_lines(self.background, "background line"))
+        object.__setattr__(self, "closed", bool(self.closed))
+        object.__setattr__(self, "y_down", bool(self.y_down))
         b = tuple(float(v) for v in self.bounds)
         if len(b) != 4 or not all(np.isfinite(b)) or not (b[0] < b[1] and b[2] < b[3]):
             raise ValueError(f"bounds must be finite (xmin, xmax, ymin, ymax) with xmin < xmax, ymin < ymax, "
@@ -63,7 +64,19 @@ class Polylines:
             if len(a) > max_points:
                 a = a[np.unique(np.linspace(0, len(a) - 1, max_points).round().astype(int))]
             out.append(a)
-        return Polylines(tuple(out), self.bounds, self.closed)
+        return Polylines(tuple(out), self.bounds, self.closed, self.background, self.y_down)
+
+
+def _checked_lines(lines, what: str) -> tuple:
+    out = []
+    for i, line in enumerate(lines):
+        a = np.asarray(line, dtype=np.float64)
+        if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 2:
+            raise ValueError(f"{what} {i} must have shape (k, 2) with k >= 2, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{what} {i} has non-finite points")
+        out.append(a)
+    return tuple(out)
 
 
 Drawing = Union[Polylines, np.ndarray]

@@ -287,3 +287,68 @@ def selection_figure(task, rows, matches, *, every=5, axes=None):
                         for k in ("selected", "deselected")], loc="lower center", ncol=2)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     return axes
+
+
+def gallery(task, solutions, ax=None, *, columns=None, color=None, titles=None, linewidth=1.2):
+    """A grid of the solutions' drawings: the task's own (``task.draw``, see
+    :mod:`udqd.drawing`: an arm's links, a path through the maze, an
+    airfoil's outline, or an image), else each genome as a small
+    parallel-coordinates line. One tile per solution, row by row,
+    ``columns`` wide (default: near square), all on one axes. ``color``: the
+    lines' colour (default: the selection's); ``titles``: one short label
+    per tile. Returns the axes."""
+    from . import drawing
+
+    solutions = np.atleast_2d(np.asarray(solutions, dtype=np.float64))
+    n = len(solutions)
+    drawings = drawing.draw(task, solutions) if drawing.draws(task) else drawing.parallel_coordinates(
+        solutions, task.lower_bounds, task.upper_bounds)
+    if titles is not None and len(titles) != n:
+        raise ValueError(f"titles has {len(titles)} entries for {n} solutions")
+    columns = max(1, int(np.ceil(np.sqrt(n)))) if columns is None else int(columns)
+    if columns < 1:
+        raise ValueError(f"columns must be at least 1, got {columns}")
+    rows = max(1, int(np.ceil(n / columns)))
+    ax = _axes(ax, (1.6 * columns, 1.6 * rows + 0.2))
+    color = color or SELECTION_COLORS["selected"]
+    pad = 0.06  # of a tile, between tiles
+    for i, d in enumerate(drawings):
+        c, r = i % columns, i // columns
+        x0, y0, size = c + pad, rows - 1 - r + pad, 1 - 2 * pad  # tile i's square, row 0 on top
+        if isinstance(d, drawing.Polylines):
+            xmin, xmax, ymin, ymax = d.bounds
+            scale = size / max(xmax - xmin, ymax - ymin)
+            ox = x0 + (size - (xmax - xmin) * scale) / 2
+            oy = y0 + (size - (ymax - ymin) * scale) / 2
+
+            def place(a, d=d, scale=scale, ox=ox, oy=oy, xmin=xmin, ymin=ymin, ymax=ymax):
+                y = (ymax - a[:, 1]) if d.y_down else (a[:, 1] - ymin)
+                return ox + (a[:, 0] - xmin) * scale, oy + y * scale
+
+            for b in d.background:
+                bx, by = place(b)
+                if len(b) > 2 and np.allclose(b[0], b[-1]):
+                    ax.fill(bx, by, color=WALL_COLOR, linewidth=0)
+                else:
+                    ax.plot(bx, by, color=WALL_COLOR, linewidth=linewidth)
+            for k, line in enumerate(d.lines):
+                lx, ly = place(line)
+                if d.closed and k == 0:
+                    ax.fill(lx, ly, color=color, alpha=0.25, linewidth=0)
+                ax.plot(lx, ly, color=color, linewidth=linewidth)
+        else:
+            ax.imshow(d, extent=(x0, x0 + size, y0, y0 + size), interpolation="nearest")
+        ax.add_patch(_tile_frame(x0, y0, size))
+        if titles is not None:
+            ax.text(x0 + size / 2, y0 - pad / 2, str(titles[i]), ha="center", va="top", fontsize=7)
+    ax.set_xlim(0, columns)
+    ax.set_ylim(-0.05 if titles is None else -pad * 2.5, rows)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    return ax
+
+
+def _tile_frame(x0, y0, size):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((x0, y0), size, size, fill=False, edgecolor="#dddddd", linewidth=0.6)

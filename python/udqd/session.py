@@ -249,6 +249,19 @@ class DesignSession:
         df.insert(2, "tsne_1", coords[:, 1])
         return df
 
+    def prototypes(self, space=None, *, min_samples: int = 4, eps=None):
+        """The similarity map's classes, each with its medoid as prototype
+        (DBSCAN, ε at the elbow of the 4-nearest-neighbour distances; see
+        :mod:`udqd.prototypes`). A pandas DataFrame, largest class first:
+        ``cluster``, ``row`` (the medoid's row in ``archive.data()`` order),
+        ``index`` (its cell) and ``size``."""
+        from .prototypes import find_prototypes
+
+        df = self.similarity_map(space)
+        _, table = find_prototypes(df[["tsne_0", "tsne_1"]].to_numpy(), min_samples=min_samples, eps=eps)
+        table.insert(2, "index", df["index"].to_numpy()[table["row"].to_numpy()].astype(np.int64))
+        return table
+
     def projection_model(self, space=None) -> ProjectionModel:
         """T̂ fit on the current :meth:`similarity_map` (genomes, or the
         behaviour descriptors by ``space``). It does not depend on any

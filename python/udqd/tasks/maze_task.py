@@ -60,6 +60,22 @@ class MazeTask(BaseTask):
         """Per-solution extras the archive keeps: ``{name: (shape, dtype)}``."""
         return {"exits": ((self.maze.n_rings,), np.int64), "escaped": ((), np.bool_)}
 
+    #: What the measures are, for axes and the app.
+    measure_labels = ("end point x / maze width", "end point y / maze height")
+
+    def draw(self, solutions, max_points: int = 400) -> list:
+        """One drawing per solution: its path or trajectory
+        (:meth:`trajectories`, thinned to ``max_points``) over the maze's
+        walls, in maze coordinates (y down)."""
+        from ..drawing import Polylines
+
+        p = np.asarray(self.trajectories(solutions), dtype=np.float64)
+        if p.shape[1] > max_points:
+            p = p[:, np.unique(np.linspace(0, p.shape[1] - 1, max_points).round().astype(int))]
+        w, h = self.maze.size
+        walls = tuple(np.asarray(wall, dtype=np.float64) for wall in self.maze.walls)
+        return [Polylines((line,), (0.0, float(w), 0.0, float(h)), background=walls, y_down=True) for line in p]
+
     @functools.cached_property
     def _maze_hash(self) -> str:
         # The maze never changes; hashing its JSON on every checkpoint would.

@@ -176,6 +176,18 @@ def create_app(service: SessionService, *, token: str | None = None, host: str |
     def paths(body: PathsRequest):
         return service.paths(body.cells, body.max_points)
 
+    @app.post("/api/drawings", summary="Drawings of some elites (the task's own, or their genomes)")
+    def drawings(body: PathsRequest):
+        return service.drawings(body.cells, body.max_points)
+
+    @app.get("/api/prototypes", summary="The map's classes, each with its medoid (DBSCAN)")
+    def prototypes():
+        return service.prototypes()
+
+    @app.post("/api/map/remap", status_code=202, summary="A new layout of the similarity map, aligned to the old")
+    def remap():
+        return service.remap()
+
     @app.post("/api/illuminate", status_code=202, summary="Start N generations in the worker (progress: /api/events)")
     def illuminate(body: IlluminateRequest):
         return service.illuminate(body.generations)
@@ -210,7 +222,7 @@ def create_app(service: SessionService, *, token: str | None = None, host: str |
         return Response(service.export_npy(), media_type="application/octet-stream",
                         headers={"Content-Disposition": 'attachment; filename="genomes.npy"'})
 
-    @app.get("/api/export/picture.png", summary="Maze, archive and map of the selection")
+    @app.get("/api/export/picture.png", summary="The selection's drawings, archive and map")
     def export_png():
         return Response(service.export_png(), media_type="image/png",
                         headers={"Content-Disposition": 'attachment; filename="selection.png"'})

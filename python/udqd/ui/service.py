@@ -28,17 +28,19 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import variants
+from .. import drawing, variants
 from ..metrics import selection_metrics
 from ..session import DesignSession
 from ..tasks.base import descriptor_dim
 from ..udhm import SPACES, archive_drift
+from . import archive_view
+from .map_frame import MIN_MAP_POINTS, MapFrame
 
 #: Seconds between snapshots while an illumination runs.
 SNAPSHOT_EVERY = 0.5
 #: Most generations one request may ask for.
 MAX_GENERATIONS = 1_000_000
-#: Most elites whose paths one request may ask for.
+#: Most elites whose paths or drawings one request may ask for.
 MAX_PATHS = 1000
 #: Request bodies: this much for the fields, plus this much per archive cell
 #: (a selection is never longer than the archive; a cell index is at most 20
@@ -66,8 +68,9 @@ class Snapshot:
     ``version`` changes when the elites change (a selection refers to one
     version); ``view`` changes on any change of what is drawn (scores,
     coordinates). ``provisional``: the map coordinates are a placement of new
-    elites at their nearest old elite (during an illumination), not yet the
-    t-SNE of this archive.
+    elites at their nearest old elite (during an illumination), not yet
+    their place on the map. ``placed``: how many elites the last update
+    placed into the existing map (the others kept their coordinates).
     """
 
     version: int
@@ -84,6 +87,8 @@ class Snapshot:
     membership: list = field(default_factory=list)  # per decision: 2 selected, 1 deselected, 0 not a member
     generation: int = 0
     iteration: int = 0
+    measures: np.ndarray | None = None
+    placed: int = 0
 
     def __len__(self) -> int:
         return len(self.cells)
@@ -172,11 +177,13 @@ class SessionService:
         self._ui = session.notes.setdefault("ui", {"decisions": [], "pending_after": []})
         self._ui.setdefault("decisions", [])
         self._ui.setdefault("pending_after", [])
-        # Decisions made outside the UI (e.g. `udqd select`) get history rows without metrics.
+        # Decisions made outside the app (`udqd`, `udqd select`) get history rows too.
         while len(self._ui["decisions"]) < len(session.decisions):
-            self._ui["decisions"].append({"exit": None, "before": None, "after": None})
+            self._ui["decisions"].append(self._outside_row(session.decisions[len(self._ui["decisions"])]))
+        self.frame = MapFrame()
+        self._prototypes: tuple | None = None  # (view, payload)
         with self.lock:
-            self.snapshot = self._build_snapshot(final=len(session.archive) >= 4, bump=True)
+            self.snapshot = self._build_snapshot(map="follow", bump=True)
 
     # -- facts about the task ----------------------------------------------------
 
@@ -203,9 +210,11 @@ class SessionService:
             "has_exits": self.has_exits,
             "has_maze": self.has_maze,
             "minimize": a.minimize,
-            "dims": list(a.dims),
+            "dims": list(a.dims) if hasattr(a, "dims") else None,
             "ranges": [list(r) for r in a.ranges],
             "cells": int(a.cells),
+            "archive": archive_view.geometry(a, self.session.task),
+            "draws": drawing.draws(self.session.task),
             "variants": list(variants.names()),
             "variant_descriptions": {v: variants.get(v).description for v in variants.names()},
             # genome always; behaviour when the task declares a descriptor
@@ -232,19 +241,30 @@ class SessionService:
 
     # -- snapshots ---------------------------------------------------------------
 
-    def _build_snapshot(self, *, final: bool, bump: bool) -> Snapshot:
+    def _map_points(self, genomes) -> np.ndarray:
+        """What the map is made of: the genomes, or the behaviour descriptors."""
+        return self.session.elite_descriptors() if self.session.space == "behaviour" else genomes
+
+    def _build_snapshot(self, *, map: str, bump: bool) -> Snapshot:
         """Read the session into a new snapshot (caller holds ``lock``).
-        ``final``: compute the t-SNE map (slow); else place new elites at
-        their nearest elite of the previous snapshot. ``bump``: the elites
+        ``map``: ``"layout"``, a new t-SNE layout aligned onto the old map
+        (slow); ``"follow"``, the elites on the map keep their coordinates
+        and new ones are placed into it (a layout if there is no map yet);
+        ``"provisional"``, new elites at their nearest elite of the previous
+        snapshot (fast, during an illumination). ``bump``: the elites
         changed (a new version; the selection is cleared)."""
         s = self.session
         d = s.archive.data("dict")
         n = len(d["index"])
         prev = getattr(self, "snapshot", None)
-        provisional = True
-        if final and n >= 4:
-            coords = s.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
+        provisional, placed = True, 0
+        if map == "follow" and n and not self.frame.empty:
+            coords, placed = self.frame.follow(d["solution"], self._map_points(d["solution"]), seed=s.seed)
             provisional = False
+        elif map in ("layout", "follow") and n >= MIN_MAP_POINTS:
+            coords = s.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
+            coords = self.frame.lay_out(d["solution"], self._map_points(d["solution"]), coords)
+            provisional, placed = False, n
         elif prev is not None and len(prev) and n:
             from scipy.spatial import cKDTree
 
@@ -276,18 +296,26 @@ class SessionService:
                         genomes=d["solution"], objective=d["objective"],
                         raw_objective=d.get("raw_objective", d["objective"]), penalty=d.get("penalty", np.zeros(n)),
                         coords=np.asarray(coords, dtype=float), provisional=provisional, exits=exits, drift=drift,
-                        membership=membership, generation=s.map_elites.generation, iteration=s.iteration)
+                        membership=membership, generation=s.map_elites.generation, iteration=s.iteration,
+                        measures=np.asarray(d["measures"], dtype=np.float64), placed=placed)
 
     def archive_payload(self) -> dict:
         """The current snapshot as JSON-able columns."""
         snap = self.snapshot
-        dims = self.session.archive.dims
+        a = self.session.archive
+        dims = getattr(a, "dims", None)
         cells = snap.cells
         r4 = lambda a: np.round(np.asarray(a, dtype=float), 6).tolist()  # noqa: E731
+        grid2 = dims is not None and len(dims) == 2
+        centres = archive_view.cell_centres(a, cells)
         cols = {
             "cell": cells.tolist(),
-            "col": (cells // dims[1]).tolist() if len(dims) == 2 else cells.tolist(),
-            "row": (cells % dims[1]).tolist() if len(dims) == 2 else [0] * len(cells),
+            "col": (cells // dims[1]).tolist() if grid2 else None,
+            "row": (cells % dims[1]).tolist() if grid2 else None,
+            # per measure: the elite's cell centre, and its measures, in measure units
+            "centre": [r4(centres[:, j]) for j in range(centres.shape[1])],
+            "measures": [r4(snap.measures[:, j]) for j in range(snap.measures.shape[1])] if len(cells) else
+                        [[] for _ in a.ranges],
             "x": r4(snap.coords[:, 0]) if len(cells) else [],
             "y": r4(snap.coords[:, 1]) if len(cells) else [],
             "objective": r4(snap.objective),
@@ -296,7 +324,7 @@ class SessionService:
             "exit": snap.exits.tolist() if snap.exits is not None else None,
             "drift": r4(snap.drift) if snap.drift is not None else None,
         }
-        return {"version": snap.version, "view": snap.view, "provisional": snap.provisional,
+        return {"version": snap.version, "view": snap.view, "provisional": snap.provisional, "placed": snap.placed,
                 "generation": snap.generation, "iteration": snap.iteration, "elites": len(snap),
                 "columns": cols, "membership": [m.tolist() for m in snap.membership]}
 
@@ -396,7 +424,7 @@ class SessionService:
             def callback(me):
                 job["done"] = me.generation - start_gen
                 if time.monotonic() - last[0] >= SNAPSHOT_EVERY:
-                    self.snapshot = self._build_snapshot(final=False, bump=True)
+                    self.snapshot = self._build_snapshot(map="provisional", bump=True)
                     last[0] = time.monotonic()
                 return not self._cancel.is_set()
 
@@ -404,15 +432,27 @@ class SessionService:
                 self.session.illuminate(generations, progress=False, callback=callback)
             finally:  # an error or a stop keeps the generations done
                 job["done"] = self.session.map_elites.generation - start_gen
-                self.snapshot = self._build_snapshot(final=False, bump=True)
+                self.snapshot = self._build_snapshot(map="provisional", bump=True)
                 self._fill_after()
                 job["phase"] = "saving"
                 self.session.save(self.directory)
             if self._stopping.is_set():
                 return
-            job["phase"] = "similarity map"
-            if len(self.session.archive) >= 4:
-                self.snapshot = self._build_snapshot(final=True, bump=False)
+            job["phase"] = "placing new elites on the map"
+            self.snapshot = self._build_snapshot(map="follow", bump=False)
+
+    def remap(self) -> dict:
+        """Start a new layout of the similarity map (t-SNE of the archive
+        now), aligned onto the old one; the map otherwise stays put."""
+        if len(self.snapshot) < MIN_MAP_POINTS:
+            raise ValueError(f"a map needs at least {MIN_MAP_POINTS} elites: illuminate first")
+        self._start("similarity map", self._remap)
+        return self.status()
+
+    def _remap(self):
+        self._job["phase"] = "t-SNE"
+        with self.lock:
+            self.snapshot = self._build_snapshot(map="layout", bump=False)
 
     def cancel(self) -> dict:
         job = self._job
@@ -572,17 +612,16 @@ class SessionService:
             changed = seeds
             # Seeding keeps the selected elites: they keep their place on the map
             # (provisional) until the worker has the new map.
-            self.snapshot = self._build_snapshot(final=False, bump=changed)
+            self.snapshot = self._build_snapshot(map="provisional", bump=changed)
             s.save(self.directory)
             if changed:
                 follow.append(("similarity map", self._refresh_map))
         return self.decision_rows()[-1]
 
     def _refresh_map(self):
-        self._job["phase"] = "t-SNE"
+        self._job["phase"] = "placing the elites on the map"
         with self.lock:
-            if len(self.session.archive) >= 4:
-                self.snapshot = self._build_snapshot(final=True, bump=False)
+            self.snapshot = self._build_snapshot(map="follow", bump=False)
 
     def _fill_after(self):
         """The first illumination after a decision gives its "after" metrics."""
@@ -604,17 +643,42 @@ class SessionService:
             if not dec.active:
                 raise ValueError(f"decision {k} is already retracted")
             self.session.retract(dec)
-            self.snapshot = self._build_snapshot(final=not self.snapshot.provisional, bump=False)
+            self.snapshot = self._build_snapshot(map="provisional" if self.snapshot.provisional else "follow", bump=False)
             self.session.save(self.directory)
         return self.decision_rows()[k]
+
+    def _outside_row(self, dec) -> dict:
+        """The history row of a decision made outside the app. On a maze
+        task its members (the archive it was made on) are evaluated again
+        for their exits: the selection's majority exit, the metrics before
+        it, and those of the archive now if it was illuminated since."""
+        row = {"exit": None, "before": None, "after": None}
+        if not self.has_exits or not len(dec.genomes):
+            return row
+        exits = np.asarray(self.session.task.evaluate(dec.genomes).extras["exits"])[:, 0]
+        e = _majority_exit(exits[dec.selected])
+        if not e:
+            return row
+        cells = int(self.session.archive.cells)
+        match = exits == e
+        drift = dec.drift(dec.genomes, descriptors=dec.descriptors)
+        row["exit"] = e
+        row["before"] = _clean_metrics({"correct": 100.0 * match.sum() / cells,
+                                        "incorrect": 100.0 * (~match).sum() / cells,
+                                        "drift": float(np.median(drift)), "elites": len(match)})
+        if self.session.iteration > dec.iteration and len(self.session.archive):
+            row["after"] = _clean_metrics(selection_metrics(self.session.archive, e, dec))
+        return row
 
     def decision_rows(self) -> list[dict]:
         rows = []
         for k, (dec, ui) in enumerate(zip(self.session.decisions, self._ui["decisions"])):
-            rows.append({"k": k, "iteration": dec.iteration, "selected": int(dec.selected.sum()),
+            selected = int(dec.selected.sum())
+            rows.append({"k": k, "iteration": dec.iteration, "selected": selected,
                          "members": int(len(dec.selected)), "variant": dec.variant, "space": dec.space,
                          "penalty_weight": dec.penalty_weight, "active": dec.active,
-                         "exit": ui.get("exit"), "before": ui.get("before"), "after": ui.get("after")})
+                         "exit": ui.get("exit"), "before": ui.get("before"), "after": ui.get("after"),
+                         "summary": decision_summary(dec.variant, selected, int(len(dec.selected)), dec.active)})
         return rows
 
     # -- saving and export -------------------------------------------------------
@@ -649,6 +713,62 @@ class SessionService:
             p = p[:, idx]
         return {"version": snap.version, "cells": cells.tolist(), "paths": np.round(p, 2).tolist()}
 
+    def drawings(self, cells, max_points: int = 200) -> dict:
+        """The drawings of the elites in ``cells`` (:mod:`udqd.drawing`):
+        the task's own, else each genome as parallel coordinates. Lines come
+        as ``{"kind": "lines", "lines", "bounds", "closed", "y_down"}``,
+        images as ``{"kind": "image", "png": data URL}``; a background
+        shared by all (a maze's walls) comes once, beside them."""
+        snap = self.snapshot
+        cells = np.asarray(cells, dtype=np.int64)
+        if len(cells) > MAX_PATHS:
+            raise ValueError(f"ask for at most {MAX_PATHS} drawings at once, got {len(cells)}")
+        if not 2 <= max_points <= 5000:
+            raise ValueError(f"max_points must be between 2 and 5000, got {max_points}")
+        rows = snap.rows_of(cells)
+        task = self.session.task
+        own = drawing.draws(task)
+        if not len(rows):
+            out = []
+        elif own:
+            out = drawing.draw(task, snap.genomes[rows])
+        else:
+            out = drawing.parallel_coordinates(snap.genomes[rows], task.lower_bounds, task.upper_bounds)
+        background, items = None, []
+        for d in out:
+            if isinstance(d, drawing.Polylines):
+                d = d.resampled(max_points)
+                if d.background:
+                    bg = [np.round(b, 3).tolist() for b in d.background]
+                    background = bg if background is None else background
+                items.append({"kind": "lines", "lines": [np.round(a, 4).tolist() for a in d.lines],
+                              "bounds": list(d.bounds), "closed": d.closed, "y_down": d.y_down})
+            else:
+                items.append({"kind": "image", "png": _png_data_url(d)})
+        return {"version": snap.version, "cells": cells.tolist(), "own": own, "background": background,
+                "drawings": items}
+
+    def prototypes(self) -> dict:
+        """The map's classes (:func:`udqd.prototypes.find_prototypes` on the
+        map as shown): per class its medoid's cell, its size and its cells,
+        largest first; cached per view."""
+        from ..prototypes import find_prototypes
+
+        snap = self.snapshot
+        cached = self._prototypes
+        if cached is not None and cached[0] == snap.view:
+            return cached[1]
+        if len(snap) < MIN_MAP_POINTS + 1:
+            payload = {"version": snap.version, "view": snap.view, "classes": [], "noise": int(len(snap))}
+        else:
+            labels, table = find_prototypes(snap.coords)
+            classes = [{"cluster": int(r.cluster), "cell": int(snap.cells[r.row]), "size": int(r.size),
+                        "cells": snap.cells[labels == r.cluster].tolist()} for r in table.itertuples()]
+            payload = {"version": snap.version, "view": snap.view, "classes": classes,
+                       "noise": int((labels < 0).sum())}
+        self._prototypes = (snap.view, payload)
+        return payload
+
     def export_csv(self) -> str:
         import io
 
@@ -671,6 +791,40 @@ class SessionService:
         return _selection_picture(self, snap, rows)
 
 
+def decision_summary(variant: str, selected: int, members: int, active: bool = True) -> str:
+    """What a decision does, in plain words."""
+    v = variants.get(variant) if variant in variants.names() else None
+    if not active:
+        return f"{variant}: retracted; it no longer steers the search."
+    if v is None:
+        return f"{variant}: {selected} of {members} elites selected."
+    parts = []
+    if v.seeds:
+        parts.append(f"the archive restarts from your {selected} selected elites")
+    if v.penalizes:
+        how = {"weighted": "penalised", "feasibility": "ranked below those like them",
+               "lexicographic": "ranked below those like them", "calibrated": "ranked below those like them"}[v.rule]
+        parts.append(f"solutions unlike {'them' if v.seeds else f'your {selected} selected elites'} are {how}"
+                     + (" and kept out of empty cells" if v.gate else ""))
+    if not parts:
+        return (f"{variant}: recorded ({selected} of {members} elites selected); it does not change the search "
+                "(the baseline).")
+    text = f"{variant}: " + ", and ".join(parts) + "."
+    return text + (" Illuminate to grow it." if v.seeds else " Illuminate to see its effect.")
+
+
+def _png_data_url(image: np.ndarray) -> str:
+    """An RGB(A) uint8 image as a PNG ``data:`` URL (matplotlib writes it)."""
+    import base64
+    import io
+
+    import matplotlib.image
+
+    buf = io.BytesIO()
+    matplotlib.image.imsave(buf, image, format="png")
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
 def _snapshot_frame(snap: Snapshot):
     """The snapshot's elites as a table: cell, map coordinates, scores, exit, genome."""
     import pandas as pd
@@ -687,8 +841,9 @@ def _snapshot_frame(snap: Snapshot):
 
 
 def _selection_picture(svc: SessionService, snap: Snapshot, rows: np.ndarray) -> bytes:
-    """Maze with the selected paths, the archive and the map, coloured
-    selected / deselected with the shared palette."""
+    """The selection's drawings (the maze with its paths, or the task's
+    drawings, else genomes), the archive and the map, coloured selected /
+    deselected with the shared palette."""
     import io
 
     import matplotlib
@@ -703,25 +858,39 @@ def _selection_picture(svc: SessionService, snap: Snapshot, rows: np.ndarray) ->
     sel = np.zeros(len(snap), bool)
     sel[rows] = True
     colors = np.where(sel, SELECTION_COLORS["selected"], SELECTION_COLORS["deselected"])
-    ncols = 3 if svc.has_maze else 2
-    fig, axes = plt.subplots(1, ncols, figsize=(4.4 * ncols, 4.6))
+    fig, axes = plt.subplots(1, 3, figsize=(13.2, 4.6))
+    task = svc.session.task
     if svc.has_maze:
-        paths = svc.session.task.trajectories(snap.genomes[rows[:300]])
-        plot.maze(svc.session.task.maze, paths, color_by=SELECTION_COLORS["selected"], ax=axes[0])
+        paths = task.trajectories(snap.genomes[rows[:300]])
+        plot.maze(task.maze, paths, color_by=SELECTION_COLORS["selected"], ax=axes[0])
         axes[0].set_title(f"{len(rows)} selected elites" + (" (first 300)" if len(rows) > 300 else ""))
+    else:
+        shown = rows[:24]
+        plot.gallery(task, snap.genomes[shown], ax=axes[0], titles=[f"cell {c}" for c in snap.cells[shown]])
+        axes[0].set_title(f"{len(rows)} selected elites" + (" (first 24)" if len(rows) > 24 else ""))
     a = svc.session.archive
-    ax = axes[-2]
-    dims = a.dims
-    if len(dims) == 2:
-        ax.scatter(snap.cells // dims[1] + 0.5, snap.cells % dims[1] + 0.5, c=list(colors), marker="s",
-                   s=max(2.0, 9000.0 / (dims[0] * dims[1]) * 4), linewidths=0)
-        ax.set_xlim(0, dims[0])
-        ax.set_ylim(dims[1], 0)
-        ax.set_aspect("equal")
-    ax.set_title("archive")
-    ax.set_xticks([])
-    ax.set_yticks([])
-    plot.similarity_map(snap.coords, np.where(sel, "selected", "deselected"), ax=axes[-1], s=8,
+    ax = axes[1]
+    geo = archive_view.geometry(a, task)
+    centres = archive_view.cell_centres(a, snap.cells)
+    x = centres[:, 0]
+    y = centres[:, 1] if centres.shape[1] > 1 else np.full(len(x), 0.5)
+    if geo["edges"]:
+        e = np.asarray(geo["edges"])
+        ax.plot(e[:, [0, 2]].T, e[:, [1, 3]].T, color="#cccccc", linewidth=0.5)
+    ax.scatter(x, y, c=list(colors), marker="s" if geo["kind"] == "grid" else "o",
+               s=max(2.0, 12000.0 / max(a.cells, 1)), linewidths=0)
+    ax.set_xlim(*a.ranges[0])
+    ax.set_xlabel(geo["labels"][0])
+    if centres.shape[1] > 1:
+        ax.set_ylim(*a.ranges[1])
+        ax.set_ylabel(geo["labels"][1])
+    else:
+        ax.set_ylim(0, 1)
+        ax.set_yticks([])
+    if svc.has_maze:
+        ax.invert_yaxis()  # the maze's y points down, as in its picture
+    ax.set_title("archive" + (f" (measures 1-2 of {centres.shape[1]})" if centres.shape[1] > 2 else ""))
+    plot.similarity_map(snap.coords, np.where(sel, "selected", "deselected"), ax=axes[2], s=8,
                         title="similarity map" + (" (provisional)" if snap.provisional else ""))
     fig.legend(handles=[Patch(color=SELECTION_COLORS[k], label=k) for k in ("selected", "deselected")],
                loc="lower center", ncol=2)
