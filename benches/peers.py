@@ -20,6 +20,16 @@ same machine load):
      repeated ``emitter.ask()`` calls (the same sizing as udqd's), then
      ``scheduler.tell``.
 
+3. CMA-MAE (pyribs's ``tutorials/cma_mae.ipynb``): the 100-D sphere, a
+   100 x 100 soft archive (learning rate 0.01, threshold_min 0) and a
+   separate result archive, 15 ``EvolutionStrategyEmitter``s (sigma0 0.5,
+   ``ranker="imp"``, ``selection_rule="mu"``, ``restart_rule="basic"``,
+   batch 36) under a ``Scheduler``, ``--cma-mae-iterations`` iterations, on
+   ``udqd.pyribs.GridArchive`` and on ribs's ``GridArchive``, the same
+   emitter seeds for both: CPU and wall time, and the result archive's QD
+   score and coverage. Each side runs with two sets of seeds, so the spread
+   between seeds shows what "agree within seed noise" means.
+
 Times are CPU seconds of this process (``time.process_time``), which a
 shared, loaded machine disturbs much less than wall time; batched work runs
 on ``--threads`` threads (default 1, so CPU time is the work done). Wall
@@ -27,7 +37,7 @@ times are printed beside them. Prints tables with the ratios (pyribs time /
 udqd time) and the load average.
 
     python benches/peers.py [--quick] [--repeats 3] [--generations 8192] [--threads 1]
-                            [--skip-insert] [--skip-planning]
+                            [--skip-insert] [--skip-planning] [--cma-mae-iterations 1000] [--skip-cma-mae]
 """
 
 from __future__ import annotations
@@ -190,6 +200,71 @@ def planning(repeats, generations):
     print()
 
 
+# -- 3. CMA-MAE ----------------------------------------------------------------------------------
+
+
+def sphere(solutions):
+    """pyribs's tutorial sphere: objective in [0, 100] (100 best), measures
+    the clipped sums of each half of the genes."""
+    dim = solutions.shape[1]
+    shift = 5.12 * 0.4
+    worst = (-5.12 - shift) ** 2 * dim
+    raw = np.sum(np.square(solutions - shift), axis=1)
+    objectives = (raw - worst) / (0.0 - worst) * 100
+    clipped = solutions.copy()
+    mask = (clipped < -5.12) | (clipped > 5.12)
+    clipped[mask] = 5.12 / clipped[mask]
+    measures = np.stack((clipped[:, : dim // 2].sum(1), clipped[:, dim // 2:].sum(1)), axis=1)
+    return objectives, measures
+
+
+def run_cma_mae(grid, iterations, seed, dim=100):
+    """The tutorial's CMA-MAE on archive class ``grid``; returns CPU s,
+    wall s, QD score, normalised QD score and coverage of the result archive."""
+    from ribs.emitters import EvolutionStrategyEmitter
+
+    bound = dim / 2 * 5.12
+    ranges = [(-bound, bound), (-bound, bound)]
+    archive = grid(solution_dim=dim, dims=(100, 100), ranges=ranges, learning_rate=0.01, threshold_min=0.0)
+    result = grid(solution_dim=dim, dims=(100, 100), ranges=ranges)
+    emitters = [EvolutionStrategyEmitter(archive, x0=np.zeros(dim), sigma0=0.5, ranker="imp", selection_rule="mu",
+                                         restart_rule="basic", batch_size=36, seed=1000 * seed + i)
+                for i in range(15)]
+    scheduler = Scheduler(archive, emitters, result_archive=result)
+    t0, w0 = time.process_time(), time.perf_counter()
+    for _ in range(iterations):
+        x = scheduler.ask()
+        scheduler.tell(*sphere(x))
+    st = result.stats
+    return (time.process_time() - t0, time.perf_counter() - w0, float(st.qd_score), float(st.norm_qd_score),
+            float(st.coverage))
+
+
+def cma_mae(iterations, seeds=(0, 1)):
+    import udqd.pyribs
+
+    print(f"## CMA-MAE (pyribs's tutorial): sphere 100-D, 100 x 100, 15 emitters x 36, learning rate 0.01, "
+          f"{iterations} iterations")
+    print()
+    print("| archive | seed | CPU s | wall s | QD score | norm. QD score | coverage |")
+    print("|---|---|---|---|---|---|---|")
+    rows = {"udqd": [], "pyribs": []}
+    for grid in (udqd.pyribs.GridArchive, RibsGridArchive):  # warm-up: imports, first allocations
+        run_cma_mae(grid, 3, 99)
+    for seed in seeds:
+        for name, grid in (("udqd", udqd.pyribs.GridArchive), ("pyribs", RibsGridArchive))[:: 1 if seed % 2 == 0
+                                                                                           else -1]:
+            r = run_cma_mae(grid, iterations, seed)
+            rows[name].append(r)
+            print(f"| {name} | {seed} | {r[0]:.1f} | {r[1]:.1f} | {r[2]:.0f} | {r[3]:.3f} | {r[4]:.2%} |", flush=True)
+    print()
+    cpu = sum(r[0] for r in rows["pyribs"]) / sum(r[0] for r in rows["udqd"])
+    wall = sum(r[1] for r in rows["pyribs"]) / sum(r[1] for r in rows["udqd"])
+    print(f"pyribs / udqd: CPU ×{cpu:.2f}, wall ×{wall:.2f} (the CMA-ES emitters, not the archive, take most of "
+          f"the time)")
+    print()
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="small sizes (about half a minute)")
@@ -198,6 +273,8 @@ def main():
     p.add_argument("--threads", type=int, default=1, help="threads of batched work (0 = one per core)")
     p.add_argument("--skip-insert", action="store_true")
     p.add_argument("--skip-planning", action="store_true")
+    p.add_argument("--cma-mae-iterations", type=int, default=None, help="default 1000 (50 with --quick)")
+    p.add_argument("--skip-cma-mae", action="store_true")
     args = p.parse_args()
     if ribs is None:
         raise SystemExit("pyribs is not installed (pip install ribs)")
@@ -212,6 +289,8 @@ def main():
         insertion(max(repeats, 2) if not args.quick else 2, args.quick)
     if not args.skip_planning:
         planning(repeats, generations)
+    if not args.skip_cma_mae:
+        cma_mae(args.cma_mae_iterations or (50 if args.quick else 1000))
     print(f"load average at the end: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 

@@ -45,3 +45,15 @@ def test_the_insertion_streams_are_the_same_for_both_libraries():
     _, b = peers._fill(lambda: GridArchive(solution_dim=14, dims=(30, 30), ranges=[(0, 1), (0, 1)]), batches)
     assert len(a) == len(b)
     np.testing.assert_allclose(np.sort(a.data("dict")["objective"]), np.sort(b.data("objective")))
+
+
+def test_the_cma_mae_side_by_side_runs_alike_on_both_archives():
+    """The same emitter seeds give the same search on udqd's archive and on
+    pyribs's (the tutorial's setup, a few iterations)."""
+    import udqd.pyribs
+    from ribs.archives import GridArchive
+
+    peers = _peers()
+    ours = peers.run_cma_mae(udqd.pyribs.GridArchive, 3, 0, dim=10)
+    theirs = peers.run_cma_mae(GridArchive, 3, 0, dim=10)
+    assert ours[2:] == pytest.approx(theirs[2:], rel=1e-9) and ours[4] > 0

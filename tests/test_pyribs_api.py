@@ -94,7 +94,7 @@ def test_soft_settings_follow_pyribs_rules():
     with pytest.raises(ValueError, match="infinite"):
         udqd.GridArchive(2, learning_rate=0.5)
     with pytest.raises(ValueError, match="learning_rate"):
-        udqd.GridArchive(2, learning_rate=0.0, threshold_min=0.0)
+        udqd.GridArchive(2, learning_rate=1.5, threshold_min=0.0)
     with pytest.raises(ValueError, match="retessellate"):
         udqd.GridArchive(2, learning_rate=0.5, threshold_min=0.0).retessellate((3, 3))
 

@@ -252,8 +252,8 @@ class ArchiveBase:
             raise ValueError("threshold_min was set without learning_rate; threshold_min is CMA-MAE's, "
                              "so set learning_rate as well")
         lr = 1.0 if learning_rate is None else float(learning_rate)
-        if not 0.0 < lr <= 1.0:
-            raise ValueError(f"learning_rate must be in (0, 1], got {learning_rate!r}")
+        if not 0.0 <= lr <= 1.0:
+            raise ValueError(f"learning_rate must be in [0, 1], got {learning_rate!r}")
         if not soft and lr != 1.0:
             raise ValueError("threshold_min can only be infinite (no bound) when learning_rate is 1.0")
         return lr, tmin, soft

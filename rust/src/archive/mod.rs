@@ -524,7 +524,7 @@ mod tests {
                 threshold_min: t,
             })
         };
-        assert!(a.set_rule(Rule::Batch, bad(0.0, 0.0)).is_err());
+        assert!(a.set_rule(Rule::Batch, bad(-0.1, 0.0)).is_err());
         assert!(a.set_rule(Rule::Batch, bad(1.5, 0.0)).is_err());
         assert!(a.set_rule(Rule::Batch, bad(f64::NAN, 0.0)).is_err());
         assert!(a

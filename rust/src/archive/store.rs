@@ -83,7 +83,8 @@ pub enum Rule {
 /// objectives inserted there.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Soft {
-    /// In (0, 1]; 1 makes the threshold the last inserted objective.
+    /// In [0, 1]; 1 makes the threshold the last inserted objective, 0
+    /// keeps it at `threshold_min`.
     pub learning_rate: f64,
     /// The threshold of an empty cell (finite).
     pub threshold_min: f64,
@@ -228,9 +229,9 @@ impl EliteStore {
     /// the elites' objectives). Call on an empty store.
     pub fn set_rule(&mut self, rule: Rule, soft: Option<Soft>) -> Result<()> {
         if let Some(s) = soft {
-            if !(s.learning_rate > 0.0 && s.learning_rate <= 1.0) {
+            if !(s.learning_rate >= 0.0 && s.learning_rate <= 1.0) {
                 return invalid(format!(
-                    "learning_rate must be in (0, 1], got {}",
+                    "learning_rate must be in [0, 1], got {}",
                     s.learning_rate
                 ));
             }
