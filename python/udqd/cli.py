@@ -19,12 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
-from . import pictures
-from .task_options import add_task_options, finite, task_kwargs
-from .workflow import (CHECKPOINT, EXIT_INTERRUPTED, interrupted, read_mask, resume_continuation,
-                       run_interruptible, select_and_continue)
+from . import pictures, workflow
+from .task_options import add_archive, add_task_options, finite, make_archive, task_kwargs
+from .workflow import CHECKPOINT, EXIT_INTERRUPTED, read_mask, resume_continuation, select_and_continue
 
 __all__ = ["EXIT_INTERRUPTED", "UsageError", "build_parser", "main", "read_mask", "register_command"]
 
@@ -98,22 +95,6 @@ def _make_task(name: str, kwargs: dict):
     return registry.make(name, **kwargs)
 
 
-def _saved_task(meta: dict, args, where: str):
-    """The task a saved ``run.json`` / ``loop.json`` names: a built-in one from
-    its plain settings, the user's own only when ``--task`` names it again."""
-    from .tasks import registry
-
-    kwargs = meta.get("task_kwargs")
-    if kwargs is None and meta.get("heading_deg") is not None:
-        kwargs = {"heading_deg": meta["heading_deg"]}
-    return registry.make_saved(meta.get("task"), kwargs, given=getattr(args, "task", None), where=where)
-
-
-def _task_flag(name: str) -> str:
-    """`` --task NAME`` where a resume needs it (the user's own task), else ''."""
-    return f" --task {name}" if isinstance(name, str) and ":" in name else ""
-
-
 def _out_dir(path, outputs, force: bool) -> Path:
     """The output folder, refusing a file and (without ``--force``) outputs
     that exist already."""
@@ -167,9 +148,6 @@ def _demo(args) -> int:
 
 # -- illuminate ------------------------------------------------------------------
 
-_RUN_OUTPUTS = ["run.npz", "run.json", "archive.csv"]
-
-
 def _setup_illuminate(p):
     add_task_options(p)
     p.add_argument("--generations", type=_generations, default=None,
@@ -179,6 +157,7 @@ def _setup_illuminate(p):
                    "(default: the task's, 32)")
     p.add_argument("--mutation-rate", type=_float_at_least(0.0), default=None,
                    help="mutation sigma as a fraction of each gene's range (default: the task's)")
+    add_archive(p)
     p.add_argument("--out", default="udqd-out/illuminate", help="output folder")
     p.add_argument("--resume", action="store_true",
                    help="continue the interrupted run in --out (its settings come from OUT/run.json)")
@@ -187,55 +166,24 @@ def _setup_illuminate(p):
 
 
 def _illuminate(args) -> int:
-    from ._io import atomic_write_text
-    from .map_elites import MapElites
-
     if args.resume:
-        out = Path(args.out)
-        meta_path, ckpt = out / "run.json", out / "checkpoint.npz"
-        if not meta_path.exists() or not ckpt.exists():
-            raise UsageError(f"{out} holds no interrupted run (needs run.json and checkpoint.npz)")
-        meta = json.loads(meta_path.read_text())
-        task = _saved_task(meta, args, f"the run in {out}")
-        me = MapElites.load(ckpt, task)
-        generations = int(meta["generations"])
-        print(f"resuming {meta['task']} at generation {me.generation} of {generations}")
-    else:
-        out = _out_dir(args.out, _RUN_OUTPUTS, args.force)
-        kwargs = task_kwargs(args)
-        task = _make_task(args.task, kwargs)
-        opts = {k: v for k, v in (("batch_size", args.batch_size), ("mutation_rate", args.mutation_rate))
-                if v is not None}  # unset options: the task's settings
-        generations = args.generations if args.generations is not None else task.settings.generations
-        me = MapElites(task, seed=args.seed, **opts)
-        meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "generations": generations,
-                "heading_deg": kwargs.get("heading_deg"), "batch_size": me.batch_size,
-                "mutation_rate": me.mutation_rate, "init": me.init, "n_init": me.n_init}
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out / "run.json", json.dumps(meta, indent=2))
-        print(f"illuminating {args.task}: {generations} generations x {me.batch_size} children, seed {args.seed}")
-    left = generations - me.generation
-    ok = run_interruptible(me, max(left, 0), progress=not args.quiet,
-                           on_interrupt=lambda m: m.save(out / "checkpoint.npz"))
-    if not ok:
-        return interrupted(f"generation {me.generation} of {generations}", out / "checkpoint.npz",
-                            f"udqd illuminate --resume --out {out}{_task_flag(meta['task'])}")
-    run = me.save(out / "run.npz")
-    (out / "checkpoint.npz").unlink(missing_ok=True)
-    written = [run, out / "run.json"] + pictures.write_archive_outputs(task, me.archive, out, "",
-                                                              f"{meta['task']}, {generations} generations")
-    st = me.archive.stats
-    print(f"archive: {st.num_elites} elites ({st.coverage:.1%} of {me.archive.cells} cells), "
-          f"best objective {st.obj_min if me.archive.minimize else st.obj_max:.4g}, {me.evaluations} evaluations")
-    for p in written:
-        print(f"wrote {p}")
-    return 0
+        task, meta = workflow.read_illumination(args.out, args.task)
+        return workflow.run_illumination(task, meta, args.out, progress=not args.quiet, resume=True)
+    out = _out_dir(args.out, workflow.RUN_OUTPUTS, args.force)
+    kwargs = task_kwargs(args)
+    task = _make_task(args.task, kwargs)
+    generations = args.generations if args.generations is not None else task.settings.generations
+    meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "generations": generations,
+            "heading_deg": kwargs.get("heading_deg")}
+    opts = {k: v for k, v in (("batch_size", args.batch_size), ("mutation_rate", args.mutation_rate))
+            if v is not None}  # unset options: the task's settings
+    if args.archive != "grid":
+        meta["archive"] = {"kind": args.archive, "cells": args.cells}
+        opts["archive"] = make_archive(task, args.archive, cells=args.cells, seed=args.seed)
+    return workflow.run_illumination(task, meta, out, progress=not args.quiet, options=opts)
 
 
 # -- select ------------------------------------------------------------------------
-
-_SELECT_OUTPUTS = ["metrics.json", "selection.png", "session", "checkpoint"]
-
 
 def _add_selection_options(p, *, exit_default, mask=False):
     from . import variants
@@ -313,7 +261,7 @@ def _select(args) -> int:
             raise FileNotFoundError(f"{base} holds no finished illuminate run (missing run.json or run.npz); "
                                     f"run `udqd illuminate --out {base}` first")
         meta = json.loads(meta_path.read_text())
-        task = _saved_task(meta, args, f"the run in {base}")
+        task = workflow.saved_task(meta, args.task, f"the run in {base}")
         args.task = meta["task"]
         session = None
     if args.mask is not None:  # argparse keeps --mask, --exit and --selector apart
@@ -333,7 +281,7 @@ def _select(args) -> int:
         metrics = resume_continuation(out, selector, task, progress=not args.quiet, resume_command=resume)
         session = None if metrics is None else DesignSession.load(out / "session", task)
     else:
-        out = _out_dir(out, _SELECT_OUTPUTS, args.force)
+        out = _out_dir(out, workflow.SELECT_OUTPUTS, args.force)
         if session is None:
             session = DesignSession.from_map_elites(MapElites.load(base / "run.npz", task))
         if selector is None:
@@ -351,9 +299,6 @@ def _select(args) -> int:
 
 # -- loop --------------------------------------------------------------------------
 
-_LOOP_OUTPUTS = ["loop.json", "before_archive.csv", "metrics.json", "session"]
-
-
 def _setup_loop(p):
     add_task_options(p)
     _add_selection_options(p, exit_default=None)
@@ -368,64 +313,26 @@ def _setup_loop(p):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _loop_resume_command(out: Path, meta: dict) -> str:
-    """The command that resumes an interrupted loop: the user's own task and
-    selector are named again, since loop.json never names code to run."""
-    return f"udqd loop --resume --out {out}{_task_flag(meta['task'])}" + (
-        f" --selector {meta['selector']}" if meta.get("selector") else "")
-
-
 def _loop(args) -> int:
-    from ._io import atomic_write_text
-    from .session import DesignSession
-
-    out = Path(args.out)
-    ckpt = out / CHECKPOINT
     if args.resume:
-        if not (out / "loop.json").exists() or not (ckpt / "session.npz").exists():
-            raise UsageError(f"{out} holds no interrupted loop (needs loop.json and {CHECKPOINT}/session.npz)")
-        meta = json.loads((out / "loop.json").read_text())
-        task = _saved_task(meta, args, f"the loop in {out}")
+        task, meta = workflow.read_loop(args.out, args.task)
         saved_selector = meta.get("selector")
         if saved_selector is not None and args.selector != saved_selector:  # it names code: the user names it
-            raise UsageError(f"the loop in {out} selected with {saved_selector}; pass --selector {saved_selector} "
-                             "to resume it (a saved file never names code to run)")
+            raise UsageError(f"the loop in {args.out} selected with {saved_selector}; pass --selector "
+                             f"{saved_selector} to resume it (a saved file never names code to run)")
         args.task, args.exit = meta["task"], meta["exit"]
-        selector = _selector(args, task)
-        resume = _loop_resume_command(out, meta)
-        if (ckpt / "continue.json").exists():  # stopped after the selection
-            metrics = resume_continuation(out, selector, task, progress=not args.quiet, resume_command=resume)
-            return 0 if metrics is not None else EXIT_INTERRUPTED
-        session = DesignSession.load(ckpt, task)
-        print(f"resuming the first iteration at generation {session.map_elites.generation} of {meta['generations']}")
-    else:
-        out = _out_dir(out, _LOOP_OUTPUTS, args.force)
-        kwargs = task_kwargs(args)
-        task = _make_task(args.task, kwargs)
-        selector = _selector(args, task)
-        st = task.settings
-        meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "exit": args.exit,
-                "selector": args.selector, "variant": args.variant, "space": _check_space(args.space, task),
-                "penalty_weight": args.penalty_weight,
-                "generations": args.generations or st.generations,
-                "generations_after": args.generations_after or st.generations_after}
-        session = DesignSession(task, seed=args.seed)  # the task's settings and w_p
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out / "loop.json", json.dumps(meta, indent=2))
-        print(f"{args.task}: first iteration, {meta['generations']} generations, seed {meta['seed']}")
-    resume = _loop_resume_command(out, meta)
-    me = session.map_elites
-    ok = run_interruptible(me, meta["generations"] - me.generation, progress=not args.quiet,
-                           on_interrupt=lambda m: session.save(ckpt))
-    if not ok:
-        return interrupted(f"generation {me.generation} of {meta['generations']}", ckpt, resume)
-    session.iteration = 1
-    for path in pictures.write_archive_outputs(task, session.archive, out, "before_", f"{meta['task']}, first iteration"):
-        print(f"wrote {path}")
-    w = meta["penalty_weight"] if meta["penalty_weight"] is not None else session.penalty_weight
-    metrics = select_and_continue(session, selector, meta["variant"], meta["generations_after"], w, out,
-                                  progress=not args.quiet, resume_command=resume, space=meta.get("space", "genome"))
-    return 0 if metrics is not None else EXIT_INTERRUPTED
+        return workflow.run_loop(task, meta, _selector(args, task), args.out, progress=not args.quiet, resume=True)
+    out = _out_dir(args.out, workflow.LOOP_OUTPUTS, args.force)
+    kwargs = task_kwargs(args)
+    task = _make_task(args.task, kwargs)
+    selector = _selector(args, task)
+    st = task.settings
+    meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "exit": args.exit,
+            "selector": args.selector, "variant": args.variant, "space": _check_space(args.space, task),
+            "penalty_weight": args.penalty_weight,
+            "generations": args.generations or st.generations,
+            "generations_after": args.generations_after or st.generations_after}
+    return workflow.run_loop(task, meta, selector, out, progress=not args.quiet)
 
 
 register_command("loop", help="the whole loop: illuminate, select, continue (the default job)",
@@ -501,8 +408,10 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``udqd`` parser with every registered command."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``udqd`` parser with every registered command; given ``command``,
+    only that one gets its arguments (the others' modules, e.g. the
+    experiments', are then not imported)."""
     from . import __version__
 
     fmt = _Help
@@ -516,6 +425,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for c in _COMMANDS.values():
         sp = sub.add_parser(c.name, help=c.help, description=c.description, formatter_class=fmt)
+        if command is not None and c.name != command:
+            continue
         c.setup(sp)
         if c.run is not None:
             sp.set_defaults(func=c.run)
@@ -523,11 +434,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    p = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
         argv = ["loop", *argv]  # plain `udqd [options]` runs the whole loop
-    args = p.parse_args(argv)
+    args = build_parser(argv[0] if argv[0] in _COMMANDS else None).parse_args(argv)
     args.command_line = argv  # for the resume command printed after a Ctrl-C
     try:
         return args.func(args)

@@ -87,6 +87,129 @@ def format_metrics(m: dict) -> str:
     return f"correct {m['correct']:.1f}%  incorrect {m['incorrect']:.1f}%  drift {drift}  ({m['elites']} elites)"
 
 
+#: the outputs of each command that ``--force`` must allow to overwrite
+RUN_OUTPUTS = ["run.npz", "run.json", "archive.csv"]
+SELECT_OUTPUTS = ["metrics.json", "selection.png", "session", "checkpoint"]
+LOOP_OUTPUTS = ["loop.json", "before_archive.csv", "metrics.json", "session"]
+
+
+def saved_task(meta: dict, given, where: str):
+    """The task a saved ``run.json`` / ``loop.json`` names: a built-in one from
+    its plain settings, the user's own only when ``given`` (``--task``) names
+    it again."""
+    from .tasks import registry
+
+    kwargs = meta.get("task_kwargs")
+    if kwargs is None and meta.get("heading_deg") is not None:
+        kwargs = {"heading_deg": meta["heading_deg"]}
+    return registry.make_saved(meta.get("task"), kwargs, given=given, where=where)
+
+
+def _task_flag(name: str) -> str:
+    """`` --task NAME`` where a resume needs it (the user's own task), else ''."""
+    return f" --task {name}" if isinstance(name, str) and ":" in name else ""
+
+
+def read_illumination(out, given=None) -> tuple:
+    """``(task, meta)`` of the interrupted illumination in ``out``."""
+    out = Path(out)
+    if not (out / "run.json").exists() or not (out / "checkpoint.npz").exists():
+        raise ValueError(f"{out} holds no interrupted run (needs run.json and checkpoint.npz)")
+    meta = json.loads((out / "run.json").read_text())
+    return saved_task(meta, given, f"the run in {out}"), meta
+
+
+def run_illumination(task, meta: dict, out, *, progress=True, resume=False, options=None) -> int:
+    """Illuminate ``task`` for ``meta["generations"]`` (seed ``meta["seed"]``,
+    MapElites ``options``), saving ``OUT/run.json`` first, then ``run.npz``,
+    ``archive.csv`` and the pictures; ``resume``: continue from
+    ``OUT/checkpoint.npz``, which a Ctrl-C writes. Returns the exit status."""
+    from ._io import atomic_write_text
+    from .map_elites import MapElites
+    from .pictures import write_archive_outputs
+
+    out = Path(out)
+    generations = int(meta["generations"])
+    if resume:
+        me = MapElites.load(out / "checkpoint.npz", task)
+        print(f"resuming {meta['task']} at generation {me.generation} of {generations}")
+    else:
+        me = MapElites(task, seed=meta["seed"], **(options or {}))
+        meta = dict(meta, batch_size=me.batch_size, mutation_rate=me.mutation_rate, init=me.init, n_init=me.n_init)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "run.json", json.dumps(meta, indent=2))
+        print(f"illuminating {meta['task']}: {generations} generations x {me.batch_size} children, "
+              f"seed {meta['seed']}")
+    ok = run_interruptible(me, max(generations - me.generation, 0), progress=progress,
+                           on_interrupt=lambda m: m.save(out / "checkpoint.npz"))
+    if not ok:
+        return interrupted(f"generation {me.generation} of {generations}", out / "checkpoint.npz",
+                           f"udqd illuminate --resume --out {out}{_task_flag(meta['task'])}")
+    run = me.save(out / "run.npz")
+    (out / "checkpoint.npz").unlink(missing_ok=True)
+    written = [run, out / "run.json"] + write_archive_outputs(task, me.archive, out, "",
+                                                              f"{meta['task']}, {generations} generations")
+    st = me.archive.stats
+    print(f"archive: {st.num_elites} elites ({st.coverage:.1%} of {me.archive.cells} cells), "
+          f"best objective {st.obj_min if me.archive.minimize else st.obj_max:.4g}, {me.evaluations} evaluations")
+    for p in written:
+        print(f"wrote {p}")
+    return 0
+
+
+def read_loop(out, given=None) -> tuple:
+    """``(task, meta)`` of the interrupted loop in ``out``."""
+    out = Path(out)
+    if not (out / "loop.json").exists() or not (out / CHECKPOINT / "session.npz").exists():
+        raise ValueError(f"{out} holds no interrupted loop (needs loop.json and {CHECKPOINT}/session.npz)")
+    meta = json.loads((out / "loop.json").read_text())
+    return saved_task(meta, given, f"the loop in {out}"), meta
+
+
+def _loop_resume_command(out: Path, meta: dict) -> str:
+    """The command that resumes an interrupted loop: the user's own task and
+    selector are named again, since loop.json never names code to run."""
+    return f"udqd loop --resume --out {out}{_task_flag(meta['task'])}" + (
+        f" --selector {meta['selector']}" if meta.get("selector") else "")
+
+
+def run_loop(task, meta: dict, selector, out, *, progress=True, resume=False) -> int:
+    """The paper's loop: a first iteration of ``meta["generations"]``, the
+    selection by ``selector`` and ``meta["generations_after"]`` more
+    (:func:`select_and_continue`). Saves ``OUT/loop.json`` first; a Ctrl-C
+    saves a checkpoint that ``resume=True`` continues. Returns the exit status."""
+    from ._io import atomic_write_text
+    from .pictures import write_archive_outputs
+    from .session import DesignSession
+
+    out = Path(out)
+    ckpt = out / CHECKPOINT
+    resume_command = _loop_resume_command(out, meta)
+    if resume and (ckpt / "continue.json").exists():  # stopped after the selection
+        metrics = resume_continuation(out, selector, task, progress=progress, resume_command=resume_command)
+        return 0 if metrics is not None else EXIT_INTERRUPTED
+    if resume:
+        session = DesignSession.load(ckpt, task)
+        print(f"resuming the first iteration at generation {session.map_elites.generation} of {meta['generations']}")
+    else:
+        session = DesignSession(task, seed=meta["seed"])  # the task's settings and w_p
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "loop.json", json.dumps(meta, indent=2))
+        print(f"{meta['task']}: first iteration, {meta['generations']} generations, seed {meta['seed']}")
+    me = session.map_elites
+    ok = run_interruptible(me, meta["generations"] - me.generation, progress=progress,
+                           on_interrupt=lambda m: session.save(ckpt))
+    if not ok:
+        return interrupted(f"generation {me.generation} of {meta['generations']}", ckpt, resume_command)
+    session.iteration = 1
+    for path in write_archive_outputs(task, session.archive, out, "before_", f"{meta['task']}, first iteration"):
+        print(f"wrote {path}")
+    w = meta["penalty_weight"] if meta["penalty_weight"] is not None else session.penalty_weight
+    metrics = select_and_continue(session, selector, meta["variant"], meta["generations_after"], w, out,
+                                  progress=progress, resume_command=resume_command, space=meta.get("space", "genome"))
+    return 0 if metrics is not None else EXIT_INTERRUPTED
+
+
 def select_and_continue(session, selector, variant, generations, penalty_weight, out: Path, progress=True,
                         resume_command=None, space="genome") -> dict | None:
     """Select the elites that match ``selector`` (a selector or, for the maze
