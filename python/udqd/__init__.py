@@ -8,6 +8,7 @@ User Selection in Quality Diversity*, GECCO 2019.
 
 from . import archives, metrics, plot, tasks, users, variants
 from .archives import CVTArchive, GridArchive
+from .evaluation import DaskEvaluator, EvaluationError
 from .map_elites import MapElites
 from ._core import num_threads, set_num_threads
 from .maze import Maze, RingExits
@@ -17,6 +18,7 @@ from .udhm import Decision, ProjectionModel
 __version__ = "0.1.0"
 
 __all__ = [
-    "CVTArchive", "DesignSession", "Decision", "GridArchive", "MapElites", "Maze", "ProjectionModel", "RingExits",
+    "CVTArchive", "DaskEvaluator", "DesignSession", "Decision", "EvaluationError", "GridArchive", "MapElites", "Maze",
+    "ProjectionModel", "RingExits",
     "archives", "metrics", "num_threads", "plot", "set_num_threads", "tasks", "users", "variants",
 ]

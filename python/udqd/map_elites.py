@@ -136,12 +136,19 @@ class MapElites:
             the run starts from the emitters' own starting points, without
             initial samples, and a checkpoint holds the archive and counters
             but not the emitters' state (pass the emitters again on load).
+        evaluator: where evaluations run, e.g. a :class:`udqd.DaskEvaluator`
+            (a Dask cluster). :meth:`run` then illuminates in a steady state
+            (a new child as each result returns, each result inserted as it
+            arrives: ``batch_size`` results make a generation, and invalid
+            children are not redrawn) and :meth:`step` sends its batches to
+            it; the children in flight are kept in checkpoints. None: the
+            task evaluates in this process.
         seed: seed of the random stream; same seed, same run.
     """
 
     def __init__(self, task, archive=None, *, batch_size=None, mutation_rate=None, init=None,
                  n_init=None, init_sigma=20.0, init_range=0.3, max_redraws=100,
-                 objective_transform=None, seed=0, emitters=None):
+                 objective_transform=None, seed=0, emitters=None, evaluator=None):
         self.task = require_task(task)
         self.archive = archive if archive is not None else default_archive(task)
         if not isinstance(self.archive, ArchiveBase):
@@ -188,6 +195,14 @@ class MapElites:
         self._generation_key = None
         self._generation_core = None
         self.emitters = self._check_emitters(emitters)
+        if evaluator is not None and not (callable(getattr(evaluator, "evaluate", None))
+                                          and callable(getattr(evaluator, "run", None))):
+            raise TypeError("evaluator needs evaluate() and run() (a udqd.DaskEvaluator), "
+                            f"got {type(evaluator).__name__}")
+        self.evaluator = evaluator
+        #: Children asked but not evaluated when a steady-state run stopped
+        #: (one array per submission): the next run asks them first.
+        self._in_flight = []
 
     def _check_emitters(self, emitters):
         """``emitters`` as a list, all on one udqd archive of this task's width."""
@@ -214,8 +229,11 @@ class MapElites:
     # -- evaluation ------------------------------------------------------------
 
     def evaluate(self, solutions) -> TaskResult:
-        """Evaluate a batch with the task (counted in ``evaluations``)."""
-        res = evaluate_task(self.task, solutions, descriptors=self.descriptors)
+        """Evaluate a batch with the task, or the evaluator (counted in ``evaluations``)."""
+        if self.evaluator is not None:
+            res = self.evaluator.evaluate(self.task, solutions, descriptors=self.descriptors)
+        else:
+            res = evaluate_task(self.task, solutions, descriptors=self.descriptors)
         self.evaluations += len(res)
         return res
 
@@ -316,7 +334,7 @@ class MapElites:
         # While descriptors are asked for (a behaviour-space decision
         # steers), the Rust generation evaluates with them when they are the
         # core's; otherwise the Python loop does.
-        if self._use_core and self._core_task is not None and \
+        if self._use_core and self._core_task is not None and self.evaluator is None and \
                 (not self.descriptors or _core_describes(self.task)):
             return self._core_step()
         return self._python_step()
@@ -447,8 +465,13 @@ class MapElites:
         ``callback(map_elites)`` is called after each generation (return
         ``False`` to stop early). With ``checkpoint`` (a path), the run is
         saved every ``checkpoint_every`` generations and at the end.
-        Shows a tqdm bar with coverage and the best objective.
+        Shows a tqdm bar with coverage and the best objective. With an
+        evaluator (and no emitters) the run is its steady state
+        (:meth:`udqd.DaskEvaluator.run`).
         """
+        if self.evaluator is not None and self.emitters is None:
+            return self.evaluator.run(self, generations, callback=callback, progress=progress,
+                                      checkpoint=checkpoint, checkpoint_every=checkpoint_every)
         generations = int(generations)
         if generations < 0:
             raise ValueError("generations must be >= 0")
@@ -497,6 +520,9 @@ class MapElites:
             valid_rate=np.array(self._valid_rate, dtype=np.float64),
             evaluations=np.array(self.evaluations, dtype=np.int64),
         )
+        if self._in_flight:  # children a steady-state run asked but did not get back
+            st["in_flight"] = np.concatenate(self._in_flight).astype(np.float64)
+            st["in_flight_sizes"] = np.array([len(x) for x in self._in_flight], dtype=np.int64)
         return st
 
     def save(self, path) -> Path:
@@ -504,7 +530,7 @@ class MapElites:
         return atomic_savez(path, **self.state())
 
     @classmethod
-    def from_state(cls, state, task, objective_transform=None, emitters=None) -> "MapElites":
+    def from_state(cls, state, task, objective_transform=None, emitters=None, evaluator=None) -> "MapElites":
         """The run saved by :meth:`state`. Every field is checked (kind,
         shape, range) and the task must be the one the run was saved with;
         any problem is a ``ValueError`` that names the field."""
@@ -536,7 +562,8 @@ class MapElites:
         minimize = getattr(task, "minimize", None)
         if minimize is not None and bool(minimize) != archive.minimize:
             raise ValueError(f"{where}: the archive has minimize={archive.minimize}, the task minimize={bool(minimize)}")
-        me = cls(task, archive, objective_transform=objective_transform, emitters=emitters, **config)
+        me = cls(task, archive, objective_transform=objective_transform, emitters=emitters, evaluator=evaluator,
+                 **config)
         try:
             me.rng.bit_generator.state = rng_state
         except (TypeError, ValueError, KeyError) as exc:
@@ -544,10 +571,11 @@ class MapElites:
         me.generation = generation
         me.evaluations = evaluations
         me._valid_rate = valid_rate
+        me._in_flight = _saved_in_flight(state, task.solution_dim, where)
         return me
 
     @classmethod
-    def load(cls, path, task, objective_transform=None, emitters=None) -> "MapElites":
+    def load(cls, path, task, objective_transform=None, emitters=None, evaluator=None) -> "MapElites":
         """Resume a run saved with :meth:`save`; ``task`` must be the same task.
 
         Raises ``FileNotFoundError`` for a missing file and ``ValueError``
@@ -555,13 +583,30 @@ class MapElites:
         one."""
         state = load_npz(path, "MapElites checkpoint")
         try:
-            return cls.from_state(state, task, objective_transform, emitters)
+            return cls.from_state(state, task, objective_transform, emitters, evaluator)
         except ValueError as exc:
             raise ValueError(f"{path}: {exc}") from None
 
     def __repr__(self) -> str:
         return (f"MapElites(task={type(self.task).__name__}, generation={self.generation}, "
                 f"elites={len(self.archive)}/{self.archive.cells})")
+
+
+def _saved_in_flight(state, width, where) -> list:
+    """The children in flight a checkpoint holds (one array per
+    submission), checked; [] when it holds none."""
+    if "in_flight" not in state and "in_flight_sizes" not in state:
+        return []
+    try:
+        x = np.asarray(state["in_flight"])
+        sizes = np.asarray(state["in_flight_sizes"])
+    except KeyError as exc:
+        raise ValueError(f"{where}: in_flight and in_flight_sizes come together ({exc} is missing)") from None
+    if x.dtype != np.float64 or x.ndim != 2 or x.shape[1] != width or not np.isfinite(x).all():
+        raise ValueError(f"{where}: in_flight must be a finite float64 (N, {width}) array")
+    if sizes.dtype.kind != "i" or sizes.ndim != 1 or (sizes < 1).any() or sizes.sum() != len(x):
+        raise ValueError(f"{where}: in_flight_sizes must be positive integers that add up to {len(x)}")
+    return np.split(x, np.cumsum(sizes)[:-1])
 
 
 def _replace_rows(res: TaskResult, rows, sub: TaskResult) -> TaskResult:
