@@ -105,3 +105,36 @@ def task_kwargs(args) -> dict:
             raise ValueError(f"--descriptor is an option of the planning and control tasks, not of {args.task!r}")
         kwargs["descriptor"] = descriptor
     return kwargs
+
+
+#: the archive kinds a command line can build
+ARCHIVES = ("grid", "cvt")
+
+
+def add_archive(p: argparse.ArgumentParser) -> None:
+    """``--archive grid|cvt`` and ``--cells N`` (the CVT archive's centroids)."""
+    p.add_argument("--archive", choices=list(ARCHIVES), default="grid",
+                   help="archive of a new run: grid (the task's grid, the default) or cvt (a centroidal "
+                        "Voronoi tessellation of the measure space, --cells centroids)")
+    p.add_argument("--cells", type=int, default=500,
+                   help="centroids of a CVT archive (--archive cvt; default 500)")
+
+
+def make_archive(task, kind: str = "grid", *, cells: int = 500, dims=None, seed: int = 0, extra_fields=None):
+    """The archive ``--archive`` names for ``task``: its grid (``dims``, else
+    the task's), or a CVT archive of ``cells`` centroids over its measure
+    ranges (k-means of uniform samples, ``seed``), with the task's extras
+    and ``extra_fields``."""
+    from .archives import CVTArchive
+    from .map_elites import default_archive
+
+    if kind not in ARCHIVES:
+        raise ValueError(f"archive must be one of {ARCHIVES}, got {kind!r}")
+    grid = default_archive(task, dims, extra_fields=extra_fields)
+    if kind == "grid":
+        return grid
+    if isinstance(cells, bool) or not isinstance(cells, (int, np.integer)) or cells < 2:
+        raise ValueError(f"--cells must be a whole number of at least 2, got {cells!r}")
+    return CVTArchive(task.solution_dim, centroids=int(cells), ranges=task.measure_ranges,
+                      minimize=bool(task.minimize), extra_fields=grid.extra_fields,
+                      qd_score_offset=task.settings.qd_score_offset, seed=seed)

@@ -13,7 +13,7 @@ SESSION_FILES = ("session.npz", "session.json")
 
 def setup(p):
     """The arguments of ``udqd ui`` (registered by :mod:`udqd.cli`)."""
-    from ..task_options import add_descriptor, add_heading, add_task
+    from ..task_options import add_archive, add_descriptor, add_heading, add_task
 
     add_task(p, help="planning, control or MODULE:FACTORY (default: the saved session's task, else planning)")
     p.add_argument("--session", default="udqd-out/session",
@@ -25,6 +25,7 @@ def setup(p):
     p.add_argument("--seed", type=int, default=0, help="seed of a new session")
     p.add_argument("--dims", type=int, nargs=2, default=(30, 30), metavar=("X", "Y"),
                    help="archive grid of a new session (default 30 30)")
+    add_archive(p)
     add_heading(p, default=30.0)
     add_descriptor(p)
 
@@ -60,10 +61,12 @@ def check_session_folder(directory) -> bool:
     return False
 
 
-def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30.0, descriptor="arc"):
+def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30.0, descriptor="arc",
+                 archive="grid", cells=500):
     """The session in ``directory`` (checked against ``task_name`` if given),
     or a new one on ``task_name`` (default planning) in a new or empty
-    folder. A session made with your own task opens only with ``task_name``
+    folder (its archive: ``archive`` ``grid`` of ``dims``, or ``cvt`` of
+    ``cells`` centroids). A session made with your own task opens only with ``task_name``
     naming it (``MODULE:FACTORY``): the saved files never name code to run.
     Returns (session, name)."""
     from ..session import DesignSession
@@ -80,8 +83,16 @@ def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30
             raise ValueError(f"the session in {directory} uses the {kind!r} descriptor, not {descriptor!r}; "
                              "start a new session in another folder")
         return s, task_name or _task_name(s.task)
+    from ..session import SESSION_FIELDS
+    from ..task_options import make_archive
+
     name = task_name or "planning"
-    s = DesignSession(make_task(name, heading, descriptor), seed=seed, dims=tuple(dims))
+    task = make_task(name, heading, descriptor)
+    if archive == "grid":
+        s = DesignSession(task, seed=seed, dims=tuple(dims))
+    else:
+        s = DesignSession(task, seed=seed, archive=make_archive(task, archive, cells=cells, seed=seed,
+                                                                extra_fields=SESSION_FIELDS))
     s.save(directory)
     return s, name
 
@@ -136,7 +147,8 @@ def run(args) -> int:
     sock = bind_socket(host, args.port)
     try:
         session, name = open_session(args.session, args.task, seed=args.seed, dims=args.dims,
-                                     heading=args.heading, descriptor=args.descriptor)
+                                     heading=args.heading, descriptor=args.descriptor,
+                                     archive=args.archive, cells=args.cells)
     except BaseException:
         sock.close()
         raise
