@@ -13,7 +13,6 @@ pictures :mod:`udqd.pictures`, the task options :mod:`udqd.task_options`.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -256,14 +255,8 @@ def _select(args) -> int:
         args.task = args.task or type(task).__name__
     else:
         base = Path(args.run)
-        meta_path = base / "run.json"
-        if not meta_path.exists() or not (base / "run.npz").exists():
-            raise FileNotFoundError(f"{base} holds no finished illuminate run (missing run.json or run.npz); "
-                                    f"run `udqd illuminate --out {base}` first")
-        meta = json.loads(meta_path.read_text())
-        task = workflow.saved_task(meta, args.task, f"the run in {base}")
-        args.task = meta["task"]
-        session = None
+        task, meta = workflow.read_run(base, args.task)
+        args.task, session = meta["task"], None
     if args.mask is not None:  # argparse keeps --mask, --exit and --selector apart
         selector, tag = None, Path(args.mask).stem
     else:
@@ -355,47 +348,29 @@ register_command("demo", help="draw random valid paths in the multimodal maze",
                  "coloured by where they leave the inner ring (maze.png).", setup=_setup_demo, run=_demo)
 
 
-def _setup_ui(p):
-    from .ui.cli import setup  # `udqd ui`: the web app (the ui extra)
+def _lazy(module: str, name: str):
+    """``module.name`` called on first use, so ``udqd loop`` imports neither
+    the web app nor the experiments."""
+    def call(x):
+        import importlib
 
-    setup(p)
+        return getattr(importlib.import_module(module, __package__), name)(x)
 
-
-def _ui(args) -> int:
-    from .ui.cli import run
-
-    return run(args)
-
-
-def _setup_experiment(p):
-    from .experiments.cli import setup
-
-    setup(p)  # one subcommand per experiment, each with its func
-
-
-def _setup_table1(p):
-    from .experiments.cli import setup_table1
-
-    setup_table1(p)
-
-
-def _experiment(args) -> int:
-    from .experiments.cli import main as run_experiment
-
-    return run_experiment(args)
+    return call
 
 
 register_command("ui", help="select by hand in the browser: a local server over a design session",
                  description="Start a local web app over a design session: the similarity map, the archive "
                  "grid and the maze, selection by lasso, box or click, illumination with live progress, "
                  "decisions and their history. The session is saved after every decision and illumination.",
-                 setup=_setup_ui, run=_ui)
+                 setup=_lazy(".ui.cli", "setup"), run=_lazy(".ui.cli", "run"))
 register_command("experiment", help="the paper's evaluation on Dask (resumable)",
                  description="Run one of the paper's experiments on Dask; finished runs are kept in "
-                 "OUT/runs.parquet and skipped when the command is run again.", setup=_setup_experiment)
+                 "OUT/runs.parquet and skipped when the command is run again.",
+                 setup=_lazy(".experiments.cli", "setup"))
 register_command("table1", help="alias of `udqd experiment table1`",
                  description="the paper's Table 1: 4 mutation distances x 6 replicates x 3 exits x 4 variants",
-                 setup=_setup_table1, run=_experiment)
+                 setup=_lazy(".experiments.cli", "setup_table1"), run=_lazy(".experiments.cli", "main"))
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):

@@ -119,6 +119,16 @@ def read_illumination(out, given=None) -> tuple:
     return saved_task(meta, given, f"the run in {out}"), meta
 
 
+def read_run(out, given=None) -> tuple:
+    """``(task, meta)`` of the finished illumination in ``out``."""
+    out = Path(out)
+    if not (out / "run.json").exists() or not (out / "run.npz").exists():
+        raise FileNotFoundError(f"{out} holds no finished illuminate run (missing run.json or run.npz); "
+                                f"run `udqd illuminate --out {out}` first")
+    meta = json.loads((out / "run.json").read_text())
+    return saved_task(meta, given, f"the run in {out}"), meta
+
+
 def run_illumination(task, meta: dict, out, *, progress=True, resume=False, options=None) -> int:
     """Illuminate ``task`` for ``meta["generations"]`` (seed ``meta["seed"]``,
     MapElites ``options``), saving ``OUT/run.json`` first, then ``run.npz``,
