@@ -1,6 +1,6 @@
-"""Benchmark of a behaviour-space decision against a genome-space one
-(issue 13's cost targets: model fit within 2x of the genome one; drift of a
-32-candidate batch <= 0.3 ms).
+"""Benchmark of a behaviour-space decision against a genome-space one: the
+cost of the model fit as a ratio to the genome one, and the drift of a
+32-candidate batch (one generation's children, as the session scores them).
 
 On real archives of both maze tasks (a short first iteration at the
 paper's settings), for each space: the t-SNE map and the two GP fits

@@ -1,5 +1,5 @@
-"""The authors' exit rule, as an optional second metric (issue: off by
-default, recorded in each run's ``exit_rule``).
+"""The authors' exit rule, as an optional second metric (off by default,
+recorded in each run's ``exit_rule``).
 
 Their analysis (``evalFirstGoal.m`` in the authors' ``phdexperiments``
 repository, folder ``multimodalmaze/``) gives a trajectory the *first* ring-1

@@ -1,4 +1,8 @@
-"""Reproducers of the defects of issue 8, one test (or a few) per defect.
+"""Extreme and damaged inputs: mazes and archives too big for memory, Ctrl-C
+during long builds, Fortran-ordered arrays, concurrent adds, huge
+coordinates and genes, truncated, bit-flipped or edited checkpoints and
+sessions, absurd sizes and arguments: each is a clear Python exception or a
+right answer, never a crash, a hang or a silent wrong result.
 
 The ones that could hang or kill the process run in a subprocess with a
 timeout (a guard against a hang, generous for a loaded 2-core CI machine;
@@ -42,7 +46,7 @@ def run_python(code: str, timeout: float = 240, memory_cap_gb: float | None = No
 
 
 def checker_pbm(path: Path, size: int = 1504) -> Path:
-    """The issue's P4 image: even rows 0xAA bytes (isolated wall pixels), odd rows zero."""
+    """A P4 image of isolated wall pixels (even rows 0xAA bytes, odd rows zero): 4 segments per wall pixel."""
     rb = size // 8
     rows = b"".join((b"\xaa" * rb) if i % 2 == 0 else (b"\x00" * rb) for i in range(size))
     path.write_bytes(b"P4\n%d %d\n" % (size, size) + rows)
