@@ -133,6 +133,20 @@ def test_table1_aggregations_by_hand():
         table1.summarize(df, "mean")
 
 
+def test_table1_paper_aggregation_is_the_mean_of_the_per_distance_medians():
+    # Three distances with an uneven spread of medians (10, 20, 90): their mean
+    # is 40, their median 20; within each distance the runs' mean (m + 8) is
+    # not their median (m) either.
+    rates = table1.DISTANCES["planning"][:3]
+    runs = lambda m: [(m - 1, 50, 0.1), (m, 60, 0.2), (m + 25, 70, 0.9)]
+    variants = ("none", "udhm", "seeding", "combined")
+    df = _rows("planning", rates, {v: [runs(10), runs(20), runs(90)] for v in variants})
+    paper = table1.summarize(df, "paper")
+    assert paper.loc[("planning", "correct"), "combined"] == pytest.approx(40.0)
+    assert paper.loc[("planning", "incorrect"), "udhm"] == pytest.approx(60.0)
+    assert paper.loc[("planning", "drift"), "none"] == pytest.approx(0.2)
+
+
 def test_ks_column_on_a_fixed_table():
     sep = [(float(i), 0.0, 0.0) for i in range(6)]
     high = [(float(10 + i), 0.0, 0.0) for i in range(6)]

@@ -295,3 +295,22 @@ def test_selecting_again_on_one_archive_fits_the_model_once(monkeypatch, first_i
         np.testing.assert_array_equal(v, second.model.to_arrays()[k], err_msg=k)
     with pytest.raises(ValueError, match="other members"):
         udhm.Decision.fit(x[1:], np.arange(n - 1) < 3, model=first.model)
+
+
+def test_the_sessions_perplexity_reaches_the_similarity_map(first_iteration, tmp_path):
+    """A perplexity other than the paper's 30 is the one the map is made
+    with, before and after a save and load."""
+    from udqd.udhm import project
+
+    task, _ = first_iteration
+    s = _fresh(first_iteration)
+    s = udqd.DesignSession(task, seed=s.seed, perplexity=7.0, archive=s.archive)
+    assert s.perplexity == 7.0 != task.settings.perplexity
+    sol = s.archive.data("dict", fields="solution")
+    got = s.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
+    seed = s.seed + s.iteration
+    np.testing.assert_array_equal(got, project(sol, perplexity=7.0, seed=seed))
+    assert not np.allclose(got, project(sol, perplexity=task.settings.perplexity, seed=seed))
+    back = udqd.DesignSession.load(s.save(tmp_path / "s"), task)
+    assert back.perplexity == 7.0
+    np.testing.assert_array_equal(back.similarity_map()[["tsne_0", "tsne_1"]].to_numpy(), got)
