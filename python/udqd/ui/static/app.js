@@ -1,13 +1,16 @@
 // udqd design session: linked views over the server's archive snapshot.
-// Plotly draws the map, the grid and the maze; the thumbnails are small SVGs
-// (dozens of tiny plots are beyond what plotly does smoothly).
+// Plotly draws the map, the archive and the designs (the maze with its paths,
+// the task's drawings, or the measures); the shop window and the prototypes
+// are small SVGs or images (dozens of tiny plots are beyond what plotly does
+// smoothly).
 "use strict";
 
 const S = {
   task: null, palette: null, maze: null, data: null, status: null,
   selected: new Set(), version: -1, canUndo: false,
   hover: null, colorBy: "raw_objective", decisions: [],
-  rowOf: new Map(), pathCache: new Map(), keys: { shift: false, alt: false },
+  rowOf: new Map(), pathCache: new Map(), drawCache: new Map(), background: null,
+  keys: { shift: false, alt: false }, dragKeys: null, axes: [0, 1], prototypes: null,
   events: null, fetching: false, refetch: false, applyStart: null,
 };
 const timings = { load_ms: null, map_react_ms: [], apply_to_view_ms: null };
@@ -17,7 +20,7 @@ const $ = (id) => document.getElementById(id);
 const MAP = "map", GRID = "grid", MAZE = "maze";
 const PLOT_CONFIG = { responsive: true, displaylogo: false, scrollZoom: true,
                       modeBarButtonsToRemove: ["autoScale2d", "toImage"] };
-const MAX_DRAWN_PATHS = 300, MAX_THUMBS = 48;
+const MAX_DRAWN_PATHS = 300, MAX_THUMBS = 48, MAX_DRAWN_DESIGNS = 60, MAX_PROTOTYPES = 24;
 
 // ---- server ------------------------------------------------------------
 // The per-launch token: the address `udqd ui` printed carries it (?token=...);
@@ -124,12 +127,28 @@ function selectedRows() {
 // ---- views -------------------------------------------------------------
 function markerSize(n) { return n > 3000 ? 3 : n > 1500 ? 4 : 6; }
 const mapX = (r) => S.data.columns.x[r], mapY = (r) => S.data.columns.y[r];
-const gridX = (r) => S.data.columns.col[r] + 0.5, gridY = (r) => S.data.columns.row[r] + 0.5;
-
+// The archive view: each elite at its cell's centre in measure units, on two
+// measures (S.axes; a 1-D archive is a strip at height 0.5).
+const geo = () => S.task.archive;
+const gridX = (r) => S.data.columns.centre[S.axes[0]][r];
+const gridY = (r) => (geo().measure_dim > 1 ? S.data.columns.centre[S.axes[1]][r] : 0.5);
+function axisRange(j) { return j === null ? [0, 1] : geo().ranges[j]; }
 function gridCellPx() {
-  const div = $(GRID), [dx, dy] = S.task.dims;
-  const w = (div.clientWidth || 400) - 90, h = (div.clientHeight || 400) - 60;
-  return Math.max(1.5, Math.min(w / dx, h / dy) * 0.92);
+  const g = geo(), div = $(GRID);
+  const w = (div.clientWidth || 400) - 90, h = (div.clientHeight || 400) - 80;
+  if (g.kind === "grid") {
+    const dx = g.dims[S.axes[0]], dy = g.measure_dim > 1 ? g.dims[S.axes[1]] : 1;
+    return Math.max(1.5, Math.min(w / dx, g.measure_dim > 1 ? h / dy : 14) * 0.92);
+  }
+  return Math.max(3, Math.min(12, 0.8 * Math.sqrt((w * h) / Math.max(g.cells, 1))));
+}
+function axesChooser() {
+  const g = geo(), box = $("axes");
+  if (g.measure_dim <= 2) { box.textContent = ""; return; }
+  const opts = (sel) => g.labels.map((l, j) => `<option value="${j}"${j === sel ? " selected" : ""}>${l}</option>`).join("");
+  box.innerHTML = `x <select id="axis-x">${opts(S.axes[0])}</select> y <select id="axis-y">${opts(S.axes[1])}</select>`;
+  const pick = () => { S.axes = [+$("axis-x").value, +$("axis-y").value]; drawGrid(); };
+  $("axis-x").onchange = pick; $("axis-y").onchange = pick;
 }
 
 function drawMap() {
@@ -139,23 +158,42 @@ function drawMap() {
   const layout = { margin: { l: 10, r: 10, t: 10, b: 10 }, dragmode: "lasso", uirevision: S.data.version,
                    xaxis: { showticklabels: false, zeroline: false, showgrid: false },
                    yaxis: { showticklabels: false, zeroline: false, showgrid: false },
-                   legend: { orientation: "h", y: -0.02 }, selections: [], hovermode: "closest" };
+                   legend: { orientation: "h", y: -0.02 }, selections: [], hovermode: "closest",
+                   annotations: c.cell.length ? [] : [note("no elites yet: illuminate first")] };
   const t0 = performance.now();
   Plotly.react(MAP, traces, layout, PLOT_CONFIG);
   timings.map_react_ms.push(performance.now() - t0);
 }
 
+function voronoiTrace() {
+  const e = geo().edges;
+  if (!e || geo().measure_dim !== 2) return null;
+  const x = [], y = [];
+  for (const [x0, y0, x1, y1] of e) { x.push(x0, x1, null); y.push(y0, y1, null); }
+  return { type: "scattergl", mode: "lines", x, y, line: { color: "#d0d0d0", width: 1 }, hoverinfo: "skip",
+           showlegend: false };
+}
 function drawGrid() {
-  const c = S.data.columns, col = coloring(), [dx, dy] = S.task.dims, size = gridCellPx();
-  const gx = c.col.map((v) => v + 0.5), gy = c.row.map((v) => v + 0.5);
-  const traces = [mainTrace(gx, gy, col, "square", size, true), overlayTrace(gridX, gridY, Math.max(size, 4), "square"),
-                  ...legendTraces(col)];
-  const layout = { margin: { l: 40, r: 10, t: 10, b: 40 }, dragmode: "lasso", uirevision: S.data.version,
-                   xaxis: { range: [0, dx], title: { text: "measure 0 (x)" }, showgrid: false, zeroline: false, constrain: "domain" },
-                   yaxis: { range: [dy, 0], title: { text: "measure 1 (y)" }, showgrid: false, zeroline: false,
-                            scaleanchor: "x", constrain: "domain" },
-                   plot_bgcolor: "#fff", legend: { orientation: "h", y: -0.12 }, selections: [], hovermode: "closest",
-                   shapes: [{ type: "rect", x0: 0, x1: dx, y0: 0, y1: dy, line: { color: "#ccc", width: 1 } }] };
+  const g = geo(), c = S.data.columns, col = coloring(), size = gridCellPx(), n = c.cell.length;
+  const rows = [...Array(n).keys()], one = g.measure_dim === 1;
+  const symbol = g.kind === "grid" ? "square" : "circle";
+  const traces = [mainTrace(rows.map(gridX), rows.map(gridY), col, symbol, size, true),
+                  overlayTrace(gridX, gridY, Math.max(size, 4), symbol), ...legendTraces(col)];
+  const edges = voronoiTrace();
+  if (edges) traces.push(edges);  // after the elites: trace 0 stays the one selections read
+  const [x0, x1] = axisRange(S.axes[0]), [y0, y1] = one ? [0, 1] : axisRange(S.axes[1]);
+  // the maze tasks' y measure points down, as in the maze
+  const yr = S.task.has_maze ? [y1, y0] : [y0, y1];
+  const layout = { margin: { l: 50, r: 10, t: 28, b: 44 }, dragmode: "lasso", uirevision: `${S.data.version}:${S.axes}`,
+                   xaxis: { range: [x0, x1], title: { text: g.labels[S.axes[0]], standoff: 4 }, showgrid: false,
+                            zeroline: false, constrain: "domain" },
+                   yaxis: { range: yr, title: { text: one ? "" : g.labels[S.axes[1]], standoff: 4 }, showgrid: false,
+                            zeroline: false, showticklabels: !one, scaleanchor: one ? undefined : "x",
+                            scaleratio: one ? undefined : (x1 - x0) / (y1 - y0), constrain: "domain" },
+                   plot_bgcolor: "#fff", legend: { orientation: "h", x: 0, y: 1.0, yanchor: "bottom" },
+                   selections: [], hovermode: "closest",
+                   annotations: n ? [] : [note("no elites yet: illuminate first")],
+                   shapes: [{ type: "rect", x0, x1, y0: yr[0], y1: yr[1], line: { color: "#ccc", width: 1 } }] };
   Plotly.react(GRID, traces, layout, PLOT_CONFIG);
 }
 
@@ -184,16 +222,19 @@ function pathTrace(paths, color, width, opacity, name) {
            name, showlegend: true };
 }
 function hoverShapes() {
-  const p = S.hover === null ? null : S.pathCache.get(S.hover);
-  if (!p) return [];
-  return [{ type: "path", path: "M" + p.map(([x, y]) => `${x},${y}`).join("L"), layer: "above",
-            line: { color: S.palette.hover, width: 3 } }];
+  if (S.hover === null) return [];
+  const line = { color: S.palette.hover, width: 3 }, path = (p) => "M" + p.map(([x, y]) => `${x},${y}`).join("L");
+  if (S.task.has_maze) {
+    const p = S.pathCache.get(S.hover);
+    return p ? [{ type: "path", path: path(p), layer: "above", line }] : [];
+  }
+  const d = S.drawCache.get(S.hover);
+  if (!d || d.kind !== "lines") return [];
+  return d.lines.map((p) => ({ type: "path", path: path(p), layer: "above", line }));
 }
 async function drawMaze() {
-  if (!S.task.has_maze) { $(MAZE).textContent = "this task has no maze"; return; }
   const sel = [...S.selected].slice(0, MAX_DRAWN_PATHS);
   await fetchPaths(sel);
-  drawThumbs();
   const P = S.palette, [w, h] = S.maze.size;
   const traces = [...mazeBase(),
     pathTrace(sel.map((c) => S.pathCache.get(c)).filter(Boolean), P.selection.selected, 1, 0.6,
@@ -212,22 +253,125 @@ async function fetchPaths(cells) {
   if (r.version !== version) return;
   r.cells.forEach((c, i) => S.pathCache.set(c, r.paths[i]));
 }
+// The task's drawings (or its genomes as parallel coordinates), cached per archive version.
+async function fetchDrawings(cells) {
+  const version = S.data.version;
+  const missing = [...new Set(cells)].filter((c) => !S.drawCache.has(c) && S.rowOf.has(c));
+  for (let i = 0; i < missing.length; i += 500) {
+    const r = await api("POST", "/api/drawings", { cells: missing.slice(i, i + 500), max_points: 200 });
+    if (r.version !== version) return;
+    if (r.background) S.background = r.background;
+    r.cells.forEach((c, k) => S.drawCache.set(c, r.drawings[k]));
+  }
+}
+// The designs view of a task without a maze: the selected elites' drawings
+// overlaid, the hovered one on top; a task that draws nothing shows its measures.
+async function drawDesigns() {
+  if (S.task.has_maze) return drawMaze();
+  if (!S.task.draws) return drawMeasures();
+  const sel = [...S.selected].slice(0, MAX_DRAWN_DESIGNS);
+  await fetchDrawings(S.hover === null ? sel : sel.concat([S.hover]));
+  const ds = sel.map((c) => S.drawCache.get(c)).filter(Boolean);
+  const any = ds[0] || S.drawCache.get(S.hover) || S.drawCache.values().next().value;
+  if (any && any.kind === "image") { drawImageDesign(); return; }
+  const x = [], y = [];
+  for (const d of ds) for (const p of d.lines) { for (const [a, b] of p) { x.push(a); y.push(b); } x.push(null); y.push(null); }
+  const P = S.palette, traces = backgroundTraces();
+  traces.push({ type: "scatter", mode: "lines", x, y, line: { color: P.selection.selected, width: 1.2 }, opacity: 0.6,
+                hoverinfo: "skip", name: S.selected.size > MAX_DRAWN_DESIGNS ? `selected (first ${MAX_DRAWN_DESIGNS})` : "selected" },
+              { type: "scatter", mode: "lines", x: [null], y: [null], line: { color: P.hover, width: 3 }, name: "hovered" });
+  const b = any ? any.bounds : [0, 1, 0, 1], down = any ? any.y_down : false;
+  const layout = { margin: { l: 5, r: 5, t: 5, b: 5 }, dragmode: "pan", uirevision: "designs", shapes: hoverShapes(),
+                   xaxis: { range: [b[0], b[1]], visible: false },
+                   yaxis: { range: down ? [b[3], b[2]] : [b[2], b[3]], visible: false, scaleanchor: "x" },
+                   legend: { orientation: "h", y: -0.02 }, plot_bgcolor: "#fff",
+                   annotations: ds.length || S.hover !== null ? [] : [note("select or hover elites to see their designs")] };
+  Plotly.react(MAZE, traces, layout, PLOT_CONFIG);
+}
+function backgroundTraces() {
+  if (!S.background) return [];
+  const fx = [], fy = [], lx = [], ly = [];
+  for (const p of S.background) {
+    const closed = p.length > 2 && p[0][0] === p[p.length - 1][0] && p[0][1] === p[p.length - 1][1];
+    const tx = closed ? fx : lx, ty = closed ? fy : ly;
+    for (const [a, b] of p) { tx.push(a); ty.push(b); }
+    tx.push(null); ty.push(null);
+  }
+  const w = S.palette.wall;
+  return [{ type: "scatter", mode: "lines", x: fx, y: fy, fill: "toself", fillcolor: w, line: { color: w, width: 0.5 },
+            hoverinfo: "skip", showlegend: false },
+          { type: "scatter", mode: "lines", x: lx, y: ly, line: { color: w, width: 2 }, hoverinfo: "skip", showlegend: false }];
+}
+function drawImageDesign() {
+  const cell = S.hover !== null ? S.hover : [...S.selected][0];
+  const d = cell === undefined ? null : S.drawCache.get(cell);
+  Plotly.purge(MAZE);
+  $(MAZE).innerHTML = d && d.kind === "image"
+    ? `<img class="design" alt="cell ${cell}" src="${d.png}"><div class="muted">cell ${cell}</div>`
+    : `<div class="empty muted">hover or select an elite to see it</div>`;
+}
+// A task that draws nothing: its elites on their measures (the chosen two).
+function drawMeasures() {
+  const g = geo(), c = S.data.columns, col = coloring(), one = g.measure_dim === 1;
+  const mx = (r) => c.measures[S.axes[0]][r], my = (r) => (one ? 0.5 : c.measures[S.axes[1]][r]);
+  const rows = [...Array(c.cell.length).keys()], size = markerSize(rows.length);
+  const traces = [mainTrace(rows.map(mx), rows.map(my), col, "circle", size, false),
+                  overlayTrace(mx, my, size, "circle")];
+  const [x0, x1] = axisRange(S.axes[0]), [y0, y1] = one ? [0, 1] : axisRange(S.axes[1]);
+  const layout = { margin: { l: 50, r: 10, t: 10, b: 44 }, dragmode: "lasso", uirevision: `m:${S.data.version}:${S.axes}`,
+                   xaxis: { range: [x0, x1], title: { text: g.labels[S.axes[0]], standoff: 4 }, zeroline: false },
+                   yaxis: { range: [y0, y1], title: { text: one ? "" : g.labels[S.axes[1]], standoff: 4 }, zeroline: false,
+                            showticklabels: !one },
+                   plot_bgcolor: "#fff", showlegend: false, selections: [], hovermode: "closest" };
+  Plotly.react(MAZE, traces, layout, PLOT_CONFIG);
+}
+function note(text) {
+  return { text, showarrow: false, x: 0.5, y: 0.5, xref: "paper", yref: "paper", font: { size: 14, color: "#777" } };
+}
 
-function drawThumbs() {
+// One small picture of a drawing: SVG for lines (the shared background
+// first), an <img> for an image.
+function thumbHTML(d, size) {
+  if (!d) return `<svg width="${size}" height="${size}"></svg>`;
+  if (d.kind === "image") return `<img src="${d.png}" width="${size}" height="${size}" alt="">`;
+  const [x0, x1, y0, y1] = d.bounds, w = x1 - x0, h = y1 - y0, P = S.palette;
+  const pts = (p) => p.map(([x, y]) => `${+x.toFixed(4)},${+y.toFixed(4)}`).join(" ");
+  let body = "";
+  for (const p of S.background || []) {
+    const closed = p.length > 2 && p[0][0] === p[p.length - 1][0] && p[0][1] === p[p.length - 1][1];
+    body += closed ? `<polygon points="${pts(p)}" fill="${P.wall}"/>`
+      : `<polyline points="${pts(p)}" fill="none" stroke="${P.wall}" stroke-width="1.5" vector-effect="non-scaling-stroke"/>`;
+  }
+  d.lines.forEach((p, k) => {
+    if (d.closed && k === 0) body += `<polygon points="${pts(p)}" fill="${P.selection.selected}" fill-opacity="0.25"/>`;
+    body += `<polyline points="${pts(p)}" fill="none" stroke="${P.selection.selected}" stroke-width="1.6" vector-effect="non-scaling-stroke"/>`;
+  });
+  // y up: flip inside the frame
+  const g = d.y_down ? body : `<g transform="translate(0 ${y0 + y1}) scale(1 -1)">${body}</g>`;
+  return `<svg width="${size}" height="${size}" viewBox="${x0} ${y0} ${w} ${h}" preserveAspectRatio="xMidYMid meet">${g}</svg>`;
+}
+async function drawThumbs() {
   const box = $("thumbs"), cells = [...S.selected].slice(0, MAX_THUMBS);
   $("thumbs-note").textContent = S.selected.size > MAX_THUMBS ? `(first ${MAX_THUMBS} of ${S.selected.size})` : "";
-  if (!S.task.has_maze) { box.textContent = ""; return; }
-  const [w, h] = S.maze.size, P = S.palette;
-  const walls = S.maze.walls.map((wl) => {
-    const pts = wl.points.map(([x, y]) => `${x.toFixed(0)},${y.toFixed(0)}`).join(" ");
-    return wl.closed ? `<polygon points="${pts}" fill="${P.wall}"/>` : `<polyline points="${pts}" fill="none" stroke="${P.wall}" stroke-width="4"/>`;
-  }).join("");
-  box.innerHTML = cells.map((c) => {
-    const p = S.pathCache.get(c) || [];
-    const pts = p.map(([x, y]) => `${x.toFixed(1)},${y.toFixed(1)}`).join(" ");
-    return `<svg data-cell="${c}" width="76" height="76" viewBox="0 0 ${w} ${h}"${c === S.hover ? ' class="hovered"' : ""}>` +
-      `<title>cell ${c}</title>${walls}<polyline points="${pts}" fill="none" stroke="${P.selection.selected}" stroke-width="6"/></svg>`;
-  }).join("");
+  await fetchDrawings(cells);
+  if (!S.selected.size) { box.innerHTML = `<div class="empty muted">select elites to see them here</div>`; return; }
+  box.innerHTML = cells.map((c) => `<div class="thumb${c === S.hover ? " hovered" : ""}" data-cell="${c}" title="cell ${c}">` +
+    `${thumbHTML(S.drawCache.get(c), 76)}</div>`).join("");
+}
+// The prototypes: each class of the map by its medoid, with its size.
+async function loadPrototypes() {
+  const box = $("prototypes");
+  if (!S.data || S.data.elites < 5) { box.innerHTML = `<div class="empty muted">illuminate first</div>`; return; }
+  const r = await api("GET", "/api/prototypes");
+  if (r.version !== S.data.version) return;
+  S.prototypes = r;
+  const shown = r.classes.slice(0, MAX_PROTOTYPES);
+  await fetchDrawings(shown.map((k) => k.cell));
+  $("prototypes-note").textContent = `${r.classes.length} classes` + (r.noise ? `, ${r.noise} elites in none` : "") +
+    (r.classes.length > MAX_PROTOTYPES ? ` (largest ${MAX_PROTOTYPES} shown)` : "");
+  box.innerHTML = shown.map((k, i) => `<div class="thumb proto" data-proto="${i}" data-cell="${k.cell}" ` +
+    `title="class of ${k.size} elites: click selects it, shift+click adds it">${thumbHTML(S.drawCache.get(k.cell), 76)}` +
+    `<span>${k.size} elites</span></div>`).join("");
 }
 
 function drawCounts() {
@@ -238,9 +382,12 @@ function drawCounts() {
 }
 
 function drawAll() {
-  drawMap(); drawGrid(); drawCounts(); drawMaze().catch((e) => message(e.message));
+  drawMap(); drawGrid(); drawCounts(); drawDesigns().catch((e) => message(e.message));
+  drawThumbs().catch((e) => message(e.message));
+  loadPrototypes().catch((e) => message(e.message));
   const d = S.data;
-  $("map-note").textContent = d.provisional ? "(provisional: new elites at their nearest old elite; t-SNE follows)" : "";
+  $("map-note").textContent = d.provisional ? "(provisional: new elites at their nearest old elite)"
+    : d.placed && d.placed < d.elites ? `(${d.placed} new elites placed into your map; re-map for a new layout)` : "";
   $("facts").textContent = `iteration ${d.iteration} · generation ${d.generation} · ${d.elites} of ${S.task.cells} cells`;
 }
 
@@ -250,6 +397,7 @@ function drawOverlays() {
   const g = overlayTrace(gridX, gridY, Math.max(gridCellPx(), 4), "square");
   Plotly.restyle(MAP, { x: [m.x], y: [m.y] }, [1]);
   Plotly.restyle(GRID, { x: [g.x], y: [g.y] }, [1]);
+  if (!S.task.has_maze && !S.task.draws) drawMeasures();
 }
 
 // ---- state from the server --------------------------------------------
@@ -258,7 +406,7 @@ async function loadArchive() {
   S.fetching = true;
   try {
     const [data, sel] = await Promise.all([api("GET", "/api/archive"), api("GET", "/api/selection")]);
-    if (!S.data || data.version !== S.data.version) S.pathCache.clear();
+    if (!S.data || data.version !== S.data.version) { S.pathCache.clear(); S.drawCache.clear(); }
     S.data = data;
     S.rowOf = new Map(data.columns.cell.map((c, i) => [c, i]));
     applySelection(sel, false);
@@ -275,7 +423,11 @@ function applySelection(sel, redraw = true) {
   S.selected = new Set(sel.cells);
   S.version = sel.version;
   S.canUndo = sel.can_undo;
-  if (redraw) { drawOverlays(); drawCounts(); drawMaze().catch((e) => message(e.message)); }
+  if (redraw) {
+    drawOverlays(); drawCounts();
+    drawDesigns().catch((e) => message(e.message));
+    drawThumbs().catch((e) => message(e.message));
+  }
 }
 async function loadDecisions() {
   S.decisions = await api("GET", "/api/decisions");
@@ -286,7 +438,7 @@ async function loadDecisions() {
     return `<tr class="${d.active ? "" : "retracted"}"><td>${d.k}</td><td>${d.iteration}</td><td>${d.selected} / ${d.members}</td>` +
       `<td>${d.variant}</td><td>${d.space}</td><td>${d.penalty_weight}</td><td>${d.active ? "yes" : "no"}</td><td>${d.exit ?? "–"}</td>` +
       `<td>${fmt(b.correct)}</td><td>${fmt(b.incorrect)}</td><td>${fmt3(b.drift)}</td>` +
-      `<td>${fmt(a.correct)}</td><td>${fmt(a.incorrect)}</td><td>${fmt3(a.drift)}</td>` +
+      `<td>${fmt(a.correct)}</td><td>${fmt(a.incorrect)}</td><td>${fmt3(a.drift)}</td><td class="summary">${d.summary}</td>` +
       `<td>${d.active ? `<button data-retract="${d.k}">retract</button>` : ""}</td></tr>`;
   }).join("");
   if (S.data) colorOptions();
@@ -351,10 +503,15 @@ async function showHover() {
     if (row === undefined) Plotly.Fx.unhover(id);
     else Plotly.Fx.hover(id, [{ curveNumber: 0, pointNumber: row }]);
   }
-  for (const el of $("thumbs").querySelectorAll("svg")) el.classList.toggle("hovered", +el.dataset.cell === cell);
-  if (!S.task.has_maze) return;
-  if (cell !== null) { try { await fetchPaths([cell]); } catch (e) { return; } }
-  if (cell === S.hover) Plotly.relayout(MAZE, { shapes: hoverShapes() });
+  for (const el of document.querySelectorAll(".thumb")) el.classList.toggle("hovered", +el.dataset.cell === cell);
+  if (!S.task.has_maze && !S.task.draws) return;  // the measures view shows plotly's own hover
+  try {
+    if (cell !== null) await (S.task.has_maze ? fetchPaths([cell]) : fetchDrawings([cell]));
+  } catch (e) { return; }
+  if (cell !== S.hover) return;
+  const d = cell === null ? null : S.drawCache.get(cell);
+  if (!S.task.has_maze && d && d.kind === "image") drawImageDesign();
+  else if ($(MAZE).layout) Plotly.relayout(MAZE, { shapes: hoverShapes() });
 }
 function cellsOf(ev) {
   return (ev && ev.points ? ev.points : []).filter((p) => p.curveNumber === 0).map((p) => p.customdata);
@@ -365,8 +522,12 @@ function wireSelection(div) {
     const cells = cellsOf(ev);
     // An empty lasso changes nothing (and clearing plotly's outline below
     // can report one); "clear" empties the selection.
+    // The keys held when the drag began: releasing shift a moment before the
+    // mouse button must still add, not replace the selection.
+    const k = S.dragKeys || S.keys;
+    S.dragKeys = null;
     if (!cells.length) return;
-    const op = S.keys.alt ? "remove" : S.keys.shift ? "add" : "set";
+    const op = k.alt ? "remove" : k.shift ? "add" : "set";
     Plotly.restyle(div, { selectedpoints: [null] }, [0]);
     Plotly.relayout(div, { selections: [] });
     guarded(() => editSelection(op, cells));
@@ -378,6 +539,7 @@ function wireSelection(div) {
     const op = e.altKey ? "remove" : e.shiftKey ? "add" : "set";
     guarded(() => editSelection(op, cells));
   });
+  div.addEventListener("mousedown", (e) => { S.dragKeys = { shift: e.shiftKey, alt: e.altKey }; }, true);
   div.on("plotly_hover", (ev) => { const c = cellsOf(ev); if (c.length) setHover(c[0], div.id); });
   div.on("plotly_unhover", () => { if (hoverSource === div.id) setHover(null, div.id); });
 }
@@ -409,7 +571,7 @@ function wireActions() {
     try {
       const row = await api("POST", "/api/decisions", { variant: $("variant").value, space: $("space").value, penalty_weight: w, version: S.version,
                                                       cells: [...S.selected] });
-      message(`decision ${row.k}: ${row.selected} of ${row.members} elites, ${row.variant}, w_p ${row.penalty_weight}`, true);
+      message(`decision ${row.k}: ${row.summary}`, true);
       await loadDecisions();
       await loadArchive();
       showStatus(await api("GET", "/api/status"));
@@ -425,8 +587,20 @@ function wireActions() {
     if (k === undefined) return;
     guarded(async () => { await api("POST", `/api/decisions/${k}/retract`); await loadDecisions(); await loadArchive(); });
   };
-  $("thumbs").onmouseover = (e) => { const svg = e.target.closest("svg"); if (svg) setHover(+svg.dataset.cell, "thumbs"); };
+  $("thumbs").onmouseover = (e) => { const t = e.target.closest(".thumb"); if (t) setHover(+t.dataset.cell, "thumbs"); };
   $("thumbs").onmouseleave = () => setHover(null, "thumbs");
+  $("prototypes").onmouseover = (e) => { const t = e.target.closest(".thumb"); if (t) setHover(+t.dataset.cell, "thumbs"); };
+  $("prototypes").onmouseleave = () => setHover(null, "thumbs");
+  $("prototypes").onclick = (e) => {
+    const t = e.target.closest(".proto");
+    if (!t || !S.prototypes || S.prototypes.version !== S.version) return;
+    const cls = S.prototypes.classes[+t.dataset.proto];
+    guarded(() => editSelection(e.shiftKey ? "add" : e.altKey ? "remove" : "set", cls.cells));
+  };
+  $("btn-remap").onclick = () => guarded(async () => {
+    showStatus(await api("POST", "/api/map/remap"));
+    follow();
+  });
   const keys = (e) => { S.keys.shift = e.shiftKey; S.keys.alt = e.altKey; };
   window.addEventListener("keydown", keys);
   window.addEventListener("keyup", keys);
@@ -437,6 +611,9 @@ async function main() {
   const t0 = performance.now();
   [S.task, S.palette] = await Promise.all([api("GET", "/api/task"), api("GET", "/api/palette")]);
   if (S.task.has_maze) S.maze = await api("GET", "/api/maze");
+  $("designs-title").textContent = S.task.has_maze ? "maze" : S.task.draws ? "designs" : "measures";
+  $("designs-note").textContent = S.task.has_maze || S.task.draws ? "hovered and selected elites" : "(this task draws no designs)";
+  axesChooser();
   $("task-name").textContent = `${S.task.name} (${S.task.type})`;
   $("weight").value = S.task.default_penalty_weight;
   // The decision choices come from the registries (udqd.variants, the task's descriptor).
@@ -450,6 +627,7 @@ async function main() {
   await loadDecisions();
   await loadArchive();
   [MAP, GRID].forEach((id) => wireSelection($(id)));
+  if (!S.task.has_maze && !S.task.draws) wireSelection($(MAZE));
   const st = await api("GET", "/api/status");
   showStatus(st);
   if (st.busy) follow();
