@@ -419,3 +419,150 @@ def test_sample_solutions_is_sample_elites_solutions():
         udqd.GridArchive(3, (4, 4)).sample_solutions(2, 0)
     with pytest.raises(ValueError, match="no elite"):
         a._core.solutions(np.array([999], dtype=np.int64))
+
+
+# -- one owner of the record: Rust code filling the store ----------------------------
+
+
+TAG = {"tag": ((), np.int64)}
+
+
+def _batch(seed=0, n=40):
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(n, 2)), rng.normal(size=n), rng.uniform(0, 1, (n, 2)), rng.integers(0, 99, n)
+
+
+def test_add_with_keeps_the_extras_of_the_rows_the_store_kept():
+    sol, obj, meas, tag = _batch()
+    a, b = small(extra_fields=TAG), small(extra_fields=TAG)
+
+    def fill(store):
+        status, index, kept, _ = store.add(sol, obj, meas)
+        return (index, kept, {"tag": tag}), status
+
+    status = a.add_with(fill)
+    ref = b.add(sol, obj, meas, tag=tag)
+    np.testing.assert_array_equal(status, ref["status"])
+    da, db = a.data(), b.data()
+    for k in ("index", "objective", "solution", "tag"):
+        np.testing.assert_array_equal(da[k], db[k])
+    # a bool mask of kept rows means the same as their indices
+    c = small(extra_fields=TAG)
+    c.add_with(lambda store: ((lambda s, i, k, v: ((i, np.isin(np.arange(len(obj)), k), {"tag": tag}), None))
+                              (*store.add(sol, obj, meas))))
+    np.testing.assert_array_equal(c.data()["tag"], db["tag"])
+
+
+def test_add_with_that_inserts_nothing_returns_its_result_and_leaves_the_archive():
+    a = small(extra_fields=TAG)
+    a.add(*_batch()[:3], tag=_batch()[3])
+    before = a.data()
+    assert a.add_with(lambda store: (None, len(store))) == len(a)
+    after = a.data()
+    for k in before:
+        np.testing.assert_array_equal(before[k], after[k])
+
+
+def test_takes_store_batches_only_where_the_store_holds_the_whole_row():
+    assert small(extra_fields=TAG).takes_store_batches(TAG)
+    assert small().takes_store_batches({})
+    assert not small().takes_store_batches(TAG)
+    assert not small(extra_fields=TAG).takes_store_batches({"tag": ((), np.float64)})
+    assert not small(objective_dtype=np.float32).takes_store_batches({})
+    assert not GridArchive((2, 1), (2, 2), ((0, 1), (0, 1))).takes_store_batches({})
+    assert not GridArchive(2, (2, 2), ((0, 1), (0, 1)), solution_dtype=np.int32).takes_store_batches({})
+
+
+def test_add_with_bad_extras_raises_and_leaves_no_stale_extras():
+    sol, obj, meas, tag = _batch()
+    a = small(extra_fields=TAG)
+    a.add(sol, obj, meas, tag=tag)
+    better = obj + 10.0  # every row beats its cell's elite
+
+    def fill(extras):
+        return lambda store: ((lambda s, i, k, v: ((i, k, extras), None))(*store.add(sol, better, meas)))
+
+    with pytest.raises(ValueError, match="extra fields"):
+        a.add_with(fill({"other": tag}))
+    np.testing.assert_array_equal(a.data()["tag"], 0)
+    with pytest.raises(ValueError, match="shape"):
+        a.add_with(fill({"tag": tag[:3]}))
+    f32 = small(objective_dtype=np.float32)
+    with pytest.raises(ValueError, match="add\\(\\)"):
+        f32.add_with(lambda store: ((lambda s, i, k, v: ((i, k, {}), None))(*store.add(sol, obj, meas))))
+
+
+def test_the_generations_rust_batches_keep_each_elites_exits():
+    task = udqd.tasks.PathPlanning()
+    me = udqd.MapElites(task, n_init=64, batch_size=32, seed=3)
+    me.run(6, progress=False)
+    assert me.archive.takes_store_batches(task.extra_fields)
+    d = me.archive.data()
+    res = task.evaluate(d["solution"])
+    np.testing.assert_array_equal(d["exits"], res.extras["exits"])
+    np.testing.assert_array_equal(d["escaped"], res.extras["escaped"])
+
+
+# -- geometry -------------------------------------------------------------------------
+
+
+def _area(p):
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def test_grid_geometry_by_hand():
+    a = GridArchive(2, (3, 2), ((0, 3), (0, 1)))
+    g = a.geometry
+    assert (g.kind, g.cells, g.dims, g.measure_dim, g.ranges) == ("grid", 6, (3, 2), 2, ((0.0, 3.0), (0.0, 1.0)))
+    # cell (1, 0) is 1 * 2 + 0 = 2: the middle column, lower row
+    np.testing.assert_allclose(g.centres([2]), [[1.5, 0.25]])
+    lo, hi = g.cell_bounds([2])
+    np.testing.assert_allclose(lo, [[1.0, 0.0]])
+    np.testing.assert_allclose(hi, [[2.0, 0.5]])
+    np.testing.assert_array_equal(g.neighbours(2), [0, 3, 4])
+    np.testing.assert_array_equal(g.neighbours(5), [3, 4])
+    # every centre is in its own cell; neighbours are mutual
+    np.testing.assert_array_equal(a.index_of(g.centres()), np.arange(6))
+    for c in range(6):
+        assert all(c in g.neighbours(n) for n in g.neighbours(c))
+    e = g.edges()
+    assert e.shape == (4 + 3, 2, 2)
+    np.testing.assert_allclose(e[1], [[1, 0], [1, 1]])
+    polys = g.polygons()
+    assert len(polys) == 6 and sum(_area(p) for p in polys) == pytest.approx(3.0)
+    np.testing.assert_allclose([p.mean(axis=0) for p in polys], g.centres())
+    d = g.to_dict()
+    assert d["dims"] == [3, 2] and len(d["edges"]) == 7 and d["edges"][1] == [1, 0, 1, 1]
+    import json
+
+    json.dumps(d)
+
+
+def test_grid_geometry_in_one_and_three_measures_and_after_retessellate():
+    g3 = GridArchive(2, (2, 3, 4), ((0, 1),) * 3).geometry
+    assert g3.cells == 24 and len(g3.neighbours(0)) == 3 and len(g3.neighbours(17)) == 5
+    with pytest.raises(ValueError, match="2 measures"):
+        g3.edges()
+    assert g3.to_dict()["edges"] is None
+    g1 = GridArchive(2, (5,), ((0, 1),)).geometry
+    np.testing.assert_array_equal(g1.neighbours(0), [1])
+    np.testing.assert_allclose(g1.centres()[:, 0], [0.1, 0.3, 0.5, 0.7, 0.9])
+    a = GridArchive(2, (2, 2), ((0, 1), (0, 1)))
+    a.retessellate((4, 4))
+    assert a.geometry.dims == (4, 4) and a.geometry.cells == 16
+
+
+def test_geometry_bad_input():
+    g = small().geometry
+    with pytest.raises(ValueError, match="cell"):
+        g.neighbours(4)
+    with pytest.raises(TypeError, match="integer"):
+        g.neighbours(1.0)
+    with pytest.raises(TypeError, match="integer"):
+        g.neighbours(True)
+    with pytest.raises(ValueError, match=r"\[0, 4\)"):
+        g.centres([0, 4])
+    with pytest.raises(TypeError, match="integer"):
+        g.centres([0.5])
+    assert g.centres([]).shape == (0, 2)

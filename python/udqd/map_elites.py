@@ -364,17 +364,19 @@ class MapElites:
         # Rust inserts when the archive stores exactly what it reports (the
         # task's extras); otherwise (a transform, other extras) Python does.
         insert = self.objective_transform is None and type(arch) in _CORE_ARCHIVES and \
-            arch._extra_fields == self._core_fields
+            arch.takes_store_batches(self._core_fields)
         seed = self._seed()
         self._pending = None  # as ask() would: a tell() now has no batch of its own
-        with arch._lock:
-            evaluated, rate, x, obj, meas, exits, escaped, status, index, kept, desc = self._generation().step(
-                arch._core, seed, self._valid_rate, insert)
-            self.evaluations += evaluated
-            self._valid_rate = rate
-            if insert:
-                arch._store_kept(index, kept, {"exits": exits, "escaped": escaped})
-                out = {"status": status, "index": index}
+
+        def fill(store):
+            r = self._generation().step(store, seed, self._valid_rate, insert)
+            return ((r[8], r[9], {"exits": r[5], "escaped": r[6]}) if insert else None), r
+
+        evaluated, rate, x, obj, meas, exits, escaped, status, index, kept, desc = arch.add_with(fill)
+        self.evaluations += evaluated
+        self._valid_rate = rate
+        if insert:
+            out = {"status": status, "index": index}
         if not insert:
             extras = {"exits": exits, "escaped": escaped}
             if desc is not None:

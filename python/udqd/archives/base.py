@@ -189,8 +189,8 @@ def _locked(method):
 class ArchiveBase:
     """Base of the udqd archives. A subclass sets ``format`` (its state's
     tag), builds ``self._core`` (a ``udqd._core.ArchiveCore``, the Rust
-    store and binning) and implements :meth:`index_of` and
-    :meth:`_config_state` / :meth:`_from_config` (its settings as plain
+    store and binning) and implements :meth:`index_of`, :attr:`geometry`
+    and :meth:`_config_state` / :meth:`_from_config` (its settings as plain
     arrays)."""
 
     #: Tag of the state; :func:`from_state` dispatches on it.
@@ -305,6 +305,12 @@ class ArchiveBase:
 
     def index_of(self, measures) -> np.ndarray:  # pragma: no cover - interface
         """Cells (int64) of a batch of measures (N, measure_dim)."""
+        raise NotImplementedError
+
+    @property
+    def geometry(self):  # pragma: no cover - interface
+        """Where the cells are: a :class:`~udqd.archives.geometry.CellGeometry`
+        (cells, centres, neighbours, outlines), for plots and the app."""
         raise NotImplementedError
 
     def _config_state(self) -> dict[str, np.ndarray]:  # pragma: no cover - interface
@@ -527,6 +533,60 @@ class ArchiveBase:
             raise ValueError(f"measures must have shape ({self._measure_dim},), got {meas.shape}")
         info = self.add(sol[None], obj[None], meas[None], **{k: np.asarray(v)[None] for k, v in extras.items()})
         return {"status": info["status"][0], "value": info["value"][0], "index": int(info["index"][0])}
+
+    def takes_store_batches(self, extra_fields) -> bool:
+        """Whether Rust code may insert rows carrying ``extra_fields``
+        straight into this archive's store (:meth:`add_with`): the store
+        then holds the whole of each row but its extras, which must be
+        exactly this archive's. False where the archive keeps more beside the
+        store (solutions that are not one row of float64 genes) or rounds
+        what it stores (float32 objectives or measures): such rows go
+        through :meth:`add`."""
+        return (self._solutions is None and self._sol_shape == (self._sol_width,) and self._sol_dtype == _F64
+                and self._obj_dtype == _F64 and self._meas_dtype == _F64
+                and dict(self._extra_fields) == dict(extra_fields))
+
+    @_locked
+    def add_with(self, fill: Callable[[Any], tuple]) -> Any:
+        """Lets Rust code read and fill the archive in one call (udqd's
+        generation selects parents and inserts the valid children there).
+
+        ``fill(store)`` is called once, with the archive's lock held, with
+        the archive's Rust store (the ``udqd._core`` archive that
+        ``udqd._core.Generation.step`` takes). It returns ``(inserted,
+        result)``: ``inserted`` is None when it inserted nothing, else
+        ``(index, kept, extras)``: each offered row's cell (N,), the rows the
+        store kept (int indices or a bool mask), and the rows' extras, one
+        (N, *shape) array per extra field of the archive. The archive records
+        the kept rows' extras; ``add_with`` returns ``result``.
+
+        Only for archives whose :meth:`takes_store_batches` is True for
+        those extras.
+
+        Raises:
+            ValueError, TypeError: ``fill`` inserted into an archive that
+                does not take store batches, or gave extras that are not the
+                archive's fields, shapes or dtypes. The rows are then in the
+                store with zeroed extras: check :meth:`takes_store_batches`
+                first.
+        """
+        inserted, result = fill(self._core)
+        if inserted is not None:
+            index, kept, extras = inserted
+            index = np.asarray(index)
+            kept = np.asarray(kept)
+            try:
+                if not self.takes_store_batches(self._extra_fields):
+                    raise ValueError("this archive keeps solutions or rounded values beside its store: insert "
+                                     "with add() (see takes_store_batches)")
+                ex = self._extras_for(index.shape[0], extras) if self._extra_fields or extras else {}
+            except (TypeError, ValueError):
+                if kept.size:  # the store has these rows: no stale extras of the elites they replaced
+                    for a in self._extras.values():
+                        a[index[kept]] = 0
+                raise
+            self._store_kept(index, kept, ex)
+        return result
 
     def _store_kept(self, index, kept, extras) -> None:
         """After the Rust store took a batch: keep the extras of its ``kept``

@@ -21,6 +21,7 @@ import numpy as np
 from .. import _checks
 from .._core import ArchiveCore, CentroidIndex
 from .base import ArchiveBase, check_storage, parse_extra_fields
+from .geometry import CVTGeometry
 
 __all__ = ["CVTArchive", "kmeans_centroids"]
 
@@ -140,6 +141,15 @@ class CVTArchive(ArchiveBase):
         """The centroids, (cells, measure_dim), in the measures' dtype."""
         c = self._index.centroids()
         return c if self._meas_dtype == np.float64 else c.astype(self._meas_dtype)
+
+    @property
+    def geometry(self) -> CVTGeometry:
+        """The cells' geometry: centroids, Voronoi neighbours and outlines
+        (:class:`~udqd.archives.geometry.CVTGeometry`; built once, its
+        triangulation on first use)."""
+        if getattr(self, "_geometry", None) is None:
+            self._geometry = CVTGeometry(self._index.centroids(), self._ranges)
+        return self._geometry
 
     def __repr__(self) -> str:
         kind = "min" if self._minimize else "max"

@@ -14,6 +14,7 @@ import numpy as np
 from .. import _checks
 from .._core import ArchiveCore
 from .base import IMPROVED, NEW, NOT_ADDED, ArchiveBase, ArchiveStats, check_storage, parse_extra_fields
+from .geometry import GridGeometry
 
 __all__ = ["ArchiveStats", "GridArchive", "NOT_ADDED", "IMPROVED", "NEW"]
 
@@ -105,6 +106,12 @@ class GridArchive(ArchiveBase):
     def boundaries(self) -> list[np.ndarray]:
         """Per measure, the ``dims[i] + 1`` cell edges (pyribs's ``boundaries``)."""
         return [np.linspace(lo, hi, d + 1) for d, (lo, hi) in zip(self._dims, self._ranges)]
+
+    @property
+    def geometry(self) -> GridGeometry:
+        """The cells' geometry: centres, neighbours, outlines
+        (:class:`~udqd.archives.geometry.GridGeometry`)."""
+        return GridGeometry(self._dims, self._ranges)
 
     def grid_to_int_index(self, grid_indices) -> np.ndarray:
         """Cells (int64) of a batch of grid coordinates (N, measure_dim), row-major."""
