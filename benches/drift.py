@@ -4,6 +4,8 @@
   Rust path (``Decision.drift``) vs scikit-learn ``predict`` + scipy nearest
   neighbours (``Decision.drift_sklearn``), µs per batch, and their largest
   difference;
+* the Rust drift's candidates per second against 900, 3 282 and 10 000
+  training points (``--scale``), 14 and 92 dims;
 * t-SNE of 900 points (14 and 92 dims): openTSNE vs scikit-learn, seconds;
 * the two GP fits of ``ProjectionModel.fit``, seconds, and how well T̂
   reproduces held-out members' t-SNE coordinates;
@@ -136,12 +138,35 @@ def bench_drift(m: int, n: int, k: int, number: int) -> None:
     )
 
 
+def bench_drift_scale(sizes, n: int, k: int, number: int) -> None:
+    """Candidates per second of the Rust drift against ``sizes`` training
+    points. The cost of a batch depends on the number of training points
+    and their width only (one kernel row and one nearest-neighbour search
+    per candidate), not on the fitted numbers, so the model is built from
+    plain arrays (random weights, the map's coordinates a projection of
+    the genomes) instead of fitting GPs and t-SNE at 10 000 points."""
+    rng = np.random.default_rng(2)
+    for m in sizes:
+        x, lab = blobs(m, n)
+        coords = x[:, :2] * 10.0
+        model = ProjectionModel(x, coords, rng.standard_normal((m, 2)), coords.mean(0), [25.0, 25.0],
+                                [mean_pairwise_distance(x[:1000])] * 2, [1e-2, 1e-2])
+        dec = Decision(model=model, coords=coords, genomes=x, selected=lab == 0)
+        q = x[rng.integers(0, m, k)] + 0.1 * rng.standard_normal((k, n))
+        best, median, cpu = per_call_us(lambda: dec.drift(q), number)
+        print(f"drift of {k} candidates x {n} dims vs {m:6d} training points: wall best {best:9.1f} µs "
+              f"(median {median:9.1f}), CPU best {cpu:9.1f} µs: {k / (best * 1e-6):12,.0f} candidates/s "
+              f"(CPU: {k / (cpu * 1e-6):12,.0f})", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
     ap.add_argument("--skip-tsne", action="store_true")
     ap.add_argument("--skip-fit", action="store_true")
     ap.add_argument("--jobs", default="1,2", help="n_jobs values for t-SNE")
+    ap.add_argument("--scale", default="900,3282,10000",
+                    help="training-set sizes for the drift's candidates per second ('' to skip)")
     ap.add_argument("--blas-threads", type=int, default=1, help="BLAS threads for scikit-learn predict (0: library default)")
     args = ap.parse_args()
     if args.blas_threads:
@@ -151,6 +176,9 @@ def main() -> None:
     print(f"cores: {len(os.sched_getaffinity(0))}, load average: {os.getloadavg()}", flush=True)
     bench_drift(900, 92, 32, 100 if args.quick else 500)
     bench_drift(900, 14, 32, 100 if args.quick else 500)
+    if args.scale:
+        for n in (14, 92):
+            bench_drift_scale([int(m) for m in args.scale.split(",")], n, 32, 20 if args.quick else 100)
     if not args.skip_fit:
         for n in (14, 92):
             bench_fit_and_holdout(900, n)

@@ -29,6 +29,7 @@ reference it is tested against.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable, Optional, Sequence
 
@@ -44,6 +45,8 @@ __all__ = [
     "VARIANTS",
     "PENALISING_VARIANTS",
     "SPACES",
+    "EXACT_FIT_LIMIT",
+    "SUBSAMPLE_SIZE",
     "Decision",
     "ProjectionModel",
     "archive_drift",
@@ -51,6 +54,7 @@ __all__ = [
     "lexicographic_objective",
     "mean_pairwise_distance",
     "penalized_objective",
+    "place_on_map",
     "project",
 ]
 
@@ -139,6 +143,53 @@ def project(genomes, *, perplexity: float = _PAPER.perplexity, seed: int = 0, me
     return np.ascontiguousarray(np.asarray(emb, dtype=np.float64))
 
 
+def place_on_map(points, reference_points, reference_coords, *, seed: int = 0, n_jobs: int = 1) -> np.ndarray:
+    """Place new ``points`` (k, n) on an existing similarity map: the map's
+    own points ``reference_points`` (m, n) at ``reference_coords`` (m, 2)
+    stay where they are, and each new point is put where t-SNE's forces
+    between it and the map's points settle it (openTSNE's
+    ``TSNEEmbedding.transform``: start at the median of its 25 nearest map
+    points' coordinates, then 250 steps of gradient descent against the
+    fixed map at perplexity 5; new points do not attract each other).
+    Returns (k, 2) float64 in the map's coordinates.
+
+    This keeps a map stable across illuminations: the elites already on
+    it keep their places, the new ones appear among their nearest
+    neighbours, and nothing is re-embedded. ``reference_points`` are what
+    the map was made from (genomes, or behaviour descriptors), with the
+    same width as ``points``. Same ``seed``, same result; ``n_jobs``:
+    threads (openTSNE's), 1 by default as for :func:`project`.
+    """
+    ref = float_array(reference_points, "reference_points", ndim=2, allow_empty=False)
+    m, n = ref.shape
+    coords = float_array(reference_coords, "reference_coords", ndim=2, width=2)
+    if coords.shape[0] != m:
+        raise ValueError(f"reference_coords has {coords.shape[0]} rows but reference_points has {m}")
+    if m < 4:
+        raise ValueError(f"a map needs at least 4 points to place new ones on, got {m}")
+    x = float_array(points, "points", ndim=2, width=n)
+    n_jobs = int(n_jobs)
+    if n_jobs < 1:
+        raise ValueError(f"n_jobs must be >= 1, got {n_jobs}")
+    if not len(x):
+        return np.zeros((0, 2))
+    import openTSNE
+    from threadpoolctl import threadpool_limits
+
+    # openTSNE's placement defaults (perplexity 5 over 3·5 neighbours,
+    # 25 for the start), fewer on a map too small for them.
+    perplexity = min(5.0, (m - 1) / 3.0)
+    k = min(25, m)
+    with threadpool_limits(n_jobs):
+        # The map's own affinities only index its points for the new
+        # points' neighbours: their perplexity does not move the map.
+        aff = openTSNE.affinity.PerplexityBasedNN(ref, perplexity=perplexity, method="exact", n_jobs=n_jobs,
+                                                  random_state=int(seed), verbose=False)
+        emb = openTSNE.TSNEEmbedding(coords, aff, random_state=int(seed), n_jobs=n_jobs, verbose=False)
+        placed = emb.transform(x, perplexity=perplexity, k=k)
+    return np.ascontiguousarray(np.asarray(placed, dtype=np.float64))
+
+
 # --------------------------------------------------------------------------
 # 2. Projection model T̂
 # --------------------------------------------------------------------------
@@ -153,6 +204,84 @@ def mean_pairwise_distance(genomes) -> float:
     if x.shape[0] < 2:
         raise ValueError("need at least 2 genomes for a pairwise distance")
     return float(np.mean(pdist(x)))
+
+
+#: Up to this many elites T̂ is fit exactly (the paper's fit; every
+#: 30 × 30 archive of the paper's experiments has at most 900); above it,
+#: by default, hyperparameters come from a subsample (docs/design.md §6,
+#: "Large archives").
+EXACT_FIT_LIMIT = 1200
+#: Elites in the subsample whose marginal likelihood sets the
+#: hyperparameters above :data:`EXACT_FIT_LIMIT`.
+SUBSAMPLE_SIZE = 1000
+#: How T̂ can be fit (:meth:`ProjectionModel.fit`).
+FIT_METHODS = ("auto", "exact", "subsample")
+
+
+def fit_method(m: int, method: str = "auto") -> str:
+    """The fit ``method`` resolves to for ``m`` elites: ``"exact"`` or
+    ``"subsample"`` (``"auto"``: exact up to :data:`EXACT_FIT_LIMIT`)."""
+    if method not in FIT_METHODS:
+        raise ValueError(f"method must be one of {FIT_METHODS}, got {method!r}")
+    if method == "auto":
+        return "exact" if int(m) <= EXACT_FIT_LIMIT else "subsample"
+    return method
+
+
+def _fit_threads(n_jobs) -> int:
+    """Threads for the subsample fit: one per coordinate, at most 2."""
+    import os
+
+    if n_jobs is None:
+        return min(2, os.cpu_count() or 1)
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or n_jobs < 1:
+        raise ValueError(f"n_jobs must be an integer >= 1, got {n_jobs!r}")
+    return min(2, int(n_jobs))
+
+
+def _coordinate_variance(yc: np.ndarray) -> float:
+    """The signal variance's start (and the centre of its bounds): the
+    coordinate's variance, 1 where it is 0."""
+    var = float(np.var(yc))
+    return var if var > 0 else 1.0
+
+
+def _fit_coordinate_gp(x: np.ndarray, yt: np.ndarray, var: float, l0: float, seed: int, sklearn_objective: bool):
+    """One coordinate's GP, fit by maximum marginal likelihood on ``x`` →
+    the centred targets ``yt`` (kernel, start and bounds: :class:`ProjectionModel`)."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+    from threadpoolctl import threadpool_limits
+
+    kernel = ConstantKernel(var, (1e-4 * var, 1e4 * var)) * Matern(length_scale=l0, length_scale_bounds=(l0 / 100.0, l0 * 100.0), nu=1.5) + WhiteKernel(0.1**2, (1e-6, 10.0 * var + 1.0))
+    # The regressor's own search, on the same objective computed
+    # with the distances kept (2-3x faster: _gp_likelihood.py).
+    optimizer = "fmin_l_bfgs_b" if sklearn_objective else lbfgs_optimizer(x, yt, _GP_ALPHA)
+    gp = GaussianProcessRegressor(kernel=kernel, alpha=_GP_ALPHA, optimizer=optimizer, normalize_y=False,
+                                  n_restarts_optimizer=0, random_state=seed)
+    with threadpool_limits(1):
+        gp.fit(x, yt)
+    return gp
+
+
+@contextmanager
+def _quiet_bounds():
+    """A hyperparameter at its bound is reported by scikit-learn, not an
+    error: silenced around the fit (in the calling thread, since the
+    warning filters are process-wide and not thread-safe)."""
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        yield
+
+
+def _hyperparameters(gp) -> tuple[float, float, float]:
+    """(signal variance, length scale, noise variance) of a fitted GP."""
+    k = gp.kernel_
+    return float(k.k1.k1.constant_value), float(np.asarray(k.k1.k2.length_scale).reshape(-1)[0]), float(k.k2.noise_level)
 
 
 class ProjectionModel:
@@ -192,7 +321,8 @@ class ProjectionModel:
     *variances* σ_n²), ``y_mean`` (2,), ``alpha`` (m, 2).
     """
 
-    def __init__(self, training_genomes, training_coords, alpha, y_mean, signal_variances, length_scales, noise, *, seed: int = 0, gps=None):
+    def __init__(self, training_genomes, training_coords, alpha, y_mean, signal_variances, length_scales, noise, *, seed: int = 0, gps=None,
+                 fit_method: str = "exact", subsample=None):
         self.training_genomes = float_array(training_genomes, "training_genomes", ndim=2, allow_empty=False)
         m = self.training_genomes.shape[0]
         self.training_coords = float_array(training_coords, "training_coords", ndim=2, width=2)
@@ -204,23 +334,55 @@ class ProjectionModel:
         self.length_scales = float_array(length_scales, "length_scales", ndim=1, width=2)
         self.noise = float_array(noise, "noise", ndim=1, width=2)
         self.seed = int(seed)
+        if fit_method not in ("exact", "subsample"):
+            raise ValueError(f"fit_method must be 'exact' or 'subsample', got {fit_method!r}")
+        #: How the hyperparameters were fit: ``"exact"`` (all elites) or
+        #: ``"subsample"`` (on :attr:`subsample`, α on all elites).
+        self.fit_method = fit_method
+        #: The training rows whose likelihood set the hyperparameters
+        #: (``"subsample"`` fits; ``None`` for exact ones).
+        self.subsample = None
+        if fit_method == "subsample":
+            if subsample is None:
+                raise ValueError("a subsample fit needs the indices of its subsample")
+            idx = np.asarray(subsample)
+            if idx.ndim != 1 or not len(idx) or not np.issubdtype(idx.dtype, np.integer):
+                raise ValueError(f"subsample must be a non-empty 1-D array of row indices, got shape {idx.shape}, dtype {idx.dtype}")
+            if idx.min() < 0 or idx.max() >= m or len(np.unique(idx)) != len(idx):
+                raise ValueError(f"subsample must hold distinct row indices in [0, {m})")
+            self.subsample = np.ascontiguousarray(idx, dtype=np.int64)
+        elif subsample is not None:
+            raise ValueError("subsample indices belong to subsample fits (fit_method='subsample')")
         self._gps = gps
         self._core = DriftModel(self.training_genomes, self.alpha, self.y_mean, self.signal_variances, self.length_scales)
 
     # -- fitting -----------------------------------------------------------
 
     @classmethod
-    def fit(cls, genomes, coords, *, seed: int = 0, sklearn_objective: bool = False) -> "ProjectionModel":
+    def fit(cls, genomes, coords, *, seed: int = 0, sklearn_objective: bool = False, method: str = "auto",
+            subsample: Optional[int] = None, n_jobs: Optional[int] = None) -> "ProjectionModel":
         """Fit T̂ to ``genomes`` (m, n) → ``coords`` (m, 2).
+
+        ``method``: ``"exact"`` maximises the marginal likelihood of all m
+        elites (the paper; O(m³) at each step of the search);
+        ``"subsample"`` maximises it on ``subsample`` elites (default
+        :data:`SUBSAMPLE_SIZE`) chosen by
+        farthest-point sampling, then solves the posterior exactly on all m
+        (one Cholesky factorisation per coordinate;
+        :mod:`udqd._gp_scalable`); ``"auto"`` (default) is ``"exact"`` up
+        to :data:`EXACT_FIT_LIMIT` elites and ``"subsample"`` above
+        (docs/design.md §6, "Large archives"). ``subsample`` ≥ m is the
+        exact fit.
+
+        ``n_jobs``: threads for the subsample fit, one per coordinate (at
+        most 2; default: 2 where the machine has 2 cores). Each thread's
+        linear algebra runs on one BLAS thread, so the result is the same
+        for any ``n_jobs``. The exact fit runs on one thread.
 
         ``sklearn_objective=True`` lets scikit-learn compute the likelihood
         its search maximises (2–3 times slower; the reference the default
         is tested and benchmarked against: same optimum to the search's
         tolerance)."""
-        from sklearn.gaussian_process import GaussianProcessRegressor
-        from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
-        from threadpoolctl import threadpool_limits
-
         x = float_array(genomes, "genomes", ndim=2)
         y = float_array(coords, "coords", ndim=2, width=2)
         m = x.shape[0]
@@ -228,6 +390,14 @@ class ProjectionModel:
             raise ValueError(f"genomes has {m} rows but coords has {y.shape[0]}")
         if m < 2:
             raise ValueError(f"need at least 2 genomes to fit the projection model, got {m}")
+        method = fit_method(m, method)
+        subsample = SUBSAMPLE_SIZE if subsample is None else subsample
+        if isinstance(subsample, bool) or not isinstance(subsample, (int, np.integer)) or subsample < 2:
+            raise ValueError(f"subsample must be an integer >= 2, got {subsample!r}")
+        if method == "subsample" and subsample < m:
+            return cls._fit_subsample(x, y, seed=seed, sklearn_objective=sklearn_objective, size=int(subsample),
+                                      n_jobs=_fit_threads(n_jobs))
+        _fit_threads(n_jobs)  # checked, though the exact fit runs on one thread
         l0 = mean_pairwise_distance(x)
         if not l0 > 0:
             raise ValueError("all genomes are identical: the length scale is undefined")
@@ -235,30 +405,46 @@ class ProjectionModel:
         for c in range(2):
             yc = y[:, c]
             ym[c] = yc.mean()
-            var = float(np.var(yc))
-            if not var > 0:
-                var = 1.0
-            kernel = ConstantKernel(var, (1e-4 * var, 1e4 * var)) * Matern(length_scale=l0, length_scale_bounds=(l0 / 100.0, l0 * 100.0), nu=1.5) + WhiteKernel(0.1**2, (1e-6, 10.0 * var + 1.0))
-            # The regressor's own search, on the same objective computed
-            # with the distances kept (2-3x faster: _gp_likelihood.py).
-            optimizer = "fmin_l_bfgs_b" if sklearn_objective else lbfgs_optimizer(x, yc - ym[c], _GP_ALPHA)
-            gp = GaussianProcessRegressor(kernel=kernel, alpha=_GP_ALPHA, optimizer=optimizer, normalize_y=False,
-                                          n_restarts_optimizer=0, random_state=seed)
-            import warnings
-
-            from sklearn.exceptions import ConvergenceWarning
-
-            with warnings.catch_warnings(), threadpool_limits(1):
-                # A hyperparameter at its bound is reported, not an error.
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                gp.fit(x, yc - ym[c])
-            k = gp.kernel_
-            sv[c] = k.k1.k1.constant_value
-            ls[c] = float(np.asarray(k.k1.k2.length_scale).reshape(-1)[0])
-            nz[c] = k.k2.noise_level
+            with _quiet_bounds():
+                gp = _fit_coordinate_gp(x, yc - ym[c], _coordinate_variance(yc), l0, seed, sklearn_objective)
+            sv[c], ls[c], nz[c] = _hyperparameters(gp)
             alpha[:, c] = np.asarray(gp.alpha_).reshape(-1)
             gps.append(gp)
         return cls(x, y, alpha, ym, sv, ls, nz, seed=seed, gps=gps)
+
+    @classmethod
+    def _fit_subsample(cls, x, y, *, seed, sklearn_objective, size, n_jobs) -> "ProjectionModel":
+        """Hyperparameters from ``size`` farthest-point elites (the exact
+        fit's kernel, start and bounds, the start's length scale from all
+        elites), then α on all of them (:mod:`udqd._gp_scalable`)."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        from threadpoolctl import threadpool_limits
+
+        from . import _gp_scalable
+
+        m = x.shape[0]
+        l0 = _gp_scalable.mean_pairwise_distance(x)
+        if not l0 > 0:
+            raise ValueError("all genomes are identical: the length scale is undefined")
+        idx = _gp_scalable.farthest_point_subsample(x, size)
+        ym = np.array([y[:, c].mean() for c in range(2)])
+
+        def one(c: int):
+            yc = y[:, c] - ym[c]
+            gp = _fit_coordinate_gp(x[idx], yc[idx], _coordinate_variance(y[:, c]), l0, seed, sklearn_objective)
+            h = _hyperparameters(gp)
+            return h, _gp_scalable.posterior_weights(x, yc, h[0], h[1], h[2], _GP_ALPHA)
+
+        with threadpool_limits(1), _quiet_bounds():  # one BLAS thread per coordinate: the same bits for any n_jobs
+            if n_jobs > 1:
+                with ThreadPoolExecutor(max_workers=2) as pool:
+                    out = list(pool.map(one, range(2)))
+            else:
+                out = [one(c) for c in range(2)]
+        (h0, a0), (h1, a1) = out
+        sv, ls, nz = (np.array([h0[i], h1[i]]) for i in range(3))
+        return cls(x, y, np.column_stack([a0, a1]), ym, sv, ls, nz, seed=seed, fit_method="subsample", subsample=idx)
 
     # -- prediction --------------------------------------------------------
 
@@ -293,13 +479,24 @@ class ProjectionModel:
         """T̂ of each training point as if it had been left out of the fit
         (m, 2): the GP's leave-one-out mean μ₋ᵢ = yᵢ − [K⁻¹(y − ȳ)]ᵢ / [K⁻¹]ᵢᵢ
         (Rasmussen & Williams 2006, eq. 5.12), with the fitted
-        hyperparameters; one Cholesky factorisation per coordinate."""
+        hyperparameters; one Cholesky factorisation per coordinate. Above
+        :data:`EXACT_FIT_LIMIT` elites K⁻¹ is inverted in place and
+        K⁻¹(y − ȳ) is the stored α, so the kernel matrix is the only m × m
+        array held."""
         from scipy.linalg import cho_factor, cho_solve
         from sklearn.gaussian_process.kernels import Matern
         from threadpoolctl import threadpool_limits
 
         x, m = self.training_genomes, self.training_genomes.shape[0]
         out = np.empty((m, 2))
+        if m > EXACT_FIT_LIMIT:
+            from ._gp_scalable import inverse_diagonal
+
+            with threadpool_limits(1):
+                for c in range(2):
+                    diag = inverse_diagonal(x, self.signal_variances[c], self.length_scales[c], self.noise[c] + _GP_ALPHA)
+                    out[:, c] = self.training_coords[:, c] - self.alpha[:, c] / diag
+            return out
         with threadpool_limits(1):  # as the fit: the result must not depend on the thread count
             for c in range(2):
                 k = self.signal_variances[c] * Matern(length_scale=self.length_scales[c], nu=1.5)(x)
@@ -330,6 +527,10 @@ class ProjectionModel:
             "length_scales": self.length_scales.copy(),
             "noise": self.noise.copy(),
             "seed": np.array(self.seed),
+            # An exact fit's arrays are those of the files from before
+            # subsample fits; a subsample fit says so.
+            **({"fit_method": np.array(self.fit_method), "subsample": self.subsample.copy()}
+               if self.fit_method == "subsample" else {}),
         }
 
     @classmethod
@@ -337,13 +538,17 @@ class ProjectionModel:
         """Inverse of :meth:`to_arrays`; predicts identically, without a refit."""
         _check_format(d, _FORMAT_MODEL, "a projection model")
         try:
-            return cls(d["training_genomes"], d["training_coords"], d["alpha"], d["y_mean"], d["signal_variances"], d["length_scales"], d["noise"], seed=int(np.asarray(d.get("seed", 0))))
+            fit = str(np.asarray(d["fit_method"])) if "fit_method" in d.keys() else "exact"
+            sub = d["subsample"] if "subsample" in d.keys() else None
+            return cls(d["training_genomes"], d["training_coords"], d["alpha"], d["y_mean"], d["signal_variances"], d["length_scales"], d["noise"], seed=int(np.asarray(d.get("seed", 0))),
+                       fit_method=fit, subsample=sub)
         except KeyError as exc:
             raise ValueError(f"projection model arrays lack {exc.args[0]!r}") from None
 
     def __repr__(self) -> str:
         m, n = self.training_genomes.shape
-        return f"ProjectionModel(m={m}, n={n}, length_scales={self.length_scales.round(4).tolist()}, noise={self.noise.round(6).tolist()})"
+        fit = "" if self.fit_method == "exact" else f", fit_method='subsample' ({len(self.subsample)} elites)"
+        return f"ProjectionModel(m={m}, n={n}, length_scales={self.length_scales.round(4).tolist()}, noise={self.noise.round(6).tolist()}{fit})"
 
 
 # --------------------------------------------------------------------------

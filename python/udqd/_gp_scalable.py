@@ -1,0 +1,127 @@
+"""T̂'s fit for large archives: hyperparameters from a well-spread subsample,
+then one exact posterior solve on every elite (docs/design.md §6, "Large
+archives").
+
+The exact fit (:meth:`udqd.udhm.ProjectionModel.fit` with
+``method="exact"``) maximises the marginal likelihood of all m elites, an
+O(m³) factorisation at each of the search's ~70 steps, for each of the two
+coordinates: 125 s at 3 282 elites, about an hour at 10 000. Here
+
+1. the search runs on ``size`` elites chosen by farthest-point sampling
+   (:func:`farthest_point_subsample`), with the exact fit's kernel, start
+   and bounds (the start's length scale is the mean pairwise distance of
+   *all* elites, :func:`mean_pairwise_distance`);
+2. with those hyperparameters held fixed, α = (K + σ_n² I)⁻¹ (y − ȳ) is
+   solved on all m elites (:func:`posterior_weights`): one Cholesky
+   factorisation per coordinate, the kernel matrix built block by block in
+   place, so the m × m matrix being factorised is the only one held.
+
+The prediction is then the GP posterior mean on every elite, exactly as the
+exact fit's, only the hyperparameters come from the subsample.
+
+Hand-written where a library would hold more than one m × m matrix:
+scipy's ``pdist``/``squareform`` and scikit-learn's kernels make the
+distance matrix, then the kernel matrix, then scikit-learn's regressor a
+copy for its Cholesky factor (about 2.4 GB at 10 000 elites).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import lapack
+from scipy.spatial.distance import cdist
+
+_SQRT3 = math.sqrt(3.0)
+#: Rows per block when a pairwise quantity is built (a block of 1024 × m
+#: doubles: 80 MB at m = 10 000).
+_BLOCK = 1024
+
+
+def farthest_point_subsample(x: np.ndarray, size: int) -> np.ndarray:
+    """Indices (``size``,) of a well-spread subset of the rows of ``x``,
+    in the order they were picked: the row nearest the mean first, then
+    repeatedly the row farthest from those picked (Gonzalez 1985). Ties go
+    to the lowest index, so the subset is a function of ``x`` alone.
+    O(m · size) distances, no m × m matrix."""
+    x = np.asarray(x, dtype=float)
+    m = x.shape[0]
+    size = int(size)
+    if not 1 <= size <= m:
+        raise ValueError(f"subsample size must be between 1 and {m}, got {size}")
+    picked = np.empty(size, dtype=np.intp)
+    first = int(np.argmin(np.einsum("ij,ij->i", x - x.mean(axis=0), x - x.mean(axis=0))))
+    picked[0] = first
+    nearest = np.linalg.norm(x - x[first], axis=1)
+    for i in range(1, size):
+        j = int(np.argmax(nearest))
+        picked[i] = j
+        np.minimum(nearest, np.linalg.norm(x - x[j], axis=1), out=nearest)
+    return picked
+
+
+def mean_pairwise_distance(x: np.ndarray) -> float:
+    """Mean Euclidean distance over all pairs of rows, block by block (the
+    same number as :func:`udqd.udhm.mean_pairwise_distance` to rounding,
+    without its m(m−1)/2 vector: 400 MB at 10 000 rows)."""
+    x = np.asarray(x, dtype=float)
+    m = x.shape[0]
+    if m < 2:
+        raise ValueError("need at least 2 genomes for a pairwise distance")
+    total = 0.0
+    for lo in range(0, m, _BLOCK):
+        hi = min(lo + _BLOCK, m)
+        d = cdist(x[lo:hi], x[lo:])
+        # Pairs (i, j) with j > i only: within the block, the upper triangle.
+        total += float(np.triu(d[:, : hi - lo], k=1).sum()) + float(d[:, hi - lo:].sum())
+    return total / (m * (m - 1) / 2)
+
+
+def kernel_matrix(x: np.ndarray, signal_variance: float, length_scale: float, diagonal: float) -> np.ndarray:
+    """c · Matérn_{3/2}(‖xᵢ − xⱼ‖ / l) + diagonal · I as one (m, m) array,
+    filled block by block (the only m × m array made)."""
+    m = x.shape[0]
+    k = np.empty((m, m))
+    s = _SQRT3 / float(length_scale)
+    for lo in range(0, m, _BLOCK):
+        hi = min(lo + _BLOCK, m)
+        r = cdist(x[lo:hi], x)
+        r *= s
+        e = np.exp(-r)
+        r += 1.0
+        r *= e
+        r *= signal_variance
+        k[lo:hi] = r
+    k[np.diag_indices(m)] += diagonal
+    return k
+
+
+def posterior_weights(x: np.ndarray, y: np.ndarray, signal_variance: float, length_scale: float,
+                      noise: float, jitter: float) -> np.ndarray:
+    """α = (K + (noise + jitter) I)⁻¹ y for the Matérn 3/2 kernel with the
+    given hyperparameters: one Cholesky factorisation (LAPACK ``dpotrf``,
+    in place) and its triangular solves (``dpotrs``)."""
+    k = kernel_matrix(x, signal_variance, length_scale, noise + jitter)
+    # K is symmetric, so its C-ordered buffer read as Fortran order is K
+    # itself: LAPACK factorises it in place, no copy.
+    chol, info = lapack.dpotrf(k.T, lower=1, clean=0, overwrite_a=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the kernel matrix is not positive definite (dpotrf info {info})")
+    a, info = lapack.dpotrs(chol, np.asarray(y, dtype=float), lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the posterior solve failed (dpotrs info {info})")
+    return np.asarray(a).reshape(-1)
+
+
+def inverse_diagonal(x: np.ndarray, signal_variance: float, length_scale: float, diagonal: float) -> np.ndarray:
+    """diag((K + diagonal · I)⁻¹) from one Cholesky factorisation and
+    LAPACK's inverse from it (``dpotri``), both in place."""
+    k = kernel_matrix(x, signal_variance, length_scale, diagonal)
+    chol, info = lapack.dpotrf(k.T, lower=1, clean=0, overwrite_a=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the kernel matrix is not positive definite (dpotrf info {info})")
+    inv, info = lapack.dpotri(chol, lower=1, overwrite_c=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the kernel matrix's inverse failed (dpotri info {info})")
+    return np.diag(inv).copy()
