@@ -119,6 +119,32 @@ mod tests {
     }
 
     #[test]
+    fn nearest_is_euclidean_not_manhattan() {
+        // centroids (2,0) and (1.2,1.2); from the origin the first is nearer
+        // in L1 (2 < 2.4), the second in L2 (1.70 < 2): the cell is the L2 one.
+        let c = Centroids::new(vec![2.0, 0.0, 1.2, 1.2], 2).unwrap();
+        let m = [0.0, 0.0, 4.0, 4.0, 0.1, -0.1];
+        // the same geometry, mirrored: (0,2) vs (-1.2,-1.2) seen from (0,0)
+        let mirrored = Centroids::new(vec![0.0, 2.0, -1.2, -1.2], 2).unwrap();
+        let l1 = |cs: &Centroids, r: &[f64]| -> i64 {
+            let d: Vec<f64> = cs
+                .points()
+                .chunks_exact(2)
+                .map(|p| (r[0] - p[0]).abs() + (r[1] - p[1]).abs())
+                .collect();
+            (d[1] < d[0]) as i64
+        };
+        assert_eq!(c.nearest(&m).unwrap(), vec![1, 1, 1]);
+        assert_eq!(l1(&c, &m[0..2]), 0, "the origin's L1 nearest centroid differs");
+        assert_eq!(l1(&c, &m[4..6]), 0, "(0.1, -0.1)'s L1 nearest centroid differs");
+        assert_eq!(mirrored.nearest(&[0.0, 0.0]).unwrap(), vec![1]);
+        assert_eq!(l1(&mirrored, &[0.0, 0.0]), 0);
+        // in 3-D: (3,0,0) vs (1.5,1.5,1.5) from the origin, L1 3 < 4.5, L2 3 > 2.6
+        let c3 = Centroids::new(vec![3.0, 0.0, 0.0, 1.5, 1.5, 1.5], 3).unwrap();
+        assert_eq!(c3.nearest(&[0.0, 0.0, 0.0]).unwrap(), vec![1]);
+    }
+
+    #[test]
     fn parallel_equals_sequential() {
         let k = 300;
         let pts: Vec<f64> = (0..2 * k)
