@@ -9,7 +9,7 @@ wrong argument types are ``TypeError``. Batch work runs with the GIL
 released, on the thread pool of :func:`set_num_threads`.
 """
 
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -186,6 +186,34 @@ class DriftModel:
     def drift(self, solutions: F64) -> F64:
         """(k, n) → (k,) in [0, 1]."""
     def drift_of_points(self, points_2d: F64) -> F64: ...
+
+class GpPredictor:
+    """A GP fitted by scikit-learn, predicted in batches (``udqd.sail.gp``):
+    ``x`` (n, d) training inputs, ``length_scale`` (d,), ``alpha`` (n,),
+    ``amplitude``, ``noise``, the target's ``y_mean`` and ``y_std``,
+    ``l_inv`` (n, n) = L⁻¹ for the spread (None: the mean only), ``kernel``
+    ``"rbf"`` or ``"matern52"``."""
+
+    def __init__(
+        self,
+        x: F64,
+        length_scale: F64,
+        alpha: F64,
+        amplitude: float,
+        noise: float,
+        y_mean: float,
+        y_std: float,
+        l_inv: Optional[F64] = None,
+        kernel: str = "rbf",
+    ) -> None: ...
+    @property
+    def dim(self) -> int: ...
+    @property
+    def n_training(self) -> int: ...
+    @property
+    def has_std(self) -> bool: ...
+    def predict(self, solutions: F64, return_std: bool = False) -> Any:
+        """(k, d) → mean (k,), or (mean, std) with ``return_std``."""
 
 class CentroidIndex:
     """Nearest-centroid binning of ``udqd.CVTArchive``; thread-safe (frozen)."""

@@ -12,6 +12,7 @@ pub mod memory;
 pub mod mutation;
 pub mod parallel;
 pub mod rng;
+pub mod surrogate;
 pub mod tasks;
 
 #[cfg(feature = "python")]

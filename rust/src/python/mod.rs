@@ -9,6 +9,7 @@ mod cvt;
 mod drift;
 mod generation;
 mod maze;
+mod surrogate;
 mod tasks;
 
 use pyo3::prelude::*;
@@ -56,5 +57,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     tasks::register(m)?;
     cvt::register(m)?;
     generation::register(m)?;
+    surrogate::register(m)?;
     Ok(())
 }
