@@ -13,3 +13,40 @@ def client_for(service, **headers) -> TestClient:
     """A test client of ``service``'s app that sends the token (and ``headers``)."""
     return TestClient(create_app(service, token=TOKEN), base_url=BASE_URL, headers={**AUTH, **headers},
                       raise_server_exceptions=False)
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class served:
+    """``with served(service) as base:`` the app on a free local port in a
+    thread (uvicorn), for the browser tests; ``base`` is its address."""
+
+    def __init__(self, service):
+        self.service = service
+
+    def __enter__(self) -> str:
+        import threading
+        import time
+
+        import uvicorn
+
+        port = free_port()
+        self.server = uvicorn.Server(uvicorn.Config(create_app(self.service, token=TOKEN), host="127.0.0.1",
+                                                    port=port, log_level="warning"))
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        for _ in range(200):
+            if self.server.started:
+                break
+            time.sleep(0.05)
+        return f"http://127.0.0.1:{port}"
+
+    def __exit__(self, *exc):
+        self.server.should_exit = True
+        self.thread.join(10)

@@ -249,16 +249,17 @@ class DesignSession:
         df.insert(2, "tsne_1", coords[:, 1])
         return df
 
-    def prototypes(self, space=None, *, min_samples: int = 4, eps=None):
+    def prototypes(self, space=None, *, method: str = "hdbscan", min_samples: int = 4, eps=None):
         """The similarity map's classes, each with its medoid as prototype
-        (DBSCAN, ε at the elbow of the 4-nearest-neighbour distances; see
-        :mod:`udqd.prototypes`). A pandas DataFrame, largest class first:
+        (HDBSCAN, or ``method="dbscan"`` with ε at the elbow of the
+        4-nearest-neighbour distances; see :mod:`udqd.prototypes`). A pandas DataFrame, largest class first:
         ``cluster``, ``row`` (the medoid's row in ``archive.data()`` order),
         ``index`` (its cell) and ``size``."""
         from .prototypes import find_prototypes
 
         df = self.similarity_map(space)
-        _, table = find_prototypes(df[["tsne_0", "tsne_1"]].to_numpy(), min_samples=min_samples, eps=eps)
+        _, table = find_prototypes(df[["tsne_0", "tsne_1"]].to_numpy(), method=method, min_samples=min_samples,
+                                   eps=eps)
         table.insert(2, "index", df["index"].to_numpy()[table["row"].to_numpy()].astype(np.int64))
         return table
 
@@ -328,6 +329,10 @@ class DesignSession:
             self.archive.replace_contents({k: v[decision.selected] for k, v in d.items()})
         self._sync_descriptors()
         self._rescore()
+        if decision.rule == "pareto":  # per-cell fronts of (objective, drift)
+            from .pareto import attach
+
+            attach(self)
         return decision
 
     def retract(self, decision: Decision):
