@@ -29,6 +29,9 @@ same machine load):
    emitter seeds for both: CPU and wall time, and the result archive's QD
    score and coverage. Each side runs with two sets of seeds, so the spread
    between seeds shows what "agree within seed noise" means.
+4. :func:`run_pyribs_dask`, pyribs's generational loop on a Dask cluster
+   (``client.map`` + ``gather`` per generation), which
+   ``benches/async_eval.py`` times against udqd's steady state.
 
 Times are CPU seconds of this process (``time.process_time``), which a
 shared, loaded machine disturbs much less than wall time; batched work runs
@@ -263,6 +266,37 @@ def cma_mae(iterations, seeds=(0, 1)):
     print(f"pyribs / udqd: CPU ×{cpu:.2f}, wall ×{wall:.2f} (the CMA-ES emitters, not the archive, take most of "
           f"the time)")
     print()
+
+
+# -- 4. pyribs's Dask loop (benches/async_eval.py times it) -------------------------------------
+
+
+def run_pyribs_dask(client, task, generations, *, batch_size=32, seed=0, sigma=0.05):
+    """pyribs's Dask pattern (its ``examples/lunar_lander.py``) on a udqd
+    task: each generation's ``scheduler.ask()`` batch goes out with
+    ``client.map`` (one future per solution), ``client.gather`` waits for
+    all of it, then ``scheduler.tell``; a GaussianEmitter (sigma
+    ``sigma`` of each gene's range) on a 30 x 30 ribs GridArchive. Returns
+    the number of evaluations (``benches/async_eval.py`` times it)."""
+    lo, hi = np.asarray(task.lower_bounds), np.asarray(task.upper_bounds)
+    archive = RibsGridArchive(solution_dim=task.solution_dim, dims=(30, 30), ranges=list(task.measure_ranges),
+                              seed=seed)
+    emitter = GaussianEmitter(archive, sigma=sigma * (hi - lo), x0=(lo + hi) / 2, bounds=list(zip(lo, hi)),
+                              batch_size=batch_size, seed=seed + 1)
+    scheduler = Scheduler(archive, [emitter])
+    sign = -1.0 if task.minimize else 1.0  # pyribs maximises
+
+    def evaluate_one(x):
+        res = task.evaluate(x[None])
+        return sign * res.objective[0], res.measures[0]
+
+    evaluations = 0
+    for _ in range(generations):
+        solutions = scheduler.ask()
+        results = client.gather(client.map(evaluate_one, list(solutions), pure=False))
+        scheduler.tell(np.array([r[0] for r in results]), np.array([r[1] for r in results]))
+        evaluations += len(solutions)
+    return evaluations
 
 
 def main():

@@ -280,10 +280,20 @@ class DaskEvaluator:
         return entry[1:]
 
     def _start(self, job: _Job) -> None:
-        key, kind, payload = self._payload(job.task)
-        job.future = self.client.submit(_evaluate_chunk, key, kind, payload, job.solutions, job.descriptors,
-                                        pure=False)
-        self._by_key[job.future.key] = job
+        self._start_all([job])
+
+    def _start_all(self, jobs) -> None:
+        """Send ``jobs`` (one task's) in one message to the scheduler
+        (``client.map``: far cheaper than a ``submit`` each)."""
+        if not jobs:
+            return
+        key, kind, payload = self._payload(jobs[0].task)
+        n = len(jobs)
+        futures = self.client.map(_evaluate_chunk, [key] * n, [kind] * n, [payload] * n,
+                                  [j.solutions for j in jobs], [j.descriptors for j in jobs], pure=False)
+        for job, fut in zip(jobs, futures):
+            job.future = fut
+            self._by_key[fut.key] = job
 
     def _retry(self, job: _Job, exc) -> None:
         """Send ``job`` again after its worker was lost (or raise)."""
@@ -338,22 +348,30 @@ class DaskEvaluator:
         be evaluated by ``task`` (``descriptors``: with its behaviour
         descriptors, ``task.evaluate_descriptors``). Returns the job's id,
         which :meth:`next_result` gives back with its result."""
-        x = _batch(task, solutions)
-        if len(x) == 0:
-            raise ValueError("submit() needs at least one solution")
-        job = self._job(task, x, descriptors)
-        self._jobs[job.id] = job
+        return self.submit_many(task, [solutions], descriptors=descriptors)[0]
+
+    def submit_many(self, task, chunks, *, descriptors=False) -> list[int]:
+        """:meth:`submit` each of ``chunks`` (arrays of solutions), all in
+        one message to the scheduler; returns their ids in order."""
+        xs = [_batch(task, c) for c in chunks]
+        if any(len(x) == 0 for x in xs):
+            raise ValueError("a submission needs at least one solution")
+        jobs = self._jobs_of(task, xs, descriptors)
         if self._stream is None:
             self._stream = _as_completed()
-        self._stream.add(job.future)
-        return job.id
+        for job in jobs:
+            self._jobs[job.id] = job
+            self._stream.add(job.future)
+        return [job.id for job in jobs]
 
-    def _job(self, task, x, descriptors) -> _Job:
-        job = _Job(self._next_id, task, x, bool(descriptors))
-        self._next_id += 1
-        self._start(job)
-        self.submitted += len(x)
-        return job
+    def _jobs_of(self, task, xs, descriptors) -> list[_Job]:
+        jobs = []
+        for x in xs:
+            jobs.append(_Job(self._next_id, task, x, bool(descriptors)))
+            self._next_id += 1
+        self._start_all(jobs)
+        self.submitted += sum(len(x) for x in xs)
+        return jobs
 
     @property
     def pending(self) -> int:
@@ -378,13 +396,24 @@ class DaskEvaluator:
                 job, got = self._pull(self._stream)
                 self._arrived[job.id] = got
             job, got = self._jobs[want], self._arrived.pop(want)
-        elif self._arrived:  # arrived while the evaluator was deterministic
+        elif self._arrived:  # fetched by ready()
             want = next(iter(self._arrived))
             job, got = self._jobs[want], self._arrived.pop(want)
         else:
             job, got = self._pull(self._stream)
         del self._jobs[job.id]
         return job.id, job.solutions, self._take(job, got)
+
+    def ready(self) -> bool:
+        """Can :meth:`next_result` return without waiting?"""
+        if not self._jobs:
+            return False
+        while self._stream is not None and self._stream.has_ready():
+            job, got = self._pull(self._stream)
+            self._arrived[job.id] = got
+        if self.deterministic:
+            return next(iter(self._jobs)) in self._arrived
+        return bool(self._arrived)
 
     def results(self):
         """Iterate :meth:`next_result` until nothing is in flight (a
@@ -429,9 +458,8 @@ class DaskEvaluator:
         jobs, got = [], {}
         stream = _as_completed()
         try:
-            for start in range(0, n, chunk):
-                job = self._job(task, x[start:start + chunk].copy(), descriptors)
-                jobs.append(job)
+            jobs = self._jobs_of(task, [x[i:i + chunk].copy() for i in range(0, n, chunk)], descriptors)
+            for job in jobs:
                 stream.add(job.future)
             while len(got) < len(jobs):
                 job, value = self._pull(stream)
@@ -484,27 +512,33 @@ class DaskEvaluator:
 
             bar = tqdm(total=generations, desc="MAP-Elites (Dask)", unit="gen", leave=False, mininterval=0.25)
         held, me._in_flight = list(me._in_flight), []
+        # Children made as results are taken, sent together when no more
+        # results are ready (one message to the scheduler, not one each).
+        queued = []
         done = gens = 0
+
+        def make_children():
+            nonlocal asked
+            while self.pending + len(queued) < self.capacity and asked < target:
+                n = min(chunk, target - asked)
+                queued.append(me._mutants(n))
+                asked += n
+
         try:
-            for x in held:
-                self.submit(task, x, descriptors=me.descriptors)
-                asked += len(x)
-
-            def top_up():
-                nonlocal asked
-                while self.pending < self.capacity and asked < target:
-                    n = min(chunk, target - asked)
-                    self.submit(task, me._mutants(n), descriptors=me.descriptors)
-                    asked += n
-
-            top_up()
-            while self._jobs:
+            if held:
+                self.submit_many(task, held, descriptors=me.descriptors)
+                asked += sum(len(x) for x in held)
+            make_children()
+            stop = False
+            while (self._jobs or queued) and not stop:
+                if queued and not self.ready():
+                    self.submit_many(task, queued, descriptors=me.descriptors)
+                    queued.clear()
                 _, x, res = self.next_result()
                 me.evaluations += len(res)
                 done += len(res)
                 if res.valid.any():
                     me._insert(x, res)
-                stop = False
                 while gens < min(done // batch, generations):
                     gens += 1
                     me.generation += 1
@@ -515,17 +549,16 @@ class DaskEvaluator:
                             best = st.obj_min if me.archive.minimize else st.obj_max
                             bar.set_postfix(coverage=f"{st.coverage:.1%}", best=f"{best:.4g}", refresh=False)
                     if checkpoint is not None and gens % int(checkpoint_every) == 0:
-                        me._in_flight = self.pending_solutions()
+                        me._in_flight = self.pending_solutions() + queued
                         me.save(checkpoint)
                         me._in_flight = []
                     if callback is not None and callback(me) is False:
                         stop = True
                         break
-                if stop:
-                    break
-                top_up()
+                if not stop:
+                    make_children()
         finally:
-            me._in_flight = self.cancel()
+            me._in_flight = self.cancel() + queued
             if bar is not None:
                 bar.close()
         if checkpoint is not None:
