@@ -4,6 +4,8 @@ repo_url: https://github.com/udqd/udqd
 docs_dir: docs
 site_dir: site
 strict: true
+exclude_docs: |
+  hooks/
 nav:
   - Home: index.md
   - Design: design.md
@@ -27,8 +29,11 @@ plugins:
             docstring_style: google
             docstring_options:
               warn_missing_types: false
+              warn_unknown_params: false  # "a, b: ..." documents several parameters at once
             show_source: false
             show_root_heading: true
             members_order: source
-            filters: ["!^_"]
+            filters: public
             merge_init_into_class: true
+            extensions:
+              - docs/hooks/sphinx_roles.py:SphinxRoles

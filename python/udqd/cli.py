@@ -22,7 +22,7 @@ from . import pictures, workflow
 from .task_options import add_archive, add_task_options, finite, make_archive, task_kwargs
 from .workflow import CHECKPOINT, EXIT_INTERRUPTED, read_mask, resume_continuation, select_and_continue
 
-__all__ = ["EXIT_INTERRUPTED", "UsageError", "build_parser", "main", "read_mask", "register_command"]
+__all__ = ["EXIT_INTERRUPTED", "UsageError", "build_parser", "main", "register_command"]
 
 
 class UsageError(ValueError):
@@ -409,6 +409,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run ``udqd`` with ``argv`` (default: the process's arguments); returns
+    the exit status (0, 2 for an error, 130 after a Ctrl-C)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
         argv = ["loop", *argv]  # plain `udqd [options]` runs the whole loop

@@ -76,8 +76,9 @@ class CVTArchive(ArchiveBase):
         seed: seed of the samples, of k-means and of the archive's own
             generator.
         k_means_kwargs: passed to ``sklearn.cluster.KMeans``.
-        learning_rate, threshold_min, solution_dtype, objective_dtype,
-            measures_dtype, dtype, insertion: as in :class:`~udqd.GridArchive`.
+        learning_rate, threshold_min, insertion: as in :class:`~udqd.GridArchive`.
+        solution_dtype, objective_dtype, measures_dtype, dtype: as in
+            :class:`~udqd.GridArchive`.
         nearest_neighbors, chunk_size, kdtree_query_kwargs, sklearn_nn_kwargs:
             pyribs's search options, accepted for its code: every back end
             gives the exact Euclidean nearest centroid (udqd's Rust search);
