@@ -23,7 +23,7 @@ ROLE = re.compile(r":(?:py:)?(?:class|func|meth|mod|data|attr|exc|obj|const):`(~
 def _target(obj, name: str) -> str:
     """The full path that ``name`` means in ``obj``'s docstring."""
     if name.startswith("."):  # relative to the package, as in an import
-        pkg = obj.module if obj.is_module else obj.module
+        pkg = obj.module
         base = pkg.path if pkg.is_package else (pkg.parent.path if pkg.parent else pkg.path)
         dots = len(name) - len(name.lstrip("."))
         parts = base.split(".")
