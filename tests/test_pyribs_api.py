@@ -188,28 +188,55 @@ def test_cvt_centroids_argument_and_deprecated_names():
         udqd.CVTArchive(2, centroids=c, ranges=((0, 1), (0, 1)), kdtree_query_kwargs={"p": 1})
 
 
-def test_pyribs_visualize_draws_udqd_archives(tmp_path):
+@pytest.mark.parametrize("module", ["udqd", "udqd.pyribs"])
+def test_pyribs_visualize_draws_udqd_archives(tmp_path, module):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from ribs.visualize import cvt_archive_heatmap, grid_archive_heatmap
+    from matplotlib import colormaps
+    from ribs.visualize import (archive_ecdf, archive_histogram, cvt_archive_3d_plot, cvt_archive_heatmap,
+                                grid_archive_heatmap, parallel_axes_plot)
 
+    mod = udqd.pyribs if module == "udqd.pyribs" else udqd
     rng = np.random.default_rng(0)
-    grid = udqd.GridArchive(2, (5, 4), ((0, 1), (0, 1)))
-    cvt = udqd.CVTArchive(2, centroids=rng.uniform(0, 1, (12, 2)), ranges=((0, 1), (0, 1)))
-    for a in (grid, cvt):
-        a.add(rng.normal(size=(60, 2)), rng.normal(size=60), rng.uniform(0, 1, (60, 2)))
-    fig, (ax1, ax2) = plt.subplots(1, 2)
+    grid = mod.GridArchive(2, (5, 4), ((0, 1), (0, 1)))
+    cvt = mod.CVTArchive(2, centroids=rng.uniform(0, 1, (12, 2)), ranges=((0, 1), (0, 1)))
+    strip = mod.GridArchive(2, (6,), ((0, 1),))
+    cube = mod.CVTArchive(2, centroids=rng.uniform(0, 1, (20, 3)), ranges=((0, 1),) * 3)
+    for a in (grid, cvt, strip, cube):
+        a.add(rng.normal(size=(60, 2)), rng.normal(size=60), rng.uniform(0, 1, (60, a.measure_dim)))
+    fig, (ax1, ax2, ax3, ax4) = plt.subplots(1, 4, figsize=(12, 3))
     grid_archive_heatmap(grid, ax=ax1)
-    cvt_archive_heatmap(cvt, ax=ax2)
+    cvt_archive_heatmap(cvt, ax=ax2, cmap="magma")
+    grid_archive_heatmap(strip, ax=ax3)
+    parallel_axes_plot(cube, ax=ax4)
     # the grid heatmap's mesh holds each filled cell's objective
     mesh = ax1.collections[0].get_array().reshape(4, 5)
     d = grid.data()
     g = grid.int_to_grid_index(d["index"])
     np.testing.assert_array_equal(mesh[g[:, 1], g[:, 0]], d["objective"])
+    assert np.ma.count_masked(mesh) == grid.cells - len(grid)  # the empty cells are left blank
+    # the CVT heatmap paints each filled cell (its polygon holds its centroid), the best brightest
+    polys = ax2.collections[0]
+    faces = polys.get_facecolors()
+    assert len(faces) == cvt.cells
+    cell_of = [int(np.flatnonzero(p.contains_points(cvt.centroids))[0]) for p in polys.get_paths()]
+    assert sorted(cell_of) == list(range(cvt.cells))
+    dc = cvt.data()
+    painted = sorted(c for c, f in zip(cell_of, faces) if f[3] > 0)
+    assert painted == sorted(dc["index"].tolist())
+    best = cell_of.index(int(dc["index"][np.argmax(dc["objective"])]))
+    np.testing.assert_allclose(faces[best], colormaps["magma"](1.0))
+    strip_mesh = ax3.collections[0].get_array().reshape(-1)
+    ds = strip.data()
+    np.testing.assert_array_equal(strip_mesh[ds["index"]], ds["objective"])
+    assert len(ax4.lines) == len(cube)  # one line per elite
+    cvt_archive_3d_plot(cube)
+    archive_histogram(cvt)
+    archive_ecdf(cvt)
     fig.savefig(tmp_path / "maps.png")
-    plt.close(fig)
+    plt.close("all")
 
 
 def _sphere(x):
