@@ -35,13 +35,21 @@ from udqd.ui.cli import open_session
 from udqd.ui.server import create_app
 from udqd.ui.service import SessionService
 
+#: The app's token for this run (the app refuses requests without one).
+TOKEN = "ui-views-benchmark"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
 SYNTHETIC = """async ([n, dims, repeats]) => {
   const S = window.udqd.S, rnd = (k) => Array.from({length: n}, () => Math.random() * k);
   const cells = Array.from({length: n}, (_, i) => i);
   const frame = () => new Promise((r) => requestAnimationFrame(() => r()));
   S.task.dims = [dims, dims];
+  S.task.archive = {kind: "grid", dims: [dims, dims], cells: dims * dims, measure_dim: 2, ranges: [[0, 1], [0, 1]],
+                    labels: ["measure 0", "measure 1"], edges: null};
   S.data = Object.assign({}, S.data, {version: -n, elites: n, membership: [], columns: {
     cell: cells, col: cells.map((c) => Math.floor(c / dims)), row: cells.map((c) => c % dims),
+    centre: [cells.map((c) => (Math.floor(c / dims) + 0.5) / dims), cells.map((c) => (c % dims + 0.5) / dims)],
+    measures: [rnd(1), rnd(1)],
     x: rnd(100), y: rnd(100), objective: rnd(500), raw_objective: rnd(500), penalty: rnd(0),
     exit: cells.map(() => Math.floor(Math.random() * 4)), drift: null}});
   S.rowOf = new Map(cells.map((c, i) => [c, i]));
@@ -81,12 +89,12 @@ def main():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    srv = uvicorn.Server(uvicorn.Config(create_app(svc), host="127.0.0.1", port=port, log_level="warning"))
+    srv = uvicorn.Server(uvicorn.Config(create_app(svc, token=TOKEN), host="127.0.0.1", port=port, log_level="warning"))
     threading.Thread(target=srv.run, daemon=True).start()
     while not srv.started:
         time.sleep(0.05)
     base = f"http://127.0.0.1:{port}"
-    httpx.post(base + "/api/illuminate", json={"generations": args.generations})
+    httpx.post(base + "/api/illuminate", json={"generations": args.generations}, headers=AUTH)
     svc.wait()
     res = {"elites": len(session.archive)}
     with sync_playwright() as p:
@@ -94,16 +102,16 @@ def main():
         page = b.new_page(viewport={"width": 1500, "height": 1000})
         loads = []
         for _ in range(args.repeats):
-            page.goto(base + "/")
+            page.goto(base + f"/?token={TOKEN}")
             page.wait_for_function("window.udqd.ready")
             loads.append(page.evaluate("window.udqd.timings.load_ms"))
         res["load_ms"] = _med(loads)
         res["load_ms_all"] = loads
         res["map_react_real_ms"] = page.evaluate("window.udqd.timings.map_react_ms")
-        a = httpx.get(base + "/api/archive").json()
+        a = httpx.get(base + "/api/archive", headers=AUTH).json()
         cells = [c for c, e in zip(a["columns"]["cell"], a["columns"]["exit"]) if e == 1]
-        httpx.post(base + "/api/selection", json={"op": "set", "version": a["version"], "cells": cells})
-        page.goto(base + "/")
+        httpx.post(base + "/api/selection", json={"op": "set", "version": a["version"], "cells": cells}, headers=AUTH)
+        page.goto(base + f"/?token={TOKEN}")
         page.wait_for_function("window.udqd.ready")
         page.click("#btn-apply")
         page.wait_for_function("window.udqd.timings.apply_to_view_ms !== null", timeout=120000)

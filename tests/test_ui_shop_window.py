@@ -318,3 +318,29 @@ def test_decisions_made_outside_the_app_get_their_metrics(tmp_path):
     assert row["before"]["correct"] == pytest.approx(correct)
     assert row["after"] is not None and row["after"]["correct"] > 0
     assert row["summary"].startswith("combined:")
+
+
+# -- in a notebook ------------------------------------------------------------------
+
+
+def test_session_app_serves_the_session_inline(tmp_path):
+    import httpx
+
+    s = udqd.DesignSession(PlanarArm(), seed=0)
+    s.illuminate(50, progress=False)
+    handle = s.app(tmp_path / "session", height=700)
+    try:
+        assert handle.running and "?token=" in handle.url
+        frame = handle._repr_html_()
+        assert frame.startswith("<iframe") and 'height="700"' in frame
+        token = handle.url.split("?token=")[1]
+        base = handle.url.split("/?")[0]
+        st = httpx.get(base + "/api/status", headers={"Authorization": f"Bearer {token}"}).json()
+        assert st["elites"] == len(s.archive)
+        assert httpx.get(base + "/api/status").status_code == 401  # the token is needed here too
+        with pytest.raises(ValueError, match="holds a saved session"):
+            s.app(tmp_path / "session")
+    finally:
+        handle.stop()
+    assert not handle.running
+    assert (tmp_path / "session" / "session.npz").exists()

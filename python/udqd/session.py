@@ -249,6 +249,16 @@ class DesignSession:
         df.insert(2, "tsne_1", coords[:, 1])
         return df
 
+    def app(self, directory=None, *, port: int = 0, width="100%", height: int = 900):
+        """Start the web app (``udqd ui``) over this session in a background
+        thread and return its handle; as the last line of a notebook cell it
+        shows the page inline. The session is saved to ``directory``
+        (default: a new temporary folder) after every change; ``handle.stop()``
+        stops the app. Needs the ``ui`` extra."""
+        from .ui.notebook import start_app
+
+        return start_app(self, directory, port=port, width=width, height=height)
+
     def prototypes(self, space=None, *, method: str = "hdbscan", min_samples: int = 4, eps=None):
         """The similarity map's classes, each with its medoid as prototype
         (HDBSCAN, or ``method="dbscan"`` with ε at the elbow of the
