@@ -9,6 +9,8 @@ exclude_docs: |
 nav:
   - Home: index.md
   - Design: design.md
+  - Your first hand selection: first-hand-selection.md
+  - The shop window for your own task: shop-window.md
   - API reference:
       - Tasks: api/tasks.md
       - Archives: api/archives.md
