@@ -199,6 +199,28 @@ def test_draw_and_descriptor(task):
     assert res.descriptor.shape == (5, task.descriptor_dim) == (5, 32)
 
 
+def test_draw_gives_closed_outlines_in_chord_units(task):
+    g = random_genes(400, seed=8)
+    g = np.vstack([parsec.BASE_GENOME, g[task.geometry(g)[3]][:50]])
+    drawings = task.draw(g)
+    assert len(drawings) == len(g)
+    x0, x1, z0, z1 = drawings[0].bounds
+    assert x0 < 0 < 1 < x1 and x1 - x0 < 1.1  # one chord, small margins
+    for d, o in zip(drawings, task.outlines(g)):
+        assert isinstance(d, Polylines) and d.closed and len(d.lines) == 1
+        line = d.lines[0]
+        np.testing.assert_array_equal(line[0], line[-1])  # closed: back to the trailing edge
+        np.testing.assert_array_equal(line[:-1], o)
+        assert line[:, 0].min() == pytest.approx(0.0, abs=1e-12)  # leading edge at the origin
+        assert line[:, 0].max() == pytest.approx(1.0, abs=1e-12)  # trailing edge one chord behind
+        assert np.all((line[:, 0] >= x0) & (line[:, 0] <= x1) & (line[:, 1] >= z0) & (line[:, 1] <= z1))
+        # the drawn polygon encloses the shape's area (shoelace, chord²)
+        shoelace = 0.5 * abs(np.sum(line[:-1, 0] * line[1:, 1] - line[1:, 0] * line[:-1, 1]))
+        assert shoelace == pytest.approx(parsec.area(o[None])[0], rel=1e-9)
+    assert drawings[0].lines[0][:, 1].max() == pytest.approx(0.0621, abs=0.003)  # the RAE2822 is 12 % thick
+    assert task.draw(np.empty((0, 10))) == []
+
+
 def test_deterministic_and_a_short_run(task):
     g = random_genes(32, seed=7)
     a, b = task.evaluate(g), task.evaluate(g)
@@ -225,6 +247,15 @@ def test_nose_radius_selector_keeps_its_threshold(task):
     assert sel.threshold == t
     with pytest.raises(ValueError, match="column"):
         AboveQuantile("solution")(me.archive)
+    # the command line's selector (--selector udqd.experiments.selections:nose_radius) is the same rule
+    from udqd.experiments.selections import nose_radius, selector
+
+    rle = me.archive.data("dict")["solution"][:, 0]
+    mask = nose_radius(me.archive)
+    np.testing.assert_array_equal(mask, rle >= np.quantile(rle, 2 / 3))
+    np.testing.assert_array_equal(mask, selector("airfoil", 1)(me.archive))
+    with pytest.raises(ValueError, match="rules"):
+        selector("airfoil", 2)
 
 
 def test_missing_neuralfoil_names_the_extra(monkeypatch):

@@ -32,3 +32,14 @@ def selector(task: str, exit: int, threshold: float | None = None):
 def exits(task: str) -> tuple:
     """The selections a task's experiments make (the paper's three exits for the mazes)."""
     return tuple(AIRFOIL_RULES) if task == "airfoil" else (1, 2, 3)
+
+
+def nose_radius(archive):
+    """The airfoil designer's selection as a plain selector (``udqd loop
+    --task airfoil --selector udqd.experiments.selections:nose_radius``): the
+    elites whose rLeUp is in the upper third of ``archive``."""
+    field, column, q, label = AIRFOIL_RULES[1]
+    return AboveQuantile(field, column, q, label=label)(archive)
+
+
+nose_radius.label = AIRFOIL_RULES[1][3]

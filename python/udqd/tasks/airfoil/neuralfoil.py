@@ -58,21 +58,7 @@ def kulfan_parameters(coords: np.ndarray) -> dict:
     outlines (N, P, 2), for the whole batch: weights as (8, N) arrays, the
     layout NeuralFoil's vectorised call reads."""
     c = np.asarray(coords, dtype=np.float64)
-    n, p, _ = c.shape
-    x, y = c[..., 0], c[..., 1]
-    is_upper = np.arange(p)[None, :] <= np.argmin(x, axis=1)[:, None]
-    cls = x ** 0.5 * (1 - x) ** 1.0
-    k = np.array([comb(N_WEIGHTS - 1, i) for i in range(N_WEIGHTS)], dtype=np.float64)
-    i = np.arange(N_WEIGHTS)
-    with np.errstate(invalid="ignore"):  # 0 ** 0 is 1, as in AeroSandbox
-        bern = k * x[..., None] ** i * (1 - x[..., None]) ** (N_WEIGHTS - 1 - i)
-    shape = cls[..., None] * bern                                  # (N, P, 8)
-    a = np.concatenate([
-        np.where(is_upper[..., None], 0.0, shape),                 # lower weights
-        np.where(is_upper[..., None], shape, 0.0),                 # upper weights
-        (x * np.maximum(1 - x, 0) ** (N_WEIGHTS + 0.5))[..., None],  # leading-edge weight
-        np.where(is_upper, x / 2, -x / 2)[..., None],              # trailing-edge thickness
-    ], axis=2)
+    a, y = _design(c), c[..., 1]
     sol = _lstsq(a, y)
     # AeroSandbox refits without the thickness where it came out negative.
     neg = sol[:, -1] < 0
@@ -83,11 +69,39 @@ def kulfan_parameters(coords: np.ndarray) -> dict:
             "leading_edge_weight": sol[:, -2], "TE_thickness": sol[:, -1]}
 
 
+def _design(c: np.ndarray) -> np.ndarray:
+    """The least-squares matrices (N, P, 18) of get_kulfan_parameters:
+    columns = 8 lower weights, 8 upper weights, the leading-edge weight,
+    the trailing-edge thickness; a point is on the upper surface up to the
+    leading edge (the smallest x)."""
+    n, p, _ = c.shape
+    x = c[..., 0]
+    om = 1 - x
+    upper = (np.arange(p)[None, :] <= np.argmin(x, axis=1)[:, None])[..., None]
+    # Bernstein terms C(7, i) x^i (1 - x)^(7 - i), the powers by running
+    # products (a float power per element costs several times more).
+    ones = np.ones((n, p, 1))
+    xp = np.cumprod(np.concatenate([ones, np.repeat(x[..., None], N_WEIGHTS - 1, axis=2)], axis=2), axis=2)
+    op = np.cumprod(np.concatenate([ones, np.repeat(om[..., None], N_WEIGHTS - 1, axis=2)], axis=2), axis=2)
+    k = np.array([comb(N_WEIGHTS - 1, i) for i in range(N_WEIGHTS)], dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        shape = (np.sqrt(x) * om)[..., None] * k * xp * op[..., ::-1]
+    a = np.empty((n, p, 2 * N_WEIGHTS + 2))
+    a[..., :N_WEIGHTS] = np.where(upper, 0.0, shape)
+    a[..., N_WEIGHTS:2 * N_WEIGHTS] = np.where(upper, shape, 0.0)
+    a[..., -2] = x * np.maximum(om, 0) ** (N_WEIGHTS + 0.5)
+    a[..., -1] = np.where(upper[..., 0], x / 2, -x / 2)
+    return a
+
+
 def _lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Least squares for a stack of systems (N, P, K) x = (N, P) by QR, which
-    numpy does for a whole stack (its ``lstsq`` takes one system)."""
-    q, r = np.linalg.qr(a)
-    return np.linalg.solve(r, np.einsum("npk,np->nk", q, b)[..., None])[..., 0]
+    """Least squares for a stack of systems (N, P, K) x = (N, P) by the normal
+    equations, one batched product and one batched 18 × 18 solve (numpy's
+    ``lstsq`` takes one system at a time, a batched QR costs 3 times more).
+    The fit's matrices have a condition number near 1e3, so squaring it
+    keeps the weights within 1e-11 of AeroSandbox's SVD solution."""
+    at = np.swapaxes(a, 1, 2)
+    return np.linalg.solve(at @ a, (at @ b[..., None]))[..., 0]
 
 
 def evaluate(coords, *, alpha: float, re: float, model_size: str = "xlarge", n_crit: float = 9.0) -> dict:

@@ -92,10 +92,15 @@ class Airfoil(BaseTask):
 
     minimize = False
     measure_ranges = ((0.0, 1.0), (0.0, 1.0))
-    #: Budgets scaled to this domain (docs/results/airfoil.md): 10 genes and
-    #: 625 cells against the planner's 14 genes and 900 cells.
-    settings = TaskSettings(init="uniform", n_init=500, mutation_rate=0.05, batch_size=32, generations=1024,
-                            generations_after=1024, penalty_weight=1.0, dims=(25, 25), qd_score_offset=0.0)
+    #: Budgets scaled to this domain (docs/results/airfoil.md): 500 uniform
+    #: initial shapes, then 512 generations of 32 children per iteration
+    #: (16 000 solver calls; a NeuralFoil batch costs ~10 ms where a planner
+    #: batch costs 0.2 ms, and after 256 generations the first iteration
+    #: already fills ~90 % of the 625 cells); mutation σ 5 % of the range,
+    #: the paper's sweep distance (SAIL's default is 10 %); w_p from a short
+    #: sweep.
+    settings = TaskSettings(init="uniform", n_init=500, mutation_rate=0.05, batch_size=32, generations=512,
+                            generations_after=512, penalty_weight=1.0, dims=(25, 25), qd_score_offset=0.0)
     extra_fields = {"cd": ((), np.float64), "cl": ((), np.float64), "area": ((), np.float64),
                     "confidence": ((), np.float64), "drag_fit": ((), np.float64), "status": ((), np.int64)}
     #: Behaviour descriptor: the outline's height at 16 chord stations on each surface.
