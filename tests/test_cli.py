@@ -121,6 +121,75 @@ def test_register_command_adds_a_subcommand(capsys):
         cli._COMMANDS.pop("hello-test")
 
 
+def test_a_command_with_subcommands_registers_by_the_same_call(capsys):
+    from udqd import cli
+
+    def setup(p):
+        sub = p.add_subparsers(dest="what", required=True)
+        for word in ("hi", "bye"):
+            sub.add_parser(word).set_defaults(func=lambda a: print(f"{a.what}!") or 0)
+
+    cli.register_command("greet-test", help="greet", description="Greet.", setup=setup)
+    try:
+        for word in ("hi", "bye"):
+            code, text = _run(capsys, "greet-test", word)
+            assert code == 0 and text.out.strip() == f"{word}!"
+        with pytest.raises(SystemExit):
+            main(["greet-test"])  # its subcommand is required
+    finally:
+        cli._COMMANDS.pop("greet-test")
+
+
+def test_every_command_is_registered_one_way_and_set_up_only_when_run():
+    from udqd import cli
+
+    assert {"loop", "illuminate", "select", "demo", "ui", "experiment", "table1"} <= set(cli._COMMANDS)
+    full = cli.build_parser()
+    sub = next(a for a in full._actions if a.dest == "command")
+    assert "--session" in sub.choices["ui"].format_help()
+    assert "penalty-sweep" in sub.choices["experiment"].format_help()
+    only = cli.build_parser("illuminate")
+    sub = next(a for a in only._actions if a.dest == "command")
+    assert "--generations" in sub.choices["illuminate"].format_help()
+    assert "--session" not in sub.choices["ui"].format_help()  # named, not set up
+    args = only.parse_args(["illuminate", "--task", "control", "--heading", "45"])
+    assert args.func is cli._illuminate and args.heading == 45.0
+
+
+def test_task_options_read_and_check_the_same_everywhere():
+    import argparse
+
+    from udqd import task_options
+
+    p = argparse.ArgumentParser()
+    task_options.add_task_options(p)
+    task_options.add_descriptor(p)
+    args = p.parse_args(["--task", "control", "--heading", "12.5", "--task-arg", "steps=500",
+                         "--task-arg", "name=x", "--descriptor", "multiscale"])
+    assert task_options.task_kwargs(args) == {"steps": 500, "name": "x", "heading_deg": 12.5,
+                                              "descriptor": "multiscale"}
+    args = p.parse_args([])
+    assert task_options.task_kwargs(args) == {} and args.task == "planning"
+    with pytest.raises(ValueError, match="control task only"):
+        task_options.task_kwargs(p.parse_args(["--task", "planning", "--heading", "1"]))
+    with pytest.raises(ValueError, match="planning and control"):
+        task_options.task_kwargs(p.parse_args(["--task", "airfoil", "--descriptor", "multiscale"]))
+    for bad in (["--heading", "nan"], ["--task-arg", "no-equals"], ["--task-arg", "1x=2"],
+                ["--descriptor", "spiral"]):
+        with pytest.raises(SystemExit):
+            p.parse_args(bad)
+
+
+def test_the_drift_printed_says_what_it_means(tmp_path, capsys):
+    code, text = _run(capsys, "loop", "--task", "cli_tasks:Sphere", "--selector", "cli_tasks:right_half",
+                      "--variant", "udhm", "--out", str(tmp_path / "loop"), "--quiet")
+    assert code == 0, text.err
+    lines = text.out.splitlines()
+    before = next(i for i, l in enumerate(lines) if l.startswith("before: "))
+    assert lines[before + 1].startswith("after: ")
+    assert "0 = like the selected elites, 1 = like the deselected ones" in lines[before + 2]
+
+
 def test_ctrl_c_in_loop_and_resume(tmp_path, capsys):
     import cli_tasks
 
