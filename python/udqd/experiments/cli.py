@@ -48,7 +48,7 @@ def setup(exp):
     found = experiments()
     which = exp.add_subparsers(dest="experiment", required=True, metavar="{" + ",".join(found) + "}")
     for name, e in found.items():
-        q = which.add_parser(name, help=e.help, description=e.help)
+        q = which.add_parser(name, help=e.help.replace("%", "%%"), description=e.help)  # argparse %-formats help
         _options(q, e)
         q.set_defaults(func=main, experiment=name)
 
