@@ -216,3 +216,39 @@ def test_airfoil_models_drag_and_lift_with_cheap_crests():
     d = sail.prediction_map().data("dict")
     np.testing.assert_allclose(d["measures"], d["solution"][:, [1, 2]])
     assert np.all(d["objective"] >= 0) and np.all(np.isfinite(d["cl_mean"]))
+
+
+def test_design_session_over_sail_steers_both_maps_and_saves(tmp_path):
+    from udqd.sail import SailSearch
+
+    task = Counting()
+    sail = Sail(task, budget=20, seed=9, **SMALL)
+    session = udqd.DesignSession(task, map_elites=SailSearch(sail, samples_per_iteration=8), seed=9)
+    session.illuminate(8, progress=False)
+    assert sail.evaluations == 20 and len(session.archive) > 0
+    assert "raw_objective" in session.archive.extra_fields
+    d = session.archive.data("dict")
+    mask = d["solution"][:, 0] < np.median(d["solution"][:, 0])
+    session.select(mask, variant="combined", penalty_weight=1.0)
+    assert np.array_equal(session.archive.data("dict", fields="solution"), d["solution"][mask])  # seeded
+    seen = []
+    orig = sail.surrogate
+
+    def spy(kappa=None):
+        sur = orig(kappa)
+        seen.append(sur.kappa)
+        return sur
+
+    sail.surrogate = spy
+    session.illuminate(8, progress=False)
+    assert sail.evaluations == 28 and sum(task.calls) == 28  # one iteration's budget more
+    assert sail.kappa in seen and 0.0 in seen  # acquisition and prediction map both illuminated
+    after = session.archive.data("dict")
+    # The drift penalty scored the new prediction map.
+    assert np.any(after["penalty"] > 0)
+    session.save(tmp_path / "s")
+    back = udqd.DesignSession.load(tmp_path / "s", task=task)
+    assert isinstance(back.map_elites, SailSearch) and back.map_elites.evaluations == 28
+    np.testing.assert_array_equal(back.archive.data("dict")["solution"], after["solution"])
+    with pytest.raises(ValueError, match="behaviour"):
+        back.map_elites.descriptors = True

@@ -12,6 +12,7 @@ from .evaluation import DaskEvaluator, EvaluationError
 from .map_elites import MapElites
 from ._core import num_threads, set_num_threads
 from .maze import Maze, RingExits
+from .sail import Sail
 from .session import DesignSession
 from .udhm import Decision, ProjectionModel
 
@@ -19,6 +20,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CVTArchive", "DaskEvaluator", "DesignSession", "Decision", "EvaluationError", "GridArchive", "MapElites", "Maze",
-    "ProjectionModel", "RingExits",
+    "ProjectionModel", "RingExits", "Sail",
     "archives", "metrics", "num_threads", "plot", "set_num_threads", "tasks", "users", "variants",
 ]

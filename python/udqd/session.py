@@ -464,7 +464,13 @@ class DesignSession:
         space = meta.get("space", "genome")  # sessions from before behaviour space: genome
         if space not in SPACES:
             raise ValueError(f"{where}: meta space must be one of {SPACES}, got {space!r}")
-        me = MapElites.from_state({k[4:]: v for k, v in arrays.items() if k.startswith("me__")}, task)
+        me_state = {k[4:]: v for k, v in arrays.items() if k.startswith("me__")}
+        if str(me_state.get("format")) == "udqd.SailSearch/1":  # a session over SAIL (udqd.sail.SailSearch)
+            from .sail import SailSearch
+
+            me = SailSearch.from_state(me_state, task)
+        else:
+            me = MapElites.from_state(me_state, task)
         s = cls(task, map_elites=me, seed=seed, penalty_weight=penalty_weight, perplexity=perplexity, space=space)
         for i in range(n_dec):
             pre = f"decision{i:03d}__"

@@ -5,6 +5,7 @@ and what it models of a task (:mod:`udqd.sail.outputs`)."""
 from .gp import KERNELS, GaussianProcess
 from .outputs import AirfoilOutputs, ObjectiveOutputs, Outputs, outputs_for
 from .sail import Sail, SurrogateTask
+from .design import SailSearch
 
-__all__ = ["Sail", "SurrogateTask", "GaussianProcess", "KERNELS", "Outputs", "ObjectiveOutputs", "AirfoilOutputs",
+__all__ = ["Sail", "SailSearch", "SurrogateTask", "GaussianProcess", "KERNELS", "Outputs", "ObjectiveOutputs", "AirfoilOutputs",
            "outputs_for"]

@@ -59,9 +59,10 @@ class Outputs:
         task, or None when only the evaluation can tell."""
         return None
 
-    def result(self, solutions, mean: np.ndarray, std: np.ndarray, kappa: float) -> TaskResult:
+    def result(self, solutions, mean: np.ndarray, std: np.ndarray, kappa: float, feasible=None) -> TaskResult:
         """The predicted :class:`TaskResult` of ``solutions`` from the
-        means (N, K) and spreads (N, K; NaN where not predicted)."""
+        means (N, K) and spreads (N, K; NaN where not predicted);
+        ``feasible``: :meth:`feasible`'s mask when it was already computed."""
         raise NotImplementedError
 
     def extra_fields(self) -> dict:
@@ -99,7 +100,7 @@ class ObjectiveOutputs(Outputs):
             return result.objective[:, None].copy()
         return np.column_stack([result.objective, result.measures])
 
-    def result(self, solutions, mean, std, kappa):
+    def result(self, solutions, mean, std, kappa, feasible=None):
         sign = -1.0 if self.task.minimize else 1.0  # optimism: lower for a minimised objective
         obj = mean[:, 0] + sign * kappa * std[:, 0]
         if self.measures_fn is not None:
@@ -121,19 +122,28 @@ class AirfoilOutputs(Outputs):
         return np.column_stack([np.log(result.extras["cd"]), result.extras["cl"]])
 
     def feasible(self, solutions):
-        return self.task.geometry(solutions)[3]
+        x, zu, zl, valid = self.task.geometry(solutions)
+        # Kept for result() on the same batch: the surfaces cost more than the GPs.
+        self._geometry = (solutions, x, zu, zl)
+        return valid.copy()
 
-    def result(self, solutions, mean, std, kappa):
+    def result(self, solutions, mean, std, kappa, feasible=None):
         from ..tasks.airfoil import parsec
         from ..tasks.airfoil.task import drag_fitness
 
-        x, zu, zl, valid = self.task.geometry(solutions)
         n = len(solutions)
+        valid = self.feasible(solutions) if feasible is None else np.asarray(feasible, dtype=bool)
         obj = np.zeros(n)
         idx = np.flatnonzero(valid)
         if len(idx):
             base = self.task.base
-            area = parsec.area(parsec.outline(x, zu[idx], zl[idx]))
+            geom = getattr(self, "_geometry", None)
+            if geom is not None and geom[0] is solutions:
+                x, zu, zl = geom[1], geom[2][idx], geom[3][idx]
+            else:
+                with np.errstate(all="ignore"):
+                    x, zu, zl = parsec.surfaces(np.asarray(solutions)[idx])
+            area = parsec.area(parsec.outline(x, zu, zl))
             # Optimism on drag: a lower log cD by κ standard deviations.
             cd = np.exp(mean[idx, 0] - kappa * std[idx, 0])
             with np.errstate(all="ignore"):

@@ -59,17 +59,24 @@ class SurrogateTask(BaseTask):
     def evaluate(self, solutions) -> TaskResult:
         x = self.check_solutions(solutions)
         k = len(self.gps)
-        mean = np.empty((len(x), k))
+        mean = np.zeros((len(x), k))
         std = np.full((len(x), k), np.nan)
-        for i, (name, gp) in enumerate(zip(self.outputs.names, self.gps)):
-            if self.kappa > 0 and name in self.outputs.with_std:
-                mean[:, i], std[:, i] = gp.predict(x, return_std=True)
-            else:
-                mean[:, i] = gp.predict(x)
+        # Only the shapes a cheap check lets through are predicted (the
+        # others are invalid whatever the model says).
+        ok = self.outputs.feasible(x)
+        rows = np.arange(len(x)) if ok is None else np.flatnonzero(ok)
+        if len(rows):
+            xr = x[rows]
+            for i, (name, gp) in enumerate(zip(self.outputs.names, self.gps)):
                 if name in self.outputs.with_std:
-                    std[:, i] = 0.0
-        self.predictions += len(x)
-        return self.outputs.result(x, mean, std, self.kappa)
+                    if self.kappa > 0:
+                        mean[rows, i], std[rows, i] = gp.predict(xr, return_std=True)
+                    else:
+                        mean[rows, i], std[rows, i] = gp.predict(xr), 0.0
+                else:
+                    mean[rows, i] = gp.predict(xr)
+        self.predictions += len(rows)
+        return self.outputs.result(x, mean, std, self.kappa, feasible=ok)
 
 
 class Sail:
@@ -109,9 +116,10 @@ class Sail:
         objective_transform: as :class:`~udqd.MapElites`'s, applied in the
             acquisition and the prediction maps (a design session's drift
             penalty); the true archive keeps the raw results.
-        evaluator: how true evaluations run: ``None`` calls
-            ``task.evaluate`` on each batch; an object with
-            ``evaluate(task, solutions) -> TaskResult`` runs them elsewhere.
+        evaluator: where true evaluations run: ``None`` calls
+            ``task.evaluate`` on each batch; a :class:`udqd.DaskEvaluator`
+            (or any object with ``evaluate(task, solutions) ->
+            TaskResult``) runs each batch on its cluster.
         seed: seeds the Sobol sequences and the MAP-Elites runs.
     """
 
@@ -158,6 +166,12 @@ class Sail:
         if not isinstance(self.outputs, Outputs):
             raise TypeError(f"outputs must be a udqd.sail.outputs.Outputs, got {type(self.outputs).__name__}")
         self.objective_transform = objective_transform
+        #: Extras the objective transform adds to the maps (a design
+        #: session's raw objective and penalty).
+        self.map_fields: dict = {}
+        #: Where the acquisition and prediction maps start (None: the
+        #: observations; a design session's seeding sets its selection).
+        self.seeds = None
         self.evaluator = evaluator
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
@@ -261,18 +275,15 @@ class Sail:
     def _illuminate(self, kappa, generations, seed, progress=False) -> ArchiveBase:
         """MAP-Elites on the surrogate, started from the observations."""
         sur = self.surrogate(kappa)
-        arch = self.archive.copy_empty(extra_fields=dict(sur.extra_fields, **self._transform_fields()))
+        arch = self.archive.copy_empty(extra_fields=dict(sur.extra_fields, **self.map_fields))
+        start = self.observations if self.seeds is None or not len(self.seeds) else self.seeds
         me = MapElites(sur, arch, batch_size=self.batch_size, mutation_rate=self.mutation_rate,
-                       init=self.observations, objective_transform=self.objective_transform, seed=seed)
+                       init=start, objective_transform=self.objective_transform, seed=seed)
         me.initialize()
         if len(arch) == 0:
             raise RuntimeError("no observation is valid under the surrogate: the map is empty")
         me.run(generations, progress=progress)
         return arch
-
-    def _transform_fields(self) -> dict:
-        """Extras an objective transform adds (a design session's raw objective and penalty)."""
-        return dict(getattr(self.objective_transform, "extra_fields", None) or {})
 
     # -- a round ---------------------------------------------------------------
 
