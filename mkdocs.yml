@@ -20,6 +20,7 @@ nav:
       - Maze: api/maze.md
       - Pictures: api/plot.md
       - Command line: api/cli.md
+      - Experiments: api/experiments.md
 plugins:
   - search
   - mkdocstrings:
