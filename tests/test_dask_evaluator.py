@@ -225,3 +225,18 @@ def test_bad_input(client):
     me, _ = make_run(client)
     with pytest.raises(ValueError, match="generations"):
         me.run(-1, progress=False)
+
+
+def test_cli_illuminates_on_a_scheduler(client, tmp_path, capsys):
+    from udqd.cli import main
+
+    out = tmp_path / "run"
+    address = client.scheduler.address
+    assert main(["illuminate", "--task", "planning", "--generations", "4", "--scheduler", address,
+                 "--deterministic", "--out", str(out), "--quiet"]) == 0
+    me = udqd.MapElites.load(out / "run.npz", PathPlanning())
+    assert me.generation == 4 and me.evaluations >= 2000 + 4 * 32
+    assert len(me.archive) > 0
+    assert main(["illuminate", "--task", "planning", "--deterministic", "--out", str(tmp_path / "x"),
+                 "--quiet"]) == 2
+    assert "--deterministic needs --scheduler" in capsys.readouterr().err

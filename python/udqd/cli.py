@@ -162,12 +162,34 @@ def _setup_illuminate(p):
                    help="continue the interrupted run in --out (its settings come from OUT/run.json)")
     p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier run in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="evaluate on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786), in a "
+                   "steady state (udqd.DaskEvaluator; 'local': a LocalCluster of one worker per core)")
+    p.add_argument("--deterministic", action="store_true",
+                   help="with --scheduler: take results in submission order, so the seed fixes the run whatever "
+                   "the timing (the default takes each as it arrives: faster)")
 
 
 def _illuminate(args) -> int:
+    if args.scheduler is None:
+        if args.deterministic:
+            raise UsageError("--deterministic needs --scheduler")
+        return _illuminate_here(args, None)
+    from .evaluation import DaskEvaluator
+    from .experiments.runner import close, connect
+
+    client = connect(None if args.scheduler == "local" else args.scheduler, quiet=args.quiet)
+    try:
+        return _illuminate_here(args, DaskEvaluator(client, deterministic=args.deterministic))
+    finally:
+        close(client)
+
+
+def _illuminate_here(args, evaluator) -> int:
     if args.resume:
         task, meta = workflow.read_illumination(args.out, args.task)
-        return workflow.run_illumination(task, meta, args.out, progress=not args.quiet, resume=True)
+        return workflow.run_illumination(task, meta, args.out, progress=not args.quiet, resume=True,
+                                         evaluator=evaluator)
     out = _out_dir(args.out, workflow.RUN_OUTPUTS, args.force)
     kwargs = task_kwargs(args)
     task = _make_task(args.task, kwargs)
@@ -179,7 +201,7 @@ def _illuminate(args) -> int:
     if args.archive != "grid":
         meta["archive"] = {"kind": args.archive, "cells": args.cells}
         opts["archive"] = make_archive(task, args.archive, cells=args.cells, seed=args.seed)
-    return workflow.run_illumination(task, meta, out, progress=not args.quiet, options=opts)
+    return workflow.run_illumination(task, meta, out, progress=not args.quiet, options=opts, evaluator=evaluator)
 
 
 # -- select ------------------------------------------------------------------------

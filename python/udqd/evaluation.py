@@ -158,11 +158,9 @@ def _lost(fut, exc) -> bool:
 
 
 def _as_completed():
-    # with_results: each result is fetched as its job finishes, in the
-    # background, not when it is asked for (a round trip per job saved).
     from distributed import as_completed
 
-    return as_completed(with_results=True, raise_errors=False)
+    return as_completed()
 
 
 class DaskEvaluator:
@@ -320,20 +318,37 @@ class DaskEvaluator:
             _set_invalid(res, [i for i, _, _ in raised])
         return res, [EvaluationError(job.solutions[i].copy(), err, tb) for i, err, tb in raised]
 
-    def _pull(self, stream):
-        """The next finished job of ``stream`` and its (result, errors); a
-        job lost with a worker is sent again meanwhile."""
-        while True:
-            fut, value = next(stream)
-            job = self._by_key.pop(fut.key, None)
+    def _pull(self, stream, into: dict, block=True) -> None:
+        """Move the finished jobs of ``stream`` into ``into`` (job id ->
+        (result, errors)): all that are ready, fetched in one ``gather``
+        (one round trip for the lot, not one each), waiting for at least
+        one when ``block``. A job lost with a worker is sent again."""
+        futures = stream.next_batch(block=block) if (block or stream.has_ready()) else []
+        done = []
+        for fut in futures:
+            job = self._by_key.get(fut.key)
             if job is None or job.future is not fut:
                 continue  # cancelled meanwhile
             if fut.status == "finished":
-                fut.release()
-                return job, self._result(job, value)
-            exc = value[1] if isinstance(value, tuple) and len(value) == 3 else value
-            self._retry(job, exc)
+                done.append(job)
+                continue
+            self._retry(job, fut.exception() if fut.status == "error" else None)
             stream.add(job.future)
+        if not done:
+            return
+        try:
+            values = self.client.gather([j.future for j in done])
+        except Exception:  # noqa: BLE001 - a result lost on its way: look at each again
+            for job in done:
+                if job.tries >= self.max_resubmits:
+                    raise
+                job.tries += 1
+                stream.add(job.future)
+            return
+        for job, value in zip(done, values):
+            self._by_key.pop(job.future.key, None)
+            job.future.release()
+            into[job.id] = self._result(job, value)
 
     def _take(self, job: _Job, got):
         res, raised = got
@@ -393,24 +408,20 @@ class DaskEvaluator:
         if self.deterministic:
             want = next(iter(self._jobs))
             while want not in self._arrived:
-                job, got = self._pull(self._stream)
-                self._arrived[job.id] = got
-            job, got = self._jobs[want], self._arrived.pop(want)
-        elif self._arrived:  # fetched by ready()
-            want = next(iter(self._arrived))
-            job, got = self._jobs[want], self._arrived.pop(want)
+                self._pull(self._stream, self._arrived)
         else:
-            job, got = self._pull(self._stream)
-        del self._jobs[job.id]
+            while not self._arrived:
+                self._pull(self._stream, self._arrived)
+            want = next(iter(self._arrived))  # the first to arrive
+        job, got = self._jobs.pop(want), self._arrived.pop(want)
         return job.id, job.solutions, self._take(job, got)
 
     def ready(self) -> bool:
         """Can :meth:`next_result` return without waiting?"""
         if not self._jobs:
             return False
-        while self._stream is not None and self._stream.has_ready():
-            job, got = self._pull(self._stream)
-            self._arrived[job.id] = got
+        if self._stream is not None:
+            self._pull(self._stream, self._arrived, block=False)
         if self.deterministic:
             return next(iter(self._jobs)) in self._arrived
         return bool(self._arrived)
@@ -462,8 +473,7 @@ class DaskEvaluator:
             for job in jobs:
                 stream.add(job.future)
             while len(got) < len(jobs):
-                job, value = self._pull(stream)
-                got[job.id] = value
+                self._pull(stream, got)
         except BaseException:
             left = [j.future for j in jobs if j.id not in got]
             for j in jobs:

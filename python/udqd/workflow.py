@@ -129,9 +129,10 @@ def read_run(out, given=None) -> tuple:
     return saved_task(meta, given, f"the run in {out}"), meta
 
 
-def run_illumination(task, meta: dict, out, *, progress=True, resume=False, options=None) -> int:
+def run_illumination(task, meta: dict, out, *, progress=True, resume=False, options=None, evaluator=None) -> int:
     """Illuminate ``task`` for ``meta["generations"]`` (seed ``meta["seed"]``,
-    MapElites ``options``), saving ``OUT/run.json`` first, then ``run.npz``,
+    MapElites ``options``; ``evaluator``: where evaluations run, e.g. a
+    :class:`udqd.DaskEvaluator`), saving ``OUT/run.json`` first, then ``run.npz``,
     ``archive.csv`` and the pictures; ``resume``: continue from
     ``OUT/checkpoint.npz``, which a Ctrl-C writes. Returns the exit status."""
     from ._io import atomic_write_text
@@ -141,10 +142,10 @@ def run_illumination(task, meta: dict, out, *, progress=True, resume=False, opti
     out = Path(out)
     generations = int(meta["generations"])
     if resume:
-        me = MapElites.load(out / "checkpoint.npz", task)
+        me = MapElites.load(out / "checkpoint.npz", task, evaluator=evaluator)
         print(f"resuming {meta['task']} at generation {me.generation} of {generations}")
     else:
-        me = MapElites(task, seed=meta["seed"], **(options or {}))
+        me = MapElites(task, seed=meta["seed"], evaluator=evaluator, **(options or {}))
         meta = dict(meta, batch_size=me.batch_size, mutation_rate=me.mutation_rate, init=me.init, n_init=me.n_init)
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "run.json", json.dumps(meta, indent=2))
