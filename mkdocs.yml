@@ -11,6 +11,7 @@ nav:
   - Design: design.md
   - Your first hand selection: first-hand-selection.md
   - The shop window for your own task: shop-window.md
+  - udqd and pyribs: pyribs.md
   - API reference:
       - Tasks: api/tasks.md
       - Archives: api/archives.md

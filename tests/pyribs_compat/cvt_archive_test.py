@@ -1,4 +1,9 @@
-"""Tests for the CVTArhive."""
+"""Tests for the CVTArhive.
+
+udqd: two of these fail on udqd's archives, test_kdtree_query_kwargs and
+test_cosine_distance (a metric other than Euclidean is refused); conftest.py
+marks them as expected failures and says why.
+"""
 
 import unittest
 
