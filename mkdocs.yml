@@ -12,6 +12,7 @@ nav:
   - Your first hand selection: first-hand-selection.md
   - The shop window for your own task: shop-window.md
   - udqd and pyribs: pyribs.md
+  - Expensive evaluations (SAIL): sail.md
   - API reference:
       - Tasks: api/tasks.md
       - Archives: api/archives.md
