@@ -11,6 +11,7 @@ nav:
   - Design: design.md
   - Your first hand selection: first-hand-selection.md
   - The shop window for your own task: shop-window.md
+  - Your own expensive simulator: expensive.md
   - udqd and pyribs: pyribs.md
   - Expensive evaluations (SAIL): sail.md
   - API reference:
