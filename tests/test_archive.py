@@ -566,3 +566,17 @@ def test_geometry_bad_input():
     with pytest.raises(TypeError, match="integer"):
         g.centres([0.5])
     assert g.centres([]).shape == (0, 2)
+
+
+def test_grid_geometry_image_puts_each_value_in_its_cell():
+    a = GridArchive(2, (3, 2), ((0, 3), (0, 1)))
+    g = a.geometry
+    img = g.image([2, 5], [7.0, 9.0])
+    assert img.shape == (2, 3) and np.isnan(img).sum() == 4
+    # cell 2 is (1, 0): measure 0's middle interval, measure 1's lower one
+    assert img[0, 1] == 7.0 and img[1, 2] == 9.0
+    assert g.extent == (0.0, 3.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match="one number per cell"):
+        g.image([0, 1], [1.0])
+    with pytest.raises(ValueError, match="2 measures"):
+        GridArchive(2, (3,), ((0, 1),)).geometry.image([0], [1.0])

@@ -13,6 +13,9 @@ without asking which kind it is:
 - :meth:`~CellGeometry.edges` and :meth:`~CellGeometry.polygons` (two
   measures): the cells' outlines, as segments or one polygon per cell;
 - :meth:`~CellGeometry.to_dict`: all of it as JSON-able data.
+
+A grid also gives its ``dims``, ``boundaries``, each cell's box and a 2-D
+image of per-cell values; a CVT archive its ``centroids``.
 """
 
 from __future__ import annotations
@@ -38,7 +41,23 @@ def _cells_in(cells, n: int) -> np.ndarray:
 
 
 class CellGeometry:
-    """What every archive geometry answers (see the module's docstring)."""
+    """Where an archive's cells are (``archive.geometry``), whatever its
+    kind: :attr:`cells`, :attr:`measure_dim`, :attr:`ranges`;
+    :meth:`centres` (a grid cell's middle, a CVT cell's centroid);
+    :meth:`neighbours` (the cells sharing a face); :meth:`edges` and
+    :meth:`polygons` (two measures: the outlines); :meth:`to_dict` (all of
+    it as JSON-able data). A grid adds ``dims``, ``boundaries``,
+    ``cell_bounds``, ``image`` and ``extent``; a CVT archive ``centroids``.
+
+    Example, any 2-D archive drawn with matplotlib::
+
+        from matplotlib.collections import LineCollection, PolyCollection
+
+        g = archive.geometry
+        d = archive.data()
+        ax.add_collection(PolyCollection(g.polygons(d["index"]), array=d["objective"]))
+        ax.add_collection(LineCollection(g.edges(), colors="0.8", linewidths=0.5))
+    """
 
     #: ``"grid"`` or ``"cvt"``.
     kind: str = ""
@@ -170,6 +189,28 @@ class GridGeometry(CellGeometry):
         self._check_2d("polygons")
         lo, hi = self.cell_bounds(cells)
         return [np.array([[a[0], a[1]], [b[0], a[1]], [b[0], b[1]], [a[0], b[1]]]) for a, b in zip(lo, hi)]
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(x0, x1, y0, y1)`` of a 2-D grid, as matplotlib's ``imshow``
+        takes it (with ``origin="lower"``)."""
+        self._check_2d("images")
+        (x0, x1), (y0, y1) = self._ranges
+        return x0, x1, y0, y1
+
+    def image(self, cells, values) -> np.ndarray:
+        """A 2-D grid's cells as an image: (dims[1], dims[0]) float64, row
+        ``j`` for the ``j``-th interval of measure 1 and column ``i`` for
+        measure 0's, ``values`` at ``cells`` and NaN elsewhere. Draw it with
+        ``imshow(..., origin="lower", extent=geometry.extent)``."""
+        self._check_2d("images")
+        c = _cells_in(cells, self.cells)
+        v = np.asarray(values, dtype=np.float64).reshape(-1)
+        if v.shape != c.shape:
+            raise ValueError(f"values must hold one number per cell ({len(c)}), got {v.shape[0]}")
+        img = np.full(self.cells, np.nan)
+        img[c] = v
+        return img.reshape(self._dims).T
 
     def to_dict(self, edges: bool = True) -> dict[str, Any]:
         """:meth:`CellGeometry.to_dict` with ``dims``."""
