@@ -468,7 +468,7 @@ def test_comparison_descriptor_keys_only_the_behaviour_runs():
 def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     import pandas as pd
 
-    from udqd.experiments import behaviour, report
+    from udqd.experiments import behaviour
 
     rows = []
     for i, (space, variant) in enumerate(behaviour.COMBINATIONS):
@@ -485,17 +485,14 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     paper = behaviour.summarize(df, "paper")
     assert paper.loc[("planning", "correct"), "genome, weight-free"] == 22.5  # mean of 22 (1 %) and 23 (5 %)
     assert paper.loc[("planning", "correct"), "paper combined"] == 72
-    lines = behaviour.targets(df)
-    assert "behaviour 13.0 % vs genome 3.0 %" in lines[1] and lines[1].endswith("met")
-    written = report.write_behaviour(df, tmp_path)
+    # Planning: behaviour within 3 pp of genome (or better) at the stated distance.
+    assert single.loc[("planning", "correct"), "genome, weighted"] == 3.0
+    assert single.loc[("planning", "correct"), "behaviour, weighted"] >= 3.0 - 3
+    written = behaviour.write_report(df, tmp_path)
     md = (tmp_path / "behaviour.md").read_text()
     assert "| correct % | 2.5 | 12.5 | 22.5 | 32.5 | 42.5 | 52.5 | 62.5 | 72.5 | 82.5 | 92.5 | 102.5 | 112.5 | 72 |" in md
-    # The gated combinations are checked against the control target too
-    # (not measured in these planning rows).
-    assert lines[-4:] == ["Control, behaviour, weighted + gate, 1 %: not measured",
-                          "Control, behaviour, weight-free + gate, 1 %: not measured",
-                          "Control, behaviour, drift-first, 1 %: not measured",
-                          "Control, behaviour, calibrated, 1 %: not measured"]
+    # A report states results, not targets; control is not in these planning rows.
+    assert "## Targets" not in md and "Control" not in single.index.get_level_values(0)
     # Incorrect % falls by 10 per extra selected elite: r = -1; the median
     # selection is 4 (selections 3, 4, 5), so "small" is 3 and 4 (40, 50).
     sizes = behaviour.by_selection_size(df)
@@ -507,13 +504,13 @@ def test_comparison_summary_and_report_from_hand_made_rows(tmp_path):
     # Runs away from the paper's stated distance (5 % in planning): no one-distance table, and it says so.
     other = df[df["mutation_rate"] == 0.01]
     assert behaviour.summarize(other, "single").empty
-    report.write_behaviour(other, tmp_path / "other")
+    behaviour.write_report(other, tmp_path / "other")
     md = (tmp_path / "other" / "behaviour.md").read_text()
     assert "Not in these runs: none ran at the paper's stated distance (Path planning 5 %)." in md
     assert "| correct % | 2.0 | 12.0 | 22.0 | 32.0 | 42.0 | 52.0 | 62.0 | 72.0 | 82.0 | 92.0 | 102.0 | 112.0 | 72 |" in md
     # A subset of the combinations (--variants, --spaces): only their columns, all of their blocks kept.
     sub = df[df["variant"].isin(["combined", "combined-drift-first"]) & (df["space"] == "behaviour")]
-    report.write_behaviour(sub, tmp_path / "sub")
+    behaviour.write_report(sub, tmp_path / "sub")
     md = (tmp_path / "sub" / "behaviour.md").read_text()
     assert "| | behaviour, weighted | behaviour, drift-first | paper, combined |" in md
     assert "| correct % | 12.5 | 92.5 | 72 |" in md and "lack a combination" not in md

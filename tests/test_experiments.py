@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 from scipy.stats import ks_2samp
 
-from udqd.experiments import report, table1
+from udqd.experiments import table1
 from udqd.experiments import mutation_sweep, penalty_sweep
 from udqd.experiments.exit_rules import first_goal_exits, resample
 from udqd.experiments.runs import RunSpec, budget
@@ -179,7 +179,7 @@ def test_report_layout(tmp_path):
     rates = table1.DISTANCES["planning"]
     runs = [(40.0, 10.0, 0.05), (42.0, 12.0, 0.07), (44.0, 14.0, 0.09)]
     df = _rows("planning", rates, {v: [runs] * 4 for v in ("none", "udhm", "seeding", "combined")})
-    written = report.write_table1(df, tmp_path)
+    written = table1.write_report(df, tmp_path)
     assert {p.name for p in written} == {"table1.md", "table1.png", "table1.svg"}
     md = (tmp_path / "table1.md").read_text()
     heads = [l for l in md.splitlines() if l.startswith("## ")]
@@ -197,7 +197,7 @@ def test_report_layout(tmp_path):
 
     sweep = _rows("planning", [0.01, 0.05], {"combined": [runs, runs], "seeding": [runs, [(90.0, 0, 0.5)] * 3],
                                               "none": [runs, runs]})
-    report.write_mutation_sweep(sweep, tmp_path)
+    mutation_sweep.write_report(sweep, tmp_path)
     md = (tmp_path / "mutation_sweep.md").read_text()
     assert "## Two-sample Kolmogorov–Smirnov test, combined vs seeding" in md
     assert "| planning | 5 % | 1.00, 0.1 |" in md  # 3 vs 3 separated: p = 2 / C(6, 3) = 0.1, not < 0.05
@@ -205,7 +205,7 @@ def test_report_layout(tmp_path):
 
     pen = df[df["variant"] == "udhm"].copy()
     pen["penalty_weight"] = np.repeat([0.0, 10.0, 200.0, 500.0], 3)
-    report.write_penalty_sweep(pen, tmp_path)
+    penalty_sweep.write_report(pen, tmp_path)
     md = (tmp_path / "penalty_sweep.md").read_text()
     assert "| task | w_p | runs | Δ correct (pp) | Δ incorrect (pp) | drift |" in md
     assert "| planning | 10 | 3 | 0.0 [0.0, 0.0] | 0.0 [0.0, 0.0] |" in md
@@ -217,18 +217,18 @@ def test_reports_name_the_blas_kernels_and_warn_when_they_are_mixed(tmp_path):
                {v: [runs] for v in ("none", "udhm", "seeding", "combined")})
     warning = "These runs mix"
     # Rows from before udqd recorded kernels.
-    report.write_table1(df, tmp_path)
+    table1.write_report(df, tmp_path)
     md = (tmp_path / "table1.md").read_text()
     assert "- BLAS kernels of the selection model: `not recorded`" in md and warning not in md
     # One set: named, no warning.
     df["blas"] = "openblas 0.3.30 SkylakeX"
-    report.write_table1(df, tmp_path)
+    table1.write_report(df, tmp_path)
     md = (tmp_path / "table1.md").read_text()
     assert "- BLAS kernels of the selection model: `openblas 0.3.30 SkylakeX`\n" in md and warning not in md
     # Two sets, or a set and rows without one: both named, and the warning.
     for other in ("openblas 0.3.30 Haswell", None):
         df.loc[df["variant"] == "udhm", "blas"] = other
-        report.write_penalty_sweep(df, tmp_path)
+        penalty_sweep.write_report(df, tmp_path)
         md = (tmp_path / "penalty_sweep.md").read_text()
         sets = sorted([other or "not recorded", "openblas 0.3.30 SkylakeX"])
         assert f"kernels of the selection model: `{sets[0]}` and `{sets[1]}`\n" in md
@@ -254,7 +254,7 @@ def test_a_single_distance_table_has_no_paper_aggregation(tmp_path):
     runs = [(40.0, 10.0, 0.05), (42.0, 12.0, 0.07), (44.0, 14.0, 0.09)]
     df = _rows("planning", [table1.SINGLE_DISTANCE["planning"]],
                {v: [runs] for v in ("none", "udhm", "seeding", "combined")})
-    report.write_table1(df, tmp_path)
+    table1.write_report(df, tmp_path)
     md = (tmp_path / "table1.md").read_text()
     assert "## The paper's aggregation" not in md and "the paper's aggregation" in md
     assert "| correct % | 42.0 (33) | 42.0 (58) | 42.0 (65) | 42.0 (72) |" in md

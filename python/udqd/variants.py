@@ -24,7 +24,10 @@ __all__ = ["PAPER_VARIANTS", "RULES", "Variant", "get", "names", "penalising", "
 #: ``"calibrated"``, Deb's rule with the model's own threshold: the median
 #: drift of the selected elites as predicted with each left out of the GP
 #: fit (:meth:`udqd.udhm.Decision.held_out_drift`).
-RULES = ("weighted", "feasibility", "lexicographic", "calibrated")
+#: ``"pareto"``, per cell the non-dominated set of (objective, drift), the
+#: archive showing the member with the least drift whose objective is near
+#: the cell's best (:mod:`udqd.pareto`).
+RULES = ("weighted", "feasibility", "lexicographic", "calibrated", "pareto")
 #: The paper's four variants (Table 1's columns).
 PAPER_VARIANTS = ("none", "udhm", "seeding", "combined")
 
@@ -120,3 +123,8 @@ register(Variant("combined-strict", penalizes=True, seeds=True, rule="feasibilit
                  description="seeding; only candidates nearer the selection enter, weight-free"))
 register(Variant("combined-gated", penalizes=True, seeds=True, gate=True,
                  description="drift penalty and seeding; only candidates nearer the selection enter"))
+# Multi-objective cells (MOME): objective and drift kept apart (udqd.pareto).
+register(Variant("pareto", penalizes=True, seeds=False, rule="pareto",
+                 description="per cell the Pareto front of (objective, drift); the archive shows its least-drift member"))
+register(Variant("combined-pareto", penalizes=True, seeds=True, rule="pareto",
+                 description="seeding; per cell the Pareto front of (objective, drift)"))

@@ -24,8 +24,13 @@ output folder they are shared with ``udqd experiment table1``.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from .._io import atomic_write_text
+from . import report
+from .registry import Experiment
 from .runs import RunSpec, budget, check_replicates, check_task, paper_settings
 from .stats import METRICS, quantiles
 from .table1 import DISTANCES, PAPER_TABLE1, SINGLE_DISTANCE
@@ -229,51 +234,260 @@ def by_selection_size(df):
     return pd.DataFrame(rows)
 
 
-def targets(df) -> list[str]:
-    """Issue 13's targets checked on the rows (at the single distances),
-    one line each: met / not met / not measured, with the numbers."""
-    single = summarize(df, "single")
-    lines = []
+# -- the report ------------------------------------------------------------
 
-    def cell(task, metric, combo):
-        try:
-            return float(single.loc[(task, metric), label(*combo)])
-        except KeyError:
-            return np.nan
 
-    gb, bb = ("genome", "combined"), ("behaviour", "combined")
-    gf, bf = ("genome", "combined-feasibility"), ("behaviour", "combined-feasibility")
-    gg, bg = ("genome", "combined-gated"), ("behaviour", "combined-gated")
-    gs, bs = ("genome", "combined-strict"), ("behaviour", "combined-strict")
-    gd, bd = ("genome", "combined-drift-first"), ("behaviour", "combined-drift-first")
-    gc, bc = ("genome", "combined-calibrated"), ("behaviour", "combined-calibrated")
+#: What the behaviour runs' descriptor is, by kind (udqd.tasks.maze_task.DESCRIPTORS).
+DESCRIPTOR_TITLES = {
+    "arc": "path or trajectory resampled by arc length to 32 points",
+    "multiscale": "multiscale: (p(s) − p(0)) / s at 32 arc lengths s in geometric progression from 2 to 2000 "
+                  "units, so which way a path left the start weighs as much as where it ended",
+}
 
-    def control_target(combo):
-        c, i, d = (cell("control", m, combo) for m in METRICS)
-        name = f"Control, {label(*combo)}, 1 %"
-        if not np.isfinite(c):
-            return f"{name}: not measured"
-        ok = c >= 75 and i <= 15 and d <= 0.05
-        return (f"{name}: correct {c:.1f} % (≥ 75), incorrect {i:.1f} % (≤ 15), drift {d:.3f} (≤ 0.05): "
-                f"{'met' if ok else 'not met'}")
 
-    lines.append(control_target(bb))
-    g, b = cell("planning", "correct", gb), cell("planning", "correct", bb)
-    if np.isfinite(g) and np.isfinite(b):
-        lines.append(f"Planning, 5 %: behaviour {b:.1f} % vs genome {g:.1f} % correct (within 3 pp or better): "
-                     f"{'met' if b >= g - 3 else 'not met'}")
-    else:
-        lines.append("Planning, behaviour vs genome: not measured")
-    def best(*combos):
-        v = [x for x in (cell(task, "correct", c) for c in combos) if np.isfinite(x)]
-        return max(v) if v else np.nan
+def _descriptor_md(df) -> str:
+    """The descriptor kind(s) of ``df``'s behaviour runs, in words (rows
+    from before the choice existed have none: the arc-length one)."""
+    beh = df[df["space"] == "behaviour"] if "space" in df else df.iloc[:0]
+    kinds = beh["descriptor"].fillna("arc") if "descriptor" in beh else ["arc"] * len(beh)
+    return "; ".join(DESCRIPTOR_TITLES.get(k, k) for k in sorted(set(kinds)) or ["arc"])
 
-    for task in ("planning", "control"):
-        best_w, best_f = best(gb, bb, gg, bg), best(gf, bf, gs, bs, gd, bd, gc, bc)
-        if np.isfinite(best_w) and np.isfinite(best_f):
-            lines.append(f"{task.capitalize()}: best weight-free {best_f:.1f} % vs best weighted {best_w:.1f} % "
-                         f"correct (within 5 pp): {'met' if best_f >= best_w - 5 else 'not met'}")
-        else:
-            lines.append(f"{task.capitalize()}: weight-free vs weighted not measured")
-    lines += [control_target(bg), control_target(bs), control_target(bd), control_target(bc)]
-    return lines
+
+def behaviour_markdown(table, *, title: str) -> str:
+    """Table 1's layout for the comparison: task blocks, rows
+    correct/incorrect/drift, a column per combination, the paper's combined
+    figure last."""
+    cols = [label(*c) for c in COMBINATIONS if label(*c) in table.columns]  # the ones that ran
+    lines = [f"**{title}**", "", "| | " + " | ".join(cols) + " | paper, combined |", "|---" * (len(cols) + 2) + "|"]
+    for task in report.TASK_ORDER:
+        if task not in table.index.get_level_values(0):
+            continue
+        runs = int(table.loc[task]["runs"].max())
+        lines.append(f"| **{report.TASK_TITLES[task]}** ({runs} runs per cell) |" + " |" * (len(cols) + 1))
+        for metric in METRICS:
+            if (task, metric) not in table.index:
+                continue
+            row = table.loc[(task, metric)]
+            cells = [report.num(row[c], metric) for c in cols] + [report.paper_num(row["paper combined"], metric)]
+            lines.append(f"| {report.METRIC_MD[metric]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+#: Line styles of the combinations: colour by space, dash by rule and gate.
+_SPACE_COLOUR = {"genome": "#3b4cc0", "behaviour": "#e08a00"}
+_RULE_STYLE = {"weighted": ("-", "o"), "weight-free": ("--", "s"),
+               "weighted + gate": ("-.", "D"), "weight-free + gate": (":", "X"),
+               "drift-first": ((0, (6, 1.5, 1, 1.5, 1, 1.5)), "P"), "calibrated": ((0, (1, 1)), "*")}
+BEHAVIOUR_STYLE = {f"{sp}, {r}": (ls, c) for r, (ls, _) in _RULE_STYLE.items() for sp, c in _SPACE_COLOUR.items()}
+#: Median markers: one per rule (at one distance there is no line to tell
+#: them apart).
+BEHAVIOUR_MARKER = {f"{sp}, {r}": m for r, (_, m) in _RULE_STYLE.items() for sp in _SPACE_COLOUR}
+#: Scatter markers are filled for the weighted penalty, hollow for the
+#: weight-free rules.
+BEHAVIOUR_FILLED = {f"{sp}, {r}": not r.startswith(("weight-free", "drift-first", "calibrated")) for r in _RULE_STYLE
+                    for sp in _SPACE_COLOUR}
+
+
+def behaviour_figure(per, tasks):
+    """Correct % and incorrect % against the mutation distance (log axis)
+    for the combinations: medians as lines, ▼/▲ the 25/75 % percentiles,
+    each combination shifted a little along x so that none hides another
+    (at one distance they would all sit on one vertical line)."""
+    plt = report.pyplot()
+    fig, axes = plt.subplots(len(tasks), 2, figsize=(10, 3.6 * len(tasks) + 1.0), squeeze=False)
+    for i, task in enumerate(tasks):
+        p = per[per["task"] == task]
+        # The spread along x (decades): a quarter of the closest two distances.
+        gaps = np.diff(np.log10(np.sort(p["mutation_rate"].unique())))
+        half = min(0.08, 0.25 * gaps.min()) if len(gaps) else 0.08
+        ran = [c for c in BEHAVIOUR_STYLE if c in set(p["combination"])]  # spread only those that ran
+        shift = dict(zip(ran, np.linspace(-half, half, len(ran))))
+        for j, m in enumerate(("correct", "incorrect")):
+            ax = axes[i, j]
+            for combo in ran:
+                ls, c = BEHAVIOUR_STYLE[combo]
+                q = p[p["combination"] == combo].sort_values("mutation_rate")
+                x = q["mutation_rate"].to_numpy() * 10.0 ** shift[combo]
+                ax.plot(x, q[m], linestyle=ls, marker=BEHAVIOUR_MARKER[combo], color=c, lw=2, label=combo)
+                ax.scatter(x, q[f"{m} 25%"], marker="v", color=c, s=18, zorder=3)
+                ax.scatter(x, q[f"{m} 75%"], marker="^", color=c, s=18, zorder=3)
+            ax.set_xscale("log")
+            ax.set_ylim(0, 100)
+            report.distance_axes(ax, p, task, m, legend=False)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.7 / (3.6 * len(tasks) + 1.0), 1, 1))
+    return fig
+
+
+def selection_size_figure(df, tasks):
+    """Per task, incorrect % of every run against the number of elites
+    the user selected, one colour and marker per combination."""
+    plt = report.pyplot()
+    fig, axes = plt.subplots(1, len(tasks), figsize=(max(5.2 * len(tasks), 8.0), 4.8), squeeze=False)
+    combo = [label(*c) for c in _combination(df)]
+    df = df.assign(combination=combo)
+    for ax, task in zip(axes[0], tasks):
+        t = df[df["task"] == task]
+        for name, (_, c) in BEHAVIOUR_STYLE.items():
+            g = t[t["combination"] == name]
+            if g.empty:
+                continue
+            ax.scatter(g["selected"], g["incorrect"], marker=BEHAVIOUR_MARKER[name], s=26, label=name,
+                       facecolors=c if BEHAVIOUR_FILLED[name] else "none", edgecolors=c)
+        ax.set_ylim(0, 100)
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("elites the user selected (first iteration)")
+        ax.set_ylabel(report.METRIC_TITLES["incorrect"])
+        ax.set_title(f"{report.TASK_TITLES[task]}: incorrect % by the size of the selection")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
+    return fig
+
+
+def _selection_md(table) -> str:
+    lines = ["| task | model, penalty | runs | r (selected, incorrect %) | incorrect %, small selections | "
+             "incorrect %, large selections |", "|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        r_txt = "–" if not np.isfinite(r["r"]) else f"{r['r']:+.2f}"
+        lines.append(f"| {report.TASK_TITLES[r['task']]} | {r['combination']} | {r['runs']} | {r_txt} | "
+                     f"{report.num(r['small'], 'incorrect')} | {report.num(r['large'], 'incorrect')} |")
+    return "\n".join(lines) + "\n"
+
+
+def _behaviour_distance_md(per) -> str:
+    lines = ["| task | distance | model, penalty | runs | correct % | incorrect % | drift | "
+             "objective of the correct elites | s per run |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for _, r in per.iterrows():
+        cells = [f"{report.num(r[m], m)} [{report.num(r[f'{m} 25%'], m)}, {report.num(r[f'{m} 75%'], m)}]" for m in METRICS]
+        obj = f"{r['objective']:.0f}" if np.isfinite(r.get("objective", np.nan)) else "–"
+        lines.append(f"| {r['task']} | {report.pct(r['mutation_rate'])} | {r['combination']} | {r['runs']} | "
+                     + " | ".join(cells) + f" | {obj} | {r['seconds']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _single_md(table, one: str) -> str:
+    """The one-distance table, or why there is none."""
+    if not len(table):
+        return f"Not in these runs: none ran at the paper's stated distance ({one}).\n"
+    return behaviour_markdown(table, title="Medians at one distance")
+
+
+def write_report(df, out) -> list[Path]:
+    """``behaviour.md`` (both aggregations beside the paper's combined
+    figures, per-distance medians, incorrect % by the
+    size of the selection), ``behaviour.png``/``.svg`` (correct/incorrect
+    against the distance) and ``behaviour-selection.png``/``.svg``
+    (incorrect % of every run against the size of its selection)."""
+    out = Path(out)
+    full = complete_blocks(df)
+    partial = len(df) - len(full)
+    note = (f"{partial} runs of (replicate, exit) blocks that lack a combination (a stopped run) are left out: "
+            "every cell compares the same selections.\n" if partial else "")
+    df = full
+    tasks = report.tasks_of(df)
+    per = per_distance(df)
+    dists = "; ".join(f"{report.TASK_TITLES[t]} " + ", ".join(report.pct(r) for r in sorted(df[df["task"] == t]["mutation_rate"].unique()))
+                      for t in tasks)
+    one = "; ".join(f"{report.TASK_TITLES[t]} {report.pct(SINGLE_DISTANCE[t])}" for t in tasks)
+    md = [
+        "# Behaviour space and the weight-free penalty (beyond the paper)", "",
+        report.settings_md(df),
+        note,
+        "Every run is the paper's combined variant (drift steering + seeding): the selection model fit on the "
+        f"**genome** (the paper) or the **behaviour** descriptor ({_descriptor_md(df)}), with the paper's "
+        "**weighted** penalty f·(1 + w_p·d) or the **weight-free** feasibility rule "
+        "(d < ½ feasible; feasible beats infeasible; among feasible the shorter, among infeasible the lower "
+        "drift), each without or with the **gate** (a candidate with d ≥ ½ never enters the archive, not even "
+        "an empty cell; variants `combined-gated` and `combined-strict`), and the weight-free **drift-first** "
+        "rule (variant `combined-drift-first`: the lower drift wins its cell, the objective only breaks ties; "
+        "the weighted penalty's limit as w_p grows), and the weight-free **calibrated** rule (variant "
+        "`combined-calibrated`: Deb's rule with the model's own threshold, the median drift of the selected "
+        "elites each predicted as if left out of the GP fit). The last column is the paper's "
+        "Table 1 combined figure (its own aggregation).", "",
+        "## The paper's aggregation", "",
+        f"Mean over the mutation distances in these runs ({dists}) of the per-distance medians.", "",
+        behaviour_markdown(summarize(df, "paper"), title="Mean over distances of per-distance medians"),
+        "## One mutation distance", "",
+        f"Medians over the runs at the paper's stated distance ({one}).", "",
+        _single_md(summarize(df, "single"), one),
+        "## Per distance: medians [25 %, 75 %]", "",
+        "The objective column: per run the median raw objective (path or trajectory length, lower is better) "
+        "of the elites that take the selected exit, then the median over the runs (– for runs from before it "
+        "was recorded).", "",
+        _behaviour_distance_md(per),
+        "![correct and incorrect against the mutation distance](behaviour.png)", "",
+        "## Incorrect % by the size of the selection", "",
+        "The same (replicate, exit) block gives every combination the same selection. Pearson's r between the "
+        "number of elites the user selected and incorrect %, and the median incorrect % of the runs whose "
+        "selection is at most the task's median size (small) and of the others (large):", "",
+        _selection_md(by_selection_size(df)),
+        "![incorrect % against the size of the selection](behaviour-selection.png)", "",
+    ]
+    written = [atomic_write_text(out / "behaviour.md", "\n".join(md))]
+    written += report.save(behaviour_figure(per, tasks), out, "behaviour")
+    written += report.save(selection_size_figure(df, tasks), out, "behaviour-selection")
+    return written
+
+
+# -- the command line -------------------------------------------------------
+
+
+def _options(p) -> None:
+    from ..tasks.maze_task import DESCRIPTORS
+    from .options import add_penalty_weight
+
+    add_penalty_weight(p)
+    p.add_argument("--distances", nargs="+", default=["paper"], metavar="RATE",
+                   help="mutation distances of the continuation: paper (Table 1's four per task, the "
+                   "default), single (the one the paper's text states: 1 %% control, 5 %% planning) or "
+                   "fractions of the gene range (0.01 = 1 %%)")
+    p.add_argument("--descriptor", choices=list(DESCRIPTORS), default="arc",
+                   help="the behaviour model's descriptor: arc (the path at 32 equal steps of arc length, the "
+                   "default) or multiscale (where the path has led after 32 geometric arc lengths, 2 to 2000 "
+                   "units; part of each behaviour run's settings)")
+    p.add_argument("--variants", nargs="+", choices=VARIANTS, default=None, metavar="VARIANT",
+                   help="which combined variants to compare (default: all of " + ", ".join(VARIANTS) + ")")
+    p.add_argument("--spaces", nargs="+", choices=["genome", "behaviour"], default=None, metavar="SPACE",
+                   help="which model spaces: genome, behaviour (default: both)")
+
+
+def rates(distances):
+    """``--distances``: "paper", "single", or mutation distances as
+    fractions of the gene range (a tuple)."""
+    if isinstance(distances, str):
+        return distances
+    if distances in (["paper"], ["single"]):
+        return distances[0]
+    try:
+        out = tuple(float(d) for d in distances)
+    except ValueError:
+        raise ValueError(f"--distances takes paper, single or fractions of the gene range, got {distances}") from None
+    if any(not (0 < r < 1) for r in out):
+        raise ValueError(f"--distances must be fractions of the gene range in (0, 1), got {list(out)}")
+    return out
+
+
+def _specs_of(args, task: str) -> list:
+    from .options import common, penalty_weight
+
+    c = common(args)
+    extra = penalty_weight(args)
+    r = rates(getattr(args, "distances", "paper"))
+    if r == "single":
+        extra["distances"] = (SINGLE_DISTANCE[task],)
+    elif r != "paper":
+        extra["distances"] = r
+    if getattr(args, "descriptor", "arc") != "arc":
+        extra["descriptor"] = args.descriptor
+    if getattr(args, "variants", None) or getattr(args, "spaces", None):
+        extra["combinations"] = choose(args.variants, args.spaces)
+    return specs(task, c.pop("replicates"), **c, **extra)
+
+
+EXPERIMENT = Experiment(
+    "behaviour", "beyond the paper: genome vs behaviour model x weighted vs weight-free penalty, without and "
+    "with the gate, and the weight-free drift-first and calibrated rules (combined), 4 mutation distances x "
+    "6 replicates x 3 exits", specs=_specs_of, write=write_report, options=_options, headline=True)

@@ -128,6 +128,75 @@ def close(client):
         cluster.close()
 
 
+def run(specs, store, client, *, progress=True, desc="runs") -> int:
+    """Run every :class:`RunSpec` and :class:`~udqd.experiments.jobs.Job`
+    of ``specs`` whose rows are not in ``store`` (:func:`run_specs`,
+    :func:`run_jobs`); returns the rows added."""
+    from .jobs import Job
+
+    runs = [s for s in specs if not isinstance(s, Job)]
+    jobs = [s for s in specs if isinstance(s, Job)]
+    n = run_specs(runs, store, client, progress=progress, desc=desc) if runs else 0
+    return n + (run_jobs(jobs, store, client, progress=progress, desc=desc) if jobs else 0)
+
+
+def run_jobs(jobs, store, client, *, progress=True, desc="jobs") -> int:
+    """Run every job with a row missing from ``store`` on ``client``; a
+    job's rows are added to the store when it finishes. The first
+    iterations, and their similarity maps with T̂, are submitted once and
+    shared by the jobs that continue them. Returns the rows added; a failed
+    job does not stop the others, and afterwards a ``RuntimeError`` names
+    how many failed and the first error."""
+    from distributed import as_completed
+    from tqdm.auto import tqdm
+
+    from .jobs import Job, run_job
+
+    done = store.done_keys()
+    todo, seen = [], set()
+    for j in jobs:
+        if not isinstance(j, Job):
+            raise TypeError(f"jobs must be Job, got {type(j).__name__}")
+        if not set(j.row_keys) <= done and j.key not in seen:
+            seen.add(j.key)
+            todo.append(j)
+    if not todo:
+        return 0
+    todo.sort(key=lambda j: (j.task, j.replicate, j.exit))
+    firsts, projections, futures = {}, {}, []
+    for j in todo:
+        if j.first_key not in firsts:
+            firsts[j.first_key] = client.submit(first_iteration, j.task, j.replicate, j.generations, j.seed,
+                                                j.descriptor, j.children,
+                                                key=f"first-{j.task}-r{j.replicate}-{j.first_key}")
+        if j.projection_key not in projections:
+            projections[j.projection_key] = client.submit(
+                fit_projection, j.task, j.replicate, firsts[j.first_key], j.space, j.descriptor,
+                key=f"projection-{j.task}-r{j.replicate}-{j.projection_key}")
+        futures.append(client.submit(run_job, j, firsts[j.first_key], projections[j.projection_key],
+                                     key=f"{j.experiment}-{j.task}-r{j.replicate}-e{j.exit}-{j.variant}-{j.key}"))
+    bar = tqdm(total=len(todo), desc=desc, unit="job", disable=not progress, smoothing=0.1)
+    failed, n = [], 0
+    try:
+        for fut in as_completed(futures):
+            if fut.status == "error":
+                failed.append((fut.key, fut.exception()))
+            else:
+                rows = [r for r in fut.result() if r["run_key"] not in done]
+                store.extend(rows)
+                n += len(rows)
+            fut.release()
+            bar.update(1)
+    finally:
+        bar.close()
+        for f in futures + list(firsts.values()) + list(projections.values()):
+            f.cancel()
+    if failed:
+        key, exc = failed[0]
+        raise RuntimeError(f"{len(failed)} of {len(todo)} jobs failed; the first ({key}): {exc!r}")
+    return n
+
+
 def run_specs(specs, store, client, *, progress=True, desc="runs") -> int:
     """Run every spec whose key is not in ``store`` on ``client``; each
     finished run is added to the store as it finishes. Returns the number

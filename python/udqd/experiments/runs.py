@@ -146,6 +146,11 @@ class RunSpec:
         return _hash(self.settings())
 
     @property
+    def row_keys(self) -> tuple:
+        """The keys of the rows the run gives: its own."""
+        return (self.key,)
+
+    @property
     def first_key(self) -> str:
         """Identity of the first iteration this run continues."""
         d = dict(task=self.task, replicate=self.replicate, generations=self.generations, seed=self.seed,

@@ -122,12 +122,18 @@ class RunStore:
 
     def add(self, row: dict):
         """Append one finished run and rewrite the file atomically."""
+        self.extend([row])
+
+    def extend(self, new_rows):
+        """Append several finished rows (a job's steps) and rewrite the file
+        atomically once: all of them or none reach it."""
         import pandas as pd
 
         rows = self._load()
-        df = pd.DataFrame(rows + [dict(row)])
-        check_rows(df, "the new row")  # a bad row never reaches the file
-        rows.append(dict(row))
+        new_rows = [dict(r) for r in new_rows]
+        df = pd.DataFrame(rows + new_rows)
+        check_rows(df, "the new rows" if len(new_rows) > 1 else "the new row")  # a bad row never reaches the file
+        rows.extend(new_rows)
         buf = io.BytesIO()
         df.to_parquet(buf, index=False, engine="pyarrow")
         self.directory.mkdir(parents=True, exist_ok=True)

@@ -19,9 +19,14 @@ is fit once and shared by every variant and distance (see
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-from ..udhm import VARIANTS
+from .._io import atomic_write_text
+from ..variants import PAPER_VARIANTS as VARIANTS
+from . import report
+from .registry import Experiment
 from .runs import RunSpec, budget, check_replicates, check_task, paper_settings
 from .stats import METRICS, quantiles
 
@@ -128,3 +133,125 @@ def run_table1(task: str = "planning", *, out, replicates=6, client=None, progre
                 if own:
                     close(client)
         return store.rows([s.key for s in todo])
+
+
+# -- the report ------------------------------------------------------------
+
+
+def table1_markdown(table, *, title: str) -> str:
+    """A Table-1 layout: task blocks, rows correct/incorrect/drift, columns
+    the variants, cells ``ours (paper)``; drift of ``none`` is ``–`` as in
+    the paper."""
+    lines = [f"**{title}**", "", "| | " + " | ".join(report.VARIANT_TITLES[v] for v in VARIANTS) + " |",
+             "|---" * (len(VARIANTS) + 1) + "|"]
+    for task in report.TASK_ORDER:
+        if task not in table.index.get_level_values(0):
+            continue
+        runs = int(table.loc[task]["runs"].max())
+        lines.append(f"| **{report.TASK_TITLES[task]}** ({runs} runs per cell) |" + " |" * len(VARIANTS))
+        for metric in METRICS:
+            if (task, metric) not in table.index:
+                continue
+            row = table.loc[(task, metric)]
+            cells = []
+            for v in VARIANTS:
+                ours = None if (metric == "drift" and v == "none") else row[v]
+                cells.append(f"{report.num(ours, metric)} ({report.paper_num(row[f'{v} (paper)'], metric)})")
+            lines.append(f"| {report.METRIC_MD[metric]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def target_check(table, *, tolerance=10.0) -> str:
+    """Which cells are within ``tolerance`` percentage points of the paper
+    (drift: within 0.1), and whether combined has the lowest incorrect %."""
+    out = []
+    for (task, metric), row in table.iterrows():
+        for v in VARIANTS:
+            paper = row[f"{v} (paper)"]
+            if paper is None or not np.isfinite(paper) or (metric == "drift" and v == "none") or not np.isfinite(row[v]):
+                continue
+            tol = 0.1 if metric == "drift" else tolerance
+            off = row[v] - paper
+            if abs(off) > tol:
+                out.append(f"- {report.TASK_TITLES[task]}, {report.METRIC_MD[metric]}, {report.VARIANT_TITLES[v]}: "
+                           f"{report.num(row[v], metric)} vs {report.paper_num(paper, metric)} (off by {off:+.3g})")
+        if metric == "incorrect":
+            c = row["combined"]
+            worse = [report.VARIANT_TITLES[v] for v in ("udhm", "seeding") if np.isfinite(row[v]) and c > row[v]]
+            if worse:
+                out.append(f"- {report.TASK_TITLES[task]}: combined's incorrect % ({c:.1f}) is above "
+                           + ", ".join(worse))
+    if not out:
+        if not any(np.isfinite(v) for v in table.filter(like="(paper)").to_numpy(dtype=float).ravel()):
+            return "Combined has the lowest incorrect % (the paper has no figures for this task).\n"
+        return f"Every cell is within {tolerance:g} pp (drift 0.1) of the paper; combined has the lowest incorrect %.\n"
+    return f"Cells more than {tolerance:g} pp (drift: 0.1) from the paper, and ordering misses:\n\n" + "\n".join(out) + "\n"
+
+
+def write_report(df, out) -> list[Path]:
+    """``table1.md`` with both aggregations beside the paper, the
+    per-distance medians and percentiles, and ``table1.png``/``.svg``."""
+    out = Path(out)
+    tasks = report.tasks_of(df)
+    paper = summarize(df, "paper")
+    single = summarize(df, "single")
+    per = per_distance(df)
+    dist = "; ".join(f"{report.TASK_TITLES[t]} " + ", ".join(report.pct(r) for r in DISTANCES[t]) for t in tasks)
+    one = "; ".join(f"{report.TASK_TITLES[t]} {report.pct(SINGLE_DISTANCE[t])}" for t in tasks)
+    # The paper's aggregation needs the four distances; a --distances single run has one.
+    complete = all(set(DISTANCES[t]) <= set(df.loc[df["task"] == t, "mutation_rate"]) for t in tasks)
+    md = ["# Table 1: user selection drift (ours, paper in brackets)", "", report.settings_md(df)]
+    if complete:
+        md += [
+            "## The paper's aggregation (headline)", "",
+            f"Each cell is the mean over the mutation distances ({dist}) of the medians over the runs at each "
+            "distance — how the authors' `fillmytable.m` computed the paper's Table 1.", "",
+            table1_markdown(paper, title="Mean over distances of per-distance medians"),
+            target_check(paper),
+        ]
+    else:
+        md += [f"Only part of the paper's mutation distances ({dist}) were run, so the paper's aggregation "
+               "(the mean of the per-distance medians) is not given; the paper's numbers are beside the "
+               "one-distance medians below.", ""]
+    md += [
+        "## One mutation distance", "",
+        f"Medians over the runs at the distance the paper's text states ({one}).", "",
+        table1_markdown(single, title="Medians at one distance"),
+        "## Per distance: medians [25 %, 75 %]", "",
+        report.distance_markdown(per, ["none", "udhm", "seeding", "combined"]),
+        report.first_goal_md(df, ("task", "mutation_rate", "variant")),
+        "![Table 1 per distance](table1.png)", "",
+    ]
+    written = [atomic_write_text(out / "table1.md", "\n".join(md))]
+    fig = report.distance_figure(per, None, None, tasks, variants=("none", "udhm", "seeding", "combined"))
+    written += report.save(fig, out, "table1")
+    return written
+
+
+
+
+# -- the command line -------------------------------------------------------
+
+
+def _options(p) -> None:
+    from .options import add_penalty_weight
+
+    add_penalty_weight(p)
+    p.add_argument("--distances", choices=["paper", "single"], default="paper",
+                   help="paper: the four mutation distances Table 1 averages over; single: only the one "
+                   "the paper's text states (1 %% control, 5 %% planning), a quarter of the runs")
+
+
+def _specs_of(args, task: str) -> list:
+    from .options import common, penalty_weight
+
+    c = common(args)
+    extra = penalty_weight(args)
+    if getattr(args, "distances", "paper") == "single":
+        extra["distances"] = (SINGLE_DISTANCE[task],)
+    return specs(task, c.pop("replicates"), **c, **extra)
+
+
+EXPERIMENT = Experiment(
+    "table1", "the paper's Table 1: 4 mutation distances x 6 replicates x 3 exits x 4 variants",
+    specs=_specs_of, write=write_report, options=_options, headline=True)
