@@ -412,7 +412,7 @@ def test_core_generation_hands_valid_children_to_the_transform():
 
 
 def test_python_path_for_tasks_without_a_rust_core():
-    from udqd.map_elites import _core_task
+    from udqd.tasks.rust_task import generation_core as _core_task
 
     class Shifted(udqd.tasks.PathPlanning):
         def evaluate(self, solutions):

@@ -73,21 +73,50 @@ class Maze:
         """(N, T, 2) → (exits (N, rings), escaped (N,))."""
     def rasterize(self, resolution: float) -> Bool: ...
 
+class Evaluation:
+    """A task's evaluation of a batch of N solutions. A maze path found
+    invalid (a wall hit) has NaN objective and measures, exits 0 and
+    escaped False."""
+
+    @property
+    def valid(self) -> Bool:
+        """(N,)."""
+    @property
+    def objective(self) -> F64:
+        """(N,)."""
+    @property
+    def measures(self) -> F64:
+        """(N, measure_dim)."""
+    @property
+    def extras(self) -> dict[str, np.ndarray]:
+        """The extra fields the task declares (:attr:`Task.extra_fields`),
+        (N, *shape) each: the maze tasks' ``"exits"`` int64 (N, rings) and
+        ``"escaped"`` bool (N,)."""
+    @property
+    def descriptors(self) -> Optional[F64]:
+        """(N, 2k) behaviour descriptors from ``evaluate_with_descriptors``,
+        else None."""
+
 class Task:
     """Base of the Rust tasks: the batched evaluation, written once."""
 
     @property
     def solution_dim(self) -> int: ...
-    def evaluate(self, solutions: F64) -> dict[str, np.ndarray]:
-        """(N, solution_dim) → ``{"valid": bool (N,), "objective": (N,),
-        "measures": (N, 2), "exits": uint8 (N, rings), "escaped": bool (N,)}``.
-        A path found invalid (a wall hit) has NaN objective and measures,
-        exits 0 and escaped False."""
+    @property
+    def extra_fields(self) -> list[tuple[str, list[int], str]]:
+        """``(name, shape, dtype)`` of each per-solution extra, in order
+        (dtype as numpy names it: "bool", "int64", "float64")."""
+    @property
+    def has_descriptors(self) -> bool:
+        """Does ``evaluate_with_descriptors`` give behaviour descriptors?"""
+    def evaluate(self, solutions: F64) -> Evaluation:
+        """(N, solution_dim) → the evaluation (GIL released)."""
 
-    def evaluate_with_descriptors(self, solutions: F64, k: int = 32) -> dict[str, np.ndarray]:
-        """``evaluate`` plus ``"descriptors"`` (N, 2k): each path or
+    def evaluate_with_descriptors(self, solutions: F64, k: int = 32) -> Evaluation:
+        """``evaluate`` plus ``descriptors`` (N, 2k): each path or
         trajectory resampled by arc length to ``k`` points (x0, y0, x1, ...),
-        divided by the world size; from the same evaluation."""
+        divided by the world size; from the same evaluation. ``ValueError``
+        for a task without descriptors."""
 
 class PathPlanning(Task):
     def __init__(self, maze: Maze, n_nodes: int = 7, *, descriptor: str = "arc") -> None:
@@ -239,18 +268,43 @@ class Generation:
                  upper: F64, descriptor_points: int = 0) -> None:
         """``descriptor_points`` > 0: children are evaluated with behaviour
         descriptors of that many points."""
-    def step(
-        self,
-        archive: ArchiveCore,
-        seed: int,
-        valid_rate: float,
-        insert: bool,
-    ) -> tuple[int, float, Optional[F64], F64, F64, I64, Bool, Optional[npt.NDArray[np.int32]],
-               Optional[I64], Optional[I64], Optional[F64]]:
-        """``(evaluated, valid_rate, solution, objective, measures, exits,
-        escaped, status, index, kept, descriptors)`` of the valid children,
-        the draws from xoshiro256++ seeded with ``seed`` (GIL released). With
-        ``insert`` they go into ``archive`` (binned as the archive bins),
-        ``solution`` is None and ``status``, ``index``, ``kept`` are the add
-        result; without, ``archive`` is only read and those three are None.
-        ``descriptors`` (K, 2 × descriptor_points), or None without points."""
+    def step(self, archive: ArchiveCore, seed: int, valid_rate: float, insert: bool) -> GenerationStep:
+        """One generation, the draws from xoshiro256++ seeded with ``seed``
+        (GIL released). With ``insert`` the valid children go into
+        ``archive`` (binned as the archive bins) and the step has the add
+        result (``status``, ``index``, ``kept``) but no ``solutions``;
+        without, ``archive`` is only read and it is the other way round."""
+
+class GenerationStep:
+    """What :meth:`Generation.step` gives back: the K valid children."""
+
+    @property
+    def evaluated(self) -> int:
+        """Children evaluated, redraws included."""
+    @property
+    def valid_rate(self) -> float:
+        """The running valid rate after this generation."""
+    @property
+    def solutions(self) -> Optional[F64]:
+        """(K, solution_dim), or None when they were inserted."""
+    @property
+    def objective(self) -> F64:
+        """(K,)."""
+    @property
+    def measures(self) -> F64:
+        """(K, measure_dim)."""
+    @property
+    def extras(self) -> dict[str, np.ndarray]:
+        """The task's extra fields, (K, *shape) each."""
+    @property
+    def status(self) -> Optional[npt.NDArray[np.int32]]:
+        """(K,) add status (0 not added, 1 improved, 2 new), when inserted."""
+    @property
+    def index(self) -> Optional[I64]:
+        """(K,) cell of each child, when inserted."""
+    @property
+    def kept(self) -> Optional[I64]:
+        """Rows whose data are in the archive now, when inserted."""
+    @property
+    def descriptors(self) -> Optional[F64]:
+        """(K, 2 × descriptor_points), or None without descriptor points."""

@@ -24,41 +24,12 @@ from ._io import atomic_savez, load_npz
 from .archives import ArchiveBase, CVTArchive, GridArchive, from_state
 from .tasks.base import DESCRIPTOR_FIELD, TaskResult, require_task
 from .tasks.base import evaluate as evaluate_task
-from .tasks.maze_task import DESCRIPTOR_POINTS
 from .tasks.registry import FACTORY_KEY, task_spec
+from .tasks.rust_task import core_describes, generation_core
 
 _FORMAT = "udqd.MapElites/1"
 #: Archives whose insertion the Rust generation knows (binning included).
 _CORE_ARCHIVES = (GridArchive, CVTArchive)
-
-
-def _core_task(task):
-    """The Rust core (a ``udqd._core.Task``) a generation of ``task`` can
-    run on without Python: a udqd maze task whose evaluation is its core's
-    and whose extras are exactly the ones the core reports. None otherwise
-    (a subclass or instance that evaluates its own way keeps the Python
-    path)."""
-    from .tasks.neurocontrol import Neurocontrol
-    from .tasks.planning import PathPlanning
-
-    core = getattr(task, "_task", None)
-    if not isinstance(core, _core.Task) or "evaluate" in vars(task):
-        return None
-    if type(task).evaluate not in (PathPlanning.evaluate, Neurocontrol.evaluate):
-        return None
-    want = {"exits": ((task.maze.n_rings,), np.dtype(np.int64)), "escaped": ((), np.dtype(np.bool_))}
-    if task.extra_fields != want or core.solution_dim != task.solution_dim:
-        return None
-    return core
-
-
-def _core_describes(task) -> bool:
-    """Do ``task``'s behaviour descriptors come from its Rust core as they
-    are (the maze tasks' own :meth:`evaluate_descriptors`)?"""
-    from .tasks.maze_task import MazeTask
-
-    return "evaluate_descriptors" not in vars(task) and \
-        getattr(type(task), "evaluate_descriptors", None) is MazeTask.evaluate_descriptors
 
 
 def default_archive(task, dims=None, extra_fields=None) -> GridArchive:
@@ -190,7 +161,7 @@ class MapElites:
         #: Run generations of Rust tasks in Rust (False: the Python loop,
         #: e.g. to compare the two in a benchmark).
         self._use_core = True
-        self._core_task = _core_task(self.task)
+        self._core_task = generation_core(self.task)
         self._core_fields = self.task.extra_fields if self._core_task is not None else None
         self._generation_key = None
         self._generation_core = None
@@ -335,7 +306,7 @@ class MapElites:
         # steers), the Rust generation evaluates with them when they are the
         # core's; otherwise the Python loop does.
         if self._use_core and self._core_task is not None and self.evaluator is None and \
-                (not self.descriptors or _core_describes(self.task)):
+                (not self.descriptors or core_describes(self.task)):
             return self._core_step()
         return self._python_step()
 
@@ -343,7 +314,7 @@ class MapElites:
         """The Rust generation for the current settings (built again when
         ``batch_size``, ``mutation_rate``, ``max_redraws`` or ``descriptors``
         were changed)."""
-        points = DESCRIPTOR_POINTS if self.descriptors else 0
+        points = self.task.descriptor_points if self.descriptors else 0
         key = (self.batch_size, self.mutation_rate, self.max_redraws, points)
         if key != self._generation_key:
             sigma = self.mutation_rate * (self._hi - self._lo)
@@ -369,20 +340,20 @@ class MapElites:
         self._pending = None  # as ask() would: a tell() now has no batch of its own
 
         def fill(store):
-            r = self._generation().step(store, seed, self._valid_rate, insert)
-            return ((r[8], r[9], {"exits": r[5], "escaped": r[6]}) if insert else None), r
+            step = self._generation().step(store, seed, self._valid_rate, insert)
+            return ((step.index, step.kept, step.extras) if insert else None), step
 
-        evaluated, rate, x, obj, meas, exits, escaped, status, index, kept, desc = arch.add_with(fill)
-        self.evaluations += evaluated
-        self._valid_rate = rate
+        step = arch.add_with(fill)
+        self.evaluations += step.evaluated
+        self._valid_rate = step.valid_rate
         if insert:
-            out = {"status": status, "index": index}
+            out = {"status": step.status, "index": step.index}
         if not insert:
-            extras = {"exits": exits, "escaped": escaped}
-            if desc is not None:
-                extras[DESCRIPTOR_FIELD] = desc
-            res = TaskResult(obj, meas, np.ones(len(obj), dtype=bool), extras)
-            out = self._insert(x, res)
+            extras = dict(step.extras)
+            if step.descriptors is not None:
+                extras[DESCRIPTOR_FIELD] = step.descriptors
+            res = TaskResult(step.objective, step.measures, np.ones(len(step.objective), dtype=bool), extras)
+            out = self._insert(step.solutions, res)
         self.generation += 1
         return out
 

@@ -245,7 +245,7 @@ mod tests {
         let ev = t.evaluate(&ch.solutions).unwrap();
         assert_eq!(ev.objective, ch.ev.objective);
         assert_eq!(ev.measures, ch.ev.measures);
-        assert_eq!(ev.exits, ch.ev.exits);
+        assert_eq!(ev.extras, ch.ev.extras);
         assert!(ch.solutions.iter().all(|v| (-200.0..=200.0).contains(v)));
         assert!(ch.valid_rate > 0.0 && ch.valid_rate < 1.0);
     }

@@ -1,5 +1,5 @@
-"""What the two maze tasks share: a maze, the exits/escaped extras and the
-conversion of the Rust results."""
+"""What the two maze tasks share: a maze, a Rust core that declares the
+exits/escaped extras, and the behaviour descriptors."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import hashlib
 
 import numpy as np
 
-from .._checks import float_array
 from ..maze import Maze
-from .base import DESCRIPTOR_FIELD, BaseTask, TaskResult
+from .base import DESCRIPTOR_FIELD
+from .rust_task import RustTask
 
 #: Points per behaviour descriptor of the maze tasks (64 numbers).
 DESCRIPTOR_POINTS = 32
@@ -24,12 +24,18 @@ DESCRIPTOR_POINTS = 32
 DESCRIPTORS = ("arc", "multiscale")
 
 
-class MazeTask(BaseTask):
+class MazeTask(RustTask):
     """Base of :class:`PathPlanning` and :class:`Neurocontrol`: minimised
     objective, measures = end point / world size, extras ``exits`` (N, rings)
-    and ``escaped`` (N,)."""
+    and ``escaped`` (N,) (declared by the Rust task), behaviour descriptors
+    computed in Rust in the same evaluation (:meth:`evaluate_descriptors`:
+    ``"arc"``, each path or trajectory resampled by arc length to 32 points,
+    the first and last included, divided by the world size;
+    ``"multiscale"``, (p(s) − p(0)) / s at 32 geometric arc lengths;
+    :data:`DESCRIPTORS`)."""
 
     minimize = True
+    descriptor_points = DESCRIPTOR_POINTS
     #: The behaviour descriptor: :data:`DESCRIPTOR_POINTS` points (x0, y0,
     #: x1, y1, ...) of the path or trajectory, of the kind
     #: :attr:`descriptor_kind` names (:data:`DESCRIPTORS`).
@@ -49,16 +55,6 @@ class MazeTask(BaseTask):
         if not isinstance(maze, Maze):
             raise TypeError(f"maze must be a udqd.Maze, got {type(maze).__name__}")
         return maze
-
-    def check_solutions(self, solutions) -> np.ndarray:
-        """``solutions`` as a float64 (N, solution_dim) array; Rust checks
-        that every value is finite."""
-        return float_array(solutions, "solutions", ndim=2, width=self.solution_dim, finite=False)
-
-    @property
-    def extra_fields(self) -> dict:
-        """Per-solution extras the archive keeps: ``{name: (shape, dtype)}``."""
-        return {"exits": ((self.maze.n_rings,), np.int64), "escaped": ((), np.bool_)}
 
     #: What the measures are, for axes and the app.
     measure_labels = ("end point x / maze width", "end point y / maze height")
@@ -88,27 +84,6 @@ class MazeTask(BaseTask):
             spec["descriptor"] = self.descriptor_kind
         return spec
 
-    def evaluate_descriptors(self, solutions) -> TaskResult:
-        """:meth:`evaluate` plus the extra ``"descriptor"`` (N, 64) of the
-        kind :attr:`descriptor_kind` names: ``"arc"``, each path or trajectory
-        resampled by arc length to 32 points (the first and last included),
-        divided by the world size; ``"multiscale"``, (p(s) − p(0)) / s at 32
-        geometric arc lengths (:data:`DESCRIPTORS`). Computed in Rust in the
-        same batched evaluation (one rollout per solution)."""
-        d = self._task.evaluate_with_descriptors(self.check_solutions(solutions), DESCRIPTOR_POINTS)
-        res = self._result(d)
-        res.extras[DESCRIPTOR_FIELD] = d["descriptors"]
-        return res
-
     def descriptor(self, solutions, result=None) -> np.ndarray:
         """Behaviour descriptors (N, 64) of ``solutions`` (evaluates them)."""
         return self.evaluate_descriptors(solutions).extras[DESCRIPTOR_FIELD]
-
-    @staticmethod
-    def _result(d: dict) -> TaskResult:
-        return TaskResult(
-            d["objective"],
-            d["measures"],
-            d["valid"],
-            {"exits": d["exits"].astype(np.int64), "escaped": d["escaped"]},
-        )

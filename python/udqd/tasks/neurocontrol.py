@@ -9,7 +9,7 @@ import numpy as np
 from .. import _core
 from .._checks import float_array, positive
 from ..maze import Maze
-from .base import TaskResult, TaskSettings
+from .base import TaskSettings
 from .maze_task import MazeTask
 
 
@@ -147,10 +147,6 @@ class Neurocontrol(MazeTask):
                 "laser_range": self.laser_range, "gain": self.gain, "wheel_scale": self.wheel_scale,
                 "radius": self.radius, "wheel_distance": self.wheel_distance,
                 "bound": float(self.upper_bounds[0])}
-
-    def evaluate(self, solutions) -> TaskResult:
-        """Roll out an (N, 92) batch of genomes."""
-        return self._result(self._task.evaluate(self.check_solutions(solutions)))
 
     def trajectories(self, solutions) -> np.ndarray:
         """Robot positions (N, steps + 1, 2): the start, then after each step."""

@@ -7,7 +7,7 @@ import numpy as np
 from .. import _core
 from .._checks import integer, positive
 from ..maze import Maze
-from .base import TaskResult, TaskSettings
+from .base import TaskSettings
 from .maze_task import MazeTask
 
 
@@ -46,10 +46,6 @@ class PathPlanning(MazeTask):
 
     def _spec_fields(self) -> dict:
         return {"n_nodes": self.n_nodes, "bound": float(self.upper_bounds[0])}
-
-    def evaluate(self, solutions) -> TaskResult:
-        """Evaluate an (N, 2 * n_nodes) batch."""
-        return self._result(self._task.evaluate(self.check_solutions(solutions)))
 
     def paths(self, solutions) -> np.ndarray:
         """Path points (N, n_nodes + 1, 2): the start, then the nodes."""

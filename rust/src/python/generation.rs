@@ -6,13 +6,12 @@ use std::sync::Arc;
 use numpy::PyReadonlyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyTuple;
-use pyo3::IntoPyObjectExt;
+use pyo3::types::PyDict;
 
 use super::archive::PyArchive;
 use super::convert::{array, owned};
-use super::tasks::PyTask;
-use crate::generation::{self, Children, Settings};
+use super::tasks::{checked, extras_dict, PyTask};
+use crate::generation::{self, Settings};
 use crate::rng::Rng;
 
 #[pyclass(name = "Generation", module = "udqd._core", frozen)]
@@ -23,27 +22,27 @@ pub struct PyGeneration {
     descriptor_points: usize,
 }
 
-/// The valid children as numpy arrays: solution (or None), objective,
-/// measures, exits (int64), escaped.
-fn valid_rows<'py>(
-    py: Python<'py>,
-    v: Children,
-    with_solutions: bool,
-) -> PyResult<Vec<Bound<'py, PyAny>>> {
-    let k = v.len();
-    let ev = v.ev;
-    let exits: Vec<i64> = ev.exits.iter().map(|&e| e as i64).collect();
-    Ok(vec![
-        if with_solutions {
-            array(py, v.solutions, &[k, v.solution_dim])?
-        } else {
-            py.None().into_bound(py)
-        },
-        array(py, ev.objective, &[k])?,
-        array(py, ev.measures, &[k, ev.n_measures])?,
-        array(py, exits, &[k, ev.n_rings])?,
-        array(py, ev.escaped, &[k])?,
-    ])
+/// What one generation gives back (`udqd._core.GenerationStep`): its
+/// valid children's rows and, when they were inserted, the add result.
+#[pyclass(name = "GenerationStep", module = "udqd._core", frozen, get_all)]
+pub struct PyGenerationStep {
+    /// Children evaluated, redraws included.
+    evaluated: usize,
+    /// The running valid rate after this generation.
+    valid_rate: f64,
+    /// (K, solution_dim), or None when the children were inserted.
+    solutions: Option<Py<PyAny>>,
+    objective: Py<PyAny>,
+    measures: Py<PyAny>,
+    /// The task's extra fields, (K, *shape) each.
+    extras: Py<PyDict>,
+    /// The add result, when inserted: status (K,), cell index (K,), and the
+    /// rows whose data are in the archive now.
+    status: Option<Py<PyAny>>,
+    index: Option<Py<PyAny>>,
+    kept: Option<Py<PyAny>>,
+    /// (K, 2 × descriptor_points), or None without descriptor points.
+    descriptors: Option<Py<PyAny>>,
 }
 
 #[pymethods]
@@ -63,6 +62,11 @@ impl PyGeneration {
     ) -> PyResult<Self> {
         if descriptor_points > 0 {
             crate::tasks::descriptor::check_points(descriptor_points)?;
+            if !task.task.has_descriptors() {
+                return Err(PyValueError::new_err(
+                    "descriptor_points > 0, but the task has no behaviour descriptors",
+                ));
+            }
         }
         let settings = Settings::new(
             batch_size,
@@ -88,30 +92,28 @@ impl PyGeneration {
 
     /// One generation on `archive` from a stream seeded with `seed`, with
     /// the GIL released. With `insert`, the valid children go into the
-    /// archive (binned as the archive bins) and the answer is
-    /// `(evaluated, valid_rate, None, objective, measures, exits, escaped,
-    /// status, index, kept)` of the valid children (`kept`: rows whose data
-    /// are in the archive now); without, the archive is only read and the
-    /// answer is `(evaluated, valid_rate, solution, objective, measures,
-    /// exits, escaped, None, None, None)`. Last comes one more item: the
-    /// valid children's descriptors `(K, 2 × descriptor_points)`, or None
-    /// without descriptor points.
-    fn step<'py>(
+    /// archive (binned as the archive bins) and the step carries the add
+    /// result but no solutions; without, the archive is only read and the
+    /// step carries the solutions but no add result.
+    fn step(
         &self,
-        py: Python<'py>,
+        py: Python<'_>,
         archive: &PyArchive,
         seed: u64,
         valid_rate: f64,
         insert: bool,
-    ) -> PyResult<Bound<'py, PyTuple>> {
+    ) -> PyResult<PyGenerationStep> {
         let mut guard = archive.lock(py);
         let inner = &mut guard.inner;
         let (task, s, points) = (&self.task, &self.settings, self.descriptor_points);
         let out = py.detach(move || {
             let mut rng = Rng::new(seed);
-            let evaluate = |g: &[f64]| match points {
-                0 => task.evaluate(g),
-                k => task.evaluate_with_descriptors(g, k),
+            let evaluate = |g: &[f64]| {
+                let ev = match points {
+                    0 => task.evaluate(g),
+                    k => task.evaluate_with_descriptors(g, k),
+                };
+                checked(&**task, g, ev)
             };
             let ch = generation::children(inner, s, evaluate, &mut rng, valid_rate)?;
             if insert {
@@ -122,33 +124,47 @@ impl PyGeneration {
             }
         });
         drop(guard);
-        let (evaluated, rate, v, r) = out?;
-        let mut items = vec![
-            evaluated.into_bound_py_any(py)?,
-            rate.into_bound_py_any(py)?,
-        ];
-        let mut v = v;
-        let (w, desc) = (v.ev.descriptor_width, std::mem::take(&mut v.ev.descriptors));
-        let k = v.len();
-        items.extend(valid_rows(py, v, r.is_none())?);
-        match r {
+        let (evaluated, valid_rate, v, r) = out?;
+        let (k, d) = (v.len(), v.solution_dim);
+        let ev = v.ev;
+        let w = ev.descriptor_width;
+        let (solutions, status, index, kept) = match r {
             Some(r) => {
-                let (n, k) = (r.status.len(), r.kept.len());
+                let (n, kk) = (r.status.len(), r.kept.len());
                 let kept: Vec<i64> = r.kept.into_iter().map(|x| x as i64).collect();
-                items.push(array(py, r.status, &[n])?);
-                items.push(array(py, r.index, &[n])?);
-                items.push(array(py, kept, &[k])?);
+                (
+                    None,
+                    Some(array(py, r.status, &[n])?.unbind()),
+                    Some(array(py, r.index, &[n])?.unbind()),
+                    Some(array(py, kept, &[kk])?.unbind()),
+                )
             }
-            None => items.extend((0..3).map(|_| py.None().into_bound(py))),
-        }
-        items.push(match w {
-            0 => py.None().into_bound(py),
-            w => array(py, desc, &[k, w])?,
-        });
-        PyTuple::new(py, items)
+            None => (
+                Some(array(py, v.solutions, &[k, d])?.unbind()),
+                None,
+                None,
+                None,
+            ),
+        };
+        Ok(PyGenerationStep {
+            evaluated,
+            valid_rate,
+            solutions,
+            objective: array(py, ev.objective, &[k])?.unbind(),
+            measures: array(py, ev.measures, &[k, ev.n_measures])?.unbind(),
+            extras: extras_dict(py, k, ev.extras)?.unbind(),
+            status,
+            index,
+            kept,
+            descriptors: match w {
+                0 => None,
+                w => Some(array(py, ev.descriptors, &[k, w])?.unbind()),
+            },
+        })
     }
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyGeneration>()
+    m.add_class::<PyGeneration>()?;
+    m.add_class::<PyGenerationStep>()
 }

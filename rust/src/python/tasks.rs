@@ -12,22 +12,54 @@ use crate::tasks::descriptor::Kind;
 use crate::tasks::neurocontrol::Neurocontrol;
 use crate::tasks::planner::PathPlanning;
 use crate::tasks::robot::RobotParams;
-use crate::tasks::{Evaluation, Task};
+use crate::tasks::{Evaluation, Extra, Task, Values};
 
-/// An evaluation as a dict of numpy arrays.
-pub fn evaluation_dict<'py>(py: Python<'py>, ev: Evaluation) -> PyResult<Bound<'py, PyDict>> {
+/// The extra fields of a batch of `n` as a dict of numpy arrays, each
+/// (n, *shape).
+pub fn extras_dict<'py>(
+    py: Python<'py>,
+    n: usize,
+    extras: Vec<Extra>,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let n = ev.n;
-    d.set_item("valid", array(py, ev.valid, &[n])?)?;
-    d.set_item("objective", array(py, ev.objective, &[n])?)?;
-    d.set_item("measures", array(py, ev.measures, &[n, ev.n_measures])?)?;
-    d.set_item("exits", array(py, ev.exits, &[n, ev.n_rings])?)?;
-    d.set_item("escaped", array(py, ev.escaped, &[n])?)?;
-    if ev.descriptor_width > 0 {
-        let w = ev.descriptor_width;
-        d.set_item("descriptors", array(py, ev.descriptors, &[n, w])?)?;
+    for e in extras {
+        let mut shape = vec![n];
+        shape.extend_from_slice(&e.field.shape);
+        let a = match e.values {
+            Values::Bool(v) => array(py, v, &shape)?,
+            Values::I64(v) => array(py, v, &shape)?,
+            Values::F64(v) => array(py, v, &shape)?,
+        };
+        d.set_item(e.field.name, a)?;
     }
     Ok(d)
+}
+
+/// A task's evaluation of a batch, as numpy arrays (`udqd._core.Evaluation`).
+#[pyclass(name = "Evaluation", module = "udqd._core", frozen, get_all)]
+pub struct PyEvaluation {
+    valid: Py<PyAny>,
+    objective: Py<PyAny>,
+    measures: Py<PyAny>,
+    extras: Py<PyDict>,
+    descriptors: Option<Py<PyAny>>,
+}
+
+impl PyEvaluation {
+    pub fn new(py: Python<'_>, ev: Evaluation) -> PyResult<PyEvaluation> {
+        let n = ev.n;
+        let w = ev.descriptor_width;
+        Ok(PyEvaluation {
+            valid: array(py, ev.valid, &[n])?.unbind(),
+            objective: array(py, ev.objective, &[n])?.unbind(),
+            measures: array(py, ev.measures, &[n, ev.n_measures])?.unbind(),
+            extras: extras_dict(py, n, ev.extras)?.unbind(),
+            descriptors: match w {
+                0 => None,
+                w => Some(array(py, ev.descriptors, &[n, w])?.unbind()),
+            },
+        })
+    }
 }
 
 /// Base class of the Rust tasks: `solution_dim` and the batched `evaluate`,
@@ -44,36 +76,68 @@ impl PyTask {
         self.task.solution_dim()
     }
 
-    /// Evaluate an (N, solution_dim) batch with the GIL released → dict of
-    /// `valid`, `objective`, `measures`, `exits`, `escaped`.
-    fn evaluate<'py>(
+    /// The per-solution extras of every evaluation: `(name, shape, dtype)`
+    /// in order, dtype as numpy names it.
+    #[getter]
+    fn extra_fields(&self) -> Vec<(String, Vec<usize>, &'static str)> {
+        self.task
+            .extra_fields()
+            .into_iter()
+            .map(|f| (f.name, f.shape, f.dtype.name()))
+            .collect()
+    }
+
+    /// Does `evaluate_with_descriptors` give behaviour descriptors?
+    #[getter]
+    fn has_descriptors(&self) -> bool {
+        self.task.has_descriptors()
+    }
+
+    /// Evaluate an (N, solution_dim) batch with the GIL released.
+    fn evaluate(
         &self,
-        py: Python<'py>,
+        py: Python<'_>,
         solutions: PyReadonlyArray2<'_, f64>,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<PyEvaluation> {
         let task = self.task.clone();
         let (_, ev) = on_batch(py, &solutions, task.solution_dim(), move |g| {
-            task.evaluate(g)
+            checked(&*task, g, task.evaluate(g))
         })?;
-        evaluation_dict(py, ev)
+        PyEvaluation::new(py, ev)
     }
 
     /// `evaluate` plus `descriptors` (N, 2k): each path or trajectory
     /// resampled by arc length to `k` points (x0, y0, x1, y1, ...), divided
     /// by the world size; from the same evaluation (one rollout).
     #[pyo3(signature = (solutions, k=crate::tasks::descriptor::DEFAULT_POINTS))]
-    fn evaluate_with_descriptors<'py>(
+    fn evaluate_with_descriptors(
         &self,
-        py: Python<'py>,
+        py: Python<'_>,
         solutions: PyReadonlyArray2<'_, f64>,
         k: usize,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<PyEvaluation> {
         let task = self.task.clone();
         let (_, ev) = on_batch(py, &solutions, task.solution_dim(), move |g| {
-            task.evaluate_with_descriptors(g, k)
+            checked(&*task, g, task.evaluate_with_descriptors(g, k))
         })?;
-        evaluation_dict(py, ev)
+        PyEvaluation::new(py, ev)
     }
+}
+
+/// `ev`, `task`'s evaluation of `genomes`, if it has the rows and extra
+/// fields the task declares (a clear error for a task that breaks its own
+/// declaration, rather than a wrong array later).
+pub fn checked(
+    task: &dyn Task,
+    genomes: &[f64],
+    ev: crate::Result<Evaluation>,
+) -> crate::Result<Evaluation> {
+    let ev = ev?;
+    ev.check(
+        genomes.len() / task.solution_dim().max(1),
+        &task.extra_fields(),
+    )?;
+    Ok(ev)
 }
 
 /// Copy an (N, dim) solution batch and run `f` on it with the GIL released.
@@ -211,6 +275,7 @@ impl PyNeurocontrol {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTask>()?;
+    m.add_class::<PyEvaluation>()?;
     m.add_class::<PyPathPlanning>()?;
     m.add_class::<PyNeurocontrol>()
 }

@@ -3,101 +3,56 @@
 
 use rayon::prelude::*;
 
+use super::evaluation::{Dtype, Evaluation, Extra, Field, Values};
 use crate::error::{invalid, Result};
 use crate::maze::{exits, Maze};
 
-/// Per-solution results of a batch, flat row-major arrays.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Evaluation {
-    pub n: usize,
-    /// Measures per solution (2 for the maze tasks: the end point).
-    pub n_measures: usize,
-    pub n_rings: usize,
-    pub valid: Vec<bool>,
-    pub objective: Vec<f64>,
-    /// n × n_measures (the maze tasks: final position / world size,
-    /// clipped to [0, 1]).
-    pub measures: Vec<f64>,
-    /// n × n_rings: exit per ring, 0 = ends inside.
-    pub exits: Vec<u8>,
-    pub escaped: Vec<bool>,
-    /// Numbers per behaviour descriptor (2 × points); 0 when none were
-    /// asked for.
-    pub descriptor_width: usize,
-    /// n × descriptor_width: the behaviour descriptors, when asked for.
-    pub descriptors: Vec<f64>,
+/// The extra fields of the maze tasks: `exits` (n × rings, the exit per
+/// ring, 0 = ends inside) and `escaped`.
+pub fn maze_fields(n_rings: usize) -> Vec<Field> {
+    vec![
+        Field::new("exits", &[n_rings], Dtype::I64),
+        Field::new("escaped", &[], Dtype::Bool),
+    ]
 }
 
-impl Evaluation {
-    /// `n` rows, not valid yet, with `n_measures` measures and `n_rings`
-    /// exits each.
-    pub fn new(n: usize, n_measures: usize, n_rings: usize) -> Evaluation {
-        Evaluation {
-            n,
-            n_measures,
-            n_rings,
-            valid: vec![false; n],
-            objective: vec![0.0; n],
-            measures: vec![0.0; n_measures * n],
-            exits: vec![0; n * n_rings],
-            escaped: vec![false; n],
-            descriptor_width: 0,
-            descriptors: Vec::new(),
-        }
-    }
+/// An evaluation of the maze tasks from its columns.
+pub fn maze_evaluation(
+    mut ev: Evaluation,
+    n_rings: usize,
+    exits: Vec<i64>,
+    escaped: Vec<bool>,
+) -> Evaluation {
+    let [f_exits, f_escaped]: [Field; 2] = maze_fields(n_rings).try_into().expect("two fields");
+    ev.extras = vec![
+        Extra {
+            field: f_exits,
+            values: Values::I64(exits),
+        },
+        Extra {
+            field: f_escaped,
+            values: Values::Bool(escaped),
+        },
+    ];
+    ev
 }
 
-impl Evaluation {
-    /// Row `slot` takes row `row` of `from` (an evaluation of the same
-    /// widths).
-    pub fn copy_row(&mut self, slot: usize, from: &Evaluation, row: usize) {
-        let (m, r, w) = (self.n_measures, self.n_rings, self.descriptor_width);
-        self.valid[slot] = from.valid[row];
-        self.objective[slot] = from.objective[row];
-        self.measures[slot * m..(slot + 1) * m]
-            .copy_from_slice(&from.measures[row * m..(row + 1) * m]);
-        self.exits[slot * r..(slot + 1) * r].copy_from_slice(&from.exits[row * r..(row + 1) * r]);
-        self.escaped[slot] = from.escaped[row];
-        self.descriptors[slot * w..(slot + 1) * w]
-            .copy_from_slice(&from.descriptors[row * w..(row + 1) * w]);
-    }
-
-    /// The given rows, in that order.
-    pub fn select(&self, rows: &[usize]) -> Evaluation {
-        fn pick<T: Copy>(v: &[T], w: usize, rows: &[usize]) -> Vec<T> {
-            rows.iter()
-                .flat_map(|&i| v[i * w..(i + 1) * w].iter().copied())
-                .collect()
-        }
-        Evaluation {
-            n: rows.len(),
-            n_measures: self.n_measures,
-            n_rings: self.n_rings,
-            valid: pick(&self.valid, 1, rows),
-            objective: pick(&self.objective, 1, rows),
-            measures: pick(&self.measures, self.n_measures, rows),
-            exits: pick(&self.exits, self.n_rings, rows),
-            escaped: pick(&self.escaped, 1, rows),
-            descriptor_width: self.descriptor_width,
-            descriptors: pick(&self.descriptors, self.descriptor_width, rows),
-        }
-    }
-
-    /// This evaluation with its descriptors (n × `width`, flat).
-    pub fn with_descriptors(mut self, width: usize, descriptors: Vec<f64>) -> Evaluation {
-        debug_assert_eq!(descriptors.len(), self.n * width);
-        self.descriptor_width = width;
-        self.descriptors = descriptors;
-        self
-    }
+/// The `exits` of a maze task's evaluation (empty for other tasks).
+pub fn exits_of(ev: &Evaluation) -> &[i64] {
+    ev.extra("exits").and_then(Values::as_i64).unwrap_or(&[])
 }
 
-/// One solution's slots in an [`Evaluation`].
+/// The `escaped` of a maze task's evaluation (empty for other tasks).
+pub fn escaped_of(ev: &Evaluation) -> &[bool] {
+    ev.extra("escaped").and_then(Values::as_bool).unwrap_or(&[])
+}
+
+/// One solution's slots in an [`Evaluation`] of a maze task.
 pub struct Slot<'a> {
     pub valid: &'a mut bool,
     pub objective: &'a mut f64,
     pub measures: &'a mut [f64],
-    pub exits: &'a mut [u8],
+    pub exits: &'a mut [i64],
     pub escaped: &'a mut bool,
 }
 
@@ -116,7 +71,7 @@ impl Slot<'_> {
         self.measures[0] = (end[0] / size[0]).clamp(0.0, 1.0);
         self.measures[1] = (end[1] / size[1]).clamp(0.0, 1.0);
         for (k, ring) in maze.rings().iter().enumerate() {
-            self.exits[k] = ring.trajectory_exit(traj);
+            self.exits[k] = i64::from(ring.trajectory_exit(traj));
         }
         *self.escaped = exits::escaped(maze.rings(), end);
     }
@@ -203,7 +158,9 @@ where
         crate::Error::Memory(format!("{n} rows of {width} extra numbers are too many"))
     })?;
     let mut extra: Vec<f64> = crate::memory::zeroed(total, "the descriptors")?;
-    let mut ev = Evaluation::new(n, MAZE_MEASURES, n_rings);
+    let mut ev = Evaluation::new(n, MAZE_MEASURES, &[]);
+    let mut all_exits: Vec<i64> = vec![0; n * n_rings];
+    let mut all_escaped = vec![false; n];
     let m = MAZE_MEASURES;
     if n < min_parallel || crate::parallel::num_threads() == 1 {
         for (i, g) in genomes.chunks(dim).enumerate() {
@@ -211,22 +168,23 @@ where
                 valid: &mut ev.valid[i],
                 objective: &mut ev.objective[i],
                 measures: &mut ev.measures[m * i..m * (i + 1)],
-                exits: &mut ev.exits[i * n_rings..(i + 1) * n_rings],
-                escaped: &mut ev.escaped[i],
+                exits: &mut all_exits[i * n_rings..(i + 1) * n_rings],
+                escaped: &mut all_escaped[i],
             };
             f(g, slot, &mut extra[i * width..(i + 1) * width]);
         }
+        let ev = maze_evaluation(ev, n_rings, all_exits, all_escaped);
         return Ok(ev.with_descriptors(width, extra));
     }
     crate::parallel::install(|| {
         // Dummy rows keep the zip aligned when a row has no exits or no
         // extra numbers (chunks of 0 do not exist); untouched, so their
         // zeroed pages are never written.
-        let mut no_exits = vec![0u8; if n_rings == 0 { n } else { 0 }];
-        let exits: &mut [u8] = if n_rings == 0 {
+        let mut no_exits = vec![0i64; if n_rings == 0 { n } else { 0 }];
+        let exits: &mut [i64] = if n_rings == 0 {
             &mut no_exits
         } else {
-            &mut ev.exits
+            &mut all_exits
         };
         let mut no_extra = vec![0.0f64; if width == 0 { n } else { 0 }];
         let extra: &mut [f64] = if width == 0 {
@@ -240,7 +198,7 @@ where
             .zip(ev.objective.par_iter_mut())
             .zip(ev.measures.par_chunks_mut(m))
             .zip(exits.par_chunks_mut(n_rings.max(1)))
-            .zip(ev.escaped.par_iter_mut())
+            .zip(all_escaped.par_iter_mut())
             .zip(extra.par_chunks_mut(width.max(1)))
             .with_min_len(4)
             .for_each(
@@ -256,5 +214,6 @@ where
                 },
             );
     });
+    let ev = maze_evaluation(ev, n_rings, all_exits, all_escaped);
     Ok(ev.with_descriptors(width, extra))
 }

@@ -9,7 +9,8 @@
 //! the objective ([`evaluate`]): the points a rollout records are summarised
 //! while they are at hand, never rolled out a second time.
 
-use super::batch::{self, Evaluation, Slot};
+use super::batch::{self, Slot};
+use super::Evaluation;
 use crate::error::{invalid, Result};
 
 /// Points per descriptor by default (64 numbers).

@@ -9,9 +9,10 @@ use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 
-use super::batch::{self, Evaluation, Slot, MAZE_MEASURES};
+use super::batch::{self, Slot, MAZE_MEASURES};
 use super::elman::{N_IN, N_WEIGHTS};
 use super::robot::{LaneRollout, Pose, Robot, RobotParams, Rollout, LANES, NARROW};
+use super::Evaluation;
 use super::{descriptor, Task};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
@@ -257,18 +258,20 @@ impl Neurocontrol {
     /// descriptor (`width / 2` points).
     fn evaluate_lanes(&self, genomes: &[f64], width: usize) -> Result<Evaluation> {
         let n = batch::check_genomes(genomes, N_WEIGHTS)?;
-        let nr = self.n_rings();
-        let mut ev = Evaluation::new(n, MAZE_MEASURES, nr);
+        let nr = self.maze.rings().len();
+        let mut ev = Evaluation::new(n, MAZE_MEASURES, &[]);
+        let mut all_exits: Vec<i64> = vec![0; n * nr];
+        let mut all_escaped = vec![false; n];
         let total = n.checked_mul(width).ok_or_else(|| {
             crate::Error::Memory(format!("{n} descriptors of {width} numbers are too many"))
         })?;
         let mut desc: Vec<f64> = crate::memory::zeroed(total, "the descriptors")?;
         // Dummy one-byte rows keep the zip aligned when there are no rings.
-        let mut no_exits = vec![0u8; if nr == 0 { n } else { 0 }];
-        let (exits, w): (&mut [u8], usize) = if nr == 0 {
+        let mut no_exits = vec![0i64; if nr == 0 { n } else { 0 }];
+        let (exits, w): (&mut [i64], usize) = if nr == 0 {
             (&mut no_exits, 1)
         } else {
-            (&mut ev.exits, nr)
+            (&mut all_exits, nr)
         };
         // Likewise for the descriptors when none are asked for.
         let mut no_desc = vec![0.0f64; if width == 0 { n } else { 0 }];
@@ -286,7 +289,7 @@ impl Neurocontrol {
             .zip(ev.objective.chunks_mut(per))
             .zip(ev.measures.chunks_mut(MAZE_MEASURES * per))
             .zip(exits.chunks_mut(per * w))
-            .zip(ev.escaped.chunks_mut(per))
+            .zip(all_escaped.chunks_mut(per))
             .zip(descs.chunks_mut(per * dw))
             .map(
                 |((((((g, valid), objective), measures), exits), escaped), d)| {
@@ -325,6 +328,7 @@ impl Neurocontrol {
                 }
             }
         });
+        let ev = batch::maze_evaluation(ev, nr, all_exits, all_escaped);
         Ok(ev.with_descriptors(width, desc))
     }
 
@@ -355,8 +359,13 @@ impl Task for Neurocontrol {
         N_WEIGHTS
     }
 
-    fn n_rings(&self) -> usize {
-        self.maze.rings().len()
+    /// `exits` and `escaped` ([`batch::maze_fields`]).
+    fn extra_fields(&self) -> Vec<crate::tasks::Field> {
+        batch::maze_fields(self.maze.rings().len())
+    }
+
+    fn has_descriptors(&self) -> bool {
+        true
     }
 
     /// Evaluate a flat batch of genomes (rows of 92), in parallel over
@@ -392,7 +401,7 @@ mod tests {
         let ev = t.evaluate(&[0.0; 92]).unwrap();
         assert_eq!(ev.objective, vec![0.0]);
         assert_eq!(ev.measures, vec![0.5, 0.5]);
-        assert_eq!(ev.exits, vec![0, 0, 0]);
+        assert_eq!(batch::exits_of(&ev), &[0, 0, 0]);
         assert_eq!(ev.valid, vec![true]);
         assert!(t.evaluate(&[0.0; 91]).is_err());
         let mut g = vec![0.0; 92];
@@ -462,8 +471,9 @@ mod tests {
             assert!((len - ev1.objective[i]).abs() < 1e-9);
             assert_eq!(ev1.measures[2 * i], pts[300][0] / 400.0);
             let (ex, esc) = t.maze.exits(&pts);
-            assert_eq!(&ex[..], &ev1.exits[3 * i..3 * i + 3]);
-            assert_eq!(esc, ev1.escaped[i]);
+            let ex: Vec<i64> = ex.iter().map(|&e| i64::from(e)).collect();
+            assert_eq!(&ex[..], &batch::exits_of(&ev1)[3 * i..3 * i + 3]);
+            assert_eq!(esc, batch::escaped_of(&ev1)[i]);
         }
         // More groups than a wave of 2 threads holds (8 per thread), the
         // last group part-full, with descriptors: the waves and the pieces

@@ -4,7 +4,8 @@
 
 use std::sync::Arc;
 
-use super::batch::{self, Evaluation, Slot};
+use super::batch::{self, Slot};
+use super::Evaluation;
 use super::{descriptor, Task};
 use crate::error::{invalid, Result};
 use crate::maze::Maze;
@@ -128,8 +129,13 @@ impl Task for PathPlanning {
         2 * self.n_nodes
     }
 
-    fn n_rings(&self) -> usize {
-        self.maze.rings().len()
+    /// `exits` and `escaped` ([`batch::maze_fields`]).
+    fn extra_fields(&self) -> Vec<crate::tasks::Field> {
+        batch::maze_fields(self.maze.rings().len())
+    }
+
+    fn has_descriptors(&self) -> bool {
+        true
     }
 
     /// A path is valid when no segment touches a wall and every node lies
@@ -140,7 +146,7 @@ impl Task for PathPlanning {
         batch::evaluate_min_parallel(
             genomes,
             self.solution_dim(),
-            self.n_rings(),
+            self.maze.rings().len(),
             (MIN_PARALLEL_SEGMENTS / self.n_nodes).max(2),
             |g, s| self.evaluate_one(g, s),
         )
@@ -153,7 +159,7 @@ impl Task for PathPlanning {
         descriptor::evaluate(
             genomes,
             self.solution_dim(),
-            self.n_rings(),
+            self.maze.rings().len(),
             k,
             |g, s, d| {
                 self.with_path(g, |pts| {
@@ -192,15 +198,15 @@ mod tests {
         let ev = t.evaluate(&radial(270.0, 80.0)).unwrap();
         assert!(ev.valid[0]);
         assert!((ev.objective[0] - 80.0).abs() < 1e-9);
-        assert_eq!(ev.exits, vec![1, 0, 0]);
-        assert!(!ev.escaped[0]);
+        assert_eq!(batch::exits_of(&ev), &[1, 0, 0]);
+        assert!(!batch::escaped_of(&ev)[0]);
         // Into the ring-1 wall at 0 degrees: invalid, and nothing else is
         // computed for it (NaN objective and measures, no exits).
         let ev = t.evaluate(&radial(0.0, 80.0)).unwrap();
         assert!(!ev.valid[0]);
         assert!(ev.objective[0].is_nan() && ev.measures.iter().all(|v| v.is_nan()));
-        assert_eq!(ev.exits, vec![0, 0, 0]);
-        assert!(!ev.escaped[0]);
+        assert_eq!(batch::exits_of(&ev), &[0, 0, 0]);
+        assert!(!batch::escaped_of(&ev)[0]);
     }
 
     #[test]
