@@ -1,4 +1,4 @@
-"""Issue 13: the selection model on behaviour descriptors, and the
+"""The selection model on behaviour descriptors, and the
 weight-free feasibility rule (docs/design.md §8)."""
 
 import numpy as np

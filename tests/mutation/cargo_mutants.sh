@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# cargo-mutants on a bounded subset of rust/src (issue 14 item 6): the
+# cargo-mutants on a bounded subset of rust/src: the
 # functions that decide results in the archive (insertion: decide, commit,
 # cells_of, bin), the drift model (drift_value, nearest neighbours, the GP
 # block, drift_of_points) and the tasks (robot step, collision, beacon,
