@@ -153,9 +153,11 @@ def bench(slots, generations, repeats):
         # Warm-up: the workers import udqd and take the task once.
         udqd.DaskEvaluator(client).evaluate(make_task(), np.zeros((2 * slots, DIM)) + 0.5)
         rows = {k: [] for k in LOOPS}
+        names = list(LOOPS)
         for r in range(repeats):
-            for name, loop in LOOPS.items():
-                n, wall, busy = loop(client, generations, r)
+            # Each repeat in another order, so that a load that changes over the run does not favour a loop.
+            for name in names[r % len(names):] + names[:r % len(names)]:
+                n, wall, busy = LOOPS[name](client, generations, r)
                 rows[name].append((n, wall, busy))
                 print(f"  [{slots} slots, repeat {r}] {name}: {n} evaluations in {wall:.2f} s "
                       f"({n / wall:.1f}/s, busy {busy / (slots * wall):.0%})", flush=True)

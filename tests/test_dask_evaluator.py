@@ -240,3 +240,14 @@ def test_cli_illuminates_on_a_scheduler(client, tmp_path, capsys):
     assert main(["illuminate", "--task", "planning", "--deterministic", "--out", str(tmp_path / "x"),
                  "--quiet"]) == 2
     assert "--deterministic needs --scheduler" in capsys.readouterr().err
+
+
+def test_a_loaded_session_illuminates_on_the_cluster(client, tmp_path):
+    s = udqd.DesignSession(make_task(sphere), batch_size=4, n_init=12, init="uniform")
+    s.illuminate(2, progress=False)
+    s.save(tmp_path / "s")
+    ev = udqd.DaskEvaluator(client)
+    loaded = udqd.DesignSession.load(tmp_path / "s", task=make_task(sphere), evaluator=ev)
+    assert loaded.map_elites.evaluator is ev
+    loaded.illuminate(2, progress=False)
+    assert loaded.map_elites.generation == 4 and ev.returned == 8

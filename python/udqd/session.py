@@ -50,7 +50,9 @@ class DesignSession:
             (``batch_size``, ``mutation_rate``, ``init``, ``n_init``, ...;
             ``emitters=[...]``: pyribs emitters make the children, and the
             session's drift penalty is applied before their archive and
-            rankers see the objective, docs/pyribs.md).
+            rankers see the objective, docs/pyribs.md; ``evaluator=`` a
+            :class:`udqd.DaskEvaluator`: :meth:`illuminate` runs on a Dask
+            cluster in a steady state, docs/expensive.md).
 
     Behaviour space: the elites' descriptors are kept in the archive's extra
     field ``"descriptor"`` (added when first needed); while a behaviour-space
@@ -402,7 +404,7 @@ class DesignSession:
                 "space": self.space}
 
     @classmethod
-    def load(cls, directory, task=None) -> "DesignSession":
+    def load(cls, directory, task=None, *, evaluator=None) -> "DesignSession":
         """Open a session saved with :meth:`save`.
 
         Without ``task``, a built-in task (``planning``, ``control``, any
@@ -414,6 +416,8 @@ class DesignSession:
         also be the name you made it with (``task="mymod:make_task"``): that
         factory is then called with the session's saved settings. A given
         ``task`` must be the task the session was saved with (checked).
+        ``evaluator`` (a :class:`udqd.DaskEvaluator`; never saved) is where
+        the session's evaluations run from now on.
 
         Raises ``FileNotFoundError`` when there is no ``session.npz``,
         :class:`udqd.tasks.registry.SavedTaskError` when the session needs
@@ -427,7 +431,7 @@ class DesignSession:
             raise FileNotFoundError(f"no session at {directory} (missing session.npz)")
         arrays = load_npz(path, "udqd design session")
         try:
-            s = cls.from_state(arrays, task, where=f"the session in {directory}")
+            s = cls.from_state(arrays, task, where=f"the session in {directory}", evaluator=evaluator)
         except SavedTaskError:
             raise
         except ValueError as exc:
@@ -436,9 +440,10 @@ class DesignSession:
         return s
 
     @classmethod
-    def from_state(cls, arrays: dict, task=None, *, where: str = "this session") -> "DesignSession":
-        """The session whose :meth:`state` is ``arrays`` (``task`` as in
-        :meth:`load`; ``where`` names the source in error messages)."""
+    def from_state(cls, arrays: dict, task=None, *, where: str = "this session", evaluator=None) -> "DesignSession":
+        """The session whose :meth:`state` is ``arrays`` (``task`` and
+        ``evaluator`` as in :meth:`load`; ``where`` names the source in error
+        messages)."""
         saved_where = where
         where = "design session"
         meta = _checks.state_json(arrays, "meta", where)
@@ -469,8 +474,10 @@ class DesignSession:
             from .sail import SailSearch
 
             me = SailSearch.from_state(me_state, task)
+            if evaluator is not None:
+                me.sail.evaluator = evaluator
         else:
-            me = MapElites.from_state(me_state, task)
+            me = MapElites.from_state(me_state, task, evaluator=evaluator)
         s = cls(task, map_elites=me, seed=seed, penalty_weight=penalty_weight, perplexity=perplexity, space=space)
         for i in range(n_dec):
             pre = f"decision{i:03d}__"
