@@ -171,7 +171,13 @@ def test_cvt_geometry_in_other_dimensions_and_small():
     np.testing.assert_array_equal(two.neighbours(0), [1])
     assert sum(_area(p) for p in two.polygons()) == pytest.approx(1.0)
     one = CVTArchive(2, centroids=[[0.2, 0.5]], ranges=((0, 1), (0, 1))).geometry
-    assert one.neighbours(0).size == 0 and _area(one.polygons()[0]) == pytest.approx(1.0) and one.edges().shape == (0, 2, 2)
+    assert one.neighbours(0).size == 0 and _area(one.polygons()[0]) == pytest.approx(1.0)
+    assert one.edges().shape == (4, 2, 2)  # the box's sides
+    # a centroid outside the ranges has no polygon there, and takes nothing from the others
+    out = CVTArchive(2, centroids=[[0.2, 0.5], [0.8, 0.5], [1.3, 0.5]], ranges=((0, 1), (0, 1))).geometry
+    p = out.polygons()
+    assert [_area(q) for q in p[:2]] == [pytest.approx(0.5), pytest.approx(0.5)] and p[2].shape == (0, 2)
+    assert len(out.edges()) == 7
     line = CVTArchive(2, centroids=[[0.1, 0.5], [0.4, 0.5], [0.7, 0.5], [0.9, 0.5]], ranges=((0, 1), (0, 1))).geometry
     assert 1 in line.neighbours(0) and 2 in line.neighbours(1)
     assert sum(_area(p) for p in line.polygons()) == pytest.approx(1.0)

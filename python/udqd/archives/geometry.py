@@ -40,6 +40,37 @@ def _cells_in(cells, n: int) -> np.ndarray:
     return c
 
 
+def _in_order(v: np.ndarray) -> np.ndarray:
+    """A convex polygon's corners sorted by angle around their mean."""
+    mid = v.mean(axis=0)
+    return v[np.argsort(np.arctan2(v[:, 1] - mid[1], v[:, 0] - mid[0]))]
+
+
+def _clip_to_box(poly: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """A convex polygon (k, 2), corners in order, clipped to the box
+    ``lo``..``hi`` (Sutherland-Hodgman against its four sides; hand-written,
+    as four half-planes are all it needs and shapely is not a dependency)."""
+    pts = [np.asarray(p, dtype=np.float64) for p in poly]
+    for axis, bound, keep_below in ((0, lo[0], False), (0, hi[0], True), (1, lo[1], False), (1, hi[1], True)):
+        def inside(p):
+            return p[axis] <= bound if keep_below else p[axis] >= bound
+
+        out = []
+        for k, cur in enumerate(pts):
+            prev = pts[k - 1]
+            if inside(cur) != inside(prev):  # the side crosses the bound: keep the crossing
+                t = (bound - prev[axis]) / (cur[axis] - prev[axis])
+                q = prev + t * (cur - prev)
+                q[axis] = bound
+                out.append(q)
+            if inside(cur):
+                out.append(cur)
+        pts = out
+        if not pts:
+            break
+    return np.array(pts, dtype=np.float64).reshape(-1, 2)
+
+
 class CellGeometry:
     """Where an archive's cells are (``archive.geometry``), whatever its
     kind: :attr:`cells`, :attr:`measure_dim`, :attr:`ranges`;
@@ -227,9 +258,9 @@ class CVTGeometry(CellGeometry):
     Neighbours are the cells whose Voronoi regions share a face, i.e. the
     centroids joined in their Delaunay triangulation (scipy's Qhull; its cost
     grows fast with the number of measures, so it is meant for a few). The
-    outlines (two measures) are the Voronoi diagram clipped to the ranges:
-    the centroids are mirrored across the four sides, so that every cell is
-    closed by the box."""
+    outlines (two measures) are the Voronoi cells (scipy's Qhull) clipped to
+    the ranges; a cell wholly outside them (its centroid outside) has an
+    empty polygon."""
 
     kind = "cvt"
 
@@ -241,7 +272,7 @@ class CVTGeometry(CellGeometry):
         c.setflags(write=False)
         self._centroids = c
         self._neighbours: list[np.ndarray] | None = None
-        self._voronoi = None
+        self._polygons: list[np.ndarray] | None = None
 
     @property
     def centroids(self) -> np.ndarray:
@@ -283,46 +314,40 @@ class CVTGeometry(CellGeometry):
         indptr, indices = tri.vertex_neighbor_vertices
         return [np.sort(indices[indptr[i]:indptr[i + 1]]).astype(np.int64) for i in range(n)]
 
-    def _mirrored_voronoi(self):
-        if self._voronoi is None:
+    def _clipped_cells(self) -> list[np.ndarray]:
+        """Every cell's polygon inside the ranges (built once)."""
+        if self._polygons is None:
             from scipy.spatial import Voronoi
 
-            (x0, x1), (y0, y1) = self._ranges
-            c = self._centroids
-            mirrored = np.concatenate([c, c * [-1, 1] + [2 * x0, 0], c * [-1, 1] + [2 * x1, 0],
-                                       c * [1, -1] + [0, 2 * y0], c * [1, -1] + [0, 2 * y1]])
+            lo = np.array([a for a, _ in self._ranges])
+            hi = np.array([b for _, b in self._ranges])
+            span = hi - lo
+            # four far corners (as pyribs's heatmap does) make every centroid's region bounded
+            far = np.array([hi + span * 1000, lo + span * [-1000, 1001], lo - span * 1000, lo + span * [1001, -1000]])
+            pts = np.concatenate([self._centroids, far])
             try:
-                self._voronoi = Voronoi(mirrored)
-            except Exception:  # scipy's QhullError: degenerate centroids (all on a line)
-                self._voronoi = Voronoi(mirrored, qhull_options="QJ")
-        return self._voronoi
+                vor = Voronoi(pts)
+            except Exception:  # scipy's QhullError: repeated centroids; joggle them
+                vor = Voronoi(pts, qhull_options="QJ")
+            self._polygons = [_clip_to_box(_in_order(vor.vertices[vor.regions[vor.point_region[i]]]), lo, hi)
+                              for i in range(self.cells)]
+        return self._polygons
 
     def edges(self) -> np.ndarray:
         self._check_2d("edges")
-        if self.cells < 2:
-            return np.zeros((0, 2, 2))
-        vor, n = self._mirrored_voronoi(), self.cells
-        keep = [(a, b) for (p, q), (a, b) in zip(vor.ridge_points, vor.ridge_vertices)
-                if (p < n or q < n) and a >= 0 and b >= 0]
-        if not keep:
-            return np.zeros((0, 2, 2))
-        ab = np.array(keep)
-        return np.stack([vor.vertices[ab[:, 0]], vor.vertices[ab[:, 1]]], axis=1)
+        seen, out = set(), []
+        for p in self._clipped_cells():
+            for a, b in zip(p, np.roll(p, -1, axis=0)):
+                key = tuple(sorted((tuple(np.round(a, 9)), tuple(np.round(b, 9)))))
+                if key[0] != key[1] and key not in seen:  # a border of two cells is listed once
+                    seen.add(key)
+                    out.append((a, b))
+        return np.array(out, dtype=np.float64).reshape(-1, 2, 2)
 
     def polygons(self, cells=None) -> list[np.ndarray]:
         self._check_2d("polygons")
-        cells = _cells_in(cells, self.cells)
-        if self.cells == 1:
-            (x0, x1), (y0, y1) = self._ranges
-            return [np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]) for _ in cells]
-        vor = self._mirrored_voronoi()
-        out = []
-        for i in cells:
-            v = vor.vertices[vor.regions[vor.point_region[i]]]
-            # Qhull lists a 2-D region's corners in order; sort by angle anyway, so the polygon never crosses itself
-            mid = v.mean(axis=0)
-            out.append(v[np.argsort(np.arctan2(v[:, 1] - mid[1], v[:, 0] - mid[0]))])
-        return out
+        polys = self._clipped_cells()
+        return [polys[i].copy() for i in _cells_in(cells, self.cells)]
 
     def to_dict(self, edges: bool = True) -> dict[str, Any]:
         """:meth:`CellGeometry.to_dict` with ``centroids``."""
