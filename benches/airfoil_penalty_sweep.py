@@ -13,7 +13,7 @@ from udqd.experiments import penalty_sweep, report
 from udqd.experiments.runner import close, connect, run_specs
 from udqd.experiments.store import RunStore
 
-WEIGHTS = (0.0, 0.5, 1.0, 2.0, 5.0, 10.0)
+WEIGHTS = (0.0, 0.5, 1.0, 2.0, 5.0)
 
 
 def main():

@@ -97,10 +97,10 @@ class Airfoil(BaseTask):
     #: (16 000 solver calls; a NeuralFoil batch costs ~10 ms where a planner
     #: batch costs 0.2 ms, and after 256 generations the first iteration
     #: already fills ~90 % of the 625 cells); mutation σ 5 % of the range,
-    #: the paper's sweep distance (SAIL's default is 10 %); w_p from a short
-    #: sweep.
+    #: the paper's sweep distance (SAIL's default is 10 %); w_p 5, the best
+    #: of a short sweep over 0, 0.5, 1, 2 and 5 (benches/airfoil_penalty_sweep.py).
     settings = TaskSettings(init="uniform", n_init=500, mutation_rate=0.05, batch_size=32, generations=512,
-                            generations_after=512, penalty_weight=1.0, dims=(25, 25), qd_score_offset=0.0)
+                            generations_after=512, penalty_weight=5.0, dims=(25, 25), qd_score_offset=0.0)
     extra_fields = {"cd": ((), np.float64), "cl": ((), np.float64), "area": ((), np.float64),
                     "confidence": ((), np.float64), "drag_fit": ((), np.float64), "status": ((), np.int64)}
     #: Behaviour descriptor: the outline's height at 16 chord stations on each surface.
