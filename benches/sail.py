@@ -60,7 +60,10 @@ def stats(arch) -> dict:
 
 def run_sail(args, task) -> dict:
     t0 = time.perf_counter()
-    sail = Sail(task, budget=args.budget, seed=args.seed, kappa=args.kappa)
+    opts = {}
+    if args.task == "planning":  # Sobol samples in ±40 (the bounds ±200 hold almost no valid path); the task's σ
+        opts = dict(initial_bounds=(-40.0, 40.0), mutation_rate=task.settings.mutation_rate)
+    sail = Sail(task, budget=args.budget, seed=args.seed, kappa=args.kappa, **opts)
     sail.run(progress=False)
     t_run = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -223,7 +226,7 @@ def predict(args):
 
 def xfoil(args):
     """One SAIL design iteration with XFOIL, and the prediction map against XFOIL."""
-    task = udqd.tasks.Airfoil(solver="xfoil")
+    task = udqd.tasks.Airfoil(solver="xfoil", timeout=args.timeout)
     t0 = time.perf_counter()
     sail = Sail(task, budget=args.budget, seed=args.seed)
     sail.run(progress=False)
@@ -270,6 +273,7 @@ def main(argv=None):
     x = sub.add_parser("xfoil")
     x.add_argument("--budget", type=int, default=1000)
     x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--timeout", type=float, default=10.0, help="seconds per XFOIL run")
     x.add_argument("--out", default="sail-runs")
     args = ap.parse_args(argv)
     {"efficiency": efficiency, "report": report, "predict": predict, "xfoil": xfoil}[args.cmd](args)

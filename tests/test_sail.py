@@ -99,6 +99,21 @@ def test_failed_evaluations_count_and_are_retried():
     assert len(sail.observations) < 40
 
 
+def test_validity_is_modelled_where_evaluations_fail():
+    def half_invalid(x):
+        obj, meas = sphere(x)
+        return {"objective": obj, "measures": meas, "valid": x[:, 2] > 0}
+
+    sail = Sail(Counting(half_invalid), budget=40, seed=2, **SMALL)
+    assert sail.validity_gp is not None
+    assert Sail(Counting(), validity=False).validity_gp is None
+    sail.run(progress=False)
+    x = sail.prediction_map().data("dict")["solution"]
+    assert np.mean(x[:, 2] > 0) > 0.8  # the model keeps most predicted failures out
+    with pytest.raises(ValueError, match="validity"):
+        Sail(Counting(), validity="maybe")
+
+
 def test_samples_come_from_the_acquisition_map_and_are_new():
     task = Counting()
     sail = Sail(task, budget=24, seed=3, **SMALL)

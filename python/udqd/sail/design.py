@@ -96,12 +96,17 @@ class SailSearch:
         if generations < 0:
             raise ValueError("generations must be >= 0")
         s = self.sail
-        if self.iterations > 0 or s.remaining <= 0:
+        # A new iteration gets its budget; an interrupted one (budget left) goes on.
+        if s.remaining <= 0:
             s.budget = s.evaluations + self.samples_per_iteration
         s.map_fields = self._map_fields()
         # A seeding decision left the selection in the map: both maps start there.
         s.seeds = self.archive.data("dict", fields="solution") if len(self.archive) else None
-        s.run(progress=progress)
+        stop = []
+        s.run(progress=progress, callback=None if callback is None else
+              lambda _: stop.append(callback(self) is False) or not stop[-1])
+        if stop and stop[-1] and s.remaining > 0:  # stopped between rounds (a Ctrl-C): resumable
+            return self.archive
         s._prediction = None
         self.archive = s.prediction_map(generations=generations, progress=progress)
         self.generation += generations

@@ -46,6 +46,9 @@ class Outputs:
 
     names: tuple = ()
     with_std: tuple = ()
+    #: :meth:`feasible` tells exactly which solutions the task would refuse
+    #: (then SAIL models no validity).
+    cheap_validity: bool = False
 
     def __init__(self, task):
         self.task = task
@@ -117,6 +120,7 @@ class AirfoilOutputs(Outputs):
 
     names = ("log_cd", "cl")
     with_std = ("log_cd",)
+    cheap_validity = True
 
     def targets(self, solutions, result):
         return np.column_stack([np.log(result.extras["cd"]), result.extras["cl"]])

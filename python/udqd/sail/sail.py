@@ -41,9 +41,11 @@ class SurrogateTask(BaseTask):
     ``kappa`` > 0 is the acquisition (mean ± κ · std, optimistic), 0 the
     prediction (the mean)."""
 
-    def __init__(self, task, outputs: Outputs, gps: list, kappa: float):
+    def __init__(self, task, outputs: Outputs, gps: list, kappa: float, validity=None):
         super().__init__(task.solution_dim, task.lower_bounds, task.upper_bounds)
         self.task, self.outputs, self.gps, self.kappa = task, outputs, gps, float(kappa)
+        #: A GP of validity (1 valid, 0 failed): a solution it puts below ½ is invalid.
+        self.validity = validity
         self.minimize = bool(task.minimize)
         self.measure_ranges = tuple(task.measure_ranges)
         self.settings = TaskSettings(dims=task.settings.dims, qd_score_offset=task.settings.qd_score_offset)
@@ -64,6 +66,8 @@ class SurrogateTask(BaseTask):
         # Only the shapes a cheap check lets through are predicted (the
         # others are invalid whatever the model says).
         ok = self.outputs.feasible(x)
+        if ok is None and self.validity is not None:
+            ok = self.validity.predict(x) > 0.5
         rows = np.arange(len(x)) if ok is None else np.flatnonzero(ok)
         if len(rows):
             xr = x[rows]
@@ -120,12 +124,22 @@ class Sail:
             ``task.evaluate`` on each batch; a :class:`udqd.DaskEvaluator`
             (or any object with ``evaluate(task, solutions) ->
             TaskResult``) runs each batch on its cluster.
+        initial_bounds: ``(lower, upper)`` of the box the initial Sobol
+            samples fill (default: the task's bounds; a smaller box where
+            most of the bounds is invalid, e.g. ±40 for the path planner,
+            whose genes have bounds ±200).
+        validity: model where evaluations fail by a GP of validity (1 valid,
+            0 failed) on every true evaluation, and keep out of both maps the
+            solutions it puts below ½. ``"auto"`` (default): for tasks
+            without a cheap validity check (not the airfoil, whose geometry
+            is checked exactly).
         seed: seeds the Sobol sequences and the MAP-Elites runs.
     """
 
     def __init__(self, task, archive=None, *, initial_samples=50, samples_per_round=10, budget=1000, kappa=1.0,
                  generations=256, batch_size=128, mutation_rate=0.1, prediction_generations=None, train_every=2,
-                 kernel="rbf", outputs=None, objective_transform=None, evaluator=None, seed=0):
+                 kernel="rbf", outputs=None, objective_transform=None, evaluator=None, initial_bounds=None, validity="auto",
+                 seed=0):
         self.task = require_task(task)
         # The task's extras as it declares them (no probe: a probe would be a true evaluation).
         self.archive = archive if archive is not None else default_archive(task, extra_fields={}) \
@@ -174,6 +188,17 @@ class Sail:
         self.seeds = None
         self.evaluator = evaluator
         self.seed = int(seed)
+        if initial_bounds is None:
+            initial_bounds = (task.lower_bounds, task.upper_bounds)
+        try:
+            lo, hi = (np.broadcast_to(np.asarray(b, dtype=np.float64), (task.solution_dim,)).copy()
+                      for b in initial_bounds)
+        except (TypeError, ValueError):
+            raise ValueError(f"initial_bounds must be (lower, upper) of {task.solution_dim} genes") from None
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)
+                and np.all(lo >= task.lower_bounds) and np.all(hi <= task.upper_bounds)):
+            raise ValueError("initial_bounds must be finite, lower < upper, within the task's bounds")
+        self.initial_bounds = (lo, hi)
         self.rng = np.random.default_rng(self.seed)
         #: Every valid true evaluation: solutions (N, n) and modelled outputs (N, K).
         self.observations = np.empty((0, task.solution_dim))
@@ -188,6 +213,14 @@ class Sail:
         self._init_drawn = 0
         self.gps = [GaussianProcess(task.lower_bounds, task.upper_bounds, kernel=kernel) for _ in self.outputs.names]
         self._fitted_on = -1
+        self._fitted_failures = 0
+        if validity not in ("auto", True, False):
+            raise ValueError(f"validity must be 'auto', True or False, got {validity!r}")
+        if validity == "auto":
+            validity = not self.outputs.cheap_validity
+        #: The GP of validity, for tasks without a cheap check (None: not modelled).
+        self.validity_gp = GaussianProcess(task.lower_bounds, task.upper_bounds, kernel=kernel) if validity else None
+        self.validity = bool(validity)
         self.acquisition_map: ArchiveBase | None = None
         self._prediction = None
 
@@ -234,7 +267,7 @@ class Sail:
         without an evaluation)."""
         from scipy.stats import qmc
 
-        lo, hi = self.task.lower_bounds, self.task.upper_bounds
+        lo, hi = self.initial_bounds
         sobol = qmc.Sobol(self.task.solution_dim, scramble=True, seed=self.seed)
         if self._init_drawn:
             sobol.fast_forward(self._init_drawn)
@@ -260,17 +293,30 @@ class Sail:
             raise RuntimeError(f"SAIL needs at least 2 valid observations to fit, has {len(self.observations)}")
         for i, gp in enumerate(self.gps):
             gp.fit(self.observations, self.targets[:, i], optimize=optimize)
+        self._fit_validity(len(self.observations), len(self.failures), optimize)
         self._fitted_on = len(self.observations)
+        self._fitted_failures = len(self.failures)
         self._prediction = None
 
+    def _fit_validity(self, n_obs, n_fail, optimize):
+        """The validity GP on the first ``n_obs`` observations (1) and
+        ``n_fail`` failures (0); none while nothing has failed."""
+        if self.validity_gp is None or n_fail == 0:
+            return
+        x = np.vstack([self.observations[:n_obs], self.failures[:n_fail]])
+        y = np.concatenate([np.ones(n_obs), np.zeros(n_fail)])
+        self.validity_gp.fit(x, y, optimize=optimize)
+
     def _ensure_fit(self):
-        if self._fitted_on != len(self.observations):
+        if (self._fitted_on, self._fitted_failures) != (len(self.observations), len(self.failures)):
             self.fit(optimize=self.rounds % self.train_every == 0 or self._fitted_on < 0)
 
     def surrogate(self, kappa=None) -> SurrogateTask:
         """The GPs as a task: the acquisition (``kappa``, default this run's) or, with 0, the mean."""
         self._ensure_fit()
-        return SurrogateTask(self.task, self.outputs, self.gps, self.kappa if kappa is None else kappa)
+        validity = self.validity_gp if self.validity_gp is not None and self.validity_gp.fitted and \
+            self._fitted_failures > 0 else None
+        return SurrogateTask(self.task, self.outputs, self.gps, self.kappa if kappa is None else kappa, validity)
 
     def _illuminate(self, kappa, generations, seed, progress=False) -> ArchiveBase:
         """MAP-Elites on the surrogate, started from the observations."""
@@ -396,7 +442,9 @@ class Sail:
         return dict(initial_samples=self.initial_samples, samples_per_round=self.samples_per_round,
                     budget=self.budget, kappa=self.kappa, generations=self.generations, batch_size=self.batch_size,
                     mutation_rate=self.mutation_rate, prediction_generations=self.prediction_generations,
-                    train_every=self.train_every, kernel=self.kernel, seed=self.seed)
+                    train_every=self.train_every, kernel=self.kernel, seed=self.seed,
+                    initial_bounds=[self.initial_bounds[0].tolist(), self.initial_bounds[1].tolist()],
+                    validity=self.validity)
 
     def state(self) -> dict:
         """Plain arrays: the observations, the archive, the hyperparameters,
@@ -407,9 +455,10 @@ class Sail:
                   task_spec=np.array(json.dumps(task_spec(self.task))),
                   outputs=np.array(json.dumps({"names": list(self.outputs.names)})),
                   observations=self.observations, targets=self.targets, failures=self.failures,
-                  theta=np.array(json.dumps({"theta": theta})),
+                  theta=np.array(json.dumps({"theta": theta, "validity": None if self.validity_gp is None or
+                                             self.validity_gp.theta is None else self.validity_gp.theta.tolist()})),
                   counters=np.array([self.evaluations, self.rounds, self._sobol_drawn, self._init_drawn,
-                                     self._fitted_on], dtype=np.int64),
+                                     self._fitted_on, self._fitted_failures], dtype=np.int64),
                   rng_state=np.array(json.dumps(self.rng.bit_generator.state)))
         return st
 
@@ -427,7 +476,7 @@ class Sail:
         check_task(_checks.state_json(state, "task_spec", where), task)
         config = _checks.state_json(state, "config", where)
         keys = {"initial_samples", "samples_per_round", "budget", "kappa", "generations", "batch_size",
-                "mutation_rate", "prediction_generations", "train_every", "kernel", "seed"}
+                "mutation_rate", "prediction_generations", "train_every", "kernel", "seed", "initial_bounds", "validity"}
         if not isinstance(config, dict) or set(config) != keys:
             raise ValueError(f"{where}: config must have the keys {sorted(keys)}")
         archive = from_state({k[len("archive__"):]: state[k] for k in state if k.startswith("archive__")})
@@ -447,10 +496,20 @@ class Sail:
             raise ValueError(f"{where}: observations and targets must be finite float arrays of "
                              f"({len(obs)}, {task.solution_dim}) and ({len(obs)}, {len(names)})")
         counters = np.asarray(state.get("counters"))
-        if counters.dtype != np.int64 or counters.shape != (5,) or np.any(counters[:4] < 0) or counters[4] < -1 \
-                or counters[0] > s.budget or counters[4] > len(obs):
-            raise ValueError(f"{where}: counters must be 5 int64 values within the budget")
-        theta = _checks.state_json(state, "theta", where).get("theta")
+        if counters.dtype != np.int64 or counters.shape != (6,) or np.any(counters[:4] < 0) or counters[4] < -1 \
+                or counters[0] > s.budget or counters[4] > len(obs) or not 0 <= counters[5] <= \
+                len(np.asarray(state.get("failures"))):
+            raise ValueError(f"{where}: counters must be 6 int64 values within the budget")
+        thetas = _checks.state_json(state, "theta", where)
+        theta = thetas.get("theta")
+        vt = thetas.get("validity")
+        if vt is not None:
+            if s.validity_gp is None:
+                raise ValueError(f"{where}: a validity model is saved, the settings have none")
+            vt = np.asarray(vt, dtype=np.float64)
+            if vt.ndim != 1 or not np.all(np.isfinite(vt)) or len(vt) != len(s.validity_gp._kernel().theta):
+                raise ValueError(f"{where}: the validity theta has the wrong length or non-finite values")
+            s.validity_gp.theta = vt
         if not isinstance(theta, list) or len(theta) != len(names):
             raise ValueError(f"{where}: theta must hold one entry per output")
         for gp, t in zip(s.gps, theta):
@@ -463,7 +522,8 @@ class Sail:
         if fails.dtype != np.float64 or fails.ndim != 2 or fails.shape[1] != task.solution_dim:
             raise ValueError(f"{where}: failures must be a float array of (N, {task.solution_dim})")
         s.observations, s.targets, s.failures = obs.copy(), tg.copy(), fails.copy()
-        s.evaluations, s.rounds, s._sobol_drawn, s._init_drawn, fitted_on = (int(v) for v in counters)
+        s.evaluations, s.rounds, s._sobol_drawn, s._init_drawn, fitted_on, fitted_failures = \
+            (int(v) for v in counters)
         try:
             s.rng.bit_generator.state = _checks.state_json(state, "rng_state", where)
         except (TypeError, ValueError, KeyError) as exc:
@@ -472,7 +532,9 @@ class Sail:
             # The GPs on the data they were last fitted to, hyperparameters as saved.
             for i, gp in enumerate(s.gps):
                 gp.fit(obs[:fitted_on], tg[:fitted_on, i], optimize=False)
-            s._fitted_on = fitted_on
+            if fitted_failures and s.validity_gp is not None and s.validity_gp.theta is not None:
+                s._fit_validity(fitted_on, fitted_failures, optimize=False)
+            s._fitted_on, s._fitted_failures = fitted_on, fitted_failures
         return s
 
     @classmethod
