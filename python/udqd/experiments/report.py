@@ -23,13 +23,10 @@ STYLE = {"udhm": ("--", "#3b4cc0"), "seeding": (":", "#1fa187"), "combined": ("-
 
 
 def pyplot():
-    """matplotlib's pyplot on the Agg backend (files only, no display)."""
-    import matplotlib
+    """matplotlib's pyplot on the Agg backend (:func:`udqd.pictures.pyplot`)."""
+    from ..pictures import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return pyplot()
 
 
 def tasks_of(df) -> list[str]:
