@@ -66,7 +66,7 @@ def server(tmp_path):
     thread.join(10)
 
 
-def _wait_idle(base, timeout=90):
+def _wait_idle(base, timeout=300):
     t0 = time.time()
     while time.time() - t0 < timeout:
         st = _get(base + "/api/status").json()

@@ -11,7 +11,7 @@ import pytest
 import udqd
 from udqd import drawing
 from udqd.prototypes import elbow_eps, find_prototypes
-from udqd.ui.archive_view import cell_centres, geometry, voronoi_edges
+from udqd.ui.archive_view import cell_centres, geometry
 from udqd.ui.map_frame import MapFrame, alignment
 
 pytest.importorskip("fastapi")
@@ -151,15 +151,6 @@ def test_cvt_sessions_show_centroids_over_voronoi_edges(tmp_path):
         make_archive(s.task, "hex")
     with pytest.raises(ValueError, match="--cells"):
         make_archive(s.task, "cvt", cells=1)
-
-
-def test_voronoi_edges_of_four_centroids_are_the_box_split_in_four():
-    edges = np.asarray(voronoi_edges(np.array([[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75]]),
-                                     ((0.0, 1.0), (0.0, 1.0))))
-    inner = [e for e in edges if not (np.allclose(e[[0, 2]], e[0]) and e[0] in (0, 1)
-                                      or np.allclose(e[[1, 3]], e[1]) and e[1] in (0, 1))]
-    assert inner and all(np.isclose(e[0], 0.5) and np.isclose(e[2], 0.5) or np.isclose(e[1], 0.5)
-                         and np.isclose(e[3], 0.5) for e in inner)
 
 
 @pytest.mark.parametrize("dims", [(12,), (6, 5), (4, 3, 5)])

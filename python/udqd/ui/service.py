@@ -678,7 +678,8 @@ class SessionService:
                          "members": int(len(dec.selected)), "variant": dec.variant, "space": dec.space,
                          "penalty_weight": dec.penalty_weight, "active": dec.active,
                          "exit": ui.get("exit"), "before": ui.get("before"), "after": ui.get("after"),
-                         "summary": decision_summary(dec.variant, selected, int(len(dec.selected)), dec.active)})
+                         "summary": decision_summary(dec.variant, selected, int(len(dec.selected)), dec.active),
+                         "seeds": dec.variant in variants.names() and variants.get(dec.variant).seeds})
         return rows
 
     # -- saving and export -------------------------------------------------------

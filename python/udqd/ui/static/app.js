@@ -388,7 +388,11 @@ function drawAll() {
   const d = S.data;
   $("map-note").textContent = d.provisional ? "(provisional: new elites at their nearest old elite)"
     : d.placed && d.placed < d.elites ? `(${d.placed} new elites placed into your map; re-map for a new layout)` : "";
-  $("facts").textContent = `iteration ${d.iteration} · generation ${d.generation} · ${d.elites} of ${S.task.cells} cells`;
+  // Right after a seeding decision the archive is only its seeds: say so, lest it read as lost elites.
+  const last = S.decisions[S.decisions.length - 1];
+  const seedsOnly = last && last.active && last.seeds && last.iteration === d.iteration;
+  $("facts").textContent = `iteration ${d.iteration} · generation ${d.generation} · ${d.elites} of ${S.task.cells} cells` +
+    (seedsOnly ? ` · the ${d.elites} seeds of decision ${last.k}: illuminate to grow the archive from them` : "");
 }
 
 // The selection overlay only: one restyle per view, no full redraw.
