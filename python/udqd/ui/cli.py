@@ -23,11 +23,16 @@ def setup(p):
     p.add_argument("--port", type=int, default=8765, help="port to listen on (default 8765)")
     p.add_argument("--open", action="store_true", help="open the page in the web browser")
     p.add_argument("--seed", type=int, default=0, help="seed of a new session")
-    p.add_argument("--dims", type=int, nargs=2, default=(30, 30), metavar=("X", "Y"),
-                   help="archive grid of a new session (default 30 30)")
+    p.add_argument("--dims", type=int, nargs="+", default=None, metavar="N",
+                   help="archive grid of a new session, cells per measure (default: the task's, 30 30 for the "
+                        "maze tasks)")
     add_archive(p)
     add_heading(p, default=30.0)
     add_descriptor(p)
+    p.add_argument("--sail", action="store_true",
+                   help="a new session over SAIL (docs/sail.md): each illumination spends --budget true "
+                        "evaluations, the map shown is the model's prediction")
+    p.add_argument("--budget", type=int, default=1000, help="with --sail: true evaluations per illumination")
 
 
 def make_task(name: str, heading: float = 30.0, descriptor: str = "arc"):
@@ -61,12 +66,13 @@ def check_session_folder(directory) -> bool:
     return False
 
 
-def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30.0, descriptor="arc",
-                 archive="grid", cells=500):
+def open_session(directory, task_name=None, *, seed=0, dims=None, heading=30.0, descriptor="arc",
+                 archive="grid", cells=500, sail_budget=None):
     """The session in ``directory`` (checked against ``task_name`` if given),
     or a new one on ``task_name`` (default planning) in a new or empty
     folder (its archive: ``archive`` ``grid`` of ``dims``, or ``cvt`` of
-    ``cells`` centroids). A session made with your own task opens only with ``task_name``
+    ``cells`` centroids; with ``sail_budget`` a session over SAIL spending
+    that many true evaluations per illumination). A session made with your own task opens only with ``task_name``
     naming it (``MODULE:FACTORY``): the saved files never name code to run.
     Returns (session, name)."""
     from ..session import DesignSession
@@ -88,8 +94,15 @@ def open_session(directory, task_name=None, *, seed=0, dims=(30, 30), heading=30
 
     name = task_name or "planning"
     task = make_task(name, heading, descriptor)
-    if archive == "grid":
-        s = DesignSession(task, seed=seed, dims=tuple(dims))
+    if sail_budget is not None:
+        from ..sail import Sail, SailSearch
+
+        if sail_budget < 50:
+            raise ValueError(f"--budget must be at least 50 (SAIL's initial samples), got {sail_budget}")
+        grid = make_archive(task, archive, cells=cells, seed=seed, dims=None if dims is None else tuple(dims))
+        s = DesignSession(task, seed=seed, map_elites=SailSearch(Sail(task, grid, budget=sail_budget, seed=seed)))
+    elif archive == "grid":
+        s = DesignSession(task, seed=seed, dims=None if dims is None else tuple(dims))
     else:
         s = DesignSession(task, seed=seed, archive=make_archive(task, archive, cells=cells, seed=seed,
                                                                 extra_fields=SESSION_FIELDS))
@@ -148,7 +161,8 @@ def run(args) -> int:
     try:
         session, name = open_session(args.session, args.task, seed=args.seed, dims=args.dims,
                                      heading=args.heading, descriptor=args.descriptor,
-                                     archive=args.archive, cells=args.cells)
+                                     archive=args.archive, cells=args.cells,
+                                     sail_budget=args.budget if args.sail else None)
     except BaseException:
         sock.close()
         raise

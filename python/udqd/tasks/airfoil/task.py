@@ -92,6 +92,8 @@ class Airfoil(BaseTask):
 
     minimize = False
     measure_ranges = ((0.0, 1.0), (0.0, 1.0))
+    #: What the measures are, for axes and the app.
+    measure_labels = ("upper crest x (X_up, scaled)", "upper crest height (Z_up, scaled)")
     #: Budgets scaled to this domain (docs/results/airfoil.md): 500 uniform
     #: initial shapes, then 512 generations of 32 children per iteration
     #: (16 000 solver calls; a NeuralFoil batch costs ~10 ms where a planner
