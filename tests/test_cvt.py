@@ -146,6 +146,9 @@ def test_cvt_geometry_outlines_bound_the_cells():
     on_side = np.isclose(mid[:, 0], -1) | np.isclose(mid[:, 0], 1) | np.isclose(mid[:, 1], 0) | np.isclose(mid[:, 1], 1)
     assert np.all(on_side | np.isclose(d[:, 0], d[:, 1]))
     assert np.all((e >= [-1 - 1e-9, -1e-9]) & (e <= [1 + 1e-9, 1 + 1e-9]))
+    # the polygons' sides cover each border twice and the box's sides once; the edges each once
+    perimeters = sum(np.linalg.norm(q - np.roll(q, -1, axis=0), axis=1).sum() for q in polys)
+    assert np.linalg.norm(e[:, 1] - e[:, 0], axis=1).sum() == pytest.approx((perimeters + 6.0) / 2)
     # neighbours are mutual, and the two nearest centroids of any point near a border are neighbours
     for i in range(40):
         assert all(i in g.neighbours(j) for j in g.neighbours(i))
@@ -177,7 +180,7 @@ def test_cvt_geometry_in_other_dimensions_and_small():
     out = CVTArchive(2, centroids=[[0.2, 0.5], [0.8, 0.5], [1.3, 0.5]], ranges=((0, 1), (0, 1))).geometry
     p = out.polygons()
     assert [_area(q) for q in p[:2]] == [pytest.approx(0.5), pytest.approx(0.5)] and p[2].shape == (0, 2)
-    assert len(out.edges()) == 7
+    assert len(out.edges()) == 1 + 4  # the border at x = 0.5, then the four sides
     line = CVTArchive(2, centroids=[[0.1, 0.5], [0.4, 0.5], [0.7, 0.5], [0.9, 0.5]], ranges=((0, 1), (0, 1))).geometry
     assert 1 in line.neighbours(0) and 2 in line.neighbours(1)
     assert sum(_area(p) for p in line.polygons()) == pytest.approx(1.0)

@@ -71,6 +71,25 @@ def _clip_to_box(poly: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
     return np.array(pts, dtype=np.float64).reshape(-1, 2)
 
 
+def _clip_segments(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+    """Segments ``a``-``b`` (each (E, 2)) clipped to the box ``lo``..``hi``
+    (Liang-Barsky, vectorised): ``(a', b', inside)``, ``inside`` False for a
+    segment wholly outside."""
+    d = b - a
+    t0, t1 = np.zeros(len(a)), np.ones(len(a))
+    inside = np.ones(len(a), dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis in (0, 1):
+            for p, q in ((-d[:, axis], a[:, axis] - lo[axis]), (d[:, axis], hi[axis] - a[:, axis])):
+                parallel = p == 0
+                inside &= ~(parallel & (q < 0))
+                r = q / p
+                t0 = np.where(~parallel & (p < 0), np.maximum(t0, r), t0)
+                t1 = np.where(~parallel & (p > 0), np.minimum(t1, r), t1)
+    inside &= t0 < t1  # a segment that only touches the box is left out
+    return a + t0[:, None] * d, a + t1[:, None] * d, inside
+
+
 class CellGeometry:
     """Where an archive's cells are (``archive.geometry``), whatever its
     kind: :attr:`cells`, :attr:`measure_dim`, :attr:`ranges`;
@@ -272,7 +291,9 @@ class CVTGeometry(CellGeometry):
         c.setflags(write=False)
         self._centroids = c
         self._neighbours: list[np.ndarray] | None = None
+        self._voronoi = None
         self._polygons: list[np.ndarray] | None = None
+        self._edges: np.ndarray | None = None
 
     @property
     def centroids(self) -> np.ndarray:
@@ -314,35 +335,49 @@ class CVTGeometry(CellGeometry):
         indptr, indices = tri.vertex_neighbor_vertices
         return [np.sort(indices[indptr[i]:indptr[i + 1]]).astype(np.int64) for i in range(n)]
 
-    def _clipped_cells(self) -> list[np.ndarray]:
-        """Every cell's polygon inside the ranges (built once)."""
-        if self._polygons is None:
+    def _bounded_voronoi(self):
+        """The Voronoi diagram of the centroids and four far corners (as
+        pyribs's heatmap builds it), so that every centroid's region is
+        bounded; built once."""
+        if self._voronoi is None:
             from scipy.spatial import Voronoi
 
-            lo = np.array([a for a, _ in self._ranges])
-            hi = np.array([b for _, b in self._ranges])
+            lo, hi = self._box()
             span = hi - lo
-            # four far corners (as pyribs's heatmap does) make every centroid's region bounded
             far = np.array([hi + span * 1000, lo + span * [-1000, 1001], lo - span * 1000, lo + span * [1001, -1000]])
             pts = np.concatenate([self._centroids, far])
             try:
-                vor = Voronoi(pts)
+                self._voronoi = Voronoi(pts)
             except Exception:  # scipy's QhullError: repeated centroids; joggle them
-                vor = Voronoi(pts, qhull_options="QJ")
+                self._voronoi = Voronoi(pts, qhull_options="QJ")
+        return self._voronoi
+
+    def _box(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([a for a, _ in self._ranges]), np.array([b for _, b in self._ranges])
+
+    def _clipped_cells(self) -> list[np.ndarray]:
+        """Every cell's polygon inside the ranges (built once)."""
+        if self._polygons is None:
+            vor, (lo, hi) = self._bounded_voronoi(), self._box()
             self._polygons = [_clip_to_box(_in_order(vor.vertices[vor.regions[vor.point_region[i]]]), lo, hi)
                               for i in range(self.cells)]
         return self._polygons
 
     def edges(self) -> np.ndarray:
+        """The borders between cells inside the ranges, then the ranges'
+        four sides."""
         self._check_2d("edges")
-        seen, out = set(), []
-        for p in self._clipped_cells():
-            for a, b in zip(p, np.roll(p, -1, axis=0)):
-                key = tuple(sorted((tuple(np.round(a, 9)), tuple(np.round(b, 9)))))
-                if key[0] != key[1] and key not in seen:  # a border of two cells is listed once
-                    seen.add(key)
-                    out.append((a, b))
-        return np.array(out, dtype=np.float64).reshape(-1, 2, 2)
+        if self._edges is None:
+            vor, (lo, hi), n = self._bounded_voronoi(), self._box(), self.cells
+            rp, rv = np.asarray(vor.ridge_points), np.asarray(vor.ridge_vertices)
+            keep = (rp < n).all(axis=1) & (rv >= 0).all(axis=1)  # borders of two centroids' cells
+            a, b = vor.vertices[rv[keep, 0]], vor.vertices[rv[keep, 1]]
+            a, b, inside = _clip_segments(a, b, lo, hi)
+            (x0, y0), (x1, y1) = lo, hi
+            sides = np.array([[[x0, y0], [x1, y0]], [[x1, y0], [x1, y1]], [[x1, y1], [x0, y1]], [[x0, y1], [x0, y0]]])
+            self._edges = np.concatenate([np.stack([a[inside], b[inside]], axis=1), sides])
+            self._edges.setflags(write=False)
+        return self._edges.copy()
 
     def polygons(self, cells=None) -> list[np.ndarray]:
         self._check_2d("polygons")
