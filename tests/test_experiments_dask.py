@@ -226,3 +226,18 @@ def test_local_workers_run_the_pinned_blas_kernels(monkeypatch):
     assert blas.worker_env() == {"OPENBLAS_CORETYPE": blas.PINNED} and blas.worker_env(native=True) == {}
     monkeypatch.setenv("OPENBLAS_CORETYPE", "Zen")
     assert blas.worker_env() == {}
+
+
+def test_an_open_question_on_the_cluster_skips_its_finished_jobs(tmp_path, cluster):
+    # The CLI through --scheduler: a job's steps are rows; a second command finds them all.
+    out = tmp_path / "q"
+    args = ["experiment", "retraction", "--task", "planning", "--quick", "--generations", "120",
+            "--generations-after", "32", "--out", str(out),
+            "--scheduler", cluster.scheduler_address, "--quiet"]
+    assert main(args) == 0
+    rows = RunStore(out).rows()
+    assert len(rows) == 2 * 5 and set(rows["arm"]) == {"retracted", "never"}  # 0, 8, ..., 32 per branch
+    mtime = (out / "runs.parquet").stat().st_mtime_ns
+    assert main(args) == 0
+    assert (out / "runs.parquet").stat().st_mtime_ns == mtime  # nothing ran, nothing rewritten
+    assert "## Does the archive return" in (out / "retraction.md").read_text()
