@@ -39,14 +39,17 @@ from .stats import quantiles
 STEPS = 4
 LABELS = tuple(f"step{k}" for k in range(1, STEPS + 1))
 #: The ways to act on the chain compared: (space, variant); the behaviour
-#: model with the multiscale descriptor (the one that works on control).
+#: model with the descriptor that works best per task (:data:`BEHAVIOUR_DESCRIPTOR`).
 COMBINATIONS = (
     ("genome", "none"), ("genome", "udhm"), ("genome", "seeding"), ("genome", "combined"),
     ("genome", "combined-feasibility"), ("genome", "combined-drift-first"), ("behaviour", "combined"),
 )
 #: ``--quick``: one ring-1 exit, the baseline, the paper's combined and drift-first.
 QUICK_COMBINATIONS = (("genome", "none"), ("genome", "combined"), ("genome", "combined-drift-first"))
-BEHAVIOUR_DESCRIPTOR = "multiscale"
+#: The behaviour comparison's best descriptor per task (docs/results:
+#: control 85.6 % correct with multiscale against 64.8 % with arc; planning
+#: 92.3 % with arc against 86.9 %).
+BEHAVIOUR_DESCRIPTOR = {"planning": "arc", "control": "multiscale"}
 STEP_TITLES = {1: "ring 1 exit e1", 2: "+ ring 2 exit e2", 3: "+ ring 3 exit e3", 4: "+ the shorter half"}
 
 
@@ -68,7 +71,7 @@ def specs(task: str, replicates=6, *, exits=None, combinations=None, quick=False
     p = paper_settings(name)
     w = p.penalty_weight if penalty_weight is None else float(penalty_weight)
     return [Job("decisions", name, r, e, v, g, a, p.mutation_rate, w, LABELS, seed=seed, space=sp,
-                descriptor=BEHAVIOUR_DESCRIPTOR if sp == "behaviour" else "arc", exit_rule=exit_rule)
+                descriptor=BEHAVIOUR_DESCRIPTOR[name] if sp == "behaviour" else "arc", exit_rule=exit_rule)
             for r in check_replicates(replicates) for e in exits for sp, v in combinations]
 
 
@@ -240,7 +243,8 @@ def write_report(df, out) -> list[Path]:
           "the continuation budget under all decisions so far. Correct % and incorrect % are of all cells, "
           "against the conjunction of the decisions made; drift is the median over the elites of their largest "
           "drift from any decision; medians [25 %, 75 %] over the chains. A stopped chain found its selection "
-          "empty. The behaviour model uses the multiscale descriptor.", ""]
+          "empty. The behaviour model uses the arc-length descriptor in planning and the multiscale one in "
+          "control.", ""]
     md += ["## How long each variant holds the archive inside the selection", "",
            "The last decision after which at least half of the filled cells (median) are inside the "
            "conjunction:", "", "| task | variant | decisions held |", "|---|---|---|"]
