@@ -392,7 +392,9 @@ function drawAll() {
   const last = S.decisions[S.decisions.length - 1];
   const seedsOnly = last && last.active && last.seeds && last.iteration === d.iteration;
   $("facts").textContent = `iteration ${d.iteration} · generation ${d.generation} · ${d.elites} of ${S.task.cells} cells` +
-    (seedsOnly ? ` · the ${d.elites} seeds of decision ${last.k}: illuminate to grow the archive from them` : "");
+    (seedsOnly ? ` · the seeds of decision ${last.k}` : "");
+  $("facts").title = seedsOnly ? `the archive restarts from the ${d.elites} elites selected in decision ${last.k}: ` +
+    "illuminate to grow it from them" : "";
 }
 
 // The selection overlay only: one restyle per view, no full redraw.
