@@ -11,6 +11,8 @@ solution's bytes, so a solution always takes the same time). Loops:
   the steady state (a new child each time a result returns);
 * ``udqd-async-det``: the same with ``deterministic=True`` (results taken
   in submission order);
+* ``udqd-async-chunk4``: the steady state with 4 solutions per submission
+  (a quarter of the scheduler's work per evaluation);
 * ``udqd-generational``: ``MapElites.step`` on the same evaluator (a
   generation's batch out, all of it back, then insertion);
 * ``pyribs``: pyribs's own Dask pattern (``examples/lunar_lander.py``):
@@ -103,8 +105,8 @@ def timed(client, fn):
     return evaluations, wall, busy_seconds(ts.data)
 
 
-def udqd_loop(client, generations, *, steady=True, deterministic=False, seed=0):
-    ev = udqd.DaskEvaluator(client, deterministic=deterministic)
+def udqd_loop(client, generations, *, steady=True, deterministic=False, chunk_size=None, seed=0):
+    ev = udqd.DaskEvaluator(client, deterministic=deterministic, chunk_size=chunk_size)
     me = udqd.MapElites(make_task(), batch_size=BATCH, n_init=BATCH, init="uniform", evaluator=ev, seed=seed)
     me.initialize()
 
@@ -130,6 +132,7 @@ def pyribs_loop(client, generations, seed=0):
 LOOPS = {
     "udqd-async": lambda c, g, s: udqd_loop(c, g, seed=s),
     "udqd-async-det": lambda c, g, s: udqd_loop(c, g, deterministic=True, seed=s),
+    "udqd-async-chunk4": lambda c, g, s: udqd_loop(c, g, chunk_size=4, seed=s),
     "udqd-generational": lambda c, g, s: udqd_loop(c, g, steady=False, seed=s),
     "pyribs": lambda c, g, s: pyribs_loop(c, g, seed=s),
 }

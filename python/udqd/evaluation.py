@@ -175,9 +175,10 @@ class DaskEvaluator:
         client: a ``distributed.Client`` (on a ``LocalCluster`` or a
             scheduler's address; :func:`udqd.experiments.runner.connect`
             gives one).
-        in_flight: submissions kept running at once (default: twice the
-            workers' threads, counted at the first submission, so that a
-            worker has its next job while the client handles a result).
+        in_flight: submissions kept running at once (default: four times
+            the workers' threads, counted at the first submission, so that
+            every worker has its next jobs waiting while the client handles
+            results and sends new children, a thread's worth at a time).
         chunk_size: solutions per submission. Default: 1 for a task whose
             evaluation is Python (``FunctionTask``, your own: each
             evaluation is taken to be expensive), a generation
@@ -243,7 +244,7 @@ class DaskEvaluator:
         if self.in_flight is not None:
             return self.in_flight
         if self._capacity is None:
-            self._capacity = 2 * self.slots
+            self._capacity = 4 * self.slots
         return self._capacity
 
     def chunk_for(self, task, n=None) -> int:
@@ -251,9 +252,9 @@ class DaskEvaluator:
         a Python task and, for a Rust task, ``n`` (a generation) or 256."""
         if self.chunk_size is not None:
             return self.chunk_size
-        from .map_elites import _core_task
+        from .tasks.rust_task import generation_core
 
-        if _core_task(task) is None:
+        if generation_core(task) is None:
             return 1
         return max(1, int(n) if n is not None else 256)
 
@@ -337,7 +338,9 @@ class DaskEvaluator:
         if not done:
             return
         try:
-            values = self.client.gather([j.future for j in done])
+            # direct: straight from the workers, not through the scheduler,
+            # whose time is what limits a cluster of short evaluations.
+            values = self.client.gather([j.future for j in done], direct=True)
         except Exception:  # noqa: BLE001 - a result lost on its way: look at each again
             for job in done:
                 if job.tries >= self.max_resubmits:
@@ -522,9 +525,13 @@ class DaskEvaluator:
 
             bar = tqdm(total=generations, desc="MAP-Elites (Dask)", unit="gen", leave=False, mininterval=0.25)
         held, me._in_flight = list(me._in_flight), []
-        # Children made as results are taken, sent together when no more
-        # results are ready (one message to the scheduler, not one each).
+        # Children made as results are taken are sent together, half the
+        # in-flight pool at a time (or when the workers would otherwise run short):
+        # the scheduler's time per message, not the evaluations, is what
+        # limits a busy cluster of short evaluations.
         queued = []
+        slots = self.slots  # asked once (a round trip to the scheduler)
+        send_at = max(1, self.capacity // 2)
         done = gens = 0
 
         def make_children():
@@ -541,7 +548,7 @@ class DaskEvaluator:
             make_children()
             stop = False
             while (self._jobs or queued) and not stop:
-                if queued and not self.ready():
+                if queued and (len(queued) >= send_at or self.pending <= slots):
                     self.submit_many(task, queued, descriptors=me.descriptors)
                     queued.clear()
                 _, x, res = self.next_result()
