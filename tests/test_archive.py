@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import udqd
-from udqd.archive import IMPROVED, NEW, NOT_ADDED, GridArchive
+from udqd.archives import IMPROVED, NEW, NOT_ADDED, GridArchive
 
 ribs_archives = pytest.importorskip("ribs.archives")
 

@@ -153,13 +153,11 @@ def test_a_new_variant_works_in_a_session():
 # -- archives ---------------------------------------------------------------------
 
 
-def test_state_dispatch_and_old_import_path():
-    import udqd.archive as old
-
+def test_state_dispatch():
     a = udqd.GridArchive(2, (3, 3), epsilon=1e-3)
     a.add([[0.0, 0.0]], [1.0], [[0.5, 0.5]])
     b = udqd.archives.from_state(a.state())
-    assert type(b) is old.GridArchive and b.epsilon == 1e-3
+    assert type(b) is udqd.archives.GridArchive and b.epsilon == 1e-3
     with pytest.raises(ValueError, match="no 'format'"):
         udqd.archives.from_state({})
     with pytest.raises(ValueError, match="format 'x'"):

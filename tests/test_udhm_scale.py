@@ -2,8 +2,7 @@
 exact fit to the subsample fit, the subsample fit's agreement with the
 exact one, its determinism and saved state, the memory-lean pieces
 (blocked distances, in-place solves) against their references, and
-placing new points on an existing map (docs/design.md §6, "Large
-archives")."""
+placing new points on an existing map (docs/model-scale.md)."""
 
 import numpy as np
 import pytest
@@ -12,6 +11,7 @@ from scipy.stats import spearmanr
 
 import udqd
 from udqd import _gp_scalable, udhm
+from udqd.udhm import projection
 from udqd.udhm import Decision, ProjectionModel, fit_method, place_on_map, project
 
 
@@ -59,8 +59,8 @@ def test_default_fit_at_paper_size_is_the_exact_fit(problem):
 
 def test_auto_switches_above_the_limit(problem, monkeypatch):
     x, _, _, coords, _, _ = problem
-    monkeypatch.setattr(udhm, "EXACT_FIT_LIMIT", 200)
-    monkeypatch.setattr(udhm, "SUBSAMPLE_SIZE", 120)
+    monkeypatch.setattr(projection, "EXACT_FIT_LIMIT", 200)
+    monkeypatch.setattr(projection, "SUBSAMPLE_SIZE", 120)
     model = ProjectionModel.fit(x, coords, seed=0)
     assert model.fit_method == "subsample" and len(model.subsample) == 120
     assert "subsample" in repr(model)
@@ -99,11 +99,11 @@ def test_subsample_fit_agrees_with_the_exact_fit(problem, subsample_model):
 def test_subsample_fit_hyperparameters_come_from_its_subsample(problem, subsample_model):
     x, _, _, coords, _, _ = problem
     idx = subsample_model.subsample
-    np.testing.assert_array_equal(idx, _gp_scalable.farthest_point_subsample(x, 120))
+    np.testing.assert_array_equal(idx, _gp_scalable.random_subsample(len(x), 120, seed=0))
     # The subsample's hyperparameters, then alpha solved on every elite:
     # the prediction at the elites is the GP posterior mean there.
     k = _gp_scalable.kernel_matrix(x, subsample_model.signal_variances[0], subsample_model.length_scales[0], 0.0)
-    k[np.diag_indices(len(x))] += subsample_model.noise[0] + udhm._GP_ALPHA
+    k[np.diag_indices(len(x))] += subsample_model.noise[0] + projection._GP_ALPHA
     np.testing.assert_allclose(k @ subsample_model.alpha[:, 0], coords[:, 0] - subsample_model.y_mean[0],
                                rtol=0, atol=1e-8 * np.abs(coords[:, 0]).max())
 
@@ -129,8 +129,8 @@ def test_subsample_model_round_trips_bit_for_bit(problem, subsample_model):
 
 
 def test_session_with_a_subsample_fit_saves_and_loads_bit_for_bit(tmp_path, monkeypatch):
-    monkeypatch.setattr(udhm, "EXACT_FIT_LIMIT", 60)
-    monkeypatch.setattr(udhm, "SUBSAMPLE_SIZE", 50)
+    monkeypatch.setattr(projection, "EXACT_FIT_LIMIT", 60)
+    monkeypatch.setattr(projection, "SUBSAMPLE_SIZE", 50)
     task = udqd.tasks.PathPlanning()
     s = udqd.DesignSession(task, seed=2, n_init=200)
     s.illuminate(60, progress=False)
@@ -150,7 +150,7 @@ def test_session_with_a_subsample_fit_saves_and_loads_bit_for_bit(tmp_path, monk
 def test_leave_one_out_of_a_large_model_matches_the_full_inverse(problem, monkeypatch):
     _, _, _, _, exact, _ = problem
     full = exact.leave_one_out()
-    monkeypatch.setattr(udhm, "EXACT_FIT_LIMIT", 100)  # the in-place path, as above the limit
+    monkeypatch.setattr(projection, "EXACT_FIT_LIMIT", 100)  # the in-place path, as above the limit
     lean = exact.leave_one_out()
     np.testing.assert_allclose(lean, full, rtol=0, atol=1e-9 * np.abs(full).max())
 
@@ -158,13 +158,15 @@ def test_leave_one_out_of_a_large_model_matches_the_full_inverse(problem, monkey
 # -- the memory-lean pieces -----------------------------------------------------
 
 
-def test_farthest_point_subsample_on_a_line():
-    x = np.arange(11.0)[:, None]  # 0..10: the mean is 5
-    idx = _gp_scalable.farthest_point_subsample(x, 5)
-    # 5 first, then the ends (a tie: the lower index first), then the
-    # midpoints of the two gaps left.
-    np.testing.assert_array_equal(idx, [5, 0, 10, 2, 7])
-    assert len(set(_gp_scalable.farthest_point_subsample(x, 11))) == 11
+def test_random_subsample_is_a_seeded_uniform_subset():
+    idx = _gp_scalable.random_subsample(1000, 300, seed=3)
+    assert idx.dtype == np.int64 and len(np.unique(idx)) == 300 and np.all(np.diff(idx) > 0)
+    assert 0 <= idx.min() and idx.max() < 1000
+    np.testing.assert_array_equal(idx, _gp_scalable.random_subsample(1000, 300, seed=3))
+    assert not np.array_equal(idx, _gp_scalable.random_subsample(1000, 300, seed=4))
+    # Uniform: each half of the rows holds about half of the subset.
+    assert 120 < np.sum(idx < 500) < 180
+    np.testing.assert_array_equal(_gp_scalable.random_subsample(11, 11), np.arange(11))
 
 
 def test_blocked_mean_distance_matches_pdist(monkeypatch):
@@ -270,10 +272,10 @@ def test_saved_model_needs_its_subsample(subsample_model, problem):
         ProjectionModel.from_arrays(d)
 
 
-def test_farthest_point_subsample_rejects_bad_sizes():
+def test_random_subsample_rejects_bad_sizes():
     for size in (0, 12):
         with pytest.raises(ValueError, match="between 1 and 11"):
-            _gp_scalable.farthest_point_subsample(np.arange(11.0)[:, None], size)
+            _gp_scalable.random_subsample(11, size)
 
 
 @pytest.mark.parametrize("args, match", [

@@ -1,14 +1,13 @@
 """T̂'s fit for large archives: hyperparameters from a well-spread subsample,
-then one exact posterior solve on every elite (docs/design.md §6, "Large
-archives").
+then one exact posterior solve on every elite (docs/model-scale.md).
 
 The exact fit (:meth:`udqd.udhm.ProjectionModel.fit` with
 ``method="exact"``) maximises the marginal likelihood of all m elites, an
 O(m³) factorisation at each of the search's ~70 steps, for each of the two
 coordinates: 125 s at 3 282 elites, about an hour at 10 000. Here
 
-1. the search runs on ``size`` elites chosen by farthest-point sampling
-   (:func:`farthest_point_subsample`), with the exact fit's kernel, start
+1. the search runs on ``size`` elites drawn uniformly
+   (:func:`random_subsample`), with the exact fit's kernel, start
    and bounds (the start's length scale is the mean pairwise distance of
    *all* elites, :func:`mean_pairwise_distance`);
 2. with those hyperparameters held fixed, α = (K + σ_n² I)⁻¹ (y − ȳ) is
@@ -39,26 +38,18 @@ _SQRT3 = math.sqrt(3.0)
 _BLOCK = 1024
 
 
-def farthest_point_subsample(x: np.ndarray, size: int) -> np.ndarray:
-    """Indices (``size``,) of a well-spread subset of the rows of ``x``,
-    in the order they were picked: the row nearest the mean first, then
-    repeatedly the row farthest from those picked (Gonzalez 1985). Ties go
-    to the lowest index, so the subset is a function of ``x`` alone.
-    O(m · size) distances, no m × m matrix."""
-    x = np.asarray(x, dtype=float)
-    m = x.shape[0]
-    size = int(size)
+def random_subsample(m: int, size: int, seed: int = 0) -> np.ndarray:
+    """Indices (``size``,), sorted, of ``size`` distinct rows of ``m`` drawn
+    uniformly (NumPy's generator seeded with ``seed``: the same subset for
+    the same seed). Uniform, not spread out: the subsample keeps the
+    archive's density, which is what the likelihood's length scale and
+    noise are fit to (a farthest-point subsample, which favours sparse
+    regions and the archive's edge, gave 15 % longer length scales and a
+    7 times larger noise on a 3 294-elite archive; docs/model-scale.md)."""
+    m, size = int(m), int(size)
     if not 1 <= size <= m:
         raise ValueError(f"subsample size must be between 1 and {m}, got {size}")
-    picked = np.empty(size, dtype=np.intp)
-    first = int(np.argmin(np.einsum("ij,ij->i", x - x.mean(axis=0), x - x.mean(axis=0))))
-    picked[0] = first
-    nearest = np.linalg.norm(x - x[first], axis=1)
-    for i in range(1, size):
-        j = int(np.argmax(nearest))
-        picked[i] = j
-        np.minimum(nearest, np.linalg.norm(x - x[j], axis=1), out=nearest)
-    return picked
+    return np.sort(np.random.default_rng(int(seed)).choice(m, size, replace=False)).astype(np.int64)
 
 
 def mean_pairwise_distance(x: np.ndarray) -> float:

@@ -1,8 +1,8 @@
 """What each way of acting on a selection does (paper Table 1's variants).
 
 One definition per variant: does the drift steer the search (and by which
-rule: the paper's weighted penalty, or the weight-free feasibility rule),
-does it seed the archive with the selection? The session, the CLI and the
+scoring rule, :mod:`udqd.udhm.rules`: the paper's weighted penalty, or a
+weight-free one), does it seed the archive with the selection? The session, the CLI and the
 experiments read these; a new variant is one :func:`register` call (see
 docs/design.md, "Where to extend").
 """
@@ -11,23 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["PAPER_VARIANTS", "RULES", "Variant", "get", "names", "penalising", "register"]
+from .udhm import rules as _rules
 
-#: How a steering variant uses the drift d(x): ``"weighted"``, the paper's
-#: f·(1 ± w_p·d); ``"feasibility"``, Deb's constrained-domination rule with
-#: no weight (d < ½ is feasible; feasible beats infeasible; among feasible
-#: the better raw objective, among infeasible the lower drift; see
-#: :func:`udqd.udhm.penalized_objective`).
-#: ``"lexicographic"``, the drift first and the objective only among equal
-#: drifts (the weighted rule's limit w_p → ∞; see
-#: :func:`udqd.udhm.lexicographic_objective`).
-#: ``"calibrated"``, Deb's rule with the model's own threshold: the median
-#: drift of the selected elites as predicted with each left out of the GP
-#: fit (:meth:`udqd.udhm.Decision.held_out_drift`).
-#: ``"pareto"``, per cell the non-dominated set of (objective, drift), the
-#: archive showing the member with the least drift whose objective is near
-#: the cell's best (:mod:`udqd.pareto`).
-RULES = ("weighted", "feasibility", "lexicographic", "calibrated", "pareto")
+__all__ = ["PAPER_VARIANTS", "Variant", "get", "names", "penalising", "register"]
+
 #: The paper's four variants (Table 1's columns).
 PAPER_VARIANTS = ("none", "udhm", "seeding", "combined")
 
@@ -41,11 +28,17 @@ class Variant:
         penalizes: the drift steers the search (by ``rule``).
         seeds: the archive is replaced by the selected elites.
         description: one line for the help texts.
-        rule: ``"weighted"`` (the paper's penalty f·(1 ± w_p·drift)), or
-            weight-free ``"feasibility"`` (drift < ½ is feasible),
-            ``"lexicographic"`` (the lower drift first) or ``"calibrated"``
-            (drift below the model's held-out drift is feasible); see
-            :data:`RULES`. Only read when ``penalizes``.
+        rule: the name of a scoring rule (:mod:`udqd.udhm.rules`):
+            ``"weighted"`` (the paper's penalty f·(1 ± w_p·drift)), or
+            weight-free ``"feasibility"`` (Deb's rule, drift < ½ is
+            feasible; among feasible the better raw objective, among
+            infeasible the lower drift), ``"lexicographic"`` (the lower
+            drift first, the objective only among equal drifts: the
+            weighted rule's limit w_p → ∞), ``"calibrated"`` (Deb's rule
+            with the model's own threshold, the selected elites' median
+            held-out drift), ``"pareto"`` (per-cell fronts of objective
+            and drift, :mod:`udqd.pareto`), or one registered later. Only
+            read when ``penalizes``.
         gate: a candidate nearer the deselection than the selection
             (drift ≥ ½) never enters the archive, not even an empty cell
             (the "death penalty" of constrained optimisation). The elites
@@ -61,8 +54,7 @@ class Variant:
     gate: bool = False
 
     def __post_init__(self):
-        if self.rule not in RULES:
-            raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
+        _rules.get(self.rule)  # ValueError naming the known rules
         if self.gate and not self.penalizes:
             raise ValueError("a gate needs a drift: set penalizes=True")
 
