@@ -237,7 +237,8 @@ def test_design_session_over_sail_steers_both_maps_and_saves(tmp_path):
     from udqd.sail import SailSearch
 
     task = Counting()
-    sail = Sail(task, budget=20, seed=9, **SMALL)
+    grid = udqd.GridArchive(4, dims=(8, 8), ranges=((-1, 1), (-1, 1)), minimize=True)  # a small map: a fast t-SNE
+    sail = Sail(task, grid, budget=20, seed=9, **SMALL)
     session = udqd.DesignSession(task, map_elites=SailSearch(sail, samples_per_iteration=8), seed=9)
     session.illuminate(8, progress=False)
     assert sail.evaluations == 20 and len(session.archive) > 0
@@ -267,3 +268,15 @@ def test_design_session_over_sail_steers_both_maps_and_saves(tmp_path):
     np.testing.assert_array_equal(back.archive.data("dict")["solution"], after["solution"])
     with pytest.raises(ValueError, match="behaviour"):
         back.map_elites.descriptors = True
+
+
+def test_ui_opens_a_new_session_over_sail_and_reopens_it(tmp_path):
+    from udqd.sail import SailSearch
+    from udqd.ui.cli import open_session
+
+    s, name = open_session(tmp_path / "s", "planning", sail_budget=60)
+    assert isinstance(s.map_elites, SailSearch) and s.map_elites.sail.budget == 60
+    again, _ = open_session(tmp_path / "s", "planning")
+    assert isinstance(again.map_elites, SailSearch) and again.map_elites.evaluations == 0
+    with pytest.raises(ValueError, match="budget"):
+        open_session(tmp_path / "t", "planning", sail_budget=10)

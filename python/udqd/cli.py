@@ -326,6 +326,11 @@ def _setup_loop(p):
     p.add_argument("--resume", action="store_true", help="continue the interrupted loop in --out")
     p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier loop in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--sail", action="store_true",
+                   help="surrogate-assisted illumination (docs/sail.md): each iteration spends --budget true "
+                        "evaluations, the generations illuminate the prediction map")
+    p.add_argument("--budget", type=_int_at_least(50), default=1000,
+                   help="with --sail: true evaluations per iteration (default 1000)")
 
 
 def _loop(args) -> int:
@@ -347,6 +352,8 @@ def _loop(args) -> int:
             "penalty_weight": args.penalty_weight,
             "generations": args.generations or st.generations,
             "generations_after": args.generations_after or st.generations_after}
+    if args.sail:
+        meta["sail_budget"] = args.budget
     return workflow.run_loop(task, meta, selector, out, progress=not args.quiet)
 
 

@@ -203,7 +203,13 @@ def run_loop(task, meta: dict, selector, out, *, progress=True, resume=False) ->
         session = DesignSession.load(ckpt, task)
         print(f"resuming the first iteration at generation {session.map_elites.generation} of {meta['generations']}")
     else:
-        session = DesignSession(task, seed=meta["seed"])  # the task's settings and w_p
+        if meta.get("sail_budget"):  # udqd loop --sail: a session over SAIL
+            from .sail import Sail, SailSearch
+
+            search = SailSearch(Sail(task, budget=meta["sail_budget"], seed=meta["seed"]))
+            session = DesignSession(task, seed=meta["seed"], map_elites=search)
+        else:
+            session = DesignSession(task, seed=meta["seed"])  # the task's settings and w_p
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "loop.json", json.dumps(meta, indent=2))
         print(f"{meta['task']}: first iteration, {meta['generations']} generations, seed {meta['seed']}")
