@@ -5,11 +5,13 @@ on the workers of a Dask cluster (``dask.distributed``; a ``LocalCluster``
 or a scheduler's address). Two ways to use it:
 
 * **Steady state** (:meth:`DaskEvaluator.run`, what ``MapElites.run`` does
-  when it has an evaluator): a new child is made from the archive and
-  submitted each time a result comes back, and each result is inserted as
-  it arrives (``distributed.as_completed``), so no worker waits for the
-  slowest evaluation of a generation (the generational ``client.map`` +
-  ``gather`` loop does).
+  when it has an evaluator): a new child is made from the archive each
+  time a result comes back, and each result is inserted as it arrives
+  (``distributed.as_completed``), so no worker waits for the slowest
+  evaluation of a generation (the generational ``client.map`` + ``gather``
+  loop does). The new children are sent half an in-flight pool at a time
+  (the scheduler spends time on each message); the pool keeps every worker's
+  next evaluation waiting.
 * **Batches** (:meth:`DaskEvaluator.evaluate`): a batch in, its results in
   order (initial samples, ``MapElites.step``, a surrogate's few true
   evaluations per round).
