@@ -159,7 +159,11 @@ def test_a_killed_worker_loses_no_evaluation(client):
 
 def test_checkpoint_holds_the_children_in_flight(client, tmp_path):
     whole, _ = make_run(client)
-    whole.run(8, progress=False)
+    periodic, saved = tmp_path / "every3.npz", []
+    whole.run(8, progress=False, checkpoint=periodic, checkpoint_every=3,
+              callback=lambda m: saved.append(dict(np.load(periodic))) if m.generation == 3 else None)
+    # The checkpoint saved at generation 3 of a running run holds its children in flight.
+    assert saved and int(saved[0]["generation"]) == 3 and len(saved[0]["in_flight"]) > 0
     path = tmp_path / "run.npz"
     first, ev = make_run(client)
     first.run(8, progress=False, checkpoint=path, callback=lambda m: m.generation < 3)
