@@ -14,6 +14,7 @@ nav:
   - Your own expensive simulator: expensive.md
   - udqd and pyribs: pyribs.md
   - Expensive evaluations (SAIL): sail.md
+  - The selection model on large archives: model-scale.md
   - API reference:
       - Tasks: api/tasks.md
       - Archives: api/archives.md
