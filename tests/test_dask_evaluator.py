@@ -255,3 +255,11 @@ def test_a_loaded_session_illuminates_on_the_cluster(client, tmp_path):
     assert loaded.map_elites.evaluator is ev
     loaded.illuminate(2, progress=False)
     assert loaded.map_elites.generation == 4 and ev.returned == 8
+
+
+def test_sail_spends_its_budget_on_the_cluster(client):
+    ev = udqd.DaskEvaluator(client)
+    sail = udqd.Sail(make_task(sphere), budget=20, initial_samples=10, samples_per_round=5, generations=8,
+                     batch_size=16, evaluator=ev, seed=0)
+    sail.run(progress=False)
+    assert sail.evaluations == ev.returned == ev.submitted == 20
