@@ -263,3 +263,25 @@ def test_sail_spends_its_budget_on_the_cluster(client):
                      batch_size=16, evaluator=ev, seed=0)
     sail.run(progress=False)
     assert sail.evaluations == ev.returned == ev.submitted == 20
+
+
+def slow_sphere(x):
+    time.sleep(0.3 * len(x))
+    return sphere(x)
+
+
+def test_short_evaluations_go_in_chunks_long_ones_one_by_one(client):
+    x = np.random.default_rng(6).uniform(-1, 1, (12, 4))
+    ev = udqd.DaskEvaluator(client)
+    assert ev.chunk_for(make_task(), 32, slots=8) == 1  # nothing timed yet
+    ev.evaluate(make_task(), x)
+    assert 0 < ev.seconds_per_solution < 0.25
+    assert ev.chunk_for(make_task(), 32, slots=8) == 4  # a generation's share per thread at most
+    assert ev.chunk_for(make_task(), 32) == 1  # batches keep their own split
+    slow = udqd.DaskEvaluator(client)
+    slow.evaluate(make_task(slow_sphere), x[:3])
+    assert slow.seconds_per_solution >= 0.3 and slow.chunk_for(make_task(), 32, slots=8) == 1
+    det = udqd.DaskEvaluator(client, deterministic=True)
+    det.evaluate(make_task(), x)
+    assert det.chunk_for(make_task(), 32, slots=8) == 1  # a timing-dependent chunk would break determinism
+    assert udqd.DaskEvaluator(client, chunk_size=3).chunk_for(make_task(), 32, slots=8) == 3

@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
+import time
 import traceback
 from dataclasses import dataclass
 
@@ -38,6 +40,11 @@ import numpy as np
 
 from .tasks.base import TaskResult
 from .tasks.base import evaluate as evaluate_task
+
+#: Worker time the steady state aims for per submission of a Python task
+#: (Dask's own cost per submission is about a millisecond on an idle
+#: machine and far more on a loaded one).
+SECONDS_PER_SUBMISSION = 0.25
 
 #: Jobs lost with a worker are resubmitted at most this many times each
 #: (a job that kills every worker it runs on is an error, not bad luck).
@@ -101,10 +108,17 @@ def _empty_result(n, measure_dim, extra_fields) -> TaskResult:
 
 
 def _evaluate_chunk(key, kind, payload, solutions, descriptors):
-    """Run on a worker: the task's result of ``solutions`` and the errors
-    ``[(row, error, traceback)]`` of the rows it raised on. When the batch
-    raises, each row is evaluated alone to find the ones that raise."""
+    """Run on a worker: the task's result of ``solutions``, the errors
+    ``[(row, error, traceback)]`` of the rows it raised on, and the seconds
+    it took. When the batch raises, each row is evaluated alone to find the
+    ones that raise."""
     task = _worker_task(key, kind, payload)
+    start = time.perf_counter()
+    res, errors = _evaluate_rows(task, solutions, descriptors)
+    return res, errors, time.perf_counter() - start
+
+
+def _evaluate_rows(task, solutions, descriptors):
     x = np.asarray(solutions, dtype=np.float64)
     try:
         res = evaluate_task(task, x, descriptors=descriptors)
@@ -232,6 +246,8 @@ class DaskEvaluator:
         self._arrived: dict = {}  # job id -> (result, errors) arrived before older jobs (deterministic)
         self._payloads: dict = {}
         self._capacity = None
+        self._seconds = 0.0  # worker time of the evaluations so far
+        self._timed = 0
 
     # -- the cluster -------------------------------------------------------------
 
@@ -249,16 +265,30 @@ class DaskEvaluator:
             self._capacity = 4 * self.slots
         return self._capacity
 
-    def chunk_for(self, task, n=None) -> int:
-        """Solutions per submission for ``task``: ``chunk_size``, else 1 for
-        a Python task and, for a Rust task, ``n`` (a generation) or 256."""
+    @property
+    def seconds_per_solution(self):
+        """Mean worker time of one evaluation so far (None before any)."""
+        return self._seconds / self._timed if self._timed else None
+
+    def chunk_for(self, task, n=None, *, slots=None) -> int:
+        """Solutions per submission for ``task``: ``chunk_size``, else for a
+        Rust task ``n`` (a generation) or 256; for a Python task 1, or, in
+        the steady state (``n`` and ``slots`` given) and not deterministic,
+        enough solutions for :data:`SECONDS_PER_SUBMISSION` of worker time
+        (from the evaluations so far), at most ``n // slots`` (a
+        generation's share per thread). Evaluations of a second or more
+        thus go one by one; short ones in chunks, which the scheduler's
+        cost per submission would otherwise dominate."""
         if self.chunk_size is not None:
             return self.chunk_size
         from .tasks.rust_task import generation_core
 
-        if generation_core(task) is None:
-            return 1
-        return max(1, int(n) if n is not None else 256)
+        if generation_core(task) is not None:
+            return max(1, int(n) if n is not None else 256)
+        t = self.seconds_per_solution
+        if n is None or slots is None or self.deterministic or not t:
+            return 1  # deterministic: a chunk that depended on timing would make the run depend on it
+        return max(1, min(int(n) // int(slots), math.ceil(SECONDS_PER_SUBMISSION / t)))
 
     def _payload(self, task):
         """(key, kind, payload) that rebuilds ``task`` on a worker: the task
@@ -312,8 +342,10 @@ class DaskEvaluator:
     def _result(self, job: _Job, value):
         """The result of a finished job, with the rows the task raised on
         marked invalid, and their errors."""
-        res, raised = value
+        res, raised, seconds = value
         n = len(job.solutions)
+        self._seconds += float(seconds)
+        self._timed += n
         if res is None:
             fields = getattr(job.task, "extra_fields", None)
             res = _empty_result(n, len(job.task.measure_ranges), fields)
@@ -518,7 +550,6 @@ class DaskEvaluator:
             if len(me.archive) == 0:
                 raise RuntimeError("the archive is still empty after initialisation")
         task, batch = me.task, me.batch_size
-        chunk = self.chunk_for(task, batch)
         target = generations * batch
         asked = 0
         bar = None
@@ -538,6 +569,7 @@ class DaskEvaluator:
 
         def make_children():
             nonlocal asked
+            chunk = self.chunk_for(task, batch, slots=slots)
             while self.pending + len(queued) < self.capacity and asked < target:
                 n = min(chunk, target - asked)
                 queued.append(me._mutants(n))
