@@ -34,6 +34,9 @@ const BLOCK: usize = 64;
 /// runs on the calling thread: waking the pool costs more than it saves.
 const PARALLEL_WORK: usize = 4_000_000;
 
+/// Columns of the spread's product per dgemm (the triangle's steps).
+const COLUMN_BLOCK: usize = 128;
+
 const SQRT5: f64 = 2.236_067_977_499_79;
 
 /// The kernel's shape (its amplitude and length scales are separate).
@@ -324,27 +327,37 @@ impl GpPredictor {
         let (Some(sd), Some(l_inv)) = (sd, &self.l_inv) else {
             return;
         };
-        // v = (c k) · L⁻¹ᵀ (rows × n); var = c + noise − ‖v‖².
+        // v = (c k) · L⁻¹ᵀ (rows × n); var = c + noise − ‖v‖². L⁻¹ is lower
+        // triangular, so the columns j0..j1 of v need only the first j1
+        // columns of k: one dgemm per block of columns, half the work of a
+        // full product.
         let mut v = vec![0.0; rows * n];
-        // SAFETY: g is rows × n; l_inv is n × n row-major, read as its
-        // transpose; v is rows × n.
-        unsafe {
-            matrixmultiply::dgemm(
-                rows,
-                n,
-                n,
-                self.amplitude,
-                g.as_ptr(),
-                n as isize,
-                1,
-                l_inv.as_ptr(),
-                1,
-                n as isize,
-                0.0,
-                v.as_mut_ptr(),
-                n as isize,
-                1,
-            );
+        let mut j0 = 0;
+        while j0 < n {
+            let j1 = (j0 + COLUMN_BLOCK).min(n);
+            // SAFETY: g is rows × n (its first j1 columns read); the rows
+            // j0..j1 of l_inv (n × n, row-major), first j1 columns, read as
+            // their transpose (j1 × (j1 − j0)); v's columns j0..j1 written
+            // (rows × (j1 − j0), row stride n). All within their buffers.
+            unsafe {
+                matrixmultiply::dgemm(
+                    rows,
+                    j1,
+                    j1 - j0,
+                    self.amplitude,
+                    g.as_ptr(),
+                    n as isize,
+                    1,
+                    l_inv.as_ptr().add(j0 * n),
+                    1,
+                    n as isize,
+                    0.0,
+                    v.as_mut_ptr().add(j0),
+                    n as isize,
+                    1,
+                );
+            }
+            j0 = j1;
         }
         for (i, s) in sd.iter_mut().enumerate() {
             let vi = &v[i * n..(i + 1) * n];
@@ -415,6 +428,51 @@ mod tests {
             let (mi, si) = gp.predict(&batch[i..i + 1], true).unwrap();
             assert_eq!(mi[0], m[i]);
             assert_eq!(si.unwrap()[0], s[i]);
+        }
+    }
+
+    #[test]
+    fn the_spread_matches_a_direct_product_beyond_one_column_block() {
+        // n = 300 training points (three column blocks), l_inv any lower
+        // triangle: the blocked product must equal the plain sum.
+        let n = 300;
+        let x: Vec<f64> = (0..n).map(|i| i as f64 * 0.01).collect();
+        let mut l_inv = vec![0.0; n * n];
+        for j in 0..n {
+            for k in 0..=j {
+                l_inv[j * n + k] = ((j * 7 + k * 3) % 11) as f64 * 0.01 - 0.05;
+            }
+        }
+        let fit = GpFit {
+            kernel: Kernel::SquaredExponential,
+            x: x.clone(),
+            length_scale: vec![0.5],
+            alpha: vec![0.0; n],
+            amplitude: 2.0,
+            noise: 100.0,
+            y_mean: 0.0,
+            y_std: 1.0,
+            l_inv: Some(l_inv.clone()),
+        };
+        let gp = GpPredictor::new(fit).unwrap();
+        let q = [0.37, 1.9, 2.95];
+        let (_, s) = gp.predict(&q, true).unwrap();
+        for (i, &qi) in q.iter().enumerate() {
+            let k: Vec<f64> = x
+                .iter()
+                .map(|xi| 2.0 * (-0.5 * ((qi - xi) / 0.5f64).powi(2)).exp())
+                .collect();
+            let mut sq = 0.0;
+            for j in 0..n {
+                let vj: f64 = (0..=j).map(|m| l_inv[j * n + m] * k[m]).sum();
+                sq += vj * vj;
+            }
+            let want = (102.0 - sq).max(0.0).sqrt();
+            assert!(
+                (s.as_ref().unwrap()[i] - want).abs() < 1e-9 * want.max(1.0),
+                "{} vs {want}",
+                s.as_ref().unwrap()[i]
+            );
         }
     }
 
