@@ -42,14 +42,17 @@ def _sphere(dim: int = 3):
 def test_make_from_module_factory_and_rebuild_from_spec():
     t = registry.make("udqd.tasks:PathPlanning", n_nodes=5)
     assert t.n_nodes == 5 and t.spec()["n_nodes"] == 5
-    back = registry.from_spec(registry.task_spec(t))
+    spec = registry.task_spec(t)
+    with pytest.raises(registry.SavedTaskError, match="pass --task udqd.tasks:PathPlanning"):
+        registry.from_spec(spec)  # a saved file never names code to run: the user names it
+    back = registry.from_spec(spec, given="udqd.tasks:PathPlanning")
     assert back.spec() == t.spec()
     c = registry.from_spec(udqd.tasks.Neurocontrol(heading_deg=150.0).spec())
     assert c.heading_deg == 150.0
     other = udqd.tasks.PathPlanning(udqd.Maze((100, 100), (50, 50), [np.array([[10.0, 10.0], [20.0, 10.0]])]))
     with pytest.raises(ValueError, match="cannot rebuild"):
         registry.from_spec(other.spec())
-    with pytest.raises(ValueError, match="cannot rebuild the task: no registered task"):
+    with pytest.raises(registry.SavedTaskError, match="type 'Unknown', which is not built in"):
         registry.from_spec({"type": "Unknown"})
     with pytest.raises(ValueError, match="cannot rebuild"):
         registry.from_spec("PathPlanning")
@@ -118,15 +121,16 @@ def test_qd_score_is_positive_for_the_minimised_maze_tasks():
 def test_variants_are_data():
     assert variants.names() == ("none", "udhm", "seeding", "combined", "feasibility", "combined-feasibility",
                                 "drift-first", "combined-drift-first", "calibrated", "combined-calibrated",
-                                "strict", "combined-strict", "combined-gated")
+                                "strict", "combined-strict", "combined-gated", "pareto", "combined-pareto")
     assert variants.PAPER_VARIANTS == variants.names()[:4]
     assert variants.penalising() == ("udhm", "combined") + variants.names()[4:]
     assert [variants.get(v).seeds for v in variants.names()] == [False, False, True, True, False, True,
-                                                                 False, True, False, True, False, True, True]
+                                                                 False, True, False, True, False, True, True,
+                                                                 False, True]
     assert [variants.get(v).rule for v in variants.penalising()] == \
         ["weighted"] * 2 + ["feasibility"] * 2 + ["lexicographic"] * 2 + ["calibrated"] * 2 + ["feasibility"] * 2 + \
-        ["weighted"]
-    assert [variants.get(v).gate for v in variants.penalising()] == [False] * 8 + [True] * 3
+        ["weighted"] + ["pareto"] * 2
+    assert [variants.get(v).gate for v in variants.penalising()] == [False] * 8 + [True] * 3 + [False] * 2
     with pytest.raises(ValueError, match="gate needs a drift"):
         variants.Variant("gate-only", penalizes=False, seeds=True, description="x", gate=True)
     with pytest.raises(ValueError, match="variant must be one of"):

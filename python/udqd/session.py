@@ -257,9 +257,12 @@ class DesignSession:
         shows the page inline. The session is saved to ``directory``
         (default: a new temporary folder) after every change; ``handle.stop()``
         stops the app. Needs the ``ui`` extra."""
-        from .ui.notebook import start_app
+        import importlib
 
-        return start_app(self, directory, port=port, width=width, height=height)
+        # The web app is an optional extra that builds on the session: loaded
+        # by name on first use, so the session never depends on it.
+        notebook = importlib.import_module("udqd.ui.notebook")
+        return notebook.start_app(self, directory, port=port, width=width, height=height)
 
     def prototypes(self, space=None, *, method: str = "hdbscan", min_samples: int = 4, eps=None):
         """The similarity map's classes, each with its medoid as prototype

@@ -17,7 +17,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Literal, Optional
 
-import errno
 
 from fastapi import FastAPI, Request
 from starlette.middleware.trustedhost import TrustedHostMiddleware
@@ -27,7 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .. import palette
 from .security import RequestGuard, allowed_hosts, resolve_token
-from .service import MAX_GENERATIONS, MAX_PATHS, Busy, NotFound, SessionService, Stale
+from .service import MAX_GENERATIONS, MAX_PATHS, Busy, NotFound, SessionService, Stale, save_error_detail
 
 STATIC = Path(str(resources.files("udqd.ui") / "static"))
 
@@ -69,13 +68,6 @@ class DecisionRequest(_Strict):
 class PathsRequest(_Strict):
     cells: list[int] = Field(max_length=MAX_PATHS)
     max_points: int = Field(default=200, ge=2, le=5000)
-
-
-def save_error_detail(exc: OSError) -> tuple[int, str]:
-    """The status and the words for a session that could not be written."""
-    if getattr(exc, "errno", None) == errno.ENOSPC:
-        return 507, f"disk full: the session was not saved ({exc})"
-    return 500, f"the session could not be written, so it was not saved: {exc}"
 
 
 def create_app(service: SessionService, *, token: str | None = None, host: str | None = None) -> FastAPI:

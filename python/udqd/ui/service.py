@@ -20,6 +20,7 @@ memory and says so (Save writes them once there is space).
 
 from __future__ import annotations
 
+import errno
 import threading
 import time
 from contextlib import contextmanager
@@ -370,8 +371,6 @@ class SessionService:
             try:
                 target()
             except OSError as exc:  # the work is kept in memory; Save writes it once there is space
-                from .server import save_error_detail
-
                 self._error = f"{kind}: {save_error_detail(exc)[1]}; what was found is kept in memory (Save again)"
             except Exception as exc:  # shown in the page; the server keeps running
                 self._error = f"{kind} failed: {type(exc).__name__}: {exc}"
@@ -790,6 +789,13 @@ class SessionService:
     def export_png(self) -> bytes:
         snap, rows = self._selected_rows()
         return _selection_picture(self, snap, rows)
+
+
+def save_error_detail(exc: OSError) -> tuple[int, str]:
+    """The HTTP status and the words for a session that could not be written."""
+    if getattr(exc, "errno", None) == errno.ENOSPC:
+        return 507, f"disk full: the session was not saved ({exc})"
+    return 500, f"the session could not be written, so it was not saved: {exc}"
 
 
 def decision_summary(variant: str, selected: int, members: int, active: bool = True) -> str:
