@@ -195,12 +195,16 @@ class DaskEvaluator:
             the workers' threads, counted at the first submission, so that
             every worker has its next jobs waiting while the client handles
             results and sends new children, a thread's worth at a time).
-        chunk_size: solutions per submission. Default: 1 for a task whose
-            evaluation is Python (``FunctionTask``, your own: each
-            evaluation is taken to be expensive), a generation
-            (``batch_size``) in the steady state and an even share per
-            thread in a batch for udqd's Rust tasks, so that the scheduler's
-            overhead (about a millisecond per submission) stays small.
+        chunk_size: solutions per submission. Default (:meth:`chunk_for`):
+            for udqd's Rust tasks a generation (``batch_size``) in the steady
+            state and an even share per thread in a batch, so that the
+            scheduler's cost per submission (about a millisecond on an idle
+            machine) stays small; for a task whose evaluation is Python
+            (``FunctionTask``, your own) one solution per submission while
+            evaluations take a quarter second or more (as measured on the
+            workers), and in the steady state, unless ``deterministic``, a
+            chunk of about a quarter second of work for shorter ones (at most
+            ``batch_size`` / threads).
         deterministic: take results in submission order, so that a seed
             gives one run whatever the timing (a slow evaluation holds the
             ones behind it back). The default, False, takes each result as
