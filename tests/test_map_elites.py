@@ -195,8 +195,8 @@ def test_invalid_children_are_redrawn_to_a_full_batch(use_core):
 
 def test_bad_arguments():
     task = udqd.tasks.PathPlanning()
-    with pytest.raises(ValueError):
-        udqd.MapElites(task, init="uniform")
+    with pytest.raises(ValueError, match="init must be"):
+        udqd.MapElites(task, init="halton")
     with pytest.raises(ValueError):
         udqd.MapElites(task, batch_size=0)
     with pytest.raises(ValueError):
