@@ -414,34 +414,33 @@ fn kernel_row_impl<const FMA: bool>(row: KernelRow<'_>, k0: &mut [f64], k1: &mut
 
 /// The fused kernel compiled for a target feature set (one function per set).
 macro_rules! kernel_row_for {
-    ($name:ident, $features:literal) => {
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $features)]
+    ($name:ident, $level:ident) => {
+        crate::cpu::simd_copy! { $level:
         unsafe fn $name(row: KernelRow<'_>, k0: &mut [f64], k1: &mut [f64]) {
             kernel_row_impl::<true>(row, k0, k1)
+        }
         }
     };
 }
 
-kernel_row_for!(kernel_row_avx512, "avx512f,avx2,fma");
-kernel_row_for!(kernel_row_avx2, "avx2,fma");
+kernel_row_for!(kernel_row_avx512, avx512);
+kernel_row_for!(kernel_row_avx2, avx2_fma);
 
 /// The widest of the variants this CPU runs (detected once per call; the
 /// detection is cached by std).
 fn kernel_row(row: KernelRow<'_>, k0: &mut [f64], k1: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("fma") {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F and FMA.
-                unsafe { kernel_row_avx512(row, k0, k1) };
-                return;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 and FMA.
-                unsafe { kernel_row_avx2(row, k0, k1) };
-                return;
-            }
+        use crate::cpu::{has, Level};
+        if has(Level::Avx512) {
+            // SAFETY: the CPU has AVX-512 and FMA.
+            unsafe { kernel_row_avx512(row, k0, k1) };
+            return;
+        }
+        if has(Level::Avx2Fma) {
+            // SAFETY: the CPU has AVX2 and FMA.
+            unsafe { kernel_row_avx2(row, k0, k1) };
+            return;
         }
     }
     kernel_row_impl::<false>(row, k0, k1)
@@ -576,85 +575,6 @@ mod tests {
         for v in dm.drift(&q).unwrap() {
             assert!((0.0..=1.0).contains(&v));
         }
-    }
-
-    #[test]
-    #[ignore]
-    fn timing() {
-        let mut rng = Rng::new(1);
-        let (m, n) = (900, 92);
-        let (_, _, gp) = model(&mut rng, m, n);
-        let q = rng.vec(32 * n, -1.0, 1.0);
-        let t = std::time::Instant::now();
-        let reps = 2000;
-        let mut s = 0.0;
-        for _ in 0..reps {
-            s += gp.predict(&q).unwrap()[0][0];
-        }
-        eprintln!(
-            "predict 32x92 vs 900: {:.1} us ({s})",
-            t.elapsed().as_secs_f64() / reps as f64 * 1e6
-        );
-        let u: Vec<f64> = rng.vec(28_800, 0.0, 10.0);
-        let g = rng.vec(28_800, 0.0, 10.0);
-        let (mut k0, mut k1) = (vec![0.0; u.len()], vec![0.0; u.len()]);
-        let t = std::time::Instant::now();
-        for _ in 0..reps {
-            for r in 0..32 {
-                let row = KernelRow {
-                    b_sq: 40.0,
-                    x_sq: &u[r * 900..(r + 1) * 900],
-                    g: &g[r * 900..(r + 1) * 900],
-                    s: [0.3, 0.4],
-                };
-                kernel_row(row, &mut k0[..900], &mut k1[..900]);
-            }
-            s += k0[7];
-        }
-        eprintln!(
-            "32x900 kernel rows (57600 exp): {:.1} us ({s})",
-            t.elapsed().as_secs_f64() / reps as f64 * 1e6
-        );
-        let mut out = vec![0.0; u.len()];
-        let t = std::time::Instant::now();
-        for _ in 0..reps {
-            for (o, &v) in out.iter_mut().zip(&u) {
-                *o = (1.0 + v) * (-v).exp();
-            }
-            s += out[7];
-        }
-        eprintln!(
-            "57600 libm exp: {:.1} us ({s})",
-            t.elapsed().as_secs_f64() / reps as f64 * 1e6
-        );
-        let b = rng.vec(32 * n, -1.0, 1.0);
-        let mut g = vec![0.0; 32 * m];
-        let t = std::time::Instant::now();
-        for _ in 0..reps {
-            unsafe {
-                matrixmultiply::dgemm(
-                    32,
-                    n,
-                    m,
-                    1.0,
-                    b.as_ptr(),
-                    n as isize,
-                    1,
-                    gp.x.as_ptr(),
-                    1,
-                    n as isize,
-                    0.0,
-                    g.as_mut_ptr(),
-                    m as isize,
-                    1,
-                );
-            }
-            s += g[5];
-        }
-        eprintln!(
-            "dgemm 32x92x900: {:.1} us ({s})",
-            t.elapsed().as_secs_f64() / reps as f64 * 1e6
-        );
     }
 
     #[test]

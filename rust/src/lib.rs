@@ -3,6 +3,7 @@
 //! tests; the pyo3 layer (`python` feature) only converts types and errors.
 
 pub mod archive;
+pub mod cpu;
 pub mod drift;
 pub mod error;
 pub mod fastmath;

@@ -229,9 +229,10 @@ pub(crate) mod simd {
     /// The lane step and the activation over a module's primitives (`V`,
     /// `splat`, `load`, `store`, `add`, `sub`, `mul`, `div`, `min`, `and`,
     /// `andnot`, `or`, `xor`, `exp2_bits`, `nan_or`), all compiled for
-    /// `$feat`.
+    /// `$level` (a [`crate::cpu::Level`]).
     macro_rules! kernels {
-        ($feat:literal) => {
+        ($level:ident) => {
+            crate::cpu::simd_copy! { $level:
             /// [`crate::fastmath::tanh`] of every lane of `N` rows of `G`
             /// vectors. All of them go through each stage together: one
             /// row's activation is a chain of about 30 dependent operations
@@ -239,7 +240,6 @@ pub(crate) mod simd {
             /// core waiting on the chain (the 8-lane step took 560 ns
             /// instead of 315 ns).
             #[inline]
-            #[target_feature(enable = $feat)]
             unsafe fn tanh_rows<const N: usize, const G: usize>(x: [[V; G]; N]) -> [[V; G]; N] {
                 let sign = splat(-0.0);
                 let y: [[V; G]; N] = std::array::from_fn(|k| {
@@ -278,11 +278,12 @@ pub(crate) mod simd {
                     })
                 })
             }
+            }
 
+            crate::cpu::simd_copy! { $level:
             /// [`ElmanLanes::step`] of `L` = 8 `G` lanes, `G` vectors of 8
             /// per row: with `G` = 2 the activations of two groups of 8
             /// run through each stage together.
-            #[target_feature(enable = $feat)]
             pub(crate) unsafe fn step<const L: usize, const G: usize>(
                 net: &mut ElmanLanes<L>,
                 x: &[[f64; L]; N_IN],
@@ -349,6 +350,7 @@ pub(crate) mod simd {
                 }
                 y
             }
+            }
         };
     }
 
@@ -358,71 +360,83 @@ pub(crate) mod simd {
         type V = __m512d;
         // SAFETY (all primitives): callers run only where the CPU has the
         // features; pointers come from `&[f64; 8]`.
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn splat(a: f64) -> V {
             _mm512_set1_pd(a)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn load(a: &[f64; 8]) -> V {
             unsafe { _mm512_loadu_pd(a.as_ptr()) }
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn store(out: &mut [f64; 8], v: V) {
             unsafe { _mm512_storeu_pd(out.as_mut_ptr(), v) }
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn add(a: V, b: V) -> V {
             _mm512_add_pd(a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn sub(a: V, b: V) -> V {
             _mm512_sub_pd(a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn mul(a: V, b: V) -> V {
             _mm512_mul_pd(a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn div(a: V, b: V) -> V {
             _mm512_div_pd(a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         /// `a.min(b)` for `b` not NaN (minpd returns `b` when `a` is NaN).
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn min(a: V, b: V) -> V {
             _mm512_min_pd(a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn and(a: V, b: V) -> V {
             _mm512_and_pd(a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         /// `!a & b`.
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn andnot(a: V, b: V) -> V {
             _mm512_andnot_pd(a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn or(a: V, b: V) -> V {
             _mm512_or_pd(a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn xor(a: V, b: V) -> V {
             _mm512_xor_pd(a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         /// 2^n for the integer n held in the low mantissa bits of `t`.
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn exp2_bits(t: V) -> V {
             let n = _mm512_sub_epi64(
                 _mm512_castpd_si512(t),
@@ -431,14 +445,16 @@ pub(crate) mod simd {
             let e = _mm512_slli_epi64::<52>(_mm512_add_epi64(n, _mm512_set1_epi64(1023)));
             _mm512_castsi512_pd(e)
         }
+        }
+        crate::cpu::simd_copy! { avx512:
         /// `x` where it is NaN, `v` elsewhere.
         #[inline]
-        #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
         fn nan_or(x: V, v: V) -> V {
             let nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(x, x);
             _mm512_mask_blend_pd(nan, v, x)
         }
-        kernels!("avx512f,avx512vl,avx512dq,avx2,fma");
+        }
+        kernels!(avx512);
     }
 
     /// Two `__m256d` per row.
@@ -451,13 +467,14 @@ pub(crate) mod simd {
                 V($f($a.0, $b.0), $f($a.1, $b.1))
             };
         }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn splat(a: f64) -> V {
             V(_mm256_set1_pd(a), _mm256_set1_pd(a))
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn load(a: &[f64; 8]) -> V {
             unsafe {
                 V(
@@ -466,64 +483,75 @@ pub(crate) mod simd {
                 )
             }
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn store(out: &mut [f64; 8], v: V) {
             unsafe {
                 _mm256_storeu_pd(out.as_mut_ptr(), v.0);
                 _mm256_storeu_pd(out.as_mut_ptr().add(4), v.1);
             }
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn add(a: V, b: V) -> V {
             both!(_mm256_add_pd, a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn sub(a: V, b: V) -> V {
             both!(_mm256_sub_pd, a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn mul(a: V, b: V) -> V {
             both!(_mm256_mul_pd, a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn div(a: V, b: V) -> V {
             both!(_mm256_div_pd, a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         /// `a.min(b)` for `b` not NaN (minpd returns `b` when `a` is NaN).
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn min(a: V, b: V) -> V {
             both!(_mm256_min_pd, a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn and(a: V, b: V) -> V {
             both!(_mm256_and_pd, a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         /// `!a & b`.
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn andnot(a: V, b: V) -> V {
             both!(_mm256_andnot_pd, a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn or(a: V, b: V) -> V {
             both!(_mm256_or_pd, a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn xor(a: V, b: V) -> V {
             both!(_mm256_xor_pd, a, b)
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         /// 2^n for the integer n held in the low mantissa bits of `t`.
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn exp2_bits(t: V) -> V {
             let one = |t: __m256d| {
                 let n = _mm256_sub_epi64(
@@ -535,16 +563,18 @@ pub(crate) mod simd {
             };
             V(one(t.0), one(t.1))
         }
+        }
+        crate::cpu::simd_copy! { avx2_fma:
         /// `x` where it is NaN, `v` elsewhere.
         #[inline]
-        #[target_feature(enable = "avx2,fma")]
         fn nan_or(x: V, v: V) -> V {
             let one = |x: __m256d, v: __m256d| {
                 _mm256_blendv_pd(v, x, _mm256_cmp_pd::<_CMP_UNORD_Q>(x, x))
             };
             V(one(x.0, v.0), one(x.1, v.1))
         }
-        kernels!("avx2,fma");
+        }
+        kernels!(avx2_fma);
     }
 }
 
@@ -631,18 +661,12 @@ mod tests {
     /// Each kernel's step of `L` = 8 `G` lanes against `L` scalar networks.
     #[cfg(target_arch = "x86_64")]
     fn simd_kernels_match_at<const L: usize, const G: usize>() {
-        let has = |f: &str| match f {
-            "avx512" => {
-                std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-                    && std::arch::is_x86_feature_detected!("avx512dq")
-                    && std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-            }
-            _ => {
-                std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-            }
+        use crate::cpu::Level;
+        let has = |f: &str| {
+            crate::cpu::has(match f {
+                "avx512" => Level::Avx512,
+                _ => Level::Avx2Fma,
+            })
         };
         let mut rng = crate::rng::Rng::new(4);
         for kernel in ["avx512", "avx2"] {

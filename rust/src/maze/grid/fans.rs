@@ -19,7 +19,7 @@
 
 use parry2d_f64::math::Vector;
 
-use super::{Block, SegmentGrid, LANES, PADDING};
+use super::{Block, Lists, SegmentGrid, LANES, PADDING};
 
 /// Direction buckets, by diamond angle (a quarter of them per quadrant).
 const BUCKETS: usize = 32;
@@ -48,11 +48,8 @@ pub(super) struct FanLists {
     nx: usize,
     ny: usize,
     inv_cell: f64,
-    /// CSR layout as in the grid: list `c · BUCKETS + b` is
-    /// `blocks[starts[k]..starts[k + 1]]`, `seg_of` per lane.
-    starts: Vec<u32>,
-    blocks: Vec<Block>,
-    seg_of: Vec<u32>,
+    /// List `c · BUCKETS + b`: the candidates of cell c's bucket b.
+    lists: Lists,
 }
 
 /// The point of the unit diamond (|x| + |y| = 1) at diamond angle `a` in
@@ -180,8 +177,7 @@ impl FanLists {
                 for cj in cj0..=cj1 {
                     for ci in ci0..=ci1 {
                         let g = cj * grid.nx + ci;
-                        let (s, e) = (grid.starts[g] as usize, grid.starts[g + 1] as usize);
-                        for &k in &grid.seg_of[s * LANES..e * LANES] {
+                        for &k in grid.cell_blocks(g).1 {
                             if k != PADDING && seen[k as usize] != key {
                                 seen[k as usize] = key;
                                 candidates.push(k);
@@ -234,9 +230,11 @@ impl FanLists {
             nx,
             ny,
             inv_cell: 1.0 / cell,
-            starts,
-            blocks,
-            seg_of,
+            lists: Lists {
+                starts,
+                blocks,
+                seg_of,
+            },
         })
     }
 
@@ -271,14 +269,8 @@ impl FanLists {
             return None;
         }
         let k = c * BUCKETS + bucket(dir);
-        let (a, b) = (self.starts[k] as usize, self.starts[k + 1] as usize);
-        let [hit] = grid.block_hits(
-            &self.blocks[a..b],
-            &self.seg_of[a * LANES..b * LANES],
-            origin,
-            [dir],
-            max_range,
-        );
+        let (blocks, seg_of) = self.lists.get(k);
+        let [hit] = grid.block_hits(blocks, seg_of, origin, [dir], max_range);
         Some(super::within(hit, max_range))
     }
 
