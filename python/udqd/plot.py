@@ -164,19 +164,9 @@ def archive(archive, color_by="objective", ax=None, *, cmap=None, colorbar=True,
     if maze_frame is None:
         maze_frame = "exits" in archive.extra_fields
     index = archive.data("dict", fields="index")
-    if hasattr(archive, "dims"):
-        img = np.full(int(np.prod(archive.dims)), np.nan)
-        img[index] = vals
-        # pyribs's cell index is row-major over (measure_0, measure_1).
-        im = ax.imshow(img.reshape(archive.dims).T, cmap=cm, vmin=vmin, vmax=vmax, interpolation="nearest",
-                       origin="upper" if maze_frame else "lower",
-                       extent=(x0, x1, y1, y0) if maze_frame else (x0, x1, y0, y1))
-    else:
-        c = archive.centroids[index]
-        ax.scatter(archive.centroids[:, 0], archive.centroids[:, 1], s=6, c="0.9", linewidths=0)
-        im = ax.scatter(c[:, 0], c[:, 1], s=18, c=vals, cmap=cm, vmin=vmin, vmax=vmax, linewidths=0)
-        ax.set_xlim(x0, x1)
-        ax.set_ylim((y1, y0) if maze_frame else (y0, y1))
+    geometry = archive.geometry
+    draw_cells = _grid_image if geometry.kind == "grid" else _cvt_cells
+    im = draw_cells(ax, geometry, index, vals, cmap=cm, vmin=vmin, vmax=vmax, y_down=maze_frame)
     if kind == "exit":
         ax.legend(handles=[Patch(color=EXIT_COLORS[e], label="no exit" if e == 0 else f"exit {e}") for e in range(4)],
                   loc="upper right", fontsize=7, framealpha=0.8)
@@ -191,6 +181,34 @@ def archive(archive, color_by="objective", ax=None, *, cmap=None, colorbar=True,
     if title:
         ax.set_title(title)
     return ax
+
+
+def _grid_image(ax, geometry, cells, vals, *, cmap, vmin, vmax, y_down):
+    """A grid archive as an image (empty cells blank); measure 1 grows
+    downwards when ``y_down`` (the maze's frame)."""
+    x0, x1, y0, y1 = geometry.extent
+    img = geometry.image(cells, vals)
+    if y_down:
+        return ax.imshow(img, cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest", origin="upper",
+                         extent=(x0, x1, y1, y0))
+    return ax.imshow(img, cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest", origin="lower",
+                     extent=(x0, x1, y0, y1))
+
+
+def _cvt_cells(ax, geometry, cells, vals, *, cmap, vmin, vmax, y_down):
+    """A CVT archive as its Voronoi cells, the filled ones coloured, over
+    the outlines of all of them."""
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    (x0, x1), (y0, y1) = geometry.ranges
+    ax.add_collection(LineCollection(geometry.edges(), colors="0.85", linewidths=0.5))
+    polys = PolyCollection(geometry.polygons(cells), array=np.asarray(vals, dtype=float), cmap=cmap,
+                           linewidths=0)
+    polys.set_clim(vmin, vmax)
+    ax.add_collection(polys)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim((y1, y0) if y_down else (y0, y1))
+    return polys
 
 
 def elite_paths(task, archive, every=5):
