@@ -80,3 +80,18 @@ def test_selection_figure_shares_similarity_map_limits():
     assert axes[0, 1].get_xlim() == axes[1, 1].get_xlim() and axes[0, 1].get_ylim() == axes[1, 1].get_ylim()
     texts = [t.get_text() for t in axes[0, 0].figure.legends[0].get_texts()]
     assert texts == ["selected (right)", "deselected"]
+
+
+def test_a_cvt_archive_is_drawn_as_its_voronoi_cells():
+    from matplotlib.collections import PolyCollection
+
+    from udqd.task_options import make_archive
+
+    task = udqd.tasks.PathPlanning()
+    me = udqd.MapElites(task, make_archive(task, "cvt", cells=40), seed=0, n_init=60)
+    me.run(20, progress=False)
+    ax = udqd.plot.archive(me.archive, "objective")
+    polys = [c for c in ax.collections if isinstance(c, PolyCollection)]
+    assert len(polys) == 1 and len(polys[0].get_paths()) == len(me.archive)
+    assert np.allclose(polys[0].get_array(), me.archive.data("dict", fields="objective"))
+    plt.close("all")
