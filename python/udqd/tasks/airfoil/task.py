@@ -110,7 +110,7 @@ class Airfoil(BaseTask):
 
     def __init__(self, solver: str = "neuralfoil", *, re: float = 1e6, alpha: float = 2.7, mach: float = 0.0,
                  model_size: str = "xlarge", min_confidence: float = 0.0, xfoil: str | None = None,
-                 timeout: float = 10.0, workers: int | None = None, fpe_shim: bool | str = True):
+                 timeout: float = 30.0, workers: int | None = None, fpe_shim: bool | str = True):
         super().__init__(len(parsec.GENE_NAMES), 0.0, 1.0)
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")

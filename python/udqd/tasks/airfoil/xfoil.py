@@ -132,7 +132,7 @@ class Xfoil:
     """
 
     def __init__(self, *, re: float = 1e6, alpha: float = 2.7, mach: float = 0.0, iterations: int = 100,
-                 timeout: float = 10.0, workers: int | None = None, executable: str | None = None,
+                 timeout: float = 30.0, workers: int | None = None, executable: str | None = None,
                  fpe_shim: bool | str = True):
         self.executable = find_xfoil(executable)
         if not (np.isfinite(re) and re > 0):
