@@ -58,12 +58,26 @@ def stats(arch) -> dict:
     return {"qd_score": float(st.qd_score), "coverage": float(st.coverage), "elites": int(len(arch))}
 
 
+def round_options(args) -> dict:
+    """The SAIL settings given on the command line (SAIL's defaults where not)."""
+    out = {"samples_per_round": args.samples_per_round, "generations": args.generations}
+    if args.prediction_generations is not None:
+        out["prediction_generations"] = args.prediction_generations
+    return out
+
+
+def add_round_options(p):
+    p.add_argument("--samples-per-round", type=int, default=10, help="SAIL's nAdditionalSamples (10)")
+    p.add_argument("--generations", type=int, default=256, help="acquisition generations per round (256)")
+    p.add_argument("--prediction-generations", type=int, default=None, help="default: twice --generations")
+
+
 def run_sail(args, task) -> dict:
     t0 = time.perf_counter()
     opts = {}
     if args.task == "planning":  # Sobol samples in ±40 (the bounds ±200 hold almost no valid path); the task's σ
         opts = dict(initial_bounds=(-40.0, 40.0), mutation_rate=task.settings.mutation_rate)
-    sail = Sail(task, budget=args.budget, seed=args.seed, kappa=args.kappa, **opts)
+    sail = Sail(task, budget=args.budget, seed=args.seed, kappa=args.kappa, **round_options(args), **opts)
     sail.run(progress=False)
     t_run = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -74,6 +88,7 @@ def run_sail(args, task) -> dict:
     ok = res.valid
     err = d["objective"][ok] - res.objective[ok]
     return {"method": "sail", "task": args.task, "seed": args.seed, "budget": args.budget, "kappa": args.kappa,
+            "settings": round_options(args),
             "evaluations": sail.evaluations, "observations": len(sail.observations), "rounds": sail.rounds,
             "seconds_run": t_run, "seconds_prediction_map": t_pred,
             "prediction_map": {"predicted": stats(pred), "true": stats(arch),
@@ -130,7 +145,7 @@ def needed(curves, qd, key="qd_score"):
 def report(args):
     runs = [json.loads(p.read_text()) for p in sorted(Path(args.folder).glob("*.json"))]
     lines = []
-    for task in sorted({r["task"] for r in runs if "method" in r}):
+    for task in sorted({r["task"] for r in runs if "task" in r}):
         sail = [r for r in runs if r.get("task") == task and r.get("method") == "sail"]
         me = [r for r in runs if r.get("task") == task and r.get("method") == "map-elites"]
         if not sail or not me:
@@ -179,7 +194,8 @@ def report(args):
 def predict(args):
     """Rust batch prediction against scikit-learn's predict on the same fit."""
     rng = np.random.default_rng(0)
-    rows = ["| training points | batch | scikit-learn predict (ms) | Rust (ms) | ratio |", "|---:|---:|---:|---:|---:|"]
+    rows = ["| training points | batch | spread | scikit-learn predict (ms) | Rust (ms) | ratio |",
+            "|---:|---:|---|---:|---:|---:|"]
     d = 10
     for n in args.sizes:
         x = rng.uniform(0, 1, (n, d))
@@ -201,47 +217,66 @@ def predict(args):
 
         t_sk = time_it(lambda: gp.regressor.predict(q, return_std=True))
         t_rs = time_it(lambda: p.predict(q, True))
-        rows.append(f"| {n} | {args.batch} | {t_sk:.3f} | {t_rs:.3f} | x{t_sk / t_rs:.2f} |")
+        rows.append(f"| {n} | {args.batch} | yes | {t_sk:.3f} | {t_rs:.3f} | x{t_sk / t_rs:.2f} |")
+        pm = gp.predictor(False)
+        t_sk = time_it(lambda: gp.regressor.predict(q))
+        t_rs = time_it(lambda: pm.predict(q, False))
+        rows.append(f"| {n} | {args.batch} | no | {t_sk:.3f} | {t_rs:.3f} | x{t_sk / t_rs:.2f} |")
     print("\n".join(rows))
     # One acquisition illumination (SAIL's 256 x 128) against MAP-Elites on a cheap task (same generations and batch).
     task = udqd.tasks.Airfoil()
-    sail = Sail(task, budget=args.n_illuminate + 10, initial_samples=min(args.n_illuminate, 50), seed=0)
-    while len(sail.observations) < args.n_illuminate:
-        sail._initial_sampling() if len(sail.observations) < sail.initial_samples else None
-        if len(sail.observations) >= sail.initial_samples:
-            break
+    sail = Sail(task, budget=args.n_illuminate, initial_samples=args.n_illuminate, seed=0)
+    sail.step()  # the initial samples: n_illuminate true evaluations
     sail.fit()
     cheap = udqd.tasks.FunctionTask(lambda x: (np.sum(x ** 2, 1), x[:, [1, 2]]), 10, 0.0, 1.0, minimize=False)
+    spent = [0.0]
+    plain = GaussianProcess.predict
+
+    def timed(self, x, return_std=False):
+        t = time.perf_counter()
+        try:
+            return plain(self, x, return_std)
+        finally:
+            spent[0] += time.perf_counter() - t
+
+    GaussianProcess.predict = timed
     t = time.perf_counter()
     sail._illuminate(sail.kappa, args.generations, 0)
     t_acq = time.perf_counter() - t
+    GaussianProcess.predict = plain
     t = time.perf_counter()
     MapElites(cheap, default_archive(task).copy_empty(extra_fields={}), batch_size=128, mutation_rate=0.1,
               init=sail.observations, seed=0).run(args.generations, progress=False)
     t_cheap = time.perf_counter() - t
     print(f"\nAcquisition illumination ({args.generations} generations x 128, {len(sail.observations)} training "
           f"points): {t_acq:.2f} s; MAP-Elites on a cheap FunctionTask (same generations, batch and map): "
-          f"{t_cheap:.2f} s; ratio x{t_acq / t_cheap:.2f} (load average {os.getloadavg()[0]:.1f})")
+          f"{t_cheap:.2f} s; ratio x{t_acq / t_cheap:.2f}; of the illumination, {spent[0]:.2f} s in the GPs' "
+          f"predictions, the rest the airfoil's geometry and MAP-Elites (load average {os.getloadavg()[0]:.1f})")
 
 
 def xfoil(args):
     """One SAIL design iteration with XFOIL, and the prediction map against XFOIL."""
     task = udqd.tasks.Airfoil(solver="xfoil", timeout=args.timeout)
     t0 = time.perf_counter()
-    sail = Sail(task, budget=args.budget, seed=args.seed)
+    sail = Sail(task, budget=args.budget, seed=args.seed, **round_options(args))
     sail.run(progress=False)
     t_run = time.perf_counter() - t0
     t1 = time.perf_counter()
     pred = sail.prediction_map()
     t_pred = time.perf_counter() - t1
     d = pred.data("dict")
+    if args.check and args.check < len(d["objective"]):  # a random subset of the elites, to bound XFOIL's time
+        keep = np.sort(np.random.default_rng(args.seed).choice(len(d["objective"]), args.check, replace=False))
+        d = {k: v[keep] for k, v in d.items()}
     t2 = time.perf_counter()
     arch, res = true_map(task, d["solution"])
     t_check = time.perf_counter() - t2
     ok = res.valid
-    out = {"method": "sail-xfoil", "budget": args.budget, "seed": args.seed, "evaluations": sail.evaluations,
+    out = {"method": "sail-xfoil", "budget": args.budget, "seed": args.seed, "settings": round_options(args),
+           "evaluations": sail.evaluations,
            "observations": len(sail.observations), "seconds_iteration": t_run, "seconds_prediction_map": t_pred,
-           "seconds_check": t_check, "elites": len(d["objective"]), "xfoil_converged": float(ok.mean()),
+           "seconds_check": t_check, "elites": len(pred), "checked": len(d["objective"]),
+           "xfoil_converged": float(ok.mean()),
            "mae": float(np.mean(np.abs(d["objective"][ok] - res.objective[ok]))),
            "correlation": float(np.corrcoef(d["objective"][ok], res.objective[ok])[0, 1]),
            "predicted": stats(pred), "true": stats(arch), "load_average": os.getloadavg()[0]}
@@ -263,6 +298,7 @@ def main(argv=None):
     e.add_argument("--evaluations", type=int, default=100_000)
     e.add_argument("--every", type=int, default=1000)
     e.add_argument("--out", default="sail-runs")
+    add_round_options(e)
     r = sub.add_parser("report")
     r.add_argument("folder")
     p = sub.add_parser("predict")
@@ -274,7 +310,9 @@ def main(argv=None):
     x.add_argument("--budget", type=int, default=1000)
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--timeout", type=float, default=10.0, help="seconds per XFOIL run")
+    x.add_argument("--check", type=int, default=0, help="re-evaluate only this many elites (0: all)")
     x.add_argument("--out", default="sail-runs")
+    add_round_options(x)
     args = ap.parse_args(argv)
     {"efficiency": efficiency, "report": report, "predict": predict, "xfoil": xfoil}[args.cmd](args)
 
