@@ -15,11 +15,11 @@ nav:
   - udqd and pyribs: pyribs.md
   - Expensive evaluations (SAIL): sail.md
   - The selection model on large archives: model-scale.md
-  - "The paper's open questions": results/open-questions.md
   - API reference:
       - Tasks: api/tasks.md
       - Archives: api/archives.md
       - MAP-Elites: api/map_elites.md
+      - SAIL: api/sail.md
       - Design session and selections: api/session.md
       - Selection model (UDHM): api/udhm.md
       - Maze: api/maze.md
