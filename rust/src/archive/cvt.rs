@@ -135,8 +135,16 @@ mod tests {
             (d[1] < d[0]) as i64
         };
         assert_eq!(c.nearest(&m).unwrap(), vec![1, 1, 1]);
-        assert_eq!(l1(&c, &m[0..2]), 0, "the origin's L1 nearest centroid differs");
-        assert_eq!(l1(&c, &m[4..6]), 0, "(0.1, -0.1)'s L1 nearest centroid differs");
+        assert_eq!(
+            l1(&c, &m[0..2]),
+            0,
+            "the origin's L1 nearest centroid differs"
+        );
+        assert_eq!(
+            l1(&c, &m[4..6]),
+            0,
+            "(0.1, -0.1)'s L1 nearest centroid differs"
+        );
         assert_eq!(mirrored.nearest(&[0.0, 0.0]).unwrap(), vec![1]);
         assert_eq!(l1(&mirrored, &[0.0, 0.0]), 0);
         // in 3-D: (3,0,0) vs (1.5,1.5,1.5) from the origin, L1 3 < 4.5, L2 3 > 2.6
