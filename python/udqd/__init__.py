@@ -11,6 +11,7 @@ from .archives import CVTArchive, GridArchive
 from .evaluation import DaskEvaluator, EvaluationError
 from .map_elites import MapElites
 from ._core import num_threads, set_num_threads
+from ._io import StateError
 from .maze import Maze, RingExits
 from .sail import Sail
 from .session import DesignSession
@@ -20,6 +21,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CVTArchive", "DaskEvaluator", "DesignSession", "Decision", "EvaluationError", "GridArchive", "MapElites", "Maze",
-    "ProjectionModel", "RingExits", "Sail",
+    "ProjectionModel", "RingExits", "Sail", "StateError",
     "archives", "metrics", "num_threads", "plot", "set_num_threads", "tasks", "users", "variants",
 ]

@@ -190,8 +190,25 @@ class ArchiveCore:
     def clear(self) -> None: ...
     def restore(self, cells: I64, objective: F64, measures: F64, solution: F64) -> None:
         """Replace the contents; each elite's measures must lie in its cell."""
-    def stats(self, qd_score_offset: float) -> tuple[int, float, float, Optional[float], Optional[float], Optional[float]]:
-        """(num_elites, coverage, qd_score, obj_max, obj_min, obj_mean)."""
+    def stats(self, qd_score_offset: float) -> StoreStats:
+        """The elites' statistics, the QD score with ``qd_score_offset``."""
+
+class StoreStats:
+    """What :meth:`ArchiveCore.stats` gives; the objective's max, min and
+    mean are None for an empty archive."""
+
+    @property
+    def num_elites(self) -> int: ...
+    @property
+    def coverage(self) -> float: ...
+    @property
+    def qd_score(self) -> float: ...
+    @property
+    def obj_max(self) -> Optional[float]: ...
+    @property
+    def obj_min(self) -> Optional[float]: ...
+    @property
+    def obj_mean(self) -> Optional[float]: ...
 
 class DriftModel:
     """The projection model's GP mean T̂ and, with coords and selection, drift."""

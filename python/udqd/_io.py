@@ -103,11 +103,17 @@ def atomic_savez(path, **arrays) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
+class StateError(ValueError):
+    """A saved file udqd cannot take back: unreadable, of another format,
+    missing an entry, or at odds with itself or with what it is opened
+    with. A ``ValueError``, so code that catches those still catches it."""
+
+
 def load_npz(path, what: str) -> dict:
     """All arrays of an ``.npz`` file (no pickle), read eagerly.
 
     A file that is missing raises ``FileNotFoundError``; one that is
-    truncated, damaged or not an npz raises ``ValueError`` naming the file
+    truncated, damaged or not an npz raises :class:`StateError` naming the file
     and what is wrong (never a raw ``BadZipFile``, ``zlib.error`` or
     ``EOFError``)."""
     import numpy as np
@@ -124,7 +130,7 @@ def load_npz(path, what: str) -> dict:
     except MemoryError:
         raise
     except Exception as exc:  # BadZipFile, zlib.error, EOFError, OSError, ...
-        raise ValueError(f"{path} is not a readable {what}: {type(exc).__name__}: {exc}") from None
+        raise StateError(f"{path} is not a readable {what}: {type(exc).__name__}: {exc}") from None
 
 
 def atomic_savefig(fig, path, **kwargs) -> Path:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _checks, _core
-from ._io import atomic_savez, load_npz
+from ._io import StateError, atomic_savez, load_npz
 from .archives import ArchiveBase, CVTArchive, GridArchive, from_state
 from .tasks.base import DESCRIPTOR_FIELD, TaskResult, require_task
 from .tasks.base import evaluate as evaluate_task
@@ -55,12 +55,12 @@ def check_task(saved: dict, task) -> None:
     made, the spec's ``factory``, does not count)."""
     now = json.loads(json.dumps(task_spec(task)))
     if not isinstance(saved, dict):
-        raise ValueError(f"the saved task spec must be a JSON object, got {saved!r}")
+        raise StateError(f"the saved task spec must be a JSON object, got {saved!r}")
     saved = {k: v for k, v in saved.items() if k != FACTORY_KEY}
     now.pop(FACTORY_KEY, None)
     if saved != now:
         diff = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
-        raise ValueError("the run was saved with another task: " + ", ".join(
+        raise StateError("the run was saved with another task: " + ", ".join(
             f"{k} {saved.get(k)!r} (saved) vs {now.get(k)!r}" for k in diff))
 
 
@@ -510,7 +510,7 @@ class MapElites:
         where = "MapElites checkpoint"
         fmt = _checks.state_str(state, "format", where)
         if fmt != _FORMAT:
-            raise ValueError(f"not a udqd MapElites checkpoint (format {fmt!r}, expected {_FORMAT!r})")
+            raise StateError(f"not a udqd MapElites checkpoint (format {fmt!r}, expected {_FORMAT!r})")
         check_task(_checks.state_json(state, "task_spec", where), task)
         config = _checks.state_json(state, "config", where)
         keys = {"batch_size", "mutation_rate", "init", "n_init", "init_sigma", "init_range", "max_redraws", "seed"}
@@ -540,7 +540,7 @@ class MapElites:
         try:
             me.rng.bit_generator.state = rng_state
         except (TypeError, ValueError, KeyError) as exc:
-            raise ValueError(f"{where}: rng_state is not a {type(me.rng.bit_generator).__name__} state ({exc})") from None
+            raise StateError(f"{where}: rng_state is not a {type(me.rng.bit_generator).__name__} state ({exc})") from None
         me.generation = generation
         me.evaluations = evaluations
         me._valid_rate = valid_rate
@@ -551,14 +551,15 @@ class MapElites:
     def load(cls, path, task, objective_transform=None, emitters=None, evaluator=None) -> "MapElites":
         """Resume a run saved with :meth:`save`; ``task`` must be the same task.
 
-        Raises ``FileNotFoundError`` for a missing file and ``ValueError``
+        Raises ``FileNotFoundError`` for a missing file and
+        :class:`udqd.StateError` (a ``ValueError``)
         (naming the file and the problem) for a damaged, edited or foreign
         one."""
         state = load_npz(path, "MapElites checkpoint")
         try:
             return cls.from_state(state, task, objective_transform, emitters, evaluator)
         except ValueError as exc:
-            raise ValueError(f"{path}: {exc}") from None
+            raise StateError(f"{path}: {exc}") from None
 
     def __repr__(self) -> str:
         return (f"MapElites(task={type(self.task).__name__}, generation={self.generation}, "

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _checks, variants
-from ._io import atomic_savez, atomic_write_text, load_npz
+from ._io import StateError, atomic_savez, atomic_write_text, load_npz
 from .archives import ArchiveBase
 from .map_elites import MapElites, check_task, default_archive, task_spec
 from .tasks.base import DESCRIPTOR_FIELD, TaskResult, descriptor_dim, require_task
@@ -438,7 +438,7 @@ class DesignSession:
         except SavedTaskError:
             raise
         except ValueError as exc:
-            raise ValueError(f"{path}: {exc}") from None
+            raise StateError(f"{path}: {exc}") from None
         s._refresh_summary(Path(directory))
         return s
 
@@ -451,7 +451,7 @@ class DesignSession:
         where = "design session"
         meta = _checks.state_json(arrays, "meta", where)
         if meta.get("format") != _FORMAT:
-            raise ValueError(f"not a udqd design session (format {meta.get('format')!r}, expected {_FORMAT!r})")
+            raise StateError(f"not a udqd design session (format {meta.get('format')!r}, expected {_FORMAT!r})")
         if "task" not in meta:
             raise ValueError(f"{where}: meta has no task spec")
         if task is None or isinstance(task, str):
@@ -468,7 +468,7 @@ class DesignSession:
         n_dec = _checks.json_number(meta, "decisions", m, integer_only=True, minimum=0)
         stored = sorted({k.split("__", 1)[0] for k in arrays if k.startswith("decision")})
         if stored != [f"decision{i:03d}" for i in range(n_dec)]:
-            raise ValueError(f"{where}: meta says {n_dec} decisions, the file holds {len(stored)} ({stored[:5]}...)")
+            raise StateError(f"{where}: meta says {n_dec} decisions, the file holds {len(stored)} ({stored[:5]}...)")
         space = meta.get("space", "genome")  # sessions from before behaviour space: genome
         if space not in SPACES:
             raise ValueError(f"{where}: meta space must be one of {SPACES}, got {space!r}")
@@ -487,7 +487,7 @@ class DesignSession:
             try:
                 dec = Decision.from_arrays({k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)})
             except (TypeError, ValueError, KeyError) as exc:
-                raise ValueError(f"{where}: decision {i}: {exc}") from None
+                raise StateError(f"{where}: decision {i}: {exc}") from None
             if dec.genomes.shape[1:] != (task.solution_dim,):
                 raise ValueError(f"{where}: decision {i} holds genomes of width {dec.genomes.shape[1:]}, "
                                  f"the task has {task.solution_dim}")

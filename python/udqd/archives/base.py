@@ -43,6 +43,7 @@ from typing import Any, Callable, ClassVar, Iterator, Mapping
 import numpy as np
 
 from .. import _checks
+from .._io import StateError
 
 __all__ = ["AddStatus", "ArchiveBase", "ArchiveStats", "EmptyArchiveError", "IMPROVED", "NEW", "NOT_ADDED",
            "from_state"]
@@ -795,9 +796,10 @@ class ArchiveBase:
     @_locked
     def stats(self) -> ArchiveStats:
         """:class:`ArchiveStats` of the elites now in the archive."""
-        n, cov, qd, omax, omin, omean = self._core.stats(self._offset)
-        return ArchiveStats(num_elites=n, coverage=cov, qd_score=qd, norm_qd_score=qd / self.cells,
-                            obj_max=omax, obj_min=omin, obj_mean=omean)
+        s = self._core.stats(self._offset)
+        return ArchiveStats(num_elites=s.num_elites, coverage=s.coverage, qd_score=s.qd_score,
+                            norm_qd_score=s.qd_score / self.cells, obj_max=s.obj_max, obj_min=s.obj_min,
+                            obj_mean=s.obj_mean)
 
     def _sample_cells(self, n: int, rng, replace: bool) -> np.ndarray:
         occ = self._core.occupied_indices()
@@ -944,24 +946,24 @@ class ArchiveBase:
         On :class:`ArchiveBase` the state's ``format`` picks the class; on a
         subclass the state must be of that class."""
         if "format" not in state:
-            raise ValueError("not an archive state: no 'format' entry")
+            raise StateError("not an archive state: no 'format' entry")
         fmt = _checks.state_str(state, "format", _WHERE)
         target = _FORMATS.get(fmt)
         if target is not None and cls is not ArchiveBase and issubclass(cls, target):
             target = cls
         if target is None or (cls is not ArchiveBase and not issubclass(target, cls)):
             want = cls.format or ", ".join(sorted(_FORMATS))
-            raise ValueError(f"not a {cls.__name__} state: format {fmt!r}, expected {want!r}")
+            raise StateError(f"not a {cls.__name__} state: format {fmt!r}, expected {want!r}")
         try:
             a = target._from_config(state, extra_fields=cls._saved_extra_fields(state))
         except KeyError as exc:
-            raise ValueError(f"{target.__name__} state is missing the entry {exc}") from None
+            raise StateError(f"{target.__name__} state is missing the entry {exc}") from None
         except TypeError as exc:
-            raise ValueError(f"{_WHERE}: {exc}") from None
+            raise StateError(f"{_WHERE}: {exc}") from None
         try:
             a._restore(state)
         except TypeError as exc:
-            raise ValueError(f"{_WHERE}: {exc}") from None
+            raise StateError(f"{_WHERE}: {exc}") from None
         return a
 
     def copy_empty(self, extra_fields=None) -> "ArchiveBase":
@@ -1007,7 +1009,7 @@ class ArchiveBase:
         for name, (shape, dtype) in self._extra_fields.items():
             key = f"extra__{name}"
             if key not in state:
-                raise ValueError(f"archive state is missing the entry {key!r}")
+                raise StateError(f"archive state is missing the entry {key!r}")
             e = np.asarray(state[key])
             if e.shape != (k, *shape):
                 raise ValueError(f"{key} must have shape {(k, *shape)}, got {e.shape}")

@@ -20,6 +20,7 @@ import json
 import numpy as np
 
 from .. import _checks
+from .._io import StateError
 from ..archives import from_state as archive_from_state
 from .sail import Sail
 
@@ -130,7 +131,7 @@ class SailSearch:
         where = "SAIL design search"
         fmt = _checks.state_str(state, "format", where)
         if fmt != _FORMAT:
-            raise ValueError(f"not a udqd SAIL design search (format {fmt!r}, expected {_FORMAT!r})")
+            raise StateError(f"not a udqd SAIL design search (format {fmt!r}, expected {_FORMAT!r})")
         meta = _checks.state_json(state, "search", where)
         for k in ("samples_per_iteration", "generation", "iterations"):
             _checks.json_number(meta, k, where, integer_only=True, minimum=1 if k == "samples_per_iteration" else 0)

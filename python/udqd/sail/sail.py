@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _checks
-from .._io import atomic_savez, load_npz
+from .._io import StateError, atomic_savez, load_npz
 from ..archives import ArchiveBase, GridArchive, from_state
 from ..map_elites import MapElites, check_task, default_archive
 from ..tasks.base import BaseTask, TaskResult, TaskSettings, require_task
@@ -472,7 +472,7 @@ class Sail:
         where = "Sail checkpoint"
         fmt = _checks.state_str(state, "format", where)
         if fmt != _FORMAT:
-            raise ValueError(f"not a udqd Sail checkpoint (format {fmt!r}, expected {_FORMAT!r})")
+            raise StateError(f"not a udqd Sail checkpoint (format {fmt!r}, expected {_FORMAT!r})")
         check_task(_checks.state_json(state, "task_spec", where), task)
         config = _checks.state_json(state, "config", where)
         keys = {"initial_samples", "samples_per_round", "budget", "kappa", "generations", "batch_size",
@@ -487,7 +487,7 @@ class Sail:
             raise ValueError(f"{where}: config: {exc}") from None
         names = _checks.state_json(state, "outputs", where).get("names")
         if names != list(s.outputs.names):
-            raise ValueError(f"{where}: saved with the outputs {names}, this task models {list(s.outputs.names)}")
+            raise StateError(f"{where}: saved with the outputs {names}, this task models {list(s.outputs.names)}")
         obs = np.asarray(state.get("observations"))
         tg = np.asarray(state.get("targets"))
         if obs.dtype != np.float64 or obs.ndim != 2 or obs.shape[1] != task.solution_dim or \
@@ -505,7 +505,7 @@ class Sail:
         vt = thetas.get("validity")
         if vt is not None:
             if s.validity_gp is None:
-                raise ValueError(f"{where}: a validity model is saved, the settings have none")
+                raise StateError(f"{where}: a validity model is saved, the settings have none")
             vt = np.asarray(vt, dtype=np.float64)
             if vt.ndim != 1 or not np.all(np.isfinite(vt)) or len(vt) != len(s.validity_gp._kernel().theta):
                 raise ValueError(f"{where}: the validity theta has the wrong length or non-finite values")
@@ -527,7 +527,7 @@ class Sail:
         try:
             s.rng.bit_generator.state = _checks.state_json(state, "rng_state", where)
         except (TypeError, ValueError, KeyError) as exc:
-            raise ValueError(f"{where}: rng_state is not a valid generator state ({exc})") from None
+            raise StateError(f"{where}: rng_state is not a valid generator state ({exc})") from None
         if fitted_on >= 2:
             # The GPs on the data they were last fitted to, hyperparameters as saved.
             for i, gp in enumerate(s.gps):
@@ -544,7 +544,7 @@ class Sail:
         try:
             return cls.from_state(state, task, **kwargs)
         except ValueError as exc:
-            raise ValueError(f"{path}: {exc}") from None
+            raise StateError(f"{path}: {exc}") from None
 
     def __repr__(self) -> str:
         return (f"Sail(task={type(self.task).__name__}, evaluations={self.evaluations}/{self.budget}, "

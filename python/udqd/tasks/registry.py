@@ -25,6 +25,7 @@ import json
 from typing import Any, Callable
 
 # The airfoil task imports without its extra (NeuralFoil is loaded when one is made).
+from .._io import StateError
 from .airfoil import Airfoil
 from .base import DEFAULT_SETTINGS, TaskSettings
 from .neurocontrol import Neurocontrol
@@ -119,7 +120,7 @@ def make(name: str, **kwargs):
     return task
 
 
-class SavedTaskError(ValueError):
+class SavedTaskError(StateError):
     """A saved file names a task that only the user's own code can rebuild
     (or another task than the one asked for); the message says what to pass."""
 
@@ -142,11 +143,11 @@ def make_saved(name, kwargs, *, given=None, where: str = "this run"):
     task than the file's is an error too (it would be compared, and fail,
     field by field)."""
     if not isinstance(name, str) or not name:
-        raise ValueError(f"{where}: the saved task name must be a non-empty string, got {name!r}")
+        raise StateError(f"{where}: the saved task name must be a non-empty string, got {name!r}")
     if kwargs is None:
         kwargs = {}
     if not isinstance(kwargs, dict) or not all(isinstance(k, str) for k in kwargs):
-        raise ValueError(f"{where}: the saved task options must be a JSON object, got {kwargs!r}")
+        raise StateError(f"{where}: the saved task options must be a JSON object, got {kwargs!r}")
     kwargs = json.loads(json.dumps(kwargs))  # plain values only
     if given is not None and given != name:
         raise SavedTaskError(f"{where} was made with task {name}, not {given}: leave --task out (or pass "

@@ -12,6 +12,7 @@ from typing import Optional
 import numpy as np
 
 from .._checks import float_array
+from .._io import StateError
 from .._core import DriftModel
 from .._gp_likelihood import lbfgs_optimizer
 
@@ -28,7 +29,7 @@ def _check_format(d, expected: str, what: str) -> None:
     absent tag is taken as the expected one: files from before the tags)."""
     fmt = str(np.asarray(d.get("format", expected)))
     if fmt != expected:
-        raise ValueError(f"not {what}: format {fmt!r}, expected {expected!r}")
+        raise StateError(f"not {what}: format {fmt!r}, expected {expected!r}")
 
 
 def mean_pairwise_distance(genomes) -> float:

@@ -329,12 +329,8 @@ impl PyArchive {
         Ok(self.lock(py).inner.restore(&c, &o, &m, &s)?)
     }
 
-    /// `(num_elites, coverage, qd_score, obj_max, obj_min, obj_mean)`.
-    fn stats(
-        &self,
-        py: Python<'_>,
-        qd_score_offset: f64,
-    ) -> (usize, f64, f64, Option<f64>, Option<f64>, Option<f64>) {
+    /// The elites' statistics, the QD score with `qd_score_offset`.
+    fn stats(&self, py: Python<'_>, qd_score_offset: f64) -> PyStats {
         let Stats {
             num_elites,
             coverage,
@@ -343,10 +339,30 @@ impl PyArchive {
             obj_min,
             obj_mean,
         } = self.lock(py).inner.stats(qd_score_offset);
-        (num_elites, coverage, qd_score, obj_max, obj_min, obj_mean)
+        PyStats {
+            num_elites,
+            coverage,
+            qd_score,
+            obj_max,
+            obj_min,
+            obj_mean,
+        }
     }
 }
 
+/// An archive's statistics (`udqd._core.StoreStats`); the objective's
+/// max, min and mean are None for an empty archive.
+#[pyclass(name = "StoreStats", module = "udqd._core", frozen, get_all)]
+pub struct PyStats {
+    num_elites: usize,
+    coverage: f64,
+    qd_score: f64,
+    obj_max: Option<f64>,
+    obj_min: Option<f64>,
+    obj_mean: Option<f64>,
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyArchive>()
+    m.add_class::<PyArchive>()?;
+    m.add_class::<PyStats>()
 }
