@@ -292,6 +292,8 @@ def test_decisions_are_said_in_plain_words():
     assert "unlike your 3 selected elites are penalised" in decision_summary("udhm", 3, 90)
     assert "does not change the search" in decision_summary("none", 3, 90)
     assert "retracted" in decision_summary("udhm", 3, 90, active=False)
+    for v in udqd.variants.names():  # every registered variant, whatever its rule
+        assert decision_summary(v, 3, 90).startswith(f"{v}: ")
 
 
 def test_decisions_made_outside_the_app_get_their_metrics(tmp_path):

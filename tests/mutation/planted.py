@@ -47,49 +47,49 @@ class Mutant:
     tests: list
     why: str
     rust: bool = False
-    review_probe: bool = False  # one of the nine planted bugs of a review's probe
+    once_survived: bool = False  # one of the nine planted bugs that once survived the suite
     extra: dict = field(default_factory=dict)
 
 
 MUTANTS = [
-    # -- the review's probe ----------------------------------------------------
+    # -- the nine that once survived the suite --------------------------------
     Mutant("table1-resume-reruns", "python/udqd/experiments/runner.py",
            [("done = store.done_keys()", "done = set()")],
-           ["tests/test_experiments_dask.py"], "Table 1 resume re-runs every finished run", review_probe=True),
+           ["tests/test_experiments_dask.py"], "Table 1 resume re-runs every finished run", once_survived=True),
     Mutant("me-no-periodic-checkpoint", "python/udqd/map_elites.py",
            [("if checkpoint is not None and (g + 1) % int(checkpoint_every) == 0:",
              "if False and checkpoint is not None and (g + 1) % int(checkpoint_every) == 0:")],
-           ME, "run(checkpoint_every=k) never saves before the end", review_probe=True),
+           ME, "run(checkpoint_every=k) never saves before the end", once_survived=True),
     Mutant("session-map-cache-off", "python/udqd/session.py",
            [("if self._map_cache is None or self._map_cache[0] != key:", "if True:")],
-           SESSION, "similarity_map() cache disabled", review_probe=True),
+           SESSION, "similarity_map() cache disabled", once_survived=True),
     Mutant("metrics-drift-mean", "python/udqd/metrics.py",
            [("drift = float(np.median(decision.drift(", "drift = float(np.mean(decision.drift(")],
-           SESSION, "selection_metrics drift: median -> mean", review_probe=True),
+           SESSION, "selection_metrics drift: median -> mean", once_survived=True),
     Mutant("summarize-mean", "python/udqd/experiments/table1.py",
            [("per_rate = [quantiles(g[metric])[0] for", "per_rate = [float(np.mean(g[metric])) for")],
-           EXPER, "table1.summarize: median -> mean", review_probe=True),
+           EXPER, "table1.summarize: median -> mean", once_survived=True),
     Mutant("me-one-parent", "python/udqd/map_elites.py",
            [('parents = self.archive.sample_elites(n, self.rng)["solution"]',
              'parents = np.repeat(self.archive.sample_elites(1, self.rng)["solution"], n, axis=0)')],
-           ME, "all children of a generation drawn from one parent", review_probe=True),
+           ME, "all children of a generation drawn from one parent", once_survived=True),
     Mutant("me-sigma-half", "python/udqd/map_elites.py",
            [("sigma = self.mutation_rate * (self._hi - self._lo)", "sigma = 0.5 * self.mutation_rate * (self._hi - self._lo)")],
-           ME, "mutation sigma x 0.5", review_probe=True),
+           ME, "mutation sigma x 0.5", once_survived=True),
     Mutant("me-sigma-double", "python/udqd/map_elites.py",
            [("sigma = self.mutation_rate * (self._hi - self._lo)", "sigma = 2.0 * self.mutation_rate * (self._hi - self._lo)")],
-           ME, "mutation sigma x 2 (once caught only by chance)"),
+           ME, "mutation sigma x 2"),
     Mutant("robot-sticky-keeps-heading", "rust/src/tasks/robot.rs",
            [("        if self.blocked(next.x, next.y) {\n            return 0.0;\n        }",
              "        if self.blocked(next.x, next.y) {\n            pose.theta = next.theta;\n"
              "            pose.cos = next.cos;\n            pose.sin = next.sin;\n            return 0.0;\n        }")],
-           ROBOT, "sticky wall keeps the new heading", rust=True, review_probe=True),
+           ROBOT, "sticky wall keeps the new heading", rust=True, once_survived=True),
     Mutant("elman-context-previous-hidden", "rust/src/tasks/elman.rs",
            [("    pub context: [f64; N_HID],\n}", "    pub context: [f64; N_HID],\n    h_prev: [f64; N_HID],\n}"),
             ("            context: [0.0; N_HID],\n        };", "            context: [0.0; N_HID],\n            h_prev: [0.0; N_HID],\n        };"),
             ("        let h = tanh_lanes(a);\n", "        let h = tanh_lanes(a);\n        let hp = self.h_prev;\n        self.h_prev.copy_from_slice(&h[..N_HID]);\n"),
             ("b[j] = self.gain * (self.w_hc[j] * h[j] +", "b[j] = self.gain * (self.w_hc[j] * hp[j] +")],
-           ROBOT, "Elman context built from the previous hidden state", rust=True, review_probe=True),
+           ROBOT, "Elman context built from the previous hidden state", rust=True, once_survived=True),
     Mutant("descriptor-multiscale-linear", "rust/src/tasks/descriptor.rs",
            [("first * (last / first).powf(j as f64 / (k - 1) as f64)",
              "first + (last - first) * j as f64 / (k - 1) as f64")],
@@ -345,9 +345,9 @@ def main(argv=None) -> int:
     decided = sum(r[1] != "timeout" for r in results)
     print(f"\nscore: {killed}/{decided} killed ({100 * killed / max(decided, 1):.0f} %) "
           f"in {time.time() - t0:.0f} s; tests from {args.tests_rev or 'the working tree'}")
-    table = [r for r in results if r[0].review_probe and r[1] != "timeout"]
+    table = [r for r in results if r[0].once_survived and r[1] != "timeout"]
     if table:
-        print(f"the review's probe: {sum(is_killed(r[1]) for r in table)}/{len(table)} killed")
+        print(f"the nine that once survived: {sum(is_killed(r[1]) for r in table)}/{len(table)} killed")
     for m, status, _, _ in results:
         if not is_killed(status):
             print(f"  {status}: {m.id} ({m.why})")

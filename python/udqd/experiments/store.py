@@ -133,11 +133,11 @@ class RunStore:
         new_rows = [dict(r) for r in new_rows]
         df = pd.DataFrame(rows + new_rows)
         check_rows(df, "the new rows" if len(new_rows) > 1 else "the new row")  # a bad row never reaches the file
-        rows.extend(new_rows)
         buf = io.BytesIO()
         df.to_parquet(buf, index=False, engine="pyarrow")
         self.directory.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(self.path, buf.getvalue())
+        rows.extend(new_rows)  # only once the file holds them
 
     def rows(self, keys=None):
         """The stored rows as a DataFrame; with ``keys``, only those runs

@@ -172,7 +172,7 @@ def create_app(service: SessionService, *, token: str | None = None, host: str |
     def drawings(body: PathsRequest):
         return service.drawings(body.cells, body.max_points)
 
-    @app.get("/api/prototypes", summary="The map's classes, each with its medoid (DBSCAN)")
+    @app.get("/api/prototypes", summary="The map's classes, each with its medoid (HDBSCAN)")
     def prototypes():
         return service.prototypes()
 

@@ -809,8 +809,8 @@ def decision_summary(variant: str, selected: int, members: int, active: bool = T
     if v.seeds:
         parts.append(f"the archive restarts from your {selected} selected elites")
     if v.penalizes:
-        how = {"weighted": "penalised", "feasibility": "ranked below those like them",
-               "lexicographic": "ranked below those like them", "calibrated": "ranked below those like them"}[v.rule]
+        # the paper's penalty scales the objective; every other rule ranks by the drift
+        how = "penalised" if v.rule == "weighted" else "ranked below those like them"
         parts.append(f"solutions unlike {'them' if v.seeds else f'your {selected} selected elites'} are {how}"
                      + (" and kept out of empty cells" if v.gate else ""))
     if not parts:
