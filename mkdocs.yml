@@ -15,6 +15,7 @@ nav:
   - udqd and pyribs: pyribs.md
   - Expensive evaluations (SAIL): sail.md
   - The selection model on large archives: model-scale.md
+  - Airfoils (NeuralFoil, XFOIL): airfoil.md
   - "The paper's open questions": results/open-questions.md
   - API reference:
       - Tasks: api/tasks.md
