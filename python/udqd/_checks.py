@@ -7,6 +7,9 @@ column) and here only for data that stays in Python (``finite=True``)."""
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
+
 import numpy as np
 
 
@@ -138,3 +141,83 @@ def json_number(d: dict, key: str, where: str, *, integer_only=False, minimum=-n
     if not (np.isfinite(v) and minimum <= v <= maximum):
         raise ValueError(f"{where}: {key!r} must be in [{minimum}, {maximum}], got {v!r}")
     return v
+
+
+def float2(x, name: str, width: int) -> np.ndarray:
+    """``x`` as a C-ordered (N, width) float64 array. C-ordered float64 input
+    is passed as is (widths, row counts and finiteness are then checked in
+    Rust, with clear messages); anything else is converted and its kind and
+    shape checked here (its values in Rust)."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 2 and x.flags.c_contiguous:
+        return x
+    if (isinstance(x, (list, tuple)) and len(x) == 0) or (type(x) is np.ndarray and x.shape == (0,)):
+        return np.empty((0, width), dtype=np.float64)  # an empty batch given as []
+    return float_array(x, name, ndim=2, width=width, finite=False)
+
+
+def float1(x, name: str) -> np.ndarray:
+    """``x`` as a C-ordered 1-D float64 array (passed as is when it is one;
+    its values are checked in Rust)."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 1 and x.flags.c_contiguous:
+        return x
+    return float_array(x, name, ndim=1, finite=False)
+
+
+def parse_extra_fields(extra_fields, reserved=()) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """An archive's ``extra_fields`` as ``{name: (shape, dtype)}``, checked:
+    identifiers, none of the ``reserved`` names, plain dtypes."""
+    out: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+    if extra_fields is None:
+        return out
+    if not isinstance(extra_fields, Mapping):
+        raise TypeError("extra_fields must be a dict name -> (shape, dtype)")
+    for name, desc in extra_fields.items():
+        if not isinstance(name, str) or not name.isidentifier():
+            raise ValueError(f"extra field names must be identifiers, got {name!r}")
+        if name in reserved:
+            raise ValueError(f"{name!r} is reserved; extra_fields may not use {list(reserved)}")
+        try:
+            shape, dtype = desc
+        except (TypeError, ValueError):
+            raise ValueError(f"extra_fields[{name!r}] must be (shape, dtype), got {desc!r}") from None
+        if isinstance(shape, (int, np.integer)):
+            shape = (int(shape),)
+        try:
+            shape = tuple(int(s) for s in shape)
+        except TypeError:
+            raise ValueError(f"extra_fields[{name!r}]: shape must be a tuple of ints, got {shape!r}") from None
+        if any(s < 0 for s in shape):
+            raise ValueError(f"extra_fields[{name!r}]: shape must not be negative, got {shape}")
+        try:
+            dtype = np.dtype(dtype)
+        except TypeError as exc:
+            raise TypeError(f"extra_fields[{name!r}]: {exc}") from None
+        if dtype.kind in "OV":
+            raise TypeError(f"extra_fields[{name!r}]: dtype {dtype} is not plain data (no objects or records)")
+        out[name] = (shape, dtype)
+    return out
+
+
+def _physical_memory() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # not on every platform
+        return None
+
+
+def check_storage(cells: int, solution_dim: int, measure_dim: int, extra_fields: dict, what: str = "dims") -> None:
+    """Refuse, before anything is allocated, an archive whose per-cell
+    storage cannot fit in this machine's memory (the store is dense: one slot
+    per cell; untouched slots cost no physical memory, but they must fit):
+    ``ValueError`` for an impossible number of cells, ``MemoryError`` naming
+    the size otherwise."""
+    if cells > 2**62:
+        raise ValueError(f"{what} give {cells} cells; at most 2**62 are possible")
+    per_cell = 8 * (1 + measure_dim + solution_dim) + 17  # objective, measures, solution, flags, scratch
+    per_cell += sum(int(np.prod(shape, dtype=np.int64)) * dt.itemsize for shape, dt in extra_fields.values())
+    need = cells * per_cell
+    mem = _physical_memory()
+    if mem is not None and need > mem:
+        raise MemoryError(
+            f"an archive of {cells} cells x {per_cell} bytes would need {need / 1e9:.1f} GB, "
+            f"more than this machine's {mem / 1e9:.1f} GB of memory; use fewer cells")

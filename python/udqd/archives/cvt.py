@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import _checks
 from .._core import ArchiveCore, CentroidIndex
-from .base import ArchiveBase, check_storage, parse_extra_fields
+from .base import RESERVED_FIELDS, ArchiveBase
 from .geometry import CVTGeometry
 
 __all__ = ["CVTArchive", "kmeans_centroids"]
@@ -112,13 +112,13 @@ class CVTArchive(ArchiveBase):
         ranges_t = self._parse_ranges(ranges)
         if not ranges_t or not all(np.isfinite(lo) and np.isfinite(hi) and lo < hi for lo, hi in ranges_t):
             raise ValueError(f"ranges must be finite (lower, upper) pairs with lower < upper, got {ranges_t}")
-        fields = parse_extra_fields(extra_fields)
+        fields = _checks.parse_extra_fields(extra_fields, RESERVED_FIELDS)
         fields_sz = fields if sol[6] == sol[2] else dict(fields, **{" solution": (sol[1], sol[3])})
         if isinstance(centroids, (str, os.PathLike)):
             centroids = np.load(centroids, allow_pickle=False)
         if np.ndim(centroids) == 0:  # a number of cells (a float or bool is a TypeError)
             n = _checks.integer(centroids, "centroids", minimum=1)
-            check_storage(n, sol[6], len(ranges_t), fields_sz, "centroids")
+            _checks.check_storage(n, sol[6], len(ranges_t), fields_sz, "centroids")
             cents = kmeans_centroids(n, ranges_t, samples=_checks.integer(samples, "samples", minimum=1), seed=seed,
                                      k_means_kwargs=k_means_kwargs)
         else:
@@ -129,7 +129,7 @@ class CVTArchive(ArchiveBase):
             cents = np.ascontiguousarray(_checks.float_array(arr, "centroids", ndim=2, width=len(ranges_t)))
             if len(cents) == 0:
                 raise ValueError("centroids must hold at least one centroid")
-            check_storage(len(cents), sol[6], len(ranges_t), fields_sz, "centroids")
+            _checks.check_storage(len(cents), sol[6], len(ranges_t), fields_sz, "centroids")
         self._index = CentroidIndex(cents)
         self._ranges = ranges_t
         core = ArchiveCore.cvt(sol[6], self._index, bool(minimize))

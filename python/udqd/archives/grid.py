@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import _checks
 from .._core import ArchiveCore
-from .base import IMPROVED, NEW, NOT_ADDED, ArchiveBase, ArchiveStats, check_storage, parse_extra_fields
+from .base import IMPROVED, NEW, NOT_ADDED, RESERVED_FIELDS, ArchiveBase, ArchiveStats
 from .geometry import GridGeometry
 
 __all__ = ["ArchiveStats", "GridArchive", "NOT_ADDED", "IMPROVED", "NEW"]
@@ -82,12 +82,12 @@ class GridArchive(ArchiveBase):
         if not dims_t:
             raise ValueError("dims must have at least one entry")
         ranges_t = self._parse_ranges(ranges)
-        fields = parse_extra_fields(extra_fields)
+        fields = _checks.parse_extra_fields(extra_fields, RESERVED_FIELDS)
         if sol[3].kind != "f" or sol[3].itemsize > 8:  # solutions beside the store count too
             fields_sz = dict(fields, **{" solution": (sol[1], sol[3])})
         else:
             fields_sz = fields
-        check_storage(int(np.prod(dims_t, dtype=object)), sol[6], len(dims_t), fields_sz)
+        _checks.check_storage(int(np.prod(dims_t, dtype=object)), sol[6], len(dims_t), fields_sz)
         if len(ranges_t) != len(dims_t):
             raise ValueError(f"dims (length {len(dims_t)}) and ranges (length {len(ranges_t)}) must be the same length")
         core = ArchiveCore(sol[6], list(dims_t), list(ranges_t), bool(minimize), float(epsilon))
@@ -145,7 +145,7 @@ class GridArchive(ArchiveBase):
                              "measures")
         with self._lock:
             d = self.data(threshold_free_fields(self))
-            check_storage(int(np.prod(dims_t, dtype=object)), self._core_width, self._measure_dim,
+            _checks.check_storage(int(np.prod(dims_t, dtype=object)), self._core_width, self._measure_dim,
                           self._extra_fields)
             core = ArchiveCore(self._core_width, list(dims_t), list(self._ranges), self._minimize, self._epsilon)
             if self._insertion != "ordered" or self._soft:
