@@ -183,6 +183,15 @@ def test_checkpoint_is_written_each_round_and_checked(tmp_path):
     st["format"] = np.array("udqd.MapElites/1")
     with pytest.raises(ValueError, match="not a udqd Sail"):
         Sail.from_state(st, task)
+    for key in ("observations", "failures"):  # a damaged file is a clear error, not a TypeError
+        st = dict(np.load(path))
+        del st[key]
+        with pytest.raises(ValueError):
+            Sail.from_state(st, task)
+    st = dict(np.load(path))
+    st["failures"] = np.array(3.0)
+    with pytest.raises(ValueError, match="failures"):
+        Sail.from_state(st, task)
     with pytest.raises(FileNotFoundError):
         Sail.load(tmp_path / "missing.npz", task)
 

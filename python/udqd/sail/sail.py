@@ -494,19 +494,20 @@ class Sail:
                 tg.dtype != np.float64 or tg.shape != (len(obs), len(names)) or \
                 not (np.all(np.isfinite(obs)) and np.all(np.isfinite(tg))):
             raise ValueError(f"{where}: observations and targets must be finite float arrays of "
-                             f"({len(obs)}, {task.solution_dim}) and ({len(obs)}, {len(names)})")
+                             f"(n, {task.solution_dim}) and (n, {len(names)})")
+        failures = np.asarray(state.get("failures"))
         counters = np.asarray(state.get("counters"))
-        if counters.dtype != np.int64 or counters.shape != (6,) or np.any(counters[:4] < 0) or counters[4] < -1 \
-                or counters[0] > s.budget or counters[4] > len(obs) or not 0 <= counters[5] <= \
-                len(np.asarray(state.get("failures"))):
-            raise ValueError(f"{where}: counters must be 6 int64 values within the budget")
+        if failures.ndim < 1 or counters.dtype != np.int64 or counters.shape != (6,) or np.any(counters[:4] < 0) \
+                or counters[4] < -1 or counters[0] > s.budget or counters[4] > len(obs) \
+                or not 0 <= counters[5] <= len(failures):
+            raise ValueError(f"{where}: counters must be 6 int64 values within the budget, and failures an array")
         thetas = _checks.state_json(state, "theta", where)
         theta = thetas.get("theta")
         vt = thetas.get("validity")
         if vt is not None:
             if s.validity_gp is None:
                 raise StateError(f"{where}: a validity model is saved, the settings have none")
-            vt = np.asarray(vt, dtype=np.float64)
+            vt = _theta(vt, f"{where}: the validity theta")
             if vt.ndim != 1 or not np.all(np.isfinite(vt)) or len(vt) != len(s.validity_gp._kernel().theta):
                 raise ValueError(f"{where}: the validity theta has the wrong length or non-finite values")
             s.validity_gp.theta = vt
@@ -514,7 +515,7 @@ class Sail:
             raise ValueError(f"{where}: theta must hold one entry per output")
         for gp, t in zip(s.gps, theta):
             if t is not None:
-                t = np.asarray(t, dtype=np.float64)
+                t = _theta(t, f"{where}: theta")
                 if t.ndim != 1 or not np.all(np.isfinite(t)) or len(t) != len(gp._kernel().theta):
                     raise ValueError(f"{where}: theta has the wrong length or non-finite values")
                 gp.theta = t
@@ -549,3 +550,11 @@ class Sail:
     def __repr__(self) -> str:
         return (f"Sail(task={type(self.task).__name__}, evaluations={self.evaluations}/{self.budget}, "
                 f"rounds={self.rounds}, observations={len(self.observations)})")
+
+
+def _theta(value, what: str) -> np.ndarray:
+    """A saved GP theta as floats; a ValueError naming ``what`` for anything else."""
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a list of numbers, got {type(value).__name__}") from None
