@@ -314,3 +314,17 @@ def test_the_sessions_perplexity_reaches_the_similarity_map(first_iteration, tmp
     back = udqd.DesignSession.load(s.save(tmp_path / "s"), task)
     assert back.perplexity == 7.0
     np.testing.assert_array_equal(back.similarity_map()[["tsne_0", "tsne_1"]].to_numpy(), got)
+
+
+def test_a_saved_pareto_session_keeps_its_fronts_after_loading(tmp_path):
+    from udqd.users import ExitSelector
+
+    s = udqd.DesignSession(udqd.tasks.PathPlanning(), seed=0, n_init=100)
+    s.illuminate(100, progress=False)
+    s.select(ExitSelector(1)(s.archive), variant="pareto")
+    s.illuminate(20, progress=False)
+    s.save(tmp_path)
+    back = udqd.DesignSession.load(tmp_path)
+    assert hasattr(back, "pareto") and back.map_elites.objective_transform is not back._transform
+    a, b = s.archive.data("dict"), back.archive.data("dict")
+    assert all(np.array_equal(a[k], b[k]) for k in a)  # the fronts restart from the saved elites

@@ -497,6 +497,10 @@ class DesignSession:
             s.decisions.append(dec)
         s._sync_descriptors()
         s.iteration = iteration
+        if any(d.rule == "pareto" for d in s.active_decisions):
+            from .pareto import attach
+
+            attach(s)  # the per-cell fronts again, each cell's saved elite starting its front
         notes = meta.get("notes") or {}
         if not isinstance(notes, dict):
             raise ValueError(f"{where}: meta notes must be a JSON object, got {type(notes).__name__}")
