@@ -16,7 +16,7 @@ the same ``alpha`` added to the diagonal, in the same log-transformed
 hyperparameters θ = (log c, log l, log n). It agrees with
 ``GaussianProcessRegressor.log_marginal_likelihood``: the likelihood to
 about 1e-13 (relative), the gradient to about 1e-12 of its largest
-component (tests/test_udhm.py). Here d stays fixed, each evaluation is a few
+component (tests/udhm/test_udhm.py). Here d stays fixed, each evaluation is a few
 element-wise passes, one Cholesky factorisation and one inverse from it
 (LAPACK ``dpotri``), and the traces use only K⁻¹'s lower triangle.
 """

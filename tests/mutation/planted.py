@@ -32,11 +32,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-ME = ["tests/test_map_elites.py"]
+ME = ["tests/search/test_map_elites.py"]
 SESSION = ["tests/test_session.py"]
 EXPER = ["tests/test_experiments.py"]
-ROBOT = ["tests/test_neurocontrol.py"]
-BEHAVIOUR = ["tests/test_behaviour.py"]
+ROBOT = ["tests/tasks/test_neurocontrol.py"]
+BEHAVIOUR = ["tests/udhm/test_behaviour.py"]
 
 
 @dataclass
@@ -108,7 +108,7 @@ MUTANTS = [
     Mutant("maze-fine-clearance-from-centre", "rust/src/maze/grid.rs",
            [("let d = point_dist2(c, s.a, e).sqrt() - half_diag - margin;",
              "let d = point_dist2(c, s.a, e).sqrt() - margin;")],
-           ["tests/test_maze.py", "tests/test_fuzz_maze.py"],
+           ["tests/tasks/test_maze.py", "tests/tasks/test_fuzz_maze.py"],
            "the fine clearance map bounds the distance from each sub-cell's centre only", rust=True),
     # -- map_elites.py ----------------------------------------------------------
     Mutant("me-sobol-unscrambled", "python/udqd/map_elites.py",
@@ -147,7 +147,7 @@ MUTANTS = [
     # -- archive.py -------------------------------------------------------------
     Mutant("archive-sample-skips-last", "python/udqd/archives/base.py",
            [("cells = occ[rng.integers(0, occ.shape[0], n)]", "cells = occ[rng.integers(0, max(occ.shape[0] - 1, 1), n)]")],
-           ["tests/test_archive.py"], "sample_elites never draws the last elite"),
+           ["tests/archives/test_archive.py"], "sample_elites never draws the last elite"),
     # -- metrics.py / users.py ----------------------------------------------------
     Mutant("metrics-incorrect-over-elites", "python/udqd/metrics.py",
            [('"incorrect": 100.0 * int((~hit).sum()) / cells', '"incorrect": 100.0 * int((~hit).sum()) / max(n, 1)')],
@@ -175,16 +175,16 @@ MUTANTS = [
     # -- udhm/ ---------------------------------------------------------------------
     Mutant("udhm-max-sign", "python/udqd/udhm/penalty.py",
            [("new = f * (1.0 + p) if minimize else f * (1.0 - p)", "new = f * (1.0 + p)")],
-           ["tests/test_udhm.py"], "maximised objective penalised upwards"),
+           ["tests/udhm/test_udhm.py"], "maximised objective penalised upwards"),
     Mutant("gp-trace-upper-triangle-lost", "python/udqd/_gp_likelihood.py",
            [("full = 2.0 * float(np.vdot(k_inv, g))", "full = float(np.vdot(k_inv, g))")],
-           ["tests/test_udhm.py"], "the search's gradient counts K⁻¹'s lower triangle once, not twice"),
+           ["tests/udhm/test_udhm.py"], "the search's gradient counts K⁻¹'s lower triangle once, not twice"),
     Mutant("gp-jitter-dropped", "python/udqd/_gp_likelihood.py",
            [("k[self._diag] += noise + self.alpha", "k[self._diag] += noise")],
-           ["tests/test_udhm.py"], "the likelihood the search maximises leaves out the regressor's jitter"),
+           ["tests/udhm/test_udhm.py"], "the likelihood the search maximises leaves out the regressor's jitter"),
     Mutant("udhm-perplexity-not-reduced", "python/udqd/udhm/tsne.py",
            [("        perplexity = (m - 1) / 3.0\n", "        pass\n")],
-           ["tests/test_udhm.py"], "t-SNE perplexity not reduced for small archives"),
+           ["tests/udhm/test_udhm.py"], "t-SNE perplexity not reduced for small archives"),
     # -- the gate (variants with gate=True) ------------------------------------------
     Mutant("gate-ignored-at-insertion", "python/udqd/map_elites.py",
            [("            ok = res.valid  # the transform may keep some out (a gated decision)\n",

@@ -7,7 +7,7 @@ pays Python and numpy overhead per call, the Rust predictor computes a
 batch in two dgemms (docs/sail.md, ``benches/sail.py``). The numbers are
 scikit-learn's own: the Rust mean and spread equal
 ``GaussianProcessRegressor.predict(X, return_std=True)`` to rounding
-(tests/test_sail.py).
+(tests/search/test_sail.py).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ import pytest
 
 import udqd
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_cma_mae_planning_example_runs_and_writes_its_files(tmp_path):

@@ -20,7 +20,7 @@ from udqd.ui.service import SessionService, decision_summary  # noqa: E402
 
 from ui_client import client_for  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
 from arm import PlanarArm  # noqa: E402
 
 

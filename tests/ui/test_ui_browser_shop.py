@@ -22,7 +22,7 @@ from udqd.ui.service import SessionService  # noqa: E402
 
 from ui_client import AUTH, TOKEN, served  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
 from arm import PlanarArm  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
