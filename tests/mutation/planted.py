@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 ME = ["tests/search/test_map_elites.py"]
 SESSION = ["tests/test_session.py"]
-EXPER = ["tests/test_experiments.py"]
+EXPER = ["tests/experiments/test_experiments.py"]
 ROBOT = ["tests/tasks/test_neurocontrol.py"]
 BEHAVIOUR = ["tests/udhm/test_behaviour.py"]
 
@@ -55,7 +55,7 @@ MUTANTS = [
     # -- the nine that once survived the suite --------------------------------
     Mutant("table1-resume-reruns", "python/udqd/experiments/runner.py",
            [("done = store.done_keys()", "done = set()")],
-           ["tests/test_experiments_dask.py"], "Table 1 resume re-runs every finished run", once_survived=True),
+           ["tests/experiments/test_experiments_dask.py"], "Table 1 resume re-runs every finished run", once_survived=True),
     Mutant("me-no-periodic-checkpoint", "python/udqd/map_elites.py",
            [("if checkpoint is not None and (g + 1) % int(checkpoint_every) == 0:",
              "if False and checkpoint is not None and (g + 1) % int(checkpoint_every) == 0:")],
@@ -223,7 +223,7 @@ MUTANTS = [
     Mutant("runner-children-lost", "python/udqd/experiments/runner.py",
            [("                                                s.descriptor, s.children,\n",
              "                                                s.descriptor,\n")],
-           ["tests/test_experiments_dask.py"], "first iterations run the paper's 32 children whatever --children says"),
+           ["tests/experiments/test_experiments_dask.py"], "first iterations run the paper's 32 children whatever --children says"),
     Mutant("baseline-shared-across-distances", "python/udqd/experiments/runs.py",
            [('        del d["exit"], d["exit_rule"]', '        del d["exit"], d["exit_rule"], d["mutation_rate"]')],
            EXPER, "the baseline's continuation is shared by every mutation distance, not only by the exits"),

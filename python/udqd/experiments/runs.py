@@ -337,7 +337,7 @@ def continue_run(spec: RunSpec, state: dict, fitted: dict, continued: dict | Non
             s.illuminate(spec.generations_after, progress=False)
         else:
             # The same archive `apply` + `illuminate` give: the decision
-            # neither re-scores nor seeds (tests/test_experiments.py).
+            # neither re-scores nor seeds (tests/experiments/test_experiments.py).
             s = _resume(spec, continued, t)
             t0 -= float(continued["continuation_seconds"]) / max(int(sharers), 1)
         threshold = fitted.get("rule_threshold")

@@ -21,7 +21,7 @@ from udqd.cli import main  # noqa: E402
 from udqd.experiments import RunStore, runner, table1  # noqa: E402
 from udqd.experiments.runs import with_children  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TINY = ["--generations", "200", "--generations-after", "40"]
 
 
