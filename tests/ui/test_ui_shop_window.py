@@ -337,3 +337,14 @@ def test_session_app_serves_the_session_inline(tmp_path):
         handle.stop()
     assert not handle.running
     assert (tmp_path / "session" / "session.npz").exists()
+
+
+def test_a_map_of_a_few_seeds_is_laid_out_again_when_it_grows(tmp_path):
+    svc = _service(tmp_path, udqd.DesignSession(PlanarArm(), seed=0), 150)
+    snap = svc.snapshot
+    svc.decide("seeding", version=snap.version, cells=snap.cells[:2].tolist())  # 2 seeds: too few to place on
+    assert svc.wait(60)
+    svc.illuminate(100)
+    assert svc.wait(120)
+    assert svc.status()["error"] is None
+    assert not svc.snapshot.provisional and len(svc.snapshot) > 4

@@ -58,6 +58,11 @@ class MapFrame:
     def empty(self) -> bool:
         return not self._coords
 
+    def __len__(self) -> int:
+        """How many elites the map holds (new ones are placed only on a map
+        of at least :data:`MIN_MAP_POINTS`)."""
+        return len(self._coords)
+
     def lay_out(self, genomes, points, coords, *, align_to_old: bool = True) -> np.ndarray:
         """Take a new layout ``coords`` of the elites; aligned onto the old
         one where the two share at least 3 elites. Returns the coordinates."""

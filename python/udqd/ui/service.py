@@ -259,7 +259,7 @@ class SessionService:
         n = len(d["index"])
         prev = getattr(self, "snapshot", None)
         provisional, placed = True, 0
-        if map == "follow" and n and not self.frame.empty:
+        if map == "follow" and n and len(self.frame) >= MIN_MAP_POINTS:
             coords, placed = self.frame.follow(d["solution"], self._map_points(d["solution"]), seed=s.seed)
             provisional = False
         elif map in ("layout", "follow") and n >= MIN_MAP_POINTS:
