@@ -19,27 +19,6 @@ from ui_client import client_for  # noqa: E402
 from udqd.ui.service import SessionService  # noqa: E402
 
 
-@pytest.fixture(scope="module")
-def saved(tmp_path_factory):
-    """A small illuminated planning session on disk (copied per test)."""
-    d = tmp_path_factory.mktemp("base")
-    s = DesignSession(udqd.tasks.PathPlanning(), seed=1, n_init=300)
-    s.illuminate(150, progress=False)
-    s.save(d)
-    return d
-
-
-@pytest.fixture()
-def app(saved, tmp_path):
-    import shutil
-
-    shutil.copytree(saved, tmp_path / "s")
-    svc = SessionService(DesignSession.load(tmp_path / "s"), tmp_path / "s", task_name="planning")
-    client = client_for(svc)
-    yield client, svc
-    svc.wait(60)
-
-
 def _archive(client):
     r = client.get("/api/archive")
     assert r.status_code == 200

@@ -23,27 +23,8 @@ httpx = pytest.importorskip("httpx")
 import udqd  # noqa: E402
 from udqd.session import DesignSession  # noqa: E402
 from udqd.tasks.registry import SavedTaskError  # noqa: E402
-from udqd.ui.service import SessionService  # noqa: E402
 
-from ui_client import AUTH, TOKEN, client_for  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def saved(tmp_path_factory):
-    d = tmp_path_factory.mktemp("base")
-    s = DesignSession(udqd.tasks.PathPlanning(), seed=1, n_init=300)
-    s.illuminate(150, progress=False)
-    s.save(d)
-    return d
-
-
-@pytest.fixture()
-def app(saved, tmp_path):
-    shutil.copytree(saved, tmp_path / "s")
-    svc = SessionService(DesignSession.load(tmp_path / "s"), tmp_path / "s", task_name="planning")
-    client = client_for(svc)
-    yield client, svc
-    svc.wait(60)
+from ui_client import AUTH, TOKEN  # noqa: E402
 
 
 def _files(directory) -> dict:
