@@ -15,18 +15,12 @@ iteration (:func:`session`), the chain's measures (:func:`measure`).
 
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from .. import __version__, variants
-from .runs import EXIT_RULES, check_task, paper_settings
-
-
-def _hash(d: dict) -> str:
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:20]
+from .runs import EXIT_RULES, _hash, check_task, paper_settings
 
 
 @dataclass(frozen=True)
