@@ -15,7 +15,7 @@ import udqd  # noqa: E402
 from udqd import palette, plot  # noqa: E402
 from udqd.session import DesignSession  # noqa: E402
 from udqd.tasks.registry import SavedTaskError, from_spec  # noqa: E402
-from ui_client import client_for  # noqa: E402
+from ui_client import app, client_for, saved  # noqa: E402,F401  (app, saved: fixtures)
 from udqd.ui.service import SessionService  # noqa: E402
 
 

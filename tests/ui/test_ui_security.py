@@ -24,7 +24,7 @@ import udqd  # noqa: E402
 from udqd.session import DesignSession  # noqa: E402
 from udqd.tasks.registry import SavedTaskError  # noqa: E402
 
-from ui_client import AUTH, TOKEN  # noqa: E402
+from ui_client import AUTH, TOKEN, app, saved  # noqa: E402,F401  (app, saved: fixtures)
 
 
 def _files(directory) -> dict:

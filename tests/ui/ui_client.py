@@ -50,3 +50,35 @@ class served:
     def __exit__(self, *exc):
         self.server.should_exit = True
         self.thread.join(10)
+
+
+# The API tests' session fixtures (imported by their modules): one small
+# illuminated planning session on disk per module, copied for each test.
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """A small illuminated planning session on disk (copied per test)."""
+    import udqd
+    from udqd.session import DesignSession
+
+    d = tmp_path_factory.mktemp("base")
+    s = DesignSession(udqd.tasks.PathPlanning(), seed=1, n_init=300)
+    s.illuminate(150, progress=False)
+    s.save(d)
+    return d
+
+
+@pytest.fixture()
+def app(saved, tmp_path):
+    """``(client, service)`` over a fresh copy of ``saved``."""
+    import shutil
+
+    from udqd.session import DesignSession
+    from udqd.ui.service import SessionService
+
+    shutil.copytree(saved, tmp_path / "s")
+    svc = SessionService(DesignSession.load(tmp_path / "s"), tmp_path / "s", task_name="planning")
+    yield client_for(svc), svc
+    svc.wait(60)
