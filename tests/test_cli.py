@@ -180,6 +180,22 @@ def test_task_options_read_and_check_the_same_everywhere():
             p.parse_args(bad)
 
 
+def test_a_run_saves_the_descriptor_it_was_made_with(tmp_path, capsys):
+    from udqd import workflow
+
+    for task, want in (("control", "multiscale"), ("planning", "arc")):
+        run = tmp_path / task
+        extra = ["--task-arg", "steps=20"] if task == "control" else []
+        code, text = _run(capsys, "illuminate", "--task", task, *extra, "--generations", "1", "--out", str(run),
+                          "--quiet")
+        assert code == 0, text.err
+        meta = json.loads((run / "run.json").read_text())
+        assert meta["task_kwargs"]["descriptor"] == want
+        assert workflow.saved_task(meta, None, "run.json").descriptor_kind == want
+        old = dict(meta, task_kwargs={k: v for k, v in meta["task_kwargs"].items() if k != "descriptor"})
+        assert workflow.saved_task(old, None, "run.json").descriptor_kind == "arc"  # written before it was saved
+
+
 def test_the_drift_printed_says_what_it_means(tmp_path, capsys):
     code, text = _run(capsys, "loop", "--task", "cli_tasks:Sphere", "--selector", "cli_tasks:right_half",
                       "--variant", "udhm", "--out", str(tmp_path / "loop"), "--quiet")

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Callable
 
 from . import pictures, workflow
-from .task_options import add_archive, add_task_options, finite, make_archive, task_kwargs
+from .task_options import add_archive, add_task_options, finite, make_archive, saved_kwargs, task_kwargs
 from .workflow import CHECKPOINT, EXIT_INTERRUPTED, read_mask, resume_continuation, select_and_continue
 
 __all__ = ["EXIT_INTERRUPTED", "UsageError", "build_parser", "main", "register_command"]
@@ -194,7 +194,7 @@ def _illuminate_here(args, evaluator) -> int:
     kwargs = task_kwargs(args)
     task = _make_task(args.task, kwargs)
     generations = args.generations if args.generations is not None else task.settings.generations
-    meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "generations": generations,
+    meta = {"task": args.task, "task_kwargs": saved_kwargs(task, kwargs), "seed": args.seed, "generations": generations,
             "heading_deg": kwargs.get("heading_deg")}
     opts = {k: v for k, v in (("batch_size", args.batch_size), ("mutation_rate", args.mutation_rate))
             if v is not None}  # unset options: the task's settings
@@ -226,8 +226,9 @@ def _add_selection_options(p, *, exit_default, mask=False):
                    help="w_p of the drift penalty (default: the task's, 10 planning / 200 control)")
     p.add_argument("--space", choices=list(SPACES), default="genome",
                    help="what the selection model compares: the genomes (the paper) or what the solutions do "
-                   "(the path or trajectory resampled to 32 points, or with --task-arg descriptor=multiscale "
-                   "where it has led after 32 geometric arc lengths; tasks with a behaviour descriptor)")
+                   "(the task's behaviour descriptor: planning's path resampled to 32 points, control's "
+                   "multiscale descriptor, where the trajectory has led after 32 geometric arc lengths; "
+                   "--task-arg descriptor=arc|multiscale chooses; tasks with a behaviour descriptor)")
 
 
 def _check_space(space: str, task) -> str:
@@ -347,7 +348,7 @@ def _loop(args) -> int:
     task = _make_task(args.task, kwargs)
     selector = _selector(args, task)
     st = task.settings
-    meta = {"task": args.task, "task_kwargs": kwargs, "seed": args.seed, "exit": args.exit,
+    meta = {"task": args.task, "task_kwargs": saved_kwargs(task, kwargs), "seed": args.seed, "exit": args.exit,
             "selector": args.selector, "variant": args.variant, "space": _check_space(args.space, task),
             "penalty_weight": args.penalty_weight,
             "generations": args.generations or st.generations,

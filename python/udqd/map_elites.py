@@ -24,7 +24,7 @@ from ._io import StateError, atomic_savez, load_npz
 from .archives import ArchiveBase, CVTArchive, GridArchive, from_state
 from .tasks.base import DESCRIPTOR_FIELD, TaskResult, require_task
 from .tasks.base import evaluate as evaluate_task
-from .tasks.registry import FACTORY_KEY, task_spec
+from .tasks.registry import FACTORY_KEY, saved_spec, task_spec
 from .tasks.rust_task import core_describes, generation_core
 
 _FORMAT = "udqd.MapElites/1"
@@ -56,7 +56,7 @@ def check_task(saved: dict, task) -> None:
     now = json.loads(json.dumps(task_spec(task)))
     if not isinstance(saved, dict):
         raise StateError(f"the saved task spec must be a JSON object, got {saved!r}")
-    saved = {k: v for k, v in saved.items() if k != FACTORY_KEY}
+    saved = {k: v for k, v in saved_spec(saved, type(task)).items() if k != FACTORY_KEY}  # older files: fields they left out
     now.pop(FACTORY_KEY, None)
     if saved != now:
         diff = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))

@@ -18,8 +18,9 @@ import numpy as np
 DESCRIPTORS = ("arc", "multiscale")
 
 DESCRIPTOR_HELP = ("behaviour descriptor of the planning and control tasks: arc (the path at 32 equal steps of "
-                   "arc length, the default) or multiscale (where it has led after 32 geometric arc lengths: "
-                   "which way a robot left the start counts as much as where it ended)")
+                   "arc length; planning's default) or multiscale (where it has led after 32 geometric arc "
+                   "lengths: which way a robot left the start counts as much as where it ended; control's "
+                   "default)")
 
 
 def task_arg(text: str) -> tuple:
@@ -76,8 +77,8 @@ def add_task_args(p: argparse.ArgumentParser) -> None:
 
 
 def add_descriptor(p: argparse.ArgumentParser, *, help=DESCRIPTOR_HELP) -> None:
-    """``--descriptor``: arc or multiscale (planning and control)."""
-    p.add_argument("--descriptor", choices=list(DESCRIPTORS), default="arc", help=help)
+    """``--descriptor``: arc or multiscale (planning and control; unset: the task's default)."""
+    p.add_argument("--descriptor", choices=list(DESCRIPTORS), default=None, help=help)
 
 
 def add_task_options(p: argparse.ArgumentParser, *, heading=True) -> None:
@@ -99,12 +100,23 @@ def task_kwargs(args) -> dict:
         if args.task != "control":
             raise ValueError(f"--heading applies to the control task only, not to {args.task!r}")
         kwargs["heading_deg"] = heading
-    descriptor = getattr(args, "descriptor", "arc")
-    if descriptor != "arc":
+    descriptor = getattr(args, "descriptor", None)
+    if descriptor is not None:
         if args.task not in ("planning", "control"):
             raise ValueError(f"--descriptor is an option of the planning and control tasks, not of {args.task!r}")
         kwargs["descriptor"] = descriptor
     return kwargs
+
+
+def saved_kwargs(task, kwargs: dict) -> dict:
+    """The keyword arguments to save for ``task`` made with ``kwargs``: with
+    its behaviour descriptor named, so that a file keeps the descriptor it was
+    made with whatever the task's default is later (a file without one was
+    made with arc, the only default then)."""
+    kind = getattr(task, "descriptor_kind", None)
+    if kind is None or getattr(task, "factory", None) is not None:
+        return dict(kwargs)
+    return dict(kwargs, descriptor=kind)
 
 
 #: the archive kinds a command line can build

@@ -70,7 +70,8 @@ def test_zero_length_path_descriptor_is_the_start_repeated():
 def test_descriptors_come_with_the_plain_evaluation():
     rng = np.random.default_rng(0)
     for t, x in ((udqd.tasks.PathPlanning(), rng.normal(0, 40, (25, 14))),
-                 (udqd.tasks.Neurocontrol(heading_deg=150.0, steps=300), rng.uniform(-1, 1, (10, 92)))):
+                 (udqd.tasks.Neurocontrol(heading_deg=150.0, steps=300, descriptor="arc"),
+                  rng.uniform(-1, 1, (10, 92)))):
         plain, desc = t.evaluate(x), t.evaluate_descriptors(x)
         np.testing.assert_array_equal(plain.objective, desc.objective)
         np.testing.assert_array_equal(plain.measures, desc.measures)
@@ -123,16 +124,21 @@ def test_multiscale_descriptors_match_their_trajectories_and_the_plain_evaluatio
                                        _multiscale_reference(traj[i], K), atol=1e-9)
 
 
-def test_descriptor_kind_is_checked_and_part_of_the_spec_only_when_chosen(tmp_path):
+def test_descriptor_kind_is_checked_and_always_part_of_the_spec(tmp_path):
     from udqd.tasks import registry
 
+    assert udqd.tasks.PathPlanning().descriptor_kind == "arc"
+    assert udqd.tasks.Neurocontrol().descriptor_kind == "multiscale"
     for cls in (udqd.tasks.PathPlanning, udqd.tasks.Neurocontrol):
         with pytest.raises(ValueError, match="descriptor must be one of"):
             cls(descriptor="time")
-        assert "descriptor" not in cls().spec()  # specs saved before the choice still match
-        spec = cls(descriptor="multiscale").spec()
-        assert spec["descriptor"] == "multiscale"
-        assert registry.from_spec(spec).descriptor_kind == "multiscale"
+        for kind in ("arc", "multiscale"):
+            spec = cls(descriptor=kind).spec()
+            assert spec["descriptor"] == kind
+            assert registry.from_spec(spec).descriptor_kind == kind
+        # A spec written before the descriptor was saved was made with arc.
+        old = {k: v for k, v in cls(descriptor="arc").spec().items() if k != "descriptor"}
+        assert registry.from_spec(old).descriptor_kind == "arc"
     # A session saved with the multiscale descriptor comes back with it.
     s = udqd.DesignSession(udqd.tasks.PathPlanning(descriptor="multiscale"), seed=0, n_init=100, space="behaviour")
     s.illuminate(5, progress=False)

@@ -447,6 +447,53 @@ def test_ui_sessions_keep_their_descriptor(tmp_path):
         make_task("my_tasks:sphere", descriptor="multiscale")
 
 
+def test_new_sessions_start_on_the_model_that_works_for_their_task(tmp_path):
+    """``udqd ui``: a new control session models on behaviour (the multiscale
+    descriptor), a planning one on the genome; the page opens on the
+    session's model with the other one offered; a saved session keeps its own."""
+    from udqd.ui.cli import open_session
+
+    c, _ = open_session(tmp_path / "c", "control", seed=0)
+    assert c.space == "behaviour" and c.task.descriptor_kind == "multiscale"
+    info = client_for(SessionService(c, tmp_path / "c", task_name="control")).get("/api/task").json()
+    assert info["space"] == "behaviour" and info["spaces"] == ["genome", "behaviour"]
+    assert info["spec"]["descriptor"] == "multiscale"
+    back, _ = open_session(tmp_path / "c")
+    assert back.space == "behaviour" and back.task.descriptor_kind == "multiscale"
+    p, _ = open_session(tmp_path / "p", "planning", seed=0)
+    assert p.space == "genome" and p.task.descriptor_kind == "arc"
+    assert client_for(SessionService(p, tmp_path / "p", task_name="planning")).get("/api/task").json()["space"] == "genome"
+    arc, _ = open_session(tmp_path / "a", "control", seed=0, descriptor="arc")
+    assert arc.space == "behaviour" and arc.task.descriptor_kind == "arc"
+    g, _ = open_session(tmp_path / "g", "control", seed=0, space="genome")
+    assert g.space == "genome"
+    assert open_session(tmp_path / "g")[0].space == "genome"
+
+
+def test_a_control_session_saved_before_the_descriptor_was_opens_as_it_was(tmp_path):
+    """A session whose spec names no descriptor (files written before it was
+    saved) was made with arc and opens with arc, on its saved model."""
+    from udqd.ui.cli import open_session
+
+    d = tmp_path / "old"
+    s = DesignSession(udqd.tasks.Neurocontrol(steps=40, descriptor="arc"), seed=0, n_init=30, batch_size=8)
+    s.illuminate(2, progress=False)
+    s.save(d)
+    with np.load(d / "session.npz", allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    for key in ("meta", "me__task_spec"):
+        doc = json.loads(str(arrays[key]))
+        spec = doc["task"] if key == "meta" else doc
+        del spec["descriptor"]
+        arrays[key] = np.array(json.dumps(doc))
+    np.savez(d / "session.npz", **arrays)
+    for name in (None, "control"):
+        back, got = open_session(d, name)
+        assert got == "control" and back.task.descriptor_kind == "arc" and back.space == "genome"
+    with pytest.raises(ValueError, match="descriptor 'arc' \\(saved\\) vs 'multiscale'"):
+        open_session(d, "control", descriptor="multiscale", heading=30.0)
+
+
 def test_empty_archive(tmp_path):
     """A new session before its first illumination: empty views, clear refusals."""
     svc = SessionService(DesignSession(udqd.tasks.PathPlanning(), seed=0), tmp_path / "e", task_name="planning")

@@ -238,6 +238,14 @@ class BaseTask:
     extra_fields = None
     #: The task's settings; a task class sets its own (the one place they live).
     settings: ClassVar[TaskSettings] = DEFAULT_SETTINGS
+    #: What a new design session in the app models the selection on:
+    #: ``"genome"`` (the paper) or ``"behaviour"`` (the task's descriptors),
+    #: the one the measurements support for the task (docs/results).
+    model_space: ClassVar[str] = "genome"
+    #: What a saved spec that lacks a field meant: ``{field: value}`` for
+    #: fields that files written before the field was saved leave out
+    #: (:func:`udqd.tasks.registry.saved_spec` fills them in).
+    spec_fallbacks: ClassVar[Mapping[str, Any]] = {}
 
     def __init__(self, solution_dim: int, lower_bounds, upper_bounds):
         self.solution_dim = int(solution_dim)

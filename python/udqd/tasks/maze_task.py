@@ -42,6 +42,9 @@ class MazeTask(RustTask):
     descriptor_dim = 2 * DESCRIPTOR_POINTS
     #: The descriptor's kind (the constructor's ``descriptor``).
     descriptor_kind = "arc"
+    #: Specs saved before the descriptor was saved with them name none: they
+    #: were made with the arc-length descriptor, then the only default.
+    spec_fallbacks = {"descriptor": "arc"}
 
     @staticmethod
     def _check_descriptor(kind) -> str:
@@ -79,10 +82,10 @@ class MazeTask(RustTask):
 
     def spec(self) -> dict:
         """What defines this task (saved with runs and checked on resume)."""
-        spec = {"type": type(self).__name__, "maze": self._maze_hash, **self._spec_fields()}
-        if self.descriptor_kind != "arc":  # the default is left out: runs saved before the choice still load
-            spec["descriptor"] = self.descriptor_kind
-        return spec
+        # The descriptor is always saved (the default differs per task); a spec
+        # without one was saved when arc was the only default (spec_fallbacks).
+        return {"type": type(self).__name__, "maze": self._maze_hash, **self._spec_fields(),
+                "descriptor": self.descriptor_kind}
 
     def descriptor(self, solutions, result=None) -> np.ndarray:
         """Behaviour descriptors (N, 64) of ``solutions`` (evaluates them)."""

@@ -75,9 +75,15 @@ class Neurocontrol(MazeTask):
     The paper's replicates start at the maze's start with
     ``heading_deg`` ∈ {30, 90, 150, 210, 270, 330} (y down: 270° is up).
     ``descriptor``: the behaviour descriptor's kind
-    (:data:`~udqd.tasks.maze_task.DESCRIPTORS`; on ``"multiscale"`` which
-    way a robot left the start counts as much as where it ended, and the
-    behaviour model keeps the selected exit far better: docs/results).
+    (:data:`~udqd.tasks.maze_task.DESCRIPTORS`). The default is
+    ``"multiscale"``: which way a robot left the start counts as much as
+    where it ended, and a behaviour model on it keeps the selected exit far
+    better than on ``"arc"`` (combined variant at the paper's 1 % mutation,
+    18 runs: 85.6 % correct, 11.8 % incorrect, against 64.8 / 34.2 on arc and
+    39.2 / 58.4 for the paper's genome model; docs/results/open-questions.md
+    §5). For the same reason the app starts a control session with the model
+    on behaviour (:attr:`model_space`). A spec saved without a descriptor
+    (files from before it was saved) means ``"arc"``.
     """
 
     #: The paper's settings (docs/design.md §5; w_p from the paper's Fig. 8;
@@ -89,6 +95,9 @@ class Neurocontrol(MazeTask):
     #: The robot's defaults (fastsim's model); the Rust core gets every value
     #: from here, explicitly.
     robot = _ROBOT
+    #: The app models a control selection on behaviour (the multiscale
+    #: descriptor): the genome model loses the selected exit at 1 % mutation.
+    model_space = "behaviour"
 
     def __init__(
         self,
@@ -105,7 +114,7 @@ class Neurocontrol(MazeTask):
         radius: float = _ROBOT.radius,
         wheel_distance: float = _ROBOT.wheel_distance,
         bound: float = _ROBOT.bound,
-        descriptor: str = "arc",
+        descriptor: str = "multiscale",
     ):
         self.maze = self._maze(maze)
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)):

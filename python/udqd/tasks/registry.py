@@ -32,7 +32,7 @@ from .neurocontrol import Neurocontrol
 from .planning import PathPlanning
 
 __all__ = ["SavedTaskError", "check_name", "factory", "from_spec", "make", "make_saved", "names", "register",
-           "settings"]
+           "saved_spec", "settings"]
 
 _TASKS: dict[str, Callable[..., Any]] = {}
 #: spec key that names how a task was made when it is not a registered class
@@ -149,6 +149,8 @@ def make_saved(name, kwargs, *, given=None, where: str = "this run"):
     if not isinstance(kwargs, dict) or not all(isinstance(k, str) for k in kwargs):
         raise StateError(f"{where}: the saved task options must be a JSON object, got {kwargs!r}")
     kwargs = json.loads(json.dumps(kwargs))  # plain values only
+    if name in _TASKS:  # options older files left out keep the values they had then
+        kwargs = _with_fallbacks(_TASKS[name], kwargs, options=True)
     if given is not None and given != name:
         raise SavedTaskError(f"{where} was made with task {name}, not {given}: leave --task out (or pass "
                              f"--task {name}) to open it, or choose another folder for a {given} run")
@@ -159,6 +161,32 @@ def make_saved(name, kwargs, *, given=None, where: str = "this run"):
             raise _user_task_error(name, where)
         return make(name, **kwargs)
     raise ValueError(f"{where}: unknown task {name!r}; expected one of {', '.join(names())}")
+
+
+def _with_fallbacks(cls, fields: dict, *, options: bool = False) -> dict:
+    """``fields`` with ``cls.spec_fallbacks`` filled in where missing (with
+    ``options``, only those ``cls`` takes as keyword arguments)."""
+    fallbacks = dict(getattr(cls, "spec_fallbacks", None) or {})
+    if options and fallbacks:
+        try:
+            params = inspect.signature(cls).parameters
+        except (TypeError, ValueError):
+            return fields
+        fallbacks = {k: v for k, v in fallbacks.items() if k in params}
+    return {**fallbacks, **fields}
+
+
+def saved_spec(spec: dict, cls=None) -> dict:
+    """A saved ``task.spec()`` as the task would write it now: the fields
+    that older files of the task's class (``cls``, else the registered class
+    the spec's ``type`` names) leave out get the values they meant then (its
+    ``spec_fallbacks``: a maze task's spec without a ``descriptor`` was made
+    with ``"arc"``). Other specs are returned as they are."""
+    if not isinstance(spec, dict):
+        return spec
+    if cls is None and isinstance(spec.get("type"), str):
+        cls = _class_for(spec["type"])
+    return spec if cls is None else _with_fallbacks(cls, spec)
 
 
 def _name_of_type(type_name: str) -> str:
@@ -190,7 +218,7 @@ def from_spec(spec: dict, where: str = "this session", *, given: str | None = No
     ``given`` registered name must be the spec's task."""
     if not isinstance(spec, dict) or "type" not in spec:
         raise ValueError(f"cannot rebuild the task from its spec: a task spec is a dict with a 'type', got {spec!r}")
-    spec = json.loads(json.dumps(spec))
+    spec = saved_spec(json.loads(json.dumps(spec)))  # fields older files left out: what they meant
     made_by = spec.get(FACTORY_KEY)
     args = {k: v for k, v in spec.items() if k not in ("type", "maze", FACTORY_KEY)}
     saved_name = made_by if made_by is not None else _name_of_type(spec["type"])
@@ -210,6 +238,7 @@ def from_spec(spec: dict, where: str = "this session", *, given: str | None = No
                                  "task=... in Python) to open it")
         task = cls(**args)
     got = json.loads(json.dumps(task_spec(task)))
+    spec = saved_spec(spec, type(task))
     if got != spec:
         diff = sorted(k for k in set(got) | set(spec) if got.get(k) != spec.get(k))
         raise ValueError(f"cannot rebuild the task from its spec (differs in {', '.join(diff)}); pass the task")

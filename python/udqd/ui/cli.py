@@ -35,12 +35,13 @@ def setup(p):
     p.add_argument("--budget", type=int, default=1000, help="with --sail: true evaluations per illumination")
 
 
-def make_task(name: str, heading: float = 30.0, descriptor: str = "arc"):
-    """``planning``, ``control`` or ``module:factory`` (a callable returning a task)."""
+def make_task(name: str, heading: float = 30.0, descriptor: str | None = None):
+    """``planning``, ``control`` or ``module:factory`` (a callable returning a
+    task); ``descriptor`` None: the task's own (arc planning, multiscale control)."""
     from ..tasks import registry
 
     kwargs = {"heading_deg": heading} if name == "control" else {}
-    if descriptor != "arc":
+    if descriptor is not None:
         if name not in ("planning", "control"):
             raise ValueError(f"--descriptor is an option of the planning and control tasks, not of {name!r}")
         kwargs["descriptor"] = descriptor
@@ -66,26 +67,29 @@ def check_session_folder(directory) -> bool:
     return False
 
 
-def open_session(directory, task_name=None, *, seed=0, dims=None, heading=30.0, descriptor="arc",
-                 archive="grid", cells=500, sail_budget=None):
+def open_session(directory, task_name=None, *, seed=0, dims=None, heading=30.0, descriptor=None,
+                 archive="grid", cells=500, sail_budget=None, space=None):
     """The session in ``directory`` (checked against ``task_name`` if given),
     or a new one on ``task_name`` (default planning) in a new or empty
     folder (its archive: ``archive`` ``grid`` of ``dims``, or ``cvt`` of
     ``cells`` centroids; with ``sail_budget`` a session over SAIL spending
     that many true evaluations per illumination). A session made with your own task opens only with ``task_name``
     naming it (``MODULE:FACTORY``): the saved files never name code to run.
-    Returns (session, name)."""
+    ``descriptor`` None: the task's own; ``space``: what a new session models
+    the selection on, None for the task's ``model_space`` (control: the
+    behaviour model, planning: the genome, as in the paper); a saved session
+    keeps its own. Returns (session, name)."""
     from ..session import DesignSession
 
     directory = Path(directory)
     if check_session_folder(directory):
-        if task_name is not None and ":" not in task_name and (heading != 30.0 or descriptor != "arc"):
+        if task_name is not None and ":" not in task_name and (heading != 30.0 or descriptor is not None):
             task = make_task(task_name, heading, descriptor)
         else:
             task = task_name  # rebuilt from the saved settings; the user's own task only by its name
         s = DesignSession.load(directory, task)
         kind = getattr(s.task, "descriptor_kind", "arc")
-        if descriptor != "arc" and kind != descriptor:  # an option that would be ignored is an error
+        if descriptor is not None and kind != descriptor:  # an option that would be ignored is an error
             raise ValueError(f"the session in {directory} uses the {kind!r} descriptor, not {descriptor!r}; "
                              "start a new session in another folder")
         return s, task_name or _task_name(s.task)
@@ -94,20 +98,36 @@ def open_session(directory, task_name=None, *, seed=0, dims=None, heading=30.0, 
 
     name = task_name or "planning"
     task = make_task(name, heading, descriptor)
+    if space is None:  # SAIL's surrogate predicts no behaviour descriptors: its sessions model on the genome
+        space = "genome" if sail_budget is not None else model_space(task)
     if sail_budget is not None:
         from ..sail import Sail, SailSearch
 
         if sail_budget < 50:
             raise ValueError(f"--budget must be at least 50 (SAIL's initial samples), got {sail_budget}")
         grid = make_archive(task, archive, cells=cells, seed=seed, dims=None if dims is None else tuple(dims))
-        s = DesignSession(task, seed=seed, map_elites=SailSearch(Sail(task, grid, budget=sail_budget, seed=seed)))
+        s = DesignSession(task, seed=seed, space=space,
+                          map_elites=SailSearch(Sail(task, grid, budget=sail_budget, seed=seed)))
     elif archive == "grid":
-        s = DesignSession(task, seed=seed, dims=None if dims is None else tuple(dims))
+        s = DesignSession(task, seed=seed, space=space, dims=None if dims is None else tuple(dims))
     else:
-        s = DesignSession(task, seed=seed, archive=make_archive(task, archive, cells=cells, seed=seed,
-                                                                extra_fields=SESSION_FIELDS))
+        s = DesignSession(task, seed=seed, space=space, archive=make_archive(task, archive, cells=cells, seed=seed,
+                                                                             extra_fields=SESSION_FIELDS))
     s.save(directory)
     return s, name
+
+
+def model_space(task) -> str:
+    """What a new session on ``task`` models the selection on: the task's
+    ``model_space`` where it has a behaviour descriptor (control:
+    ``"behaviour"``), else ``"genome"``."""
+    from ..tasks.base import descriptor_dim
+    from ..udhm import SPACES
+
+    space = getattr(task, "model_space", "genome")
+    if space not in SPACES or (space == "behaviour" and descriptor_dim(task) is None):
+        return "genome"
+    return space
 
 
 def _task_name(task) -> str:

@@ -220,6 +220,8 @@ class SessionService:
             "variant_descriptions": {v: variants.get(v).description for v in variants.names()},
             # genome always; behaviour when the task declares a descriptor
             "spaces": ["genome"] + (["behaviour"] if descriptor_dim(self.session.task) is not None else []),
+            # what the model is on when the page opens: the session's (a new control session: behaviour)
+            "space": self.session.space,
             "default_penalty_weight": self.session.penalty_weight,
             # first iteration and continuation from the task's settings (the paper's for the maze tasks)
             "default_generations": _default_generations(self.session.task, self.session.iteration),

@@ -628,6 +628,7 @@ async function main() {
   $("variant").replaceChildren(...S.task.variants.map((v) => option([v, S.task.variant_descriptions[v] || v])));
   $("variant").value = "combined";
   $("space").replaceChildren(...S.task.spaces.map((v) => option([v, v])));
+  if (S.task.space && S.task.spaces.includes(S.task.space)) $("space").value = S.task.space;
   if (S.task.default_generations) $("generations").value = S.task.default_generations[0];
   wireActions();
   await loadDecisions();
