@@ -261,6 +261,27 @@ class GpPredictor:
     def predict(self, solutions: F64, return_std: bool = False) -> Any:
         """(k, d) → mean (k,), or (mean, std) with ``return_std``."""
 
+class AirfoilSurrogate:
+    """SAIL's airfoil surrogate of a batch in one call (``udqd.sail.outputs``):
+    the PARSEC geometry, the GPs ``log_cd`` (with the spread when ``kappa``
+    > 0) and ``cl`` on the valid shapes, their inputs scaled from
+    ``lower``..``upper``, and the drag fitness of ``exp(mean − κ·std)`` with
+    the shape's area against ``base_area`` and ``base_cl``."""
+
+    def __init__(self, log_cd: GpPredictor, cl: GpPredictor, lower: F64, upper: F64, kappa: float,
+                 base_area: float, base_cl: float) -> None: ...
+    def predict(self, genes: F64) -> tuple[F64, Bool, F64, F64, F64]:
+        """(N, 10) → ``(objective, valid, log_cd_mean, log_cd_std, cl_mean)``,
+        each (N,); rows the geometry refuses: invalid, mean 0, std NaN."""
+
+def parsec_shapes(genes: F64) -> tuple[Bool, F64]:
+    """(N, 10) genes in [0, 1] → ``(valid, area)`` (N,) each: SAIL's validity
+    and the enclosed area at its 200 cosine-spaced stations."""
+
+def parsec_surfaces(genes: F64, x: Optional[F64] = None) -> tuple[F64, F64]:
+    """(N, 10) genes in [0, 1] → ``(z_upper, z_lower)``, (N, K) each, at the
+    chord stations ``x`` (K,) in [0, 1] (default SAIL's 200)."""
+
 class CentroidIndex:
     """Nearest-centroid binning of ``udqd.CVTArchive``; thread-safe (frozen)."""
 

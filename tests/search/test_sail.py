@@ -242,6 +242,50 @@ def test_airfoil_models_drag_and_lift_with_cheap_crests():
     assert np.all(d["objective"] >= 0) and np.all(np.isfinite(d["cl_mean"]))
 
 
+@pytest.mark.parametrize("kappa", [1.0, 0.0])
+def test_airfoil_surrogate_in_one_call_equals_numpys(kappa):
+    """The acquisition (κ > 0) and the prediction (κ = 0) of a batch from
+    udqd._core.AirfoilSurrogate equal the numpy assembly: the PARSEC
+    geometry, each GP's prediction, the task's drag fitness."""
+    pytest.importorskip("neuralfoil")
+    from udqd.tasks.airfoil import drag_fitness, parsec
+
+    task = udqd.tasks.Airfoil(model_size="xxsmall")
+    sail = Sail(task, budget=40, initial_samples=40, seed=1, **{k: v for k, v in SMALL.items()
+                                                                if k != "initial_samples"})
+    sail.step()
+    sur = sail.surrogate(kappa)
+    x = np.vstack([parsec.BASE_GENOME, np.random.default_rng(5).uniform(0, 1, (600, 10))])
+    res = sur.evaluate(x)
+    assert sur.predictions == int(res.valid.sum())
+    with np.errstate(all="ignore"):
+        xs, zu, zl = parsec.surfaces(x)
+        valid = parsec.validity(x, xs, zu, zl)
+        area = parsec.area(parsec.outline(xs, zu, zl))
+    np.testing.assert_array_equal(res.valid, valid)
+    log_cd, cl = sail.gps
+    m, sd = log_cd.predict(x[valid], return_std=True)
+    lift = cl.predict(x[valid])
+    base = task.base
+    want = drag_fitness(np.exp(m - kappa * sd), lift, area[valid], base["area"], base["cl"])
+    np.testing.assert_allclose(res.objective[valid], want, rtol=1e-11, atol=1e-12)
+    assert np.all(res.objective[~valid] == 0) and np.all(res.measures[~valid] == 0)
+    np.testing.assert_array_equal(res.measures[valid], x[valid][:, [1, 2]])
+    np.testing.assert_array_equal(res.extras["log_cd_mean"][valid], m)
+    np.testing.assert_array_equal(res.extras["cl_mean"][valid], lift)
+    np.testing.assert_array_equal(res.extras["log_cd_std"][valid], sd if kappa else 0.0)
+    assert np.all(np.isnan(res.extras["log_cd_std"][~valid]))
+    with pytest.raises(ValueError, match="spread"):
+        udqd._core.AirfoilSurrogate(log_cd.predictor(False), cl.predictor(False), np.zeros(10), np.ones(10),
+                                    1.0, base["area"], base["cl"])
+    with pytest.raises(ValueError, match="kappa"):
+        udqd._core.AirfoilSurrogate(log_cd.predictor(True), cl.predictor(False), np.zeros(10), np.ones(10),
+                                    -1.0, base["area"], base["cl"])
+    with pytest.raises(ValueError, match="genes"):
+        udqd._core.AirfoilSurrogate(log_cd.predictor(True), cl.predictor(False), np.zeros(10), np.ones(10),
+                                    1.0, base["area"], base["cl"]).predict(x[:, :9])
+
+
 def test_design_session_over_sail_steers_both_maps_and_saves(tmp_path):
     from udqd.sail import SailSearch
 

@@ -12,6 +12,7 @@ import udqd
 from udqd.drawing import Polylines, check_drawings
 from udqd.tasks import registry
 from udqd.tasks.airfoil import Airfoil, drag_fit, drag_fitness, parsec
+from udqd.tasks.airfoil.task import DESCRIPTOR_STATIONS
 from udqd.tasks.airfoil import neuralfoil as nf
 from udqd.tasks.airfoil import xfoil as xf
 from udqd.users import AboveQuantile
@@ -94,6 +95,44 @@ def test_crossing_surfaces_are_invalid():
     g[0, 8], g[0, 9] = 1.0, 0.0  # trailing-edge wedge at its most negative
     x, zu, zl = parsec.surfaces(g)
     assert not parsec.validity(g, x, zu, zl)[0]
+
+
+def test_rust_geometry_equals_numpys():
+    """udqd._core's PARSEC geometry (what SAIL's acquisition uses) against
+    the numpy reference: the base, a crossing shape and random shapes."""
+    cross = parsec.BASE_GENOME.copy()
+    cross[[2, 6, 8, 9]] = 0.0, 1.0, 1.0, 0.0
+    g = np.vstack([parsec.BASE_GENOME, cross, np.zeros(10), np.ones(10), random_genes(5000, seed=4)])
+    with np.errstate(all="ignore"):
+        x, zu, zl = parsec.surfaces(g)
+        valid = parsec.validity(g, x, zu, zl)
+        area = parsec.area(parsec.outline(x, zu, zl))
+    rv, ra = udqd._core.parsec_shapes(g)
+    assert rv.dtype == bool and rv[0] and not rv[1] and 0.2 < rv.mean() < 0.9
+    np.testing.assert_array_equal(rv, valid)
+    np.testing.assert_allclose(ra, area, rtol=0, atol=1e-12)
+    ru, rl = udqd._core.parsec_surfaces(g)
+    np.testing.assert_allclose(ru, zu, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(rl, zl, rtol=0, atol=1e-11)
+    # any chord stations, e.g. the behaviour descriptor's
+    ru, rl = udqd._core.parsec_surfaces(g[:50], DESCRIPTOR_STATIONS)
+    _, zu, zl = parsec.surfaces(g[:50], DESCRIPTOR_STATIONS)
+    np.testing.assert_allclose(np.hstack([ru, rl]), np.hstack([zu, zl]), rtol=0, atol=1e-11)
+    # each shape on its own: the same numbers alone as in a batch
+    one = udqd._core.parsec_shapes(g[7:8])
+    assert one[0][0] == rv[7] and one[1][0] == ra[7]
+
+
+def test_rust_geometry_refuses_bad_genes():
+    g = random_genes(3)
+    for bad, word in ((np.where(np.eye(3, 10, dtype=bool), 1.5, g), "in \\[0, 1\\]"),
+                      (np.full((2, 10), np.nan), "in \\[0, 1\\]"), (g[:, :9], "10")):
+        with pytest.raises(ValueError, match=word):
+            udqd._core.parsec_shapes(bad)
+    with pytest.raises(ValueError, match="stations"):
+        udqd._core.parsec_surfaces(g, np.array([0.5, 1.5]))
+    v, a = udqd._core.parsec_shapes(np.empty((0, 10)))
+    assert v.shape == a.shape == (0,)
 
 
 # -- the task ----------------------------------------------------------------

@@ -12,7 +12,10 @@ upper-confidence bound of the acquisition (κ > 0) or the mean alone (κ = 0).
 - :class:`AirfoilOutputs`, the airfoil: log cD and cL as SAIL's PARSEC
   domain, the objective computed from them by the task's own drag fitness
   with the shape's area; measures (the upper crest, genes 1 and 2) and the
-  geometric validity are cheap.
+  geometric validity are cheap. A batch is one Rust call
+  (:class:`udqd._core.AirfoilSurrogate`: the PARSEC geometry, both GPs and
+  the drag fitness), since the acquisition map asks for tens of thousands
+  of predictions per round.
 
 The spread enters as ``mean ± κ · std``: κ multiplies the *standard
 deviation*, not the variance as SAIL's code does (``muCoef · mean −
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _core
 from ..tasks.base import TaskResult
 
 
@@ -60,6 +64,13 @@ class Outputs:
     def feasible(self, solutions) -> np.ndarray | None:
         """A cheap validity mask (N,) of solutions that may be sent to the
         task, or None when only the evaluation can tell."""
+        return None
+
+    def batch_predictor(self, gps: list, kappa: float):
+        """A callable ``solutions -> (TaskResult, predicted rows)`` that
+        predicts a whole batch in one call (what :meth:`result` gives from
+        the GPs' predictions), or None: then each GP predicts and
+        :meth:`result` assembles."""
         return None
 
     def result(self, solutions, mean: np.ndarray, std: np.ndarray, kappa: float, feasible=None) -> TaskResult:
@@ -126,13 +137,30 @@ class AirfoilOutputs(Outputs):
         return np.column_stack([np.log(result.extras["cd"]), result.extras["cl"]])
 
     def feasible(self, solutions):
-        x, zu, zl, valid = self.task.geometry(solutions)
-        # Kept for result() on the same batch: the surfaces cost more than the GPs.
-        self._geometry = (solutions, x, zu, zl)
-        return valid.copy()
+        valid, area = _core.parsec_shapes(self.task.check_solutions(solutions))
+        # Kept for result() on the same batch.
+        self._shapes = (solutions, area)
+        return valid
+
+    def batch_predictor(self, gps, kappa):
+        """The batch in one Rust call: geometry, both GPs, drag fitness."""
+        log_cd, cl = gps
+        if not (np.array_equal(cl.lower, log_cd.lower) and np.array_equal(cl.upper, log_cd.upper)):
+            return None
+        base = self.task.base
+        core = _core.AirfoilSurrogate(log_cd.predictor(kappa > 0), cl.predictor(False), log_cd.lower,
+                                      log_cd.upper, float(kappa), base["area"], base["cl"])
+
+        def predict(solutions):
+            x = np.ascontiguousarray(solutions, dtype=np.float64)
+            obj, valid, cd_mean, cd_std, cl_mean = core.predict(x)
+            meas = np.where(valid[:, None], x[:, [1, 2]], 0.0)
+            extras = {"log_cd_mean": cd_mean, "log_cd_std": cd_std, "cl_mean": cl_mean}
+            return TaskResult(obj, meas, valid, extras), int(np.count_nonzero(np.isfinite(cd_std)))
+
+        return predict
 
     def result(self, solutions, mean, std, kappa, feasible=None):
-        from ..tasks.airfoil import parsec
         from ..tasks.airfoil.task import drag_fitness
 
         n = len(solutions)
@@ -141,13 +169,11 @@ class AirfoilOutputs(Outputs):
         idx = np.flatnonzero(valid)
         if len(idx):
             base = self.task.base
-            geom = getattr(self, "_geometry", None)
-            if geom is not None and geom[0] is solutions:
-                x, zu, zl = geom[1], geom[2][idx], geom[3][idx]
+            shapes = getattr(self, "_shapes", None)
+            if shapes is not None and shapes[0] is solutions:
+                area = shapes[1][idx]
             else:
-                with np.errstate(all="ignore"):
-                    x, zu, zl = parsec.surfaces(np.asarray(solutions)[idx])
-            area = parsec.area(parsec.outline(x, zu, zl))
+                area = _core.parsec_shapes(self.task.check_solutions(np.asarray(solutions)[idx]))[1]
             # Optimism on drag: a lower log cD by κ standard deviations.
             cd = np.exp(mean[idx, 0] - kappa * std[idx, 0])
             with np.errstate(all="ignore"):

@@ -51,6 +51,8 @@ class SurrogateTask(BaseTask):
         self.settings = TaskSettings(dims=task.settings.dims, qd_score_offset=task.settings.qd_score_offset)
         self.extra_fields = outputs.extra_fields()
         self.predictions = 0
+        #: The outputs' one-call prediction of a batch (False: none; None: not asked yet).
+        self._batch = None
 
     def _spec_fields(self) -> dict:
         return {"of": task_spec(self.task), "kappa": self.kappa}
@@ -60,6 +62,12 @@ class SurrogateTask(BaseTask):
 
     def evaluate(self, solutions) -> TaskResult:
         x = self.check_solutions(solutions)
+        if self._batch is None:
+            self._batch = self.outputs.batch_predictor(self.gps, self.kappa) or False
+        if self._batch:
+            res, predicted = self._batch(x)
+            self.predictions += predicted
+            return res
         k = len(self.gps)
         mean = np.zeros((len(x), k))
         std = np.full((len(x), k), np.nan)

@@ -9,6 +9,7 @@ mod cvt;
 mod drift;
 mod generation;
 mod maze;
+mod parsec;
 mod surrogate;
 mod tasks;
 
@@ -58,5 +59,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     cvt::register(m)?;
     generation::register(m)?;
     surrogate::register(m)?;
+    parsec::register(m)?;
     Ok(())
 }

@@ -1,11 +1,13 @@
-//! A fitted GP's batch prediction (SAIL's surrogate), for Python.
+//! A fitted GP's batch prediction (SAIL's surrogate) and the airfoil's
+//! surrogate of a batch in one call, for Python.
 
 use std::sync::Arc;
 
-use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 use super::convert::{array, owned, rows};
+use crate::acquisition::AirfoilSurrogate;
 use crate::surrogate::{GpFit, GpPredictor, Kernel};
 
 /// Mean and spread of a GP fitted by scikit-learn (`udqd.surrogate`).
@@ -88,6 +90,71 @@ impl PyGpPredictor {
     }
 }
 
+/// SAIL's airfoil surrogate: the PARSEC geometry, the GPs of log cD and
+/// cL on the valid shapes, the drag fitness (`udqd.sail.outputs`).
+#[pyclass(name = "AirfoilSurrogate", module = "udqd._core", frozen)]
+pub struct PyAirfoilSurrogate {
+    inner: Arc<AirfoilSurrogate>,
+}
+
+#[pymethods]
+impl PyAirfoilSurrogate {
+    /// `log_cd` (with the spread when `kappa` > 0) and `cl`: the GPs;
+    /// `lower`, `upper` (10,): the box their inputs are scaled from;
+    /// `kappa`: the optimism on log cD; `base_area`, `base_cl`: A0 and cL0.
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        log_cd: &PyGpPredictor,
+        cl: &PyGpPredictor,
+        lower: PyReadonlyArray1<'_, f64>,
+        upper: PyReadonlyArray1<'_, f64>,
+        kappa: f64,
+        base_area: f64,
+        base_cl: f64,
+    ) -> PyResult<Self> {
+        let inner = AirfoilSurrogate::new(
+            log_cd.gp.clone(),
+            cl.gp.clone(),
+            owned(&lower)?,
+            owned(&upper)?,
+            kappa,
+            base_area,
+            base_cl,
+        )?;
+        Ok(PyAirfoilSurrogate {
+            inner: Arc::new(inner),
+        })
+    }
+
+    /// `(objective, valid, log_cd_mean, log_cd_std, cl_mean)`, each (N,),
+    /// of `genes` (N, 10) in [0, 1].
+    #[allow(clippy::type_complexity)]
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        genes: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<(
+        Bound<'py, PyAny>,
+        Bound<'py, PyAny>,
+        Bound<'py, PyAny>,
+        Bound<'py, PyAny>,
+        Bound<'py, PyAny>,
+    )> {
+        let (n, g) = rows(&genes, crate::parsec::GENES, "genes")?;
+        let s = self.inner.clone();
+        let p = py.detach(move || s.predict(&g))?;
+        Ok((
+            array(py, p.objective, &[n])?,
+            array(py, p.valid, &[n])?,
+            array(py, p.log_cd_mean, &[n])?,
+            array(py, p.log_cd_std, &[n])?,
+            array(py, p.cl_mean, &[n])?,
+        ))
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyGpPredictor>()
+    m.add_class::<PyGpPredictor>()?;
+    m.add_class::<PyAirfoilSurrogate>()
 }

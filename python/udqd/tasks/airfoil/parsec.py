@@ -8,7 +8,11 @@ ran), and the trailing edge's position and thickness are frozen at the base
 airfoil's values (``raeParsec_aft.mat``). Each surface is a polynomial
 ``z(x) = Σ a_n x^(n - 1/2)``, n = 1..6, whose six coefficients solve the
 six PARSEC conditions (SAIL's ``solveParsec.m``). Everything here works on
-a batch at once (numpy), since a MAP-Elites generation is a batch.
+a batch at once (numpy), since a MAP-Elites generation is a batch. The
+same geometry in Rust (``rust/src/parsec.rs``: ``udqd._core.parsec_shapes``
+for validity and area, ``udqd._core.parsec_surfaces``) serves SAIL's
+acquisition, where each round asks for tens of thousands of shapes; it
+equals this module's numbers to rounding (tests/tasks/test_airfoil.py).
 """
 
 from __future__ import annotations
