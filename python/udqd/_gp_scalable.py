@@ -22,10 +22,20 @@ Hand-written where a library would hold more than one m × m matrix:
 scipy's ``pdist``/``squareform`` and scikit-learn's kernels make the
 distance matrix, then the kernel matrix, then scikit-learn's regressor a
 copy for its Cholesky factor (about 2.4 GB at 10 000 elites).
+
+The two coordinates are solved on two threads. scipy's LAPACK wrappers
+hold the GIL while they run, so two factorisations through them take
+turns (16 s at 10 000 elites instead of 8); :func:`_lapack` calls the same
+LAPACK routines (scipy's own, ``scipy.linalg.cython_lapack``) through
+ctypes, which releases the GIL, so the two run at once, each on one BLAS
+thread: the same bits as scipy's wrapper, and the same for any thread
+count (with two BLAS threads the factor's last bits change).
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
 
 import numpy as np
@@ -88,6 +98,36 @@ def kernel_matrix(x: np.ndarray, signal_variance: float, length_scale: float, di
     return k
 
 
+@functools.lru_cache(maxsize=None)
+def _lapack(name: str):
+    """scipy's LAPACK routine ``name`` (``dpotrf`` or ``dpotri``: arguments
+    uplo, n, a, lda, info) as a ctypes function, which releases the GIL
+    while it runs."""
+    from scipy.linalg import cython_lapack
+
+    capsule = cython_lapack.__pyx_capi__[name]
+    get_name = ctypes.pythonapi.PyCapsule_GetName
+    get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
+    get_pointer = ctypes.pythonapi.PyCapsule_GetPointer
+    get_pointer.restype, get_pointer.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
+    pointer = get_pointer(capsule, get_name(capsule))
+    int_p = ctypes.POINTER(ctypes.c_int)
+    return ctypes.CFUNCTYPE(None, ctypes.c_char_p, int_p, ctypes.c_void_p, int_p, int_p)(pointer)
+
+
+def _in_place(name: str, k: np.ndarray) -> None:
+    """LAPACK ``name`` on the lower triangle of the Fortran-ordered matrix
+    whose buffer is the C-ordered symmetric ``k`` (so k's upper triangle in
+    C order), in place, without holding the GIL."""
+    if not (k.flags.c_contiguous and k.dtype == np.float64 and k.ndim == 2 and k.shape[0] == k.shape[1]):
+        raise ValueError("expected a square, C-contiguous float64 matrix")
+    n, info = ctypes.c_int(k.shape[0]), ctypes.c_int(0)
+    _lapack(name)(b"L", ctypes.byref(n), k.ctypes.data, ctypes.byref(n), ctypes.byref(info))
+    if info.value != 0:
+        what = "not positive definite" if name == "dpotrf" else "singular"
+        raise np.linalg.LinAlgError(f"the kernel matrix is {what} ({name} info {info.value})")
+
+
 def posterior_weights(x: np.ndarray, y: np.ndarray, signal_variance: float, length_scale: float,
                       noise: float, jitter: float) -> np.ndarray:
     """α = (K + (noise + jitter) I)⁻¹ y for the Matérn 3/2 kernel with the
@@ -96,10 +136,8 @@ def posterior_weights(x: np.ndarray, y: np.ndarray, signal_variance: float, leng
     k = kernel_matrix(x, signal_variance, length_scale, noise + jitter)
     # K is symmetric, so its C-ordered buffer read as Fortran order is K
     # itself: LAPACK factorises it in place, no copy.
-    chol, info = lapack.dpotrf(k.T, lower=1, clean=0, overwrite_a=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"the kernel matrix is not positive definite (dpotrf info {info})")
-    a, info = lapack.dpotrs(chol, np.asarray(y, dtype=float), lower=1)
+    _in_place("dpotrf", k)
+    a, info = lapack.dpotrs(k.T, np.asarray(y, dtype=float), lower=1)
     if info != 0:
         raise np.linalg.LinAlgError(f"the posterior solve failed (dpotrs info {info})")
     return np.asarray(a).reshape(-1)
@@ -109,10 +147,6 @@ def inverse_diagonal(x: np.ndarray, signal_variance: float, length_scale: float,
     """diag((K + diagonal · I)⁻¹) from one Cholesky factorisation and
     LAPACK's inverse from it (``dpotri``), both in place."""
     k = kernel_matrix(x, signal_variance, length_scale, diagonal)
-    chol, info = lapack.dpotrf(k.T, lower=1, clean=0, overwrite_a=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"the kernel matrix is not positive definite (dpotrf info {info})")
-    inv, info = lapack.dpotri(chol, lower=1, overwrite_c=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"the kernel matrix's inverse failed (dpotri info {info})")
-    return np.diag(inv).copy()
+    _in_place("dpotrf", k)
+    _in_place("dpotri", k)
+    return np.diag(k).copy()

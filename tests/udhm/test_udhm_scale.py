@@ -188,15 +188,56 @@ def test_blocked_kernel_and_in_place_solve_match_scikit_learn(monkeypatch):
     np.testing.assert_allclose(_gp_scalable.inverse_diagonal(x, 2.5, 0.7, 0.01), np.diag(np.linalg.inv(ref)), rtol=1e-9)
 
 
+def test_threads_default_to_the_available_cores_within_omp_num_threads(monkeypatch):
+    from udqd.udhm.tsne import available_cores
+
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    cores = available_cores()
+    assert cores >= 1
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")  # what Dask's workers set
+    assert available_cores() == 1
+    monkeypatch.setenv("OMP_NUM_THREADS", "not a number")
+    assert available_cores() == cores
+
+
+def test_factorisations_without_the_gil_are_scipys_and_run_side_by_side():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from scipy.linalg import lapack
+
+    x, _, _ = _blobs(300, n=5)
+    k = _gp_scalable.kernel_matrix(x, 2.5, 0.7, 0.01)
+    chol, info = lapack.dpotrf(k.copy().T, lower=1, clean=0)
+    assert info == 0
+    inv, info = lapack.dpotri(chol.copy(), lower=1)
+    ours = [k.copy() for _ in range(4)]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        list(pool.map(lambda a: _gp_scalable._in_place("dpotrf", a), ours))
+    for a in ours:  # the lower factor in Fortran order is the upper triangle in C order
+        np.testing.assert_array_equal(np.tril(a.T), np.tril(chol))
+    _gp_scalable._in_place("dpotri", ours[0])
+    np.testing.assert_array_equal(np.tril(ours[0].T), np.tril(inv))
+
+
+def test_a_kernel_matrix_that_is_not_positive_definite_is_a_clear_error():
+    k = np.array([[1.0, 2.0], [2.0, 1.0]])
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
+        _gp_scalable._in_place("dpotrf", k)
+    with pytest.raises(ValueError, match="square, C-contiguous float64"):
+        _gp_scalable._in_place("dpotrf", np.eye(3)[:, :2])
+
+
 # -- the map --------------------------------------------------------------------
 
 
-def test_map_with_approximate_neighbours_is_deterministic():
-    # From 1000 points openTSNE finds neighbours approximately (Annoy):
-    # the map must still repeat bit for bit with the seed.
+def test_a_large_map_is_the_same_on_any_number_of_threads():
+    # From 1000 points openTSNE's own default finds neighbours with Annoy,
+    # whose index depends on the thread count; udqd's exact neighbours
+    # make the map repeat bit for bit with the seed, on 1 or 2 threads.
     x, labels, _ = _blobs(1050, n=6, k=3, spread=0.1)
-    a, b = project(x, seed=4), project(x, seed=4)
+    a, b = project(x, seed=4, n_jobs=1), project(x, seed=4, n_jobs=2)
     np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, project(x, seed=4))  # every core by default
     # Blobs stay apart on the map: each point's nearest neighbour on the
     # map is from its own blob.
     d = np.linalg.norm(a[:, None] - a[None], axis=2)
@@ -215,6 +256,8 @@ def test_place_on_map_puts_new_points_among_their_neighbours():
     assert placed.shape == (20, 2) and placed.dtype == np.float64
     np.testing.assert_array_equal(coords, kept)  # the map's own points stay where they are
     np.testing.assert_array_equal(placed, place_on_map(new, x, coords, seed=1))
+    np.testing.assert_array_equal(placed, place_on_map(new, x, coords, seed=1, n_jobs=1))
+    np.testing.assert_array_equal(placed, place_on_map(new, x, coords, seed=1, n_jobs=2))
     # Each new point lands nearest its own blob on the map, and its
     # nearest map point is from that blob too.
     blob_centres = np.array([coords[labels == k].mean(axis=0) for k in range(4)])

@@ -66,13 +66,24 @@ def fit_method(m: int, method: str = "auto") -> str:
 
 def _fit_threads(n_jobs) -> int:
     """Threads for the subsample fit: one per coordinate, at most 2."""
-    import os
+    from .tsne import available_cores
 
     if n_jobs is None:
-        return min(2, os.cpu_count() or 1)
+        return min(2, available_cores())
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or n_jobs < 1:
         raise ValueError(f"n_jobs must be an integer >= 1, got {n_jobs!r}")
     return min(2, int(n_jobs))
+
+
+def _per_coordinate(work, n_jobs: int) -> list:
+    """``[work(0), work(1)]``, on two threads when ``n_jobs`` > 1 (the
+    factorisations release the GIL: :mod:`udqd._gp_scalable`)."""
+    if n_jobs > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            return list(pool.map(work, range(2)))
+    return [work(c) for c in range(2)]
 
 
 def _coordinate_variance(yc: np.ndarray) -> float:
@@ -253,8 +264,6 @@ class ProjectionModel:
         """Hyperparameters from ``size`` elites drawn uniformly (the exact
         fit's kernel, start and bounds, the start's length scale from all
         elites), then α on all of them (:mod:`udqd._gp_scalable`)."""
-        from concurrent.futures import ThreadPoolExecutor
-
         from threadpoolctl import threadpool_limits
 
         from .. import _gp_scalable
@@ -273,12 +282,7 @@ class ProjectionModel:
             return h, _gp_scalable.posterior_weights(x, yc, h[0], h[1], h[2], _GP_ALPHA)
 
         with threadpool_limits(1), _quiet_bounds():  # one BLAS thread per coordinate: the same bits for any n_jobs
-            if n_jobs > 1:
-                with ThreadPoolExecutor(max_workers=2) as pool:
-                    out = list(pool.map(one, range(2)))
-            else:
-                out = [one(c) for c in range(2)]
-        (h0, a0), (h1, a1) = out
+            (h0, a0), (h1, a1) = _per_coordinate(one, n_jobs)
         sv, ls, nz = (np.array([h0[i], h1[i]]) for i in range(3))
         return cls(x, y, np.column_stack([a0, a1]), ym, sv, ls, nz, seed=seed, fit_method="subsample", subsample=idx)
 
@@ -328,10 +332,12 @@ class ProjectionModel:
         if m > EXACT_FIT_LIMIT:
             from .._gp_scalable import inverse_diagonal
 
-            with threadpool_limits(1):
-                for c in range(2):
-                    diag = inverse_diagonal(x, self.signal_variances[c], self.length_scales[c], self.noise[c] + _GP_ALPHA)
-                    out[:, c] = self.training_coords[:, c] - self.alpha[:, c] / diag
+            def one(c: int) -> None:
+                diag = inverse_diagonal(x, self.signal_variances[c], self.length_scales[c], self.noise[c] + _GP_ALPHA)
+                out[:, c] = self.training_coords[:, c] - self.alpha[:, c] / diag
+
+            with threadpool_limits(1):  # one BLAS thread per coordinate, the coordinates side by side
+                _per_coordinate(one, _fit_threads(None))
             return out
         with threadpool_limits(1):  # as the fit: the result must not depend on the thread count
             for c in range(2):

@@ -4,35 +4,66 @@ placed on a map that already exists."""
 
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .._checks import float_array
 from ..tasks.base import DEFAULT_SETTINGS as _PAPER
 
-__all__ = ["place_on_map", "project"]
+__all__ = ["available_cores", "place_on_map", "project"]
 
 
-def project(genomes, *, perplexity: float = _PAPER.perplexity, seed: int = 0, method: str = "auto", n_jobs: int = 1) -> np.ndarray:
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the
+    system reports one, else the machine's count), at most
+    ``OMP_NUM_THREADS`` where that is set: Dask's workers set it to 1, so
+    that workers sharing a machine do not each start a thread per core."""
+    import os
+
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    try:
+        cap = int(os.environ.get("OMP_NUM_THREADS", ""))
+    except ValueError:
+        cap = 0
+    return max(1, min(cores, cap) if cap > 0 else cores)
+
+
+def _threads(n_jobs) -> int:
+    """``n_jobs`` checked; ``None`` is :func:`available_cores`."""
+    if n_jobs is None:
+        return available_cores()
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or n_jobs < 1:
+        raise ValueError(f"n_jobs must be an integer >= 1, got {n_jobs!r}")
+    return int(n_jobs)
+
+
+def project(genomes, *, perplexity: float = _PAPER.perplexity, seed: int = 0, method: str = "auto", n_jobs: Optional[int] = None) -> np.ndarray:
     """t-SNE of ``genomes`` (m, n) to 2-D; returns (m, 2) float64.
 
     ``method``: ``"opentsne"`` (openTSNE's ``TSNE``, PCA initialisation,
-    with openTSNE's own choices by size: exact nearest neighbours below
-    1 000 points and approximate ones (Annoy) above; Barnes–Hut gradients
-    below 10 000 points and FFT-interpolated ones from 10 000),
+    exact nearest neighbours, Barnes–Hut gradients at every size: openTSNE
+    would switch to FFT-interpolated ones at 10 000 points, which took
+    67 s against 28 s for Barnes–Hut at 9 999 path-planning elites on two
+    threads, and 6 times as long at 3 294; docs/model-scale.md),
     ``"sklearn"`` (scikit-learn's ``TSNE``, Barnes–Hut, PCA initialisation) or
     ``"auto"`` = ``"opentsne"``, chosen by measurement (docs/design.md §6,
-    "Measurements"). openTSNE's switch to FFT gradients was measured too
-    (docs/model-scale.md): on path-planning archives Barnes–Hut took 11.4 s
-    of CPU at 3 294 elites against 37.9 s for FFT, and 43.7 s at 9 999
-    against 50.2 s, so the switch is left where openTSNE puts it.
-    ``n_jobs=1`` by default: on a loaded machine more threads were slower;
-    raise it on an idle multi-core machine.
+    "Measurements").
 
-    Same ``seed`` and ``n_jobs``, same result: both methods are seeded and
-    deterministic (repeat runs bit-identical). openTSNE gave bit-identical
-    embeddings with n_jobs 1 and 2 on small maps (150 and 60 points
-    tested), but not with approximate neighbours (3 294 points). BLAS and
-    OpenMP threads are bounded by ``n_jobs`` as well (threadpoolctl).
+    ``n_jobs``: threads, by default every core this process may run on
+    (:func:`available_cores`). The map does not depend on it: the
+    neighbours are exact (openTSNE's own default switches to approximate
+    ones, Annoy, from 1 000 points, and Annoy's index depends on the thread
+    count) and openTSNE's Barnes–Hut gradient is the same sum on any number
+    of threads, so ``n_jobs`` 1 and 2 give bit-identical maps (tested, and
+    measured at 3 294 and 9 999 elites). Exact neighbours cost little
+    beside the gradient descent: t-SNE of 9 999 path-planning elites took
+    45 s on one thread and 28 s on two (docs/model-scale.md).
+    Same ``seed``, same result. BLAS and OpenMP threads are bounded by
+    ``n_jobs`` as well (threadpoolctl).
 
     Small archives: t-SNE needs perplexity < (m − 1)/3 to have 3·perplexity
     neighbours per point, so for m < 3·perplexity + 1 the perplexity is
@@ -51,9 +82,7 @@ def project(genomes, *, perplexity: float = _PAPER.perplexity, seed: int = 0, me
     seed = int(seed)
     if method == "auto":
         method = "opentsne"
-    n_jobs = int(n_jobs)
-    if n_jobs < 1:
-        raise ValueError(f"n_jobs must be >= 1, got {n_jobs}")
+    n_jobs = _threads(n_jobs)
     if method not in ("opentsne", "sklearn"):
         raise ValueError(f"method must be 'auto', 'opentsne' or 'sklearn', got {method!r}")
     from threadpoolctl import threadpool_limits
@@ -64,7 +93,8 @@ def project(genomes, *, perplexity: float = _PAPER.perplexity, seed: int = 0, me
         if method == "opentsne":
             import openTSNE
 
-            emb = openTSNE.TSNE(n_components=2, perplexity=perplexity, random_state=seed, n_jobs=n_jobs, verbose=False).fit(x)
+            emb = openTSNE.TSNE(n_components=2, perplexity=perplexity, random_state=seed, n_jobs=n_jobs,
+                                neighbors="exact", negative_gradient_method="bh", verbose=False).fit(x)
         else:
             from sklearn.manifold import TSNE
 
@@ -72,7 +102,7 @@ def project(genomes, *, perplexity: float = _PAPER.perplexity, seed: int = 0, me
     return np.ascontiguousarray(np.asarray(emb, dtype=np.float64))
 
 
-def place_on_map(points, reference_points, reference_coords, *, seed: int = 0, n_jobs: int = 1) -> np.ndarray:
+def place_on_map(points, reference_points, reference_coords, *, seed: int = 0, n_jobs: Optional[int] = None) -> np.ndarray:
     """Place new ``points`` (k, n) on an existing similarity map: the map's
     own points ``reference_points`` (m, n) at ``reference_coords`` (m, 2)
     stay where they are, and each new point is put where t-SNE's forces
@@ -87,7 +117,8 @@ def place_on_map(points, reference_points, reference_coords, *, seed: int = 0, n
     neighbours, and nothing is re-embedded. ``reference_points`` are what
     the map was made from (genomes, or behaviour descriptors), with the
     same width as ``points``. Same ``seed``, same result; ``n_jobs``:
-    threads (openTSNE's), 1 by default as for :func:`project`.
+    threads (openTSNE's), every available core by default as for
+    :func:`project`.
     """
     ref = float_array(reference_points, "reference_points", ndim=2, allow_empty=False)
     m, n = ref.shape
@@ -97,9 +128,7 @@ def place_on_map(points, reference_points, reference_coords, *, seed: int = 0, n
     if m < 4:
         raise ValueError(f"a map needs at least 4 points to place new ones on, got {m}")
     x = float_array(points, "points", ndim=2, width=n)
-    n_jobs = int(n_jobs)
-    if n_jobs < 1:
-        raise ValueError(f"n_jobs must be >= 1, got {n_jobs}")
+    n_jobs = _threads(n_jobs)
     if not len(x):
         return np.zeros((0, 2))
     import openTSNE
