@@ -78,11 +78,12 @@ pub fn cosspace(n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// The chord stations' powers `x^(n − 1/2)`, n = 1..6, of each station.
+/// The chord stations and their powers `x^(n − 1/2)`, n = 1..6 (one row
+/// per power, so that a surface's loop over the stations vectorises).
 #[derive(Debug, Clone)]
 pub struct Stations {
     x: Vec<f64>,
-    powers: Vec<[f64; 6]>,
+    powers: [Vec<f64>; 6],
 }
 
 impl Stations {
@@ -91,7 +92,7 @@ impl Stations {
         if let Some(v) = x.iter().find(|v| !(0.0..=1.0).contains(*v)) {
             return invalid(format!("chord stations must lie in [0, 1], got {v}"));
         }
-        let powers = x.iter().map(|&s| EXPONENTS.map(|e| s.powf(e))).collect();
+        let powers = EXPONENTS.map(|e| x.iter().map(|s| s.powf(e)).collect());
         Ok(Stations { x, powers })
     }
 
@@ -159,13 +160,18 @@ fn solve6(mut m: [[f64; 6]; 6], mut b: [f64; 6]) -> [f64; 6] {
 /// The PARSEC conditions at the crest station `x`: z(1), z(X), z'(1), z'(X),
 /// z''(X), the leading-edge term (SAIL's `getXmatrix`).
 fn system(x: f64) -> [[f64; 6]; 6] {
+    // x^(e − 2), x^(e − 1) and x^e share eight powers, −3/2 … 11/2.
+    let mut pw = [0.0; 8];
+    for (i, p) in pw.iter_mut().enumerate() {
+        *p = x.powf(i as f64 - 1.5);
+    }
     let mut m = [[0.0; 6]; 6];
     for (j, &e) in EXPONENTS.iter().enumerate() {
         m[0][j] = 1.0;
-        m[1][j] = x.powf(e);
+        m[1][j] = pw[j + 2];
         m[2][j] = e;
-        m[3][j] = e * x.powf(e - 1.0);
-        m[4][j] = CURVATURE[j] * x.powf(e - 2.0);
+        m[3][j] = e * pw[j + 1];
+        m[4][j] = CURVATURE[j] * pw[j];
     }
     m[5][0] = 1.0;
     m
@@ -194,10 +200,19 @@ pub fn coefficients(p: &[f64; GENES]) -> ([f64; 6], [f64; 6]) {
     (solve6(system(x_up), b_up), solve6(system(x_lo), b_lo))
 }
 
-/// `Σ a_n x^(n − 1/2)` at every station.
+/// `sign · Σ a_n x^(n − 1/2)` at every station (the terms summed in order).
 fn polyval(a: &[f64; 6], st: &Stations, sign: f64, out: &mut [f64]) {
-    for (o, pw) in out.iter_mut().zip(&st.powers) {
-        *o = sign * a.iter().zip(pw).map(|(c, v)| c * v).sum::<f64>();
+    let [p0, p1, p2, p3, p4, p5] = &st.powers;
+    let k = out.len();
+    let (p0, p1, p2, p3, p4, p5) = (&p0[..k], &p1[..k], &p2[..k], &p3[..k], &p4[..k], &p5[..k]);
+    for i in 0..k {
+        let mut s = a[0] * p0[i];
+        s += a[1] * p1[i];
+        s += a[2] * p2[i];
+        s += a[3] * p3[i];
+        s += a[4] * p4[i];
+        s += a[5] * p5[i];
+        out[i] = sign * s;
     }
 }
 
@@ -247,19 +262,21 @@ fn area(x: &[f64], z_up: &[f64], z_lo: &[f64]) -> f64 {
     if k == 0 {
         return 0.0;
     }
-    let point = |i: usize| -> (f64, f64) {
-        if i < k {
-            (x[k - 1 - i], z_up[k - 1 - i])
-        } else {
-            (x[i - k + 1], z_lo[i - k + 1])
-        }
-    };
-    let p = 2 * k - 1;
+    let (z_up, z_lo) = (&z_up[..k], &z_lo[..k]);
     let mut s = 0.0;
-    for i in 0..p {
-        let (x0, y0) = point(i);
-        let (x1, y1) = point((i + 1) % p);
-        s += x0 * y1 - x1 * y0;
+    // The upper surface from the trailing edge to the leading edge ...
+    for i in (1..k).rev() {
+        s += x[i] * z_up[i - 1] - x[i - 1] * z_up[i];
+    }
+    if k > 1 {
+        // ... across the leading edge (its point once) ...
+        s += x[0] * z_lo[1] - x[1] * z_up[0];
+        // ... along the lower one back to the trailing edge ...
+        for i in 1..k - 1 {
+            s += x[i] * z_lo[i + 1] - x[i + 1] * z_lo[i];
+        }
+        // ... and closed from the lower trailing edge to the upper one.
+        s += x[k - 1] * z_up[k - 1] - x[k - 1] * z_lo[k - 1];
     }
     0.5 * s.abs()
 }
@@ -291,18 +308,29 @@ fn check_genes(genes: &[f64]) -> Result<usize> {
     Ok(genes.len() / GENES)
 }
 
-/// One shape's validity and area at SAIL's stations.
-pub fn shape(genes: &[f64], st: &Stations) -> Shape {
-    let mut z_up = vec![0.0; st.len()];
-    let mut z_lo = vec![0.0; st.len()];
+/// Both surfaces' scratch buffers.
+type Scratch = (Vec<f64>, Vec<f64>);
+
+fn scratch(st: &Stations) -> Scratch {
+    (vec![0.0; st.len()], vec![0.0; st.len()])
+}
+
+/// One shape's validity and area, its surfaces in `buf`.
+fn shape_in(genes: &[f64], st: &Stations, buf: &mut Scratch) -> Shape {
+    let (z_up, z_lo) = buf;
     let p = physical(genes);
     let (a_up, a_lo) = coefficients(&p);
-    polyval(&a_up, st, 1.0, &mut z_up);
-    polyval(&a_lo, st, -1.0, &mut z_lo);
+    polyval(&a_up, st, 1.0, z_up);
+    polyval(&a_lo, st, -1.0, z_lo);
     Shape {
-        valid: valid(&p, st, &z_up, &z_lo),
-        area: area(st.x(), &z_up, &z_lo),
+        valid: valid(&p, st, z_up, z_lo),
+        area: area(st.x(), z_up, z_lo),
     }
+}
+
+/// One shape's validity and area at the stations.
+pub fn shape(genes: &[f64], st: &Stations) -> Shape {
+    shape_in(genes, st, &mut scratch(st))
 }
 
 /// Validity and area of every shape of a row-major batch (N × `GENES`).
@@ -312,11 +340,15 @@ pub fn shapes(genes: &[f64], st: &Stations) -> Result<Vec<Shape>> {
         Ok(crate::parallel::install(|| {
             genes
                 .par_chunks_exact(GENES)
-                .map(|g| shape(g, st))
+                .map_init(|| scratch(st), |buf, g| shape_in(g, st, buf))
                 .collect()
         }))
     } else {
-        Ok(genes.chunks_exact(GENES).map(|g| shape(g, st)).collect())
+        let mut buf = scratch(st);
+        Ok(genes
+            .chunks_exact(GENES)
+            .map(|g| shape_in(g, st, &mut buf))
+            .collect())
     }
 }
 
