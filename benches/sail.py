@@ -6,8 +6,10 @@ archive's QD score and coverage every ~1 000 true evaluations), written as
 JSON; ``report`` turns a folder of them into the comparison (medians over
 seeds, the true evaluations MAP-Elites needs to equal SAIL's map).
 ``predict``: the GP's batch prediction in Rust against scikit-learn's
-``predict`` on the same fit, and one acquisition illumination against
-MAP-Elites on a cheap task, in one process. ``xfoil``: one SAIL design
+``predict`` on the same fit, and acquisition illuminations on the airfoil
+against MAP-Elites on a cheap task, in one process (with the time of the
+airfoil surrogate's one Rust call on the same batches, and of its geometry
+and its GPs alone). ``xfoil``: one SAIL design
 iteration on the airfoil with XFOIL, and its prediction map against XFOIL
 on the map's elites.
 
@@ -223,35 +225,58 @@ def predict(args):
         t_rs = time_it(lambda: pm.predict(q, False))
         rows.append(f"| {n} | {args.batch} | no | {t_sk:.3f} | {t_rs:.3f} | x{t_sk / t_rs:.2f} |")
     print("\n".join(rows))
-    # One acquisition illumination (SAIL's 256 x 128) against MAP-Elites on a cheap task (same generations and batch).
-    task = udqd.tasks.Airfoil()
-    sail = Sail(task, budget=args.n_illuminate, initial_samples=args.n_illuminate, seed=0)
-    sail.step()  # the initial samples: n_illuminate true evaluations
-    sail.fit()
+    # One acquisition illumination (SAIL's 256 x 128) against MAP-Elites on a cheap task (same generations,
+    # batch and map), then the same batches again through the parts of the airfoil's one-call surrogate.
+    from udqd.sail.sail import SurrogateTask
+
+    print("\n| training points | acquisition illumination (s) | cheap MAP-Elites (s) | ratio | the one Rust call "
+          "(s) | of it, geometry (s) | of it, GPs (s) | load average |\n|---:|---:|---:|---:|---:|---:|---:|---:|")
     cheap = udqd.tasks.FunctionTask(lambda x: (np.sum(x ** 2, 1), x[:, [1, 2]]), 10, 0.0, 1.0, minimize=False)
-    spent = [0.0]
-    plain = GaussianProcess.predict
+    task = udqd.tasks.Airfoil()
+    for n in args.n_illuminate:
+        sail = Sail(task, budget=n, initial_samples=n, seed=0)
+        sail.step()  # the initial samples: n true evaluations
+        sail.fit()
+        batches = []
+        plain = SurrogateTask.evaluate
 
-    def timed(self, x, return_std=False):
-        t = time.perf_counter()
+        def recording(self, solutions):
+            batches.append(np.array(solutions, dtype=np.float64))
+            return plain(self, solutions)
+
+        SurrogateTask.evaluate = recording
         try:
-            return plain(self, x, return_std)
+            t = time.perf_counter()
+            sail._illuminate(sail.kappa, args.generations, 0)
+            t_acq = time.perf_counter() - t
         finally:
-            spent[0] += time.perf_counter() - t
+            SurrogateTask.evaluate = plain
+        t = time.perf_counter()
+        MapElites(cheap, default_archive(task).copy_empty(extra_fields={}), batch_size=128, mutation_rate=0.1,
+                  init=sail.observations, seed=0).run(args.generations, progress=False)
+        t_cheap = time.perf_counter() - t
+        sur = sail.surrogate(sail.kappa)
+        call = sur.outputs.batch_predictor(sur.gps, sur.kappa)
+        log_cd, cl = (gp.predictor(std) for gp, std in zip(sur.gps, (True, False)))
 
-    GaussianProcess.predict = timed
-    t = time.perf_counter()
-    sail._illuminate(sail.kappa, args.generations, 0)
-    t_acq = time.perf_counter() - t
-    GaussianProcess.predict = plain
-    t = time.perf_counter()
-    MapElites(cheap, default_archive(task).copy_empty(extra_fields={}), batch_size=128, mutation_rate=0.1,
-              init=sail.observations, seed=0).run(args.generations, progress=False)
-    t_cheap = time.perf_counter() - t
-    print(f"\nAcquisition illumination ({args.generations} generations x 128, {len(sail.observations)} training "
-          f"points): {t_acq:.2f} s; MAP-Elites on a cheap FunctionTask (same generations, batch and map): "
-          f"{t_cheap:.2f} s; ratio x{t_acq / t_cheap:.2f}; of the illumination, {spent[0]:.2f} s in the GPs' "
-          f"predictions, the rest the airfoil's geometry and MAP-Elites (load average {os.getloadavg()[0]:.1f})")
+        def replay(fn):
+            t = time.perf_counter()
+            for b in batches:
+                fn(b)
+            return time.perf_counter() - t
+
+        t_call = replay(call)
+        t_geom = replay(udqd._core.parsec_shapes)
+        valid = [b[udqd._core.parsec_shapes(b)[0]] for b in batches]
+        t = time.perf_counter()
+        for v in valid:
+            if len(v):
+                log_cd.predict(v, True)
+                cl.predict(v, False)
+        t_gps = time.perf_counter() - t
+        print(f"| {len(sail.observations)} | {t_acq:.2f} | {t_cheap:.2f} | x{t_acq / t_cheap:.1f} | {t_call:.2f} | "
+              f"{t_geom:.2f} | {t_gps:.2f} | {os.getloadavg()[0]:.1f} |", flush=True)
+    print(f"\n({args.generations} generations x 128; {len(batches)} batches in the last illumination)")
 
 
 def xfoil(args):
@@ -305,7 +330,8 @@ def main(argv=None):
     p.add_argument("--sizes", type=int, nargs="+", default=[50, 200, 500, 1000])
     p.add_argument("--batch", type=int, default=128)
     p.add_argument("--generations", type=int, default=256)
-    p.add_argument("--n-illuminate", type=int, default=50)
+    p.add_argument("--n-illuminate", type=int, nargs="+", default=[50, 300],
+                   help="training points of the acquisition illuminations")
     x = sub.add_parser("xfoil")
     x.add_argument("--budget", type=int, default=1000)
     x.add_argument("--seed", type=int, default=0)
