@@ -33,7 +33,7 @@ use crate::Result;
 const BLOCK: usize = 32;
 /// Below this much work (batch rows × training points × dims) a batch runs on
 /// the calling thread: waking the pool costs more than it saves.
-const PARALLEL_WORK: usize = 4_000_000;
+const PARALLEL_WORK: usize = 1_000_000;
 
 const SQRT3: f64 = 1.732_050_807_568_877_2;
 
@@ -167,14 +167,20 @@ impl ProjectionGp {
         let k = self.check_batch(batch)?;
         let mut out = vec![[0.0; 2]; k];
         let work = k.saturating_mul(self.m).saturating_mul(self.n);
-        let block_len = BLOCK * self.n;
-        if k > BLOCK && work >= PARALLEL_WORK {
+        let threads = crate::parallel::num_threads();
+        if work >= PARALLEL_WORK && threads > 1 && k > 1 {
+            // Enough blocks for every thread: a batch of 32 against 10 000
+            // training points is one block's worth of rows but 2 ms of work.
+            // Each row's numbers do not depend on its block (the rows are
+            // independent, tested), so neither do the results.
+            let rows = k.div_ceil(threads).clamp(1, BLOCK);
             crate::parallel::install(|| {
-                out.par_chunks_mut(BLOCK)
-                    .zip(batch.par_chunks(block_len))
+                out.par_chunks_mut(rows)
+                    .zip(batch.par_chunks(rows * self.n))
                     .for_each(|(o, b)| self.predict_block(b, o));
             });
         } else {
+            let block_len = BLOCK * self.n;
             for (o, b) in out.chunks_mut(BLOCK).zip(batch.chunks(block_len)) {
                 self.predict_block(b, o);
             }
@@ -523,6 +529,15 @@ mod tests {
         for threads in [1, 2, 3] {
             let got = crate::parallel::with_threads(threads, || gp.predict(&q).unwrap());
             assert_eq!(got, all, "{threads} threads");
+        }
+        // A batch of 32 (one block) is split across the threads when the
+        // training set makes it enough work: 32·400·92 > PARALLEL_WORK.
+        let small = &q[..32 * n];
+        let one = crate::parallel::with_threads(1, || gp.predict(small).unwrap());
+        assert_eq!(one, all[..32].to_vec());
+        for threads in [2, 3, 5] {
+            let got = crate::parallel::with_threads(threads, || gp.predict(small).unwrap());
+            assert_eq!(got, one, "{threads} threads");
         }
     }
 
