@@ -5,7 +5,8 @@ archives"), side by side in one run.
 
 Per archive and fit, in a fresh child process (so that its peak memory is
 its own): the whole ``select(mask, variant="combined")`` (ring-1 exit 1
-selected), split into t-SNE, the GP fit and the rest; CPU seconds; peak
+selected), split into t-SNE, the GP fit and the rest, after the libraries
+it uses are imported (timed apart: a process pays them once); CPU seconds; peak
 resident memory (``ru_maxrss``); the Rust drift of a batch of 32
 candidates (candidates per second). The exact fit runs only up to
 ``--exact-up-to`` elites (at 10 000 it would take about an hour: its cost
@@ -89,6 +90,14 @@ def case(d: int, method: str, subsample: int, folder: Path, out: Path) -> None:
     cand = dict(np.load(folder / f"candidates{d}.npz"))
     mask = ExitSelector(1)(s.archive)
     m = len(s.archive)
+    # The libraries a decision uses are imported once per process (about
+    # 2 s, mostly scikit-learn's): timed apart, as an app or a notebook
+    # pays them at its first decision only.
+    i0 = time.perf_counter()
+    import openTSNE  # noqa: F401
+    import sklearn.gaussian_process  # noqa: F401
+    import sklearn.neighbors  # noqa: F401
+    imports_s = time.perf_counter() - i0
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     c0, t0 = time.process_time(), time.perf_counter()
     coords = s.similarity_map()[["tsne_0", "tsne_1"]].to_numpy()
@@ -107,7 +116,7 @@ def case(d: int, method: str, subsample: int, folder: Path, out: Path) -> None:
     out.write_text(json.dumps({
         "dims": d, "elites": m, "selected": int(mask.sum()), "method": model.fit_method, "asked": method,
         "subsample": None if model.subsample is None else len(model.subsample),
-        "tsne_s": t1 - t0, "gp_s": t2 - t1, "rest_s": t3 - t2, "select_s": t3 - t0, "cpu_s": cpu,
+        "imports_s": imports_s, "tsne_s": t1 - t0, "gp_s": t2 - t1, "rest_s": t3 - t2, "select_s": t3 - t0, "cpu_s": cpu,
         "peak_rss_gb": rss * 1024 / 1e9, "rss_before_gb": rss0 * 1024 / 1e9,
         "drift_batch32_us": best_us, "drift_batch32_median_us": median_us,
         "candidates_per_s": 32 / (best_us * 1e-6),
@@ -163,7 +172,8 @@ def main() -> None:
             res[method] = r
             rows.append(r)
             print(f"{m:6d} elites, {r['method']:9s}: select {r['select_s']:6.1f} s (t-SNE {r['tsne_s']:.1f}, "
-                  f"GP {r['gp_s']:.1f}, rest {r['rest_s']:.1f}), {r['cpu_s']:.1f} s CPU, peak {r['peak_rss_gb']:.2f} GB, "
+                  f"GP {r['gp_s']:.1f}, rest {r['rest_s']:.1f}; imports before it {r['imports_s']:.1f}), "
+                  f"{r['cpu_s']:.1f} s CPU, peak {r['peak_rss_gb']:.2f} GB, "
                   f"drift {r['candidates_per_s']:,.0f} candidates/s, load {r['load']:.1f}", flush=True)
         if "exact" in res and "subsample" in res:
             e, q = res["exact"], res["subsample"]
