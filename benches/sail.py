@@ -162,7 +162,9 @@ def report(args):
         need_cov = needed([r["curve"] for r in me], s_cov, "coverage")
         lines += [f"### {task}", "",
                   f"SAIL: {len(sail)} seed(s) ({', '.join(str(r['seed']) for r in sail)}), "
-                  f"MAP-Elites: {len(me)} seed(s) ({', '.join(str(r['seed']) for r in me)}).", "",
+                  f"MAP-Elites: {len(me)} seed(s) ({', '.join(str(r['seed']) for r in me)}). SAIL's settings: "
+                  + "; ".join(sorted({", ".join(f"{k} {v}" for k, v in r.get("settings", {}).items()) for r in sail}))
+                  + ".", "",
                   "| | true evaluations | QD score (median) | coverage (median) |",
                   "|---|---:|---:|---:|",
                   f"| SAIL, prediction map re-evaluated | {s_ev} | {s_qd:.1f} | {s_cov:.1%} |",
@@ -185,10 +187,17 @@ def report(args):
         lines += ["", f"True evaluations MAP-Elites needs to reach SAIL's median QD score ({s_qd:.1f}), per seed: "
                   + ", ".join(fmt(v) for v in need_qd) + "; its coverage (" + f"{s_cov:.1%}): "
                   + ", ".join(fmt(v) for v in need_cov) + ".", ""]
-        reached = [v for v in need_qd if v is not None]
-        if reached:
-            lines.append(f"Median over the seeds that reach it: {int(np.median(reached))} evaluations, "
-                         f"{np.median(reached) / s_ev:.1f}x SAIL's {s_ev}.")
+        # A run that never reaches it counts as more than its whole budget.
+        med = float(np.median([np.inf if v is None else v for v in need_qd]))
+        missed = sum(v is None for v in need_qd)
+        if np.isfinite(med):
+            lines.append(f"Median over all {len(need_qd)} MAP-Elites seeds: {int(med)} evaluations, "
+                         f"{med / s_ev:.1f}x SAIL's {s_ev}" + (f" ({missed} never reach it)." if missed else "."))
+        else:
+            most = min(r["evaluations"] for r in me)
+            lines.append(f"Median over all {len(need_qd)} MAP-Elites seeds: more than {most} evaluations, over "
+                         f"{most / s_ev:.0f}x SAIL's {s_ev} ({missed} of {len(need_qd)} never reach it within "
+                         "their budget).")
         lines.append("")
     print("\n".join(lines))
 
