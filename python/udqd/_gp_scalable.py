@@ -121,11 +121,22 @@ def _in_place(name: str, k: np.ndarray) -> None:
     C order), in place, without holding the GIL."""
     if not (k.flags.c_contiguous and k.dtype == np.float64 and k.ndim == 2 and k.shape[0] == k.shape[1]):
         raise ValueError("expected a square, C-contiguous float64 matrix")
-    n, info = ctypes.c_int(k.shape[0]), ctypes.c_int(0)
-    _lapack(name)(b"L", ctypes.byref(n), k.ctypes.data, ctypes.byref(n), ctypes.byref(info))
-    if info.value != 0:
+    try:
+        routine = _lapack(name)
+    except (AttributeError, KeyError, ValueError):  # a scipy without the capsule: its wrapper, holding the GIL
+        routine = None
+    if routine is None:
+        if name == "dpotrf":
+            _, code = lapack.dpotrf(k.T, lower=1, clean=0, overwrite_a=1)
+        else:
+            _, code = lapack.dpotri(k.T, lower=1, overwrite_c=1)
+    else:
+        n, info = ctypes.c_int(k.shape[0]), ctypes.c_int(0)
+        routine(b"L", ctypes.byref(n), k.ctypes.data, ctypes.byref(n), ctypes.byref(info))
+        code = info.value
+    if code != 0:
         what = "not positive definite" if name == "dpotrf" else "singular"
-        raise np.linalg.LinAlgError(f"the kernel matrix is {what} ({name} info {info.value})")
+        raise np.linalg.LinAlgError(f"the kernel matrix is {what} ({name} info {code})")
 
 
 def posterior_weights(x: np.ndarray, y: np.ndarray, signal_variance: float, length_scale: float,

@@ -219,6 +219,22 @@ def test_factorisations_without_the_gil_are_scipys_and_run_side_by_side():
     np.testing.assert_array_equal(np.tril(ours[0].T), np.tril(inv))
 
 
+def test_without_scipys_capsules_the_wrappers_give_the_same_bits(monkeypatch):
+    x, _, _ = _blobs(80, n=5)
+    k = _gp_scalable.kernel_matrix(x, 2.5, 0.7, 0.01)
+    ours, theirs = k.copy(), k.copy()
+    _gp_scalable._in_place("dpotrf", ours)
+
+    def missing(name):
+        raise KeyError(name)
+
+    monkeypatch.setattr(_gp_scalable, "_lapack", missing)
+    _gp_scalable._in_place("dpotrf", theirs)
+    np.testing.assert_array_equal(np.tril(ours.T), np.tril(theirs.T))
+    _gp_scalable._in_place("dpotri", theirs)
+    assert np.all(np.isfinite(np.diag(theirs)))
+
+
 def test_a_kernel_matrix_that_is_not_positive_definite_is_a_clear_error():
     k = np.array([[1.0, 2.0], [2.0, 1.0]])
     with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
