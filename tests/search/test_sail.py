@@ -275,6 +275,9 @@ def test_airfoil_surrogate_in_one_call_equals_numpys(kappa):
     np.testing.assert_array_equal(res.extras["cl_mean"][valid], lift)
     np.testing.assert_array_equal(res.extras["log_cd_std"][valid], sd if kappa else 0.0)
     assert np.all(np.isnan(res.extras["log_cd_std"][~valid]))
+    # a refit reaches a surrogate made before it
+    log_cd.fit(sail.observations[:20], sail.targets[:20, 0], optimize=False)
+    np.testing.assert_array_equal(sur.evaluate(x).extras["log_cd_mean"][valid], log_cd.predict(x[valid]))
     with pytest.raises(ValueError, match="spread"):
         udqd._core.AirfoilSurrogate(log_cd.predictor(False), cl.predictor(False), np.zeros(10), np.ones(10),
                                     1.0, base["area"], base["cl"])

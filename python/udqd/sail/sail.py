@@ -53,6 +53,7 @@ class SurrogateTask(BaseTask):
         self.predictions = 0
         #: The outputs' one-call prediction of a batch (False: none; None: not asked yet).
         self._batch = None
+        self._batch_fits: list = []
 
     def _spec_fields(self) -> dict:
         return {"of": task_spec(self.task), "kappa": self.kappa}
@@ -62,8 +63,11 @@ class SurrogateTask(BaseTask):
 
     def evaluate(self, solutions) -> TaskResult:
         x = self.check_solutions(solutions)
-        if self._batch is None:
+        fits = [gp.regressor for gp in self.gps]
+        if self._batch is None or any(a is not b for a, b in zip(fits, self._batch_fits)):
+            # (again after a refit of the GPs)
             self._batch = self.outputs.batch_predictor(self.gps, self.kappa) or False
+            self._batch_fits = fits
         if self._batch:
             res, predicted = self._batch(x)
             self.predictions += predicted
