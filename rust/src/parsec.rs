@@ -291,7 +291,7 @@ pub struct Shape {
 /// ValueError-worthy input: a batch not of whole rows of `GENES`, or genes
 /// outside [0, 1] (NaN included).
 fn check_genes(genes: &[f64]) -> Result<usize> {
-    if genes.len() % GENES != 0 {
+    if !genes.len().is_multiple_of(GENES) {
         return invalid(format!(
             "the batch holds {} numbers, not a whole number of rows of {GENES} genes",
             genes.len()
