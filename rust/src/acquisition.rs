@@ -163,18 +163,7 @@ mod tests {
 
     #[test]
     fn invalid_shapes_are_not_predicted_and_valid_ones_score_their_fitness() {
-        let base = [
-            0.115455731631420,
-            0.769456784342656,
-            0.139077011276969,
-            0.278798623701840,
-            0.124359615964012,
-            0.151578562448986,
-            0.751881051352209,
-            0.307595979711475,
-            0.262943052636945,
-            0.762983847665074,
-        ];
+        let base = crate::parsec::BASE;
         let mut bad = base;
         bad[2] = 0.0;
         bad[6] = 1.0;

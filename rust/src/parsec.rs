@@ -387,23 +387,24 @@ pub fn drag_fitness(cd: f64, cl: f64, area: f64, base_area: f64, base_cl: f64) -
     (-cd.ln()).max(0.0) * area_penalty * lift_penalty
 }
 
+/// SAIL's RAE2822 base genome: the tests' known shape.
+#[cfg(test)]
+pub(crate) const BASE: [f64; GENES] = [
+    0.115455731631420,
+    0.769456784342656,
+    0.139077011276969,
+    0.278798623701840,
+    0.124359615964012,
+    0.151578562448986,
+    0.751881051352209,
+    0.307595979711475,
+    0.262943052636945,
+    0.762983847665074,
+];
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// SAIL's RAE2822 base genome.
-    const BASE: [f64; GENES] = [
-        0.115455731631420,
-        0.769456784342656,
-        0.139077011276969,
-        0.278798623701840,
-        0.124359615964012,
-        0.151578562448986,
-        0.751881051352209,
-        0.307595979711475,
-        0.262943052636945,
-        0.762983847665074,
-    ];
 
     #[test]
     fn the_base_shape_is_valid_with_the_rae2822_area() {
