@@ -314,8 +314,7 @@ def behaviour_figure(per, tasks):
             ax.set_xscale("log")
             ax.set_ylim(0, 100)
             report.distance_axes(ax, p, task, m, legend=False)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    report.figure_legend(fig, axes)
     fig.tight_layout(rect=(0, 0.7 / (3.6 * len(tasks) + 1.0), 1, 1))
     return fig
 
@@ -340,8 +339,7 @@ def selection_size_figure(df, tasks):
         ax.set_xlabel("elites the user selected (first iteration)")
         ax.set_ylabel(report.METRIC_TITLES["incorrect"])
         ax.set_title(f"{report.TASK_TITLES[task]}: incorrect % by the size of the selection")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    report.figure_legend(fig, axes)
     fig.tight_layout(rect=(0, 0.13, 1, 1))
     return fig
 

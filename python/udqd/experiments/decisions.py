@@ -197,12 +197,14 @@ def figure(summary, tasks):
     plt = report.pyplot()
     fig, axes = plt.subplots(len(tasks), 3, figsize=(13, 3.6 * len(tasks) + 0.8), squeeze=False)
     cmap = plt.get_cmap("tab10")
+    # One colour per variant, the same in every task's panels.
+    colours = {combo: cmap(c % 10) for c, combo in enumerate(dict.fromkeys(summary["combination"]))}
     for i, task in enumerate(tasks):
         t = summary[summary["task"] == task]
-        for c, combo in enumerate(dict.fromkeys(t["combination"])):
+        for combo in dict.fromkeys(t["combination"]):
             g = t[t["combination"] == combo]
             for j, m in enumerate(("correct", "incorrect", "coverage")):
-                axes[i, j].plot(g["step"], g[m], marker="o", color=cmap(c % 10), lw=2, label=combo)
+                axes[i, j].plot(g["step"], g[m], marker="o", color=colours[combo], lw=2, label=combo)
         for j, m in enumerate(("correct % (conjunction)", "incorrect % (conjunction)", "coverage %")):
             ax = axes[i, j]
             ax.set_xticks(range(1, STEPS + 1))
@@ -211,8 +213,7 @@ def figure(summary, tasks):
             ax.set_xlabel("decisions made")
             ax.set_ylabel(m)
             ax.set_title(f"{report.TASK_TITLES[task]}: {m}")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    report.figure_legend(fig, axes)
     fig.tight_layout(rect=(0, 0.8 / (3.6 * len(tasks) + 0.8), 1, 1))
     return fig
 

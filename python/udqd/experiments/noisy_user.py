@@ -191,8 +191,7 @@ def figure(summary, tasks):
             ax.set_xlabel("elites mislabelled (%)")
             ax.set_ylabel(f"{m} % (intended selection)")
             ax.set_title(f"{report.TASK_TITLES[task]}: {m} %")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    report.figure_legend(fig, axes)
     fig.tight_layout(rect=(0, 0.7 / (3.6 * len(tasks) + 0.6), 1, 1))
     return fig
 

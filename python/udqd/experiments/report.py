@@ -113,6 +113,16 @@ def distance_figure(per, base, ks, tasks, *, variants=("udhm", "seeding", "combi
     return fig
 
 
+def figure_legend(fig, axes) -> None:
+    """One legend under the figure for every line label on any of its
+    ``axes`` (a label that only one task's panels draw is listed too)."""
+    entries = {}
+    for ax in np.ravel(axes):
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    fig.legend(list(entries.values()), list(entries), loc="lower center", ncol=4, fontsize=8, frameon=False)
+
+
 def distance_axes(ax, p, task, m, legend):
     """Ticks at the measured mutation distances, grid, labels and title of
     one metric-against-distance panel (the sweep and the behaviour figure)."""

@@ -201,8 +201,7 @@ def figure(summary, tasks):
             ax.set_xlabel("generations since decision 2 was taken back")
             ax.set_ylabel(m)
             ax.set_title(f"{report.TASK_TITLES[task]}: {m}")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    report.figure_legend(fig, axes)
     fig.tight_layout(rect=(0, 0.9 / (3.6 * len(tasks) + 0.6), 1, 1))
     return fig
 
