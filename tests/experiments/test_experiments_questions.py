@@ -60,6 +60,10 @@ def test_command_line_builds_each_new_experiments_runs():
     noisy = _specs(p.parse_args(["experiment", "noisy-user", "--task", "planning", "--replicates", "1",
                                  "--rates", "0", "0.3", "--kinds", "border"]))
     assert {(j.param("noise"), j.param("p")) for j in noisy} == {("none", 0.0), ("border", 0.3)}
+    back = _specs(p.parse_args(["experiment", "retraction", "--task", "control", "--replicates", "1",
+                                "--variants", "udhm", "combined (behaviour model)"]))
+    assert {(j.variant, j.space, j.descriptor) for j in back} == {
+        ("udhm", "genome", "arc"), ("combined", "behaviour", "multiscale")}
     with pytest.raises(ValueError, match="--exits"):
         _specs(p.parse_args(["experiment", "pareto", "--exits", "0"]))
     with pytest.raises(ValueError, match="maze task"):
@@ -155,6 +159,30 @@ def test_a_noisy_user_two_rounds(first, tmp_path):
     assert len(rep) == 2
     noisy_user.write_report(df, tmp_path)
     assert "## Does a second round repair" in (tmp_path / "noisy-user.md").read_text()
+
+
+def test_a_noisy_user_and_a_retraction_on_the_behaviour_model(first, tmp_path):
+    state, genome_projection = first
+    behaviour = "combined (behaviour model)"
+    noisy = noisy_user.specs("planning", 1, exits=(1,), variants=(behaviour,), rates=(0.2,), kinds=("border",),
+                             **TINY)
+    back = retraction.specs("planning", 1, exits=(1,), variants=(behaviour,), every=48, **TINY)
+    for j in noisy + back:
+        assert (j.variant, j.space, j.descriptor) == ("combined", "behaviour", "arc")
+    genome = noisy_user.specs("planning", 1, exits=(1,), rates=(0.2,), kinds=("border",), **TINY)[0]
+    assert noisy[0].projection_key != genome.projection_key and noisy[0].first_key == genome.first_key
+    projection = runs.fit_projection("planning", 0, state, space="behaviour")
+    assert projection["training_genomes"].shape[1] != genome_projection["training_genomes"].shape[1]
+    df = _run(noisy, (state, projection))
+    assert (df["mislabelled"] > 0).all() and df["drift"].between(0, 1).all()
+    assert set(noisy_user.summarize(df)["variant"]) == {behaviour}
+    noisy_user.write_report(df, tmp_path)
+    assert f"| Path planning | {behaviour} | border | 20 % |" in (tmp_path / "noisy-user.md").read_text()
+    df = _run(back, (state, projection))
+    assert sorted(df["since_retraction"]) == [0, 0, 48, 48]
+    assert list(retraction.recovery(df)["variant"]) == [behaviour]
+    retraction.write_report(df, tmp_path)
+    assert f"| Path planning | {behaviour} |" in (tmp_path / "retraction.md").read_text()
 
 
 def test_pareto_run_and_its_report(first, tmp_path):

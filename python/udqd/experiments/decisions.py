@@ -31,7 +31,8 @@ import numpy as np
 from .._io import atomic_write_text
 from ..users import ExitSelector
 from . import report
-from .jobs import All, AtMost, Job, measure, median_objective, projection_model, session
+from .jobs import (BEHAVIOUR_DESCRIPTOR, All, AtMost, Job, measure, median_objective, projection_model, session,
+                   variant_label)
 from .registry import Experiment
 from .runs import budget, check_replicates, check_task, paper_settings
 from .stats import quantiles
@@ -39,22 +40,15 @@ from .stats import quantiles
 STEPS = 4
 LABELS = tuple(f"step{k}" for k in range(1, STEPS + 1))
 #: The ways to act on the chain compared: (space, variant); the behaviour
-#: model with the descriptor that works best per task (:data:`BEHAVIOUR_DESCRIPTOR`).
+#: model with the descriptor that works best per task
+#: (:data:`~udqd.experiments.jobs.BEHAVIOUR_DESCRIPTOR`).
 COMBINATIONS = (
     ("genome", "none"), ("genome", "udhm"), ("genome", "seeding"), ("genome", "combined"),
     ("genome", "combined-feasibility"), ("genome", "combined-drift-first"), ("behaviour", "combined"),
 )
 #: ``--quick``: one ring-1 exit, the baseline, the paper's combined and drift-first.
 QUICK_COMBINATIONS = (("genome", "none"), ("genome", "combined"), ("genome", "combined-drift-first"))
-#: The behaviour comparison's best descriptor per task (docs/results:
-#: control 85.6 % correct with multiscale against 64.8 % with arc; planning
-#: 92.3 % with arc against 86.9 %).
-BEHAVIOUR_DESCRIPTOR = {"planning": "arc", "control": "multiscale"}
 STEP_TITLES = {1: "ring 1 exit e1", 2: "+ ring 2 exit e2", 3: "+ ring 3 exit e3", 4: "+ the shorter half"}
-
-
-def label(space: str, variant: str) -> str:
-    return variant if space == "genome" else f"{variant} (behaviour model)"
 
 
 def specs(task: str, replicates=6, *, exits=None, combinations=None, quick=False, generations=None,
@@ -143,8 +137,8 @@ def summarize(df):
 
     if not len(df):
         return pd.DataFrame()
-    df = df.assign(combination=[label(sp, v) for sp, v in zip(df["space"], df["variant"])])
-    order = {label(*c): i for i, c in enumerate(COMBINATIONS)}
+    df = df.assign(combination=[variant_label(sp, v) for sp, v in zip(df["space"], df["variant"])])
+    order = {variant_label(*c): i for i, c in enumerate(COMBINATIONS)}
     rows = []
     for (task, combo, step), g in df.groupby(["task", "combination", "step"], sort=True):
         row = {"task": task, "combination": combo, "step": int(step), "chains": len(g),
@@ -265,7 +259,7 @@ def _specs_of(args, task):
     c = common(args)
     extra = dict(penalty_weight(args), **subset(args, exits="exits"))
     if getattr(args, "variants", None):
-        extra["combinations"] = tuple(c2 for c2 in COMBINATIONS if label(*c2) in args.variants)
+        extra["combinations"] = tuple(c2 for c2 in COMBINATIONS if variant_label(*c2) in args.variants)
     return specs(task, c.pop("replicates"), **c, **extra)
 
 
@@ -274,7 +268,7 @@ def _options(p):
 
     add_penalty_weight(p)
     add_exits(p)
-    add_variants(p, [label(*c) for c in COMBINATIONS], "all; --quick: none, combined, combined-drift-first")
+    add_variants(p, [variant_label(*c) for c in COMBINATIONS], "all; --quick: none, combined, combined-drift-first")
 
 
 EXPERIMENT = Experiment("decisions", "chains of 1 to 4 decisions (ring 1, 2, 3 exits, the shorter half): how many "

@@ -23,6 +23,42 @@ from .. import __version__, variants
 from .runs import EXIT_RULES, _hash, check_task, paper_settings
 
 
+#: The behaviour model's descriptor per task, the one that works best there
+#: (docs/results: control 85.6 % correct with multiscale against 64.8 % with
+#: arc; planning 92.3 % with arc against 86.9 %).
+BEHAVIOUR_DESCRIPTOR = {"planning": "arc", "control": "multiscale"}
+_BEHAVIOUR_SUFFIX = " (behaviour model)"
+
+
+def variant_label(space: str, variant: str) -> str:
+    """How a report names a variant on a model space: ``"combined"`` on the
+    genome model, ``"combined (behaviour model)"`` on the behaviour one."""
+    return variant if space == "genome" else f"{variant}{_BEHAVIOUR_SUFFIX}"
+
+
+def parse_variant_label(label: str) -> tuple[str, str]:
+    """(space, variant) of a :func:`variant_label`."""
+    if label.endswith(_BEHAVIOUR_SUFFIX):
+        return "behaviour", label[: -len(_BEHAVIOUR_SUFFIX)]
+    return "genome", label
+
+
+def model_settings(task: str, label: str) -> dict:
+    """``variant``, ``space`` and ``descriptor`` of a :class:`Job` for a
+    :func:`variant_label` (the behaviour model on its task's
+    :data:`BEHAVIOUR_DESCRIPTOR`)."""
+    space, variant = parse_variant_label(label)
+    return dict(variant=variant, space=space, descriptor=BEHAVIOUR_DESCRIPTOR[task] if space == "behaviour" else "arc")
+
+
+def labelled_variants(df):
+    """``df`` with its ``variant`` column as :func:`variant_label` names, so
+    that a summary grouped by variant keeps the two models apart."""
+    if "space" not in df.columns or not len(df):
+        return df
+    return df.assign(variant=[variant_label(sp, v) for sp, v in zip(df["space"], df["variant"])])
+
+
 @dataclass(frozen=True)
 class Job:
     """Every setting that defines a run of several steps (and so its rows' keys).

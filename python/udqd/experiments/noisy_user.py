@@ -29,7 +29,7 @@ import numpy as np
 from .._io import atomic_write_text
 from ..users import ExitSelector
 from . import report
-from .jobs import Job, measure, projection_model, session
+from .jobs import Job, labelled_variants, measure, model_settings, projection_model, session
 from .registry import Experiment
 from .runs import budget, check_replicates, check_task, paper_settings
 from .stats import quantiles
@@ -83,7 +83,9 @@ def specs(task: str, replicates=6, *, exits=None, variants=VARIANTS, rates=None,
           generations=None, generations_after=None, penalty_weight=None, seed=0, exit_rule="crossing") -> list:
     """The noisy-user runs of one maze task: replicates × ring-1 exits
     (default 1, 2, 3; ``quick``: 1) × variants × (kind, p) (default
-    :data:`RATES`; ``quick``: 0 and 20 %)."""
+    :data:`RATES`; ``quick``: 0 and 20 %). A variant named as
+    ``"combined (behaviour model)"`` models the selection on behaviour
+    (:func:`~udqd.experiments.jobs.variant_label`)."""
     exits = ((1,) if quick else (1, 2, 3)) if exits is None else tuple(exits)
     rates = ((0.0, 0.2) if quick else RATES) if rates is None else tuple(float(r) for r in rates)
     name = check_task(task)
@@ -92,9 +94,11 @@ def specs(task: str, replicates=6, *, exits=None, variants=VARIANTS, rates=None,
     g, a = budget(name, quick=quick, generations=generations, generations_after=generations_after)
     p = paper_settings(name)
     w = p.penalty_weight if penalty_weight is None else float(penalty_weight)
-    return [Job("noisy_user", name, r, e, v, g, a, p.mutation_rate, w, LABELS, params={"noise": kind, "p": rate},
-                seed=seed, exit_rule=exit_rule)
-            for r in check_replicates(replicates) for e in exits for v in variants
+    models = [model_settings(name, v) for v in variants]
+    return [Job("noisy_user", name, r, e, m["variant"], g, a, p.mutation_rate, w, LABELS,
+                params={"noise": kind, "p": rate}, seed=seed, space=m["space"], descriptor=m["descriptor"],
+                exit_rule=exit_rule)
+            for r in check_replicates(replicates) for e in exits for m in models
             for kind, rate in conditions(rates, kinds)]
 
 
@@ -109,8 +113,10 @@ def _round(s, job, intended, model, coords, rng, rnd) -> dict:
     if not noisy.any() or noisy.all():  # the user must leave something on each side
         noisy = mask
     genomes = s.archive.data("dict", fields="solution")
-    clean = Decision.fit(genomes, mask, variant="none", model=model)  # what was meant, on the same map
-    s.select(noisy, variant=job.variant, model=model)
+    descriptors = s.elite_descriptors() if job.space == "behaviour" else None
+    clean = Decision.fit(genomes, mask, variant="none", model=model, space=job.space,
+                         descriptors=descriptors)  # what was meant, on the same map
+    s.select(noisy, variant=job.variant, space=job.space, model=model)
     s.illuminate(job.generations_after, progress=False)
     row = {"label": f"round{rnd}", "round": rnd, "mislabelled": int((noisy != mask).sum()),
            "mislabelled_selected": int((noisy & ~mask).sum())}
@@ -124,7 +130,7 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
     rng = np.random.default_rng([job.seed, job.replicate, job.exit, int(1e6 * float(job.param("p")))])
     model = projection_model(projection)
     rows = [_round(s, job, intended, model, model.training_coords, rng, 1)]
-    model = s.projection_model()  # the continued archive's map, as the user sees it in round 2
+    model = s.projection_model(job.space)  # the continued archive's map, as the user sees it in round 2
     rows.append(_round(s, job, intended, model, model.training_coords, rng, 2))
     return rows
 
@@ -139,6 +145,7 @@ def summarize(df):
 
     if not len(df):
         return pd.DataFrame()
+    df = labelled_variants(df)
     rows = []
     for (task, v, kind, p, rnd), g in df.groupby(["task", "variant", "noise", "p", "round"], sort=True):
         row = {"task": task, "variant": v, "noise": kind, "p": float(p), "round": int(rnd), "runs": len(g),
@@ -167,13 +174,15 @@ def repair(summary):
 
 
 def figure(summary, tasks):
-    """Per task: correct % and incorrect % against p, per kind (colour) and
-    round (solid round 1, dashed round 2); p = 0 drawn in both kinds."""
+    """Per task and variant (a row of panels): correct % and incorrect %
+    against p, per kind (colour) and round (solid round 1, dashed round
+    2); p = 0 drawn in both kinds."""
     plt = report.pyplot()
-    fig, axes = plt.subplots(len(tasks), 2, figsize=(11, 3.6 * len(tasks) + 0.6), squeeze=False)
+    panels = [(task, v) for task in tasks for v in dict.fromkeys(summary[summary["task"] == task]["variant"])]
+    fig, axes = plt.subplots(len(panels), 2, figsize=(11, 3.6 * len(panels) + 0.6), squeeze=False)
     colour = {"uniform": "#3b4cc0", "border": "#e08a00"}
-    for i, task in enumerate(tasks):
-        t = summary[summary["task"] == task]
+    for i, (task, v) in enumerate(panels):
+        t = summary[(summary["task"] == task) & (summary["variant"] == v)]
         zero = t[t["noise"] == "none"]
         for kind in KINDS:
             for rnd, ls in ((1, "-"), (2, "--")):
@@ -190,9 +199,9 @@ def figure(summary, tasks):
             ax.grid(True, alpha=0.3)
             ax.set_xlabel("elites mislabelled (%)")
             ax.set_ylabel(f"{m} % (intended selection)")
-            ax.set_title(f"{report.TASK_TITLES[task]}: {m} %")
+            ax.set_title(f"{report.TASK_TITLES[task]}, {v}: {m} %")
     report.figure_legend(fig, axes)
-    fig.tight_layout(rect=(0, 0.7 / (3.6 * len(tasks) + 0.6), 1, 1))
+    fig.tight_layout(rect=(0, 0.7 / (3.6 * len(panels) + 0.6), 1, 1))
     return fig
 
 
@@ -209,7 +218,7 @@ def write_report(df, out) -> list[Path]:
     s = summarize(df)
     rep = repair(s)
     proto = []
-    for task, g in df.groupby("task"):
+    for task, g in labelled_variants(df).groupby("task"):
         proto.append(f"- {report.TASK_TITLES[task]}: {g['replicate'].nunique()} replicates × ring-1 exits "
                      f"{sorted(g['exit'].unique().tolist())}, variants {sorted(g['variant'].unique().tolist())}, "
                      f"p {sorted(float(x) for x in g['p'].unique())} of kinds "
@@ -259,7 +268,7 @@ def _options(p):
 
     add_penalty_weight(p)
     add_exits(p)
-    add_variants(p, variants.names(), "combined")
+    add_variants(p, variants.names(), "combined", behaviour=True)
     p.add_argument("--rates", nargs="+", type=float, default=None, metavar="P",
                    help="fractions of the elites mislabelled (default: 0 0.05 0.1 0.2 0.3; --quick: 0 0.2)")
     p.add_argument("--kinds", nargs="+", choices=KINDS, default=None,

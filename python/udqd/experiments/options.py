@@ -48,9 +48,16 @@ def add_exits(p: argparse.ArgumentParser) -> None:
                    help="the ring-1 exits the simulated user selects (default: 1 2 3; --quick: 1)")
 
 
-def add_variants(p: argparse.ArgumentParser, choices, default_text: str) -> None:
-    p.add_argument("--variants", nargs="+", choices=list(choices), default=None, metavar="VARIANT",
-                   help=f"which variants (default: {default_text}; one of {', '.join(choices)})")
+def add_variants(p: argparse.ArgumentParser, choices, default_text: str, behaviour: bool = False) -> None:
+    """``--variants`` among ``choices``; ``behaviour``: each also on the
+    behaviour model, as ``"NAME (behaviour model)"``."""
+    from .jobs import variant_label
+
+    names = list(choices)
+    also = [variant_label("behaviour", v) for v in names] if behaviour else []
+    tail = "; each also on the behaviour model as 'NAME (behaviour model)'" if behaviour else ""
+    p.add_argument("--variants", nargs="+", choices=names + also, default=None, metavar="VARIANT",
+                   help=f"which variants (default: {default_text}; one of {', '.join(names)}{tail})")
 
 
 def subset(args, **names) -> dict:

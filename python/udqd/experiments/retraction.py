@@ -28,7 +28,7 @@ import numpy as np
 from .._io import atomic_write_text
 from ..users import ExitSelector
 from . import report
-from .jobs import All, Job, measure, projection_model, session
+from .jobs import All, Job, labelled_variants, measure, model_settings, projection_model, session
 from .registry import Experiment
 from .runs import budget, check_replicates, check_task, paper_settings
 from .stats import quantiles
@@ -53,7 +53,9 @@ def specs(task: str, replicates=6, *, exits=None, variants=None, quick=False, ge
     """The retraction runs of one maze task: replicates × ring-1 exits
     (default 1, 2, 3; ``quick``: 1) × variants (default :data:`VARIANTS`;
     ``quick``: combined); measured every ``every`` generations (default
-    256; ``quick``: a quarter of the budget)."""
+    256; ``quick``: a quarter of the budget). A variant named as
+    ``"combined (behaviour model)"`` models both decisions on behaviour
+    (:func:`~udqd.experiments.jobs.variant_label`)."""
     exits = ((1,) if quick else (1, 2, 3)) if exits is None else tuple(exits)
     variants = (("combined",) if quick else VARIANTS) if variants is None else tuple(variants)
     name = check_task(task)
@@ -64,9 +66,10 @@ def specs(task: str, replicates=6, *, exits=None, variants=None, quick=False, ge
     labels = tuple(f"{arm}-{t}" for arm in ARMS for t in checkpoints(a, every))
     p = paper_settings(name)
     w = p.penalty_weight if penalty_weight is None else float(penalty_weight)
-    return [Job("retraction", name, r, e, v, g, a, p.mutation_rate, w, labels, params={"every": every}, seed=seed,
-                exit_rule=exit_rule)
-            for r in check_replicates(replicates) for e in exits for v in variants]
+    models = [model_settings(name, v) for v in variants]
+    return [Job("retraction", name, r, e, m["variant"], g, a, p.mutation_rate, w, labels, params={"every": every},
+                seed=seed, space=m["space"], descriptor=m["descriptor"], exit_rule=exit_rule)
+            for r in check_replicates(replicates) for e in exits for m in models]
 
 
 def _ring2_exit(archive, among) -> int | None:
@@ -105,7 +108,7 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
     mask = first(s.archive)
     if not mask.any() or mask.all():
         raise ValueError(f"replicate {job.replicate}: exit {job.exit} selects {int(mask.sum())} of {len(mask)} elites")
-    d1 = s.select(mask, variant=job.variant, model=projection_model(projection))
+    d1 = s.select(mask, variant=job.variant, space=job.space, model=projection_model(projection))
     s.illuminate(job.generations_after, progress=False)
     branch = s.state()  # both arms go on from here
     rows = []
@@ -115,7 +118,7 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
     if second is not None:
         mask2 = second(s.archive)
         if mask2.any() and not mask2.all():
-            d2 = s.select(mask2, variant=job.variant)
+            d2 = s.select(mask2, variant=job.variant, space=job.space)
             s.illuminate(job.generations_after, progress=False)
             s.retract(d2)
         else:  # nothing to deselect: the decision would change nothing
@@ -144,6 +147,7 @@ def summarize(df):
 
     if not len(df):
         return pd.DataFrame()
+    df = labelled_variants(df)
     rows = []
     for (task, v, arm, t), g in df.groupby(["task", "variant", "arm", "since_retraction"], sort=True):
         row = {"task": task, "variant": v, "arm": arm, "since_retraction": int(t), "runs": len(g)}
@@ -186,13 +190,15 @@ def figure(summary, tasks):
     plt = report.pyplot()
     fig, axes = plt.subplots(len(tasks), 2, figsize=(11, 3.6 * len(tasks) + 0.6), squeeze=False)
     cmap = plt.get_cmap("tab10")
+    # One colour per variant, the same in every task's panels.
+    colours = {v: cmap(c % 10) for c, v in enumerate(dict.fromkeys(summary["variant"]))}
     for i, task in enumerate(tasks):
         t = summary[summary["task"] == task]
-        for c, v in enumerate(dict.fromkeys(t["variant"])):
+        for v in dict.fromkeys(t["variant"]):
             for arm, ls in (("retracted", "-"), ("never", ":")):
                 g = t[(t["variant"] == v) & (t["arm"] == arm)]
                 for j, m in enumerate(("correct", "coverage")):
-                    axes[i, j].plot(g["since_retraction"], g[m], ls, color=cmap(c % 10), lw=2,
+                    axes[i, j].plot(g["since_retraction"], g[m], ls, color=colours[v], lw=2,
                                     label=f"{v}, {'decision 2 taken back' if arm == 'retracted' else 'never made'}")
         for j, m in enumerate(("correct % (decision 1 alone)", "coverage %")):
             ax = axes[i, j]
@@ -213,7 +219,7 @@ def write_report(df, out) -> list[Path]:
     s = summarize(df)
     rec = recovery(df)
     proto = []
-    for task, g in df.groupby("task"):
+    for task, g in labelled_variants(df).groupby("task"):
         proto.append(f"- {report.TASK_TITLES[task]}: {g['replicate'].nunique()} replicates × ring-1 exits "
                      f"{sorted(g['exit'].unique().tolist())}, variants {sorted(g['variant'].unique().tolist())}; "
                      f"first iteration {int(g['generations'].iloc[0])} generations, each budget "
@@ -264,7 +270,7 @@ def _options(p):
 
     add_penalty_weight(p)
     add_exits(p)
-    add_variants(p, variants.penalising(), ", ".join(VARIANTS) + "; --quick: combined")
+    add_variants(p, variants.penalising(), ", ".join(VARIANTS) + "; --quick: combined", behaviour=True)
 
 
 EXPERIMENT = Experiment("retraction", "take decision 2 of a chain back: correct % of decision 1 and coverage every "
