@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from udqd import pareto
+from udqd.users import ExitSelector
 from udqd.experiments import decisions, jobs, noisy_user, registry, retraction, runs
 from udqd.experiments import pareto as pareto_experiment
 
@@ -110,6 +111,11 @@ def test_a_chain_of_decisions_measures_every_step(first, tmp_path):
         stopped = g["stopped"].to_numpy()
         assert not stopped[0] and (np.diff(stopped.astype(int)) >= 0).all()  # a chain stays stopped
         assert (g.loc[g["stopped"], "correct"] == 0).all()
+        assert g.loc[~g["stopped"], "selected"].between(0, 100, inclusive="right").all()
+        assert g.loc[g["stopped"], "selected"].isna().all()
+    # Decision 1 selects exit 1's share of the first iteration's archive.
+    s = jobs.session(specs[0], first[0])
+    assert np.allclose(df.loc[df["step"] == 1, "selected"], jobs.measure(s.archive, ExitSelector(1, 1))["correct"])
     written = decisions.write_report(df, tmp_path)
     md = (tmp_path / "decisions.md").read_text()
     assert {p.name for p in written} == {"decisions.md", "decisions.png", "decisions.svg"}

@@ -87,6 +87,7 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
     criteria, decisions, rows, chosen = [], [], [], []
     stopped = False
     for step in range(1, STEPS + 1):
+        selected = np.nan  # the conjunction's share of all cells when the designer decides
         if not stopped:
             arch = s.archive
             current = All(criteria)(arch) if criteria else np.ones(len(arch), bool)
@@ -104,6 +105,7 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
                 criteria.append(crit)
                 chosen.append(getattr(crit, "exit", getattr(crit, "threshold", None)))
                 mask = All(criteria)(arch)
+                selected = 100.0 * int(mask.sum()) / int(arch.cells)
                 if not mask.any():
                     stopped = True
                 elif not mask.all():
@@ -112,7 +114,8 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
                 if not stopped:
                     s.illuminate(job.generations_after, progress=False)
         arch = s.archive
-        row = {"label": f"step{step}", "step": step, "stopped": stopped, "decisions": len(criteria)}
+        row = {"label": f"step{step}", "step": step, "stopped": stopped, "decisions": len(criteria),
+               "selected": selected}
         row.update(measure(arch, All(criteria), decisions))
         row["objective"] = median_objective(arch, All(criteria))
         if stopped:  # no elite meets the decisions this step asks for
@@ -131,8 +134,9 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
 def summarize(df):
     """Per task, combination and step: chains, stopped chains, medians
     [25 %, 75 %] of correct/incorrect/drift against the conjunction, the
-    median coverage, the median correct % of each decision alone, and the
-    median objective of the correct elites."""
+    median coverage, the median correct % of each decision alone, the
+    median objective of the correct elites, and the median share of the
+    cells the conjunction held when the designer decided."""
     import pandas as pd
 
     if not len(df):
@@ -148,6 +152,8 @@ def summarize(df):
         for j in range(1, STEPS + 1):
             row[f"correct_d{j}"] = quantiles(g[f"correct_d{j}"])[0] if f"correct_d{j}" in g else np.nan
         row["objective"] = quantiles(g["objective"])[0]
+        # The selection's share of the cells when deciding (not kept by runs of udqd before it was recorded).
+        row["selected"] = quantiles(g["selected"])[0] if "selected" in g else np.nan
         rows.append(row)
     out = pd.DataFrame(rows)
     out["_o"] = out["combination"].map(order)
@@ -171,16 +177,16 @@ def holds(summary, *, threshold=50.0) -> dict:
 
 
 def _table(summary, task) -> str:
-    lines = ["| variant | step | chains (stopped) | correct % | incorrect % | drift | coverage % | "
-             "correct % per decision alone (1, 2, 3, 4) | objective of the correct elites |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| variant | step | chains (stopped) | selected % when deciding | correct % | incorrect % | drift | "
+             "coverage % | correct % per decision alone (1, 2, 3, 4) | objective of the correct elites |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in summary[summary["task"] == task].iterrows():
         cells = [f"{report.num(r[m], m)} [{report.num(r[f'{m} 25%'], m)}, {report.num(r[f'{m} 75%'], m)}]"
                  for m in ("correct", "incorrect", "drift")]
         alone = ", ".join(report.num(r[f"correct_d{j}"], "correct") for j in range(1, int(r["step"]) + 1))
         obj = f"{r['objective']:.0f}" if np.isfinite(r["objective"]) else "–"
         lines.append(f"| {r['combination']} | {int(r['step'])}: {STEP_TITLES[int(r['step'])]} | {r['chains']} "
-                     f"({r['stopped']}) | " + " | ".join(cells) + f" | {report.num(r['coverage'], 'correct')} | "
+                     f"({r['stopped']}) | {report.num(r['selected'], 'correct')} | " + " | ".join(cells) + f" | {report.num(r['coverage'], 'correct')} | "
                      f"{alone} | {obj} |")
     return "\n".join(lines) + "\n"
 
@@ -237,8 +243,9 @@ def write_report(df, out) -> list[Path]:
           "exits most of the current selection takes; then the shorter half of the selection), each followed by "
           "the continuation budget under all decisions so far. Correct % and incorrect % are of all cells, "
           "against the conjunction of the decisions made; drift is the median over the elites of their largest "
-          "drift from any decision; medians [25 %, 75 %] over the chains. A stopped chain found its selection "
-          "empty. The behaviour model uses the arc-length descriptor in planning and the multiscale one in "
+          "drift from any decision; medians [25 %, 75 %] over the chains. Selected % when deciding is the "
+          "conjunction's share of all cells in the archive the designer decided on (– where a run did not record "
+          "it): what the continuation starts from. A stopped chain found its selection empty. The behaviour model uses the arc-length descriptor in planning and the multiscale one in "
           "control.", ""]
     md += ["## How long each variant holds the archive inside the selection", "",
            "The last decision after which at least half of the filled cells (median) are inside the "
