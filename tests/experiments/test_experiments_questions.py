@@ -111,11 +111,13 @@ def test_a_chain_of_decisions_measures_every_step(first, tmp_path):
         stopped = g["stopped"].to_numpy()
         assert not stopped[0] and (np.diff(stopped.astype(int)) >= 0).all()  # a chain stays stopped
         assert (g.loc[g["stopped"], "correct"] == 0).all()
-        assert g.loc[~g["stopped"], "selected"].between(0, 100, inclusive="right").all()
-        assert g.loc[g["stopped"], "selected"].isna().all()
-    # Decision 1 selects exit 1's share of the first iteration's archive.
+        assert (g.loc[~g["stopped"], "selected"] >= 1).all() and g.loc[g["stopped"], "selected"].isna().all()
+    # Decision 1 selects exit 1's elites of the first iteration's archive.
     s = jobs.session(specs[0], first[0])
-    assert np.allclose(df.loc[df["step"] == 1, "selected"], jobs.measure(s.archive, ExitSelector(1, 1))["correct"])
+    assert (df.loc[df["step"] == 1, "selected"] == ExitSelector(1, 1)(s.archive).sum()).all()
+    summary = decisions.summarize(df)
+    first_share = jobs.measure(s.archive, ExitSelector(1, 1))["correct"]
+    assert np.allclose(summary.loc[summary["step"] == 1, "selected"], first_share)
     written = decisions.write_report(df, tmp_path)
     md = (tmp_path / "decisions.md").read_text()
     assert {p.name for p in written} == {"decisions.md", "decisions.png", "decisions.svg"}

@@ -87,7 +87,7 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
     criteria, decisions, rows, chosen = [], [], [], []
     stopped = False
     for step in range(1, STEPS + 1):
-        selected = np.nan  # the conjunction's share of all cells when the designer decides
+        selected = np.nan  # the elites of the conjunction when the designer decides
         if not stopped:
             arch = s.archive
             current = All(criteria)(arch) if criteria else np.ones(len(arch), bool)
@@ -105,7 +105,7 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
                 criteria.append(crit)
                 chosen.append(getattr(crit, "exit", getattr(crit, "threshold", None)))
                 mask = All(criteria)(arch)
-                selected = 100.0 * int(mask.sum()) / int(arch.cells)
+                selected = int(mask.sum())
                 if not mask.any():
                     stopped = True
                 elif not mask.all():
@@ -152,8 +152,8 @@ def summarize(df):
         for j in range(1, STEPS + 1):
             row[f"correct_d{j}"] = quantiles(g[f"correct_d{j}"])[0] if f"correct_d{j}" in g else np.nan
         row["objective"] = quantiles(g["objective"])[0]
-        # The selection's share of the cells when deciding (not kept by runs of udqd before it was recorded).
-        row["selected"] = quantiles(g["selected"])[0] if "selected" in g else np.nan
+        # The selection's share of the cells when deciding (cells = elites / coverage).
+        row["selected"] = quantiles(g["selected"] * g["coverage"] / g["elites"])[0] if "selected" in g else np.nan
         rows.append(row)
     out = pd.DataFrame(rows)
     out["_o"] = out["combination"].map(order)
