@@ -191,6 +191,17 @@ def test_a_noisy_user_and_a_retraction_on_the_behaviour_model(first, tmp_path):
     assert list(retraction.recovery(df)["variant"]) == [behaviour]
     retraction.write_report(df, tmp_path)
     assert f"| Path planning | {behaviour} |" in (tmp_path / "retraction.md").read_text()
+    fronts = pareto_experiment.specs("planning", 1, exits=(1,), variants=("combined-pareto (behaviour model)",),
+                                     **TINY)
+    assert [(j.variant, j.space) for j in fronts] == [("combined-pareto", "behaviour")]
+    df = _run(fronts, (state, projection))
+    assert df["front_correct"].iloc[0] >= df["correct"].iloc[0] - 1e-9
+    pareto_experiment.write_report(df, tmp_path)
+    md = (tmp_path / "pareto.md").read_text()
+    assert "| | Pareto cells, behaviour model | paper, combined |" in md
+    assert "Pareto cells, behaviour model: the fronts hold a correct member" in md
+    with pytest.raises(ValueError, match="maze task"):
+        pareto_experiment.specs("airfoil", 1, variants=(behaviour,))
 
 
 def test_pareto_run_and_its_report(first, tmp_path):

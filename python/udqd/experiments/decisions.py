@@ -186,8 +186,8 @@ def _table(summary, task) -> str:
         alone = ", ".join(report.num(r[f"correct_d{j}"], "correct") for j in range(1, int(r["step"]) + 1))
         obj = f"{r['objective']:.0f}" if np.isfinite(r["objective"]) else "–"
         lines.append(f"| {r['combination']} | {int(r['step'])}: {STEP_TITLES[int(r['step'])]} | {r['chains']} "
-                     f"({r['stopped']}) | {report.num(r['selected'], 'correct')} | " + " | ".join(cells) + f" | {report.num(r['coverage'], 'correct')} | "
-                     f"{alone} | {obj} |")
+                     f"({r['stopped']}) | {report.num(r['selected'], 'correct')} | " + " | ".join(cells) +
+                     f" | {report.num(r['coverage'], 'correct')} | {alone} | {obj} |")
     return "\n".join(lines) + "\n"
 
 

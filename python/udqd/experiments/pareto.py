@@ -22,7 +22,8 @@ import numpy as np
 
 from .._io import atomic_write_text
 from . import report
-from .jobs import Job, median_objective, projection_model, session
+from .jobs import (Job, labelled_variants, median_objective, model_settings, parse_variant_label, projection_model,
+                   session)
 from .registry import Experiment
 from .runs import RunSpec, budget, check_replicates, check_task, paper_settings
 from .stats import METRICS, quantiles
@@ -43,7 +44,9 @@ def specs(task: str, replicates=6, *, exits=None, variants=VARIANTS, quick=False
     """The comparison's runs for one task: :class:`RunSpec` s for the
     scalar rules (shared with Table 1 and the behaviour comparison in one
     folder) and a :class:`Job` per Pareto run; ``quick``: the first
-    selection only."""
+    selection only. A variant named as ``"combined (behaviour model)"``
+    models the selection on behaviour (a maze task's:
+    :func:`~udqd.experiments.jobs.variant_label`)."""
     from .. import pareto
     from .selections import exits as task_exits
 
@@ -54,15 +57,21 @@ def specs(task: str, replicates=6, *, exits=None, variants=VARIANTS, quick=False
     rate = SINGLE_DISTANCE[name]
     params = {"capacity": pareto.CAPACITY if capacity is None else int(capacity),
               "tolerance": pareto.TOLERANCE if tolerance is None else float(tolerance)}
+    if name == "airfoil" and any(parse_variant_label(v)[0] == "behaviour" for v in variants):
+        raise ValueError("the behaviour model's descriptors are a maze task's (planning or control)")
+    models = [model_settings(name, v) if name != "airfoil" else dict(variant=v, space="genome", descriptor="arc")
+              for v in variants]
     out = []
     for r in check_replicates(replicates):
         for e in exits:
-            for v in variants:
-                if v == "combined-pareto":
-                    out.append(Job("pareto", name, r, e, v, g, a, rate, w, ("run",), params=params, seed=seed,
-                                   exit_rule=exit_rule))
+            for m in models:
+                model = dict(space=m["space"], descriptor=m["descriptor"])
+                if m["variant"] == "combined-pareto":
+                    out.append(Job("pareto", name, r, e, m["variant"], g, a, rate, w, ("run",), params=params,
+                                   seed=seed, exit_rule=exit_rule, **model))
                 else:
-                    out.append(RunSpec(name, r, e, v, g, a, rate, w, seed=seed, exit_rule=exit_rule))
+                    out.append(RunSpec(name, r, e, m["variant"], g, a, rate, w, seed=seed, exit_rule=exit_rule,
+                                       **model))
     return out
 
 
@@ -77,7 +86,7 @@ def run_job(job: Job, state: dict, projection: dict) -> list[dict]:
     mask = user(s.archive)
     if not mask.any() or mask.all():
         raise ValueError(f"replicate {job.replicate}: selection {job.exit} holds {int(mask.sum())} of {len(mask)}")
-    dec = s.select(mask, variant=job.variant, model=projection_model(projection))
+    dec = s.select(mask, variant=job.variant, space=job.space, model=projection_model(projection))
     # The session made fronts of the default size; these are the job's.
     cells = pareto.attach(s, int(job.param("capacity")), float(job.param("tolerance")))
     s.illuminate(job.generations_after, progress=False)
@@ -114,6 +123,7 @@ def summarize(df):
 
     if not len(df):
         return pd.DataFrame()
+    df = labelled_variants(df)
     rows = []
     for (task, v), g in df.groupby(["task", "variant"], sort=False):
         row = {"task": task, "variant": v, "runs": len(g)}
@@ -124,9 +134,19 @@ def summarize(df):
             row["front_size"] = float(np.nanmedian(g["front_size"]))
         rows.append(row)
     out = pd.DataFrame(rows)
-    order = {v: i for i, v in enumerate(VARIANTS)}
-    out["_o"] = out["variant"].map(lambda v: order.get(v, 99))
+    # The genome model's rules first, then the behaviour model's, each in VARIANTS' order.
+    def rank(label):
+        space, v = parse_variant_label(label)
+        return (space == "behaviour", VARIANTS.index(v) if v in VARIANTS else len(VARIANTS))
+
+    out["_o"] = out["variant"].map(rank)
     return out.sort_values(["task", "_o"]).drop(columns="_o").reset_index(drop=True)
+
+
+def rule_title(label: str) -> str:
+    """A rule's column title: :data:`TITLES`, and the model when it is the behaviour one."""
+    space, v = parse_variant_label(label)
+    return TITLES.get(v, v) + (", behaviour model" if space == "behaviour" else "")
 
 
 def figure(summary, tasks):
@@ -141,8 +161,8 @@ def figure(summary, tasks):
             ax.errorbar(r["objective"], r["correct"],
                         xerr=[[r["objective"] - r["objective 25%"]], [r["objective 75%"] - r["objective"]]],
                         yerr=[[r["correct"] - r["correct 25%"]], [r["correct 75%"] - r["correct"]]],
-                        marker=markers.get(r["variant"], "x"), ms=10, capsize=3, lw=1,
-                        label=TITLES.get(r["variant"], r["variant"]))
+                        marker=markers.get(parse_variant_label(r["variant"])[1], "x"), ms=10, capsize=3, lw=1,
+                        label=rule_title(r["variant"]))
         ax.set_ylim(0, 100)
         ax.grid(True, alpha=0.3)
         ax.set_xlabel("median objective of the correct elites (lower is better)")
@@ -172,7 +192,7 @@ def write_report(df, out) -> list[Path]:
                "cell's best objective; parents are drawn from the shown members.", ""]
     for task in tasks:
         t = s[s["task"] == task]
-        lines = ["| | " + " | ".join(TITLES.get(v, v) for v in t["variant"]) + " | paper, combined |",
+        lines = ["| | " + " | ".join(rule_title(v) for v in t["variant"]) + " | paper, combined |",
                  "|---" * (len(t) + 2) + "|"]
         for m in METRICS + ("objective",):
             cells = [f"{_fmt(r[m], m)} [{_fmt(r[m + ' 25%'], m)}, {_fmt(r[m + ' 75%'], m)}]"
@@ -181,14 +201,15 @@ def write_report(df, out) -> list[Path]:
             title = "objective of the correct elites" if m == "objective" else report.METRIC_MD[m]
             lines.append(f"| {title} | " + " | ".join(cells) + f" | {paper} |")
         lines.append("| runs | " + " | ".join(str(r["runs"]) for _, r in t.iterrows()) + " | |")
-        par = t[t["variant"] == "combined-pareto"]
         md += [f"## {report.TASK_TITLES[task]} (mutation {report.pct(SINGLE_DISTANCE[task])})", "",
                "Medians [25 %, 75 %] over the runs; the paper's column is its Table 1 combined figure (mean over "
                "four distances).", "", "\n".join(lines), ""]
-        if len(par) and "front_correct" in par and np.isfinite(par["front_correct"].iloc[0]):
-            md += [f"The Pareto fronts hold a correct member in {par['front_correct'].iloc[0]:.1f} % of the cells "
-                   f"(median), against {par['correct'].iloc[0]:.1f} % shown; {par['front_size'].iloc[0]:.1f} members "
-                   "per front on average.", ""]
+        for _, r in t.iterrows():
+            fronts = r.get("front_correct", np.nan)
+            if parse_variant_label(r["variant"])[1] == "combined-pareto" and np.isfinite(fronts):
+                md += [f"{rule_title(r['variant'])}: the fronts hold a correct member in {fronts:.1f} % of the cells "
+                       f"(median), against {r['correct']:.1f} % shown; {r['front_size']:.1f} members per front on "
+                       "average.", ""]
     md += ["![Pareto](pareto.png)", ""]
     written = [atomic_write_text(out / "pareto.md", "\n".join(md))]
     written += report.save(figure(s, tasks), out, "pareto")
@@ -207,7 +228,7 @@ def _options(p):
 
     add_penalty_weight(p)
     add_exits(p)
-    add_variants(p, VARIANTS, "all")
+    add_variants(p, VARIANTS, "all", behaviour=True)
 
 
 EXPERIMENT = Experiment("pareto", "Pareto cells of (objective, drift) against the weighted penalty and the "
