@@ -164,7 +164,7 @@ def test_a_noisy_user_two_rounds(first, tmp_path):
     assert (df.loc[df["noise"] == "none", "mislabelled"] == 0).all()
     assert (df.loc[df["noise"] == "border", "mislabelled"] > 0).all()
     rep = noisy_user.repair(noisy_user.summarize(df))
-    assert len(rep) == 2
+    assert list(rep["noise"]) == ["none", "border"]  # the exact user first
     noisy_user.write_report(df, tmp_path)
     assert "## Does a second round repair" in (tmp_path / "noisy-user.md").read_text()
 

@@ -170,7 +170,12 @@ def repair(summary):
                      "correct 1": r.loc[1, "correct"], "correct 2": r.loc[2, "correct"],
                      "incorrect 1": r.loc[1, "incorrect"], "incorrect 2": r.loc[2, "incorrect"],
                      "drift 1": r.loc[1, "drift"], "drift 2": r.loc[2, "drift"]})
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    if not len(out):
+        return out
+    # The user who errs on nobody first, then each kind by its rate.
+    out["_k"] = out["noise"].map({"none": 0, **{k: i + 1 for i, k in enumerate(KINDS)}})
+    return out.sort_values(["task", "variant", "_k", "p"]).drop(columns="_k").reset_index(drop=True)
 
 
 def figure(summary, tasks):
