@@ -16,6 +16,7 @@ nav:
   - Expensive evaluations (SAIL): sail.md
   - The selection model on large archives: model-scale.md
   - Airfoils (NeuralFoil, XFOIL): airfoil.md
+  - Running the experiments: experiments.md
   - "The paper's open questions": results/open-questions.md
   - API reference:
       - Tasks: api/tasks.md
