@@ -48,7 +48,11 @@ def model_settings(task: str, label: str) -> dict:
     :func:`variant_label` (the behaviour model on its task's
     :data:`BEHAVIOUR_DESCRIPTOR`)."""
     space, variant = parse_variant_label(label)
-    return dict(variant=variant, space=space, descriptor=BEHAVIOUR_DESCRIPTOR[task] if space == "behaviour" else "arc")
+    if space == "genome":
+        return dict(variant=variant, space=space, descriptor="arc")
+    if task not in BEHAVIOUR_DESCRIPTOR:
+        raise ValueError(f"the behaviour model's descriptors are a maze task's (planning or control), not {task!r}'s")
+    return dict(variant=variant, space=space, descriptor=BEHAVIOUR_DESCRIPTOR[task])
 
 
 def labelled_variants(df):

@@ -57,10 +57,7 @@ def specs(task: str, replicates=6, *, exits=None, variants=VARIANTS, quick=False
     rate = SINGLE_DISTANCE[name]
     params = {"capacity": pareto.CAPACITY if capacity is None else int(capacity),
               "tolerance": pareto.TOLERANCE if tolerance is None else float(tolerance)}
-    if name == "airfoil" and any(parse_variant_label(v)[0] == "behaviour" for v in variants):
-        raise ValueError("the behaviour model's descriptors are a maze task's (planning or control)")
-    models = [model_settings(name, v) if name != "airfoil" else dict(variant=v, space="genome", descriptor="arc")
-              for v in variants]
+    models = [model_settings(name, v) for v in variants]
     out = []
     for r in check_replicates(replicates):
         for e in exits:
