@@ -148,25 +148,31 @@ def rule_title(label: str) -> str:
 
 def figure(summary, tasks):
     """Per task: median correct % against the median objective of the
-    correct elites, one marker per rule (the quality–adherence trade)."""
+    correct elites, one marker per rule (the quality–adherence trade); a
+    rule keeps its colour and marker on both models, hollow on the
+    behaviour model."""
     plt = report.pyplot()
-    fig, axes = plt.subplots(1, len(tasks), figsize=(5.5 * len(tasks), 4.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5.5 * len(tasks), 5.0), squeeze=False)
     markers = dict(zip(VARIANTS, ("o", "s", "D", "*")))
+    cmap = plt.get_cmap("tab10")
     for ax, task in zip(axes[0], tasks):
         t = summary[summary["task"] == task]
         for _, r in t.iterrows():
+            space, v = parse_variant_label(r["variant"])
+            colour = cmap(VARIANTS.index(v) % 10 if v in VARIANTS else len(VARIANTS))
             ax.errorbar(r["objective"], r["correct"],
                         xerr=[[r["objective"] - r["objective 25%"]], [r["objective 75%"] - r["objective"]]],
                         yerr=[[r["correct"] - r["correct 25%"]], [r["correct 75%"] - r["correct"]]],
-                        marker=markers.get(parse_variant_label(r["variant"])[1], "x"), ms=10, capsize=3, lw=1,
+                        marker=markers.get(v, "x"), ms=10, capsize=3, lw=1, color=colour,
+                        markerfacecolor="white" if space == "behaviour" else colour, markeredgewidth=2,
                         label=rule_title(r["variant"]))
         ax.set_ylim(0, 100)
         ax.grid(True, alpha=0.3)
         ax.set_xlabel("median objective of the correct elites (lower is better)")
         ax.set_ylabel("correct %")
         ax.set_title(report.TASK_TITLES[task])
-        ax.legend(fontsize=8)
-    fig.tight_layout()
+    report.figure_legend(fig, axes)
+    fig.tight_layout(rect=(0, 0.14, 1, 1))
     return fig
 
 
