@@ -135,6 +135,10 @@ def test_retraction_measures_both_branches_at_the_same_generations(first, tmp_pa
     rec = retraction.recovery(df)
     assert len(rec) == 1 and np.isclose(rec["gap at end"].iloc[0],
                                         rec["retracted, end"].iloc[0] - rec["never, end"].iloc[0])
+    # What the archive keeps of decision 2: its conjunction's share at the retraction and at the ends.
+    at = df[(df["arm"] == "retracted") & (df["since_retraction"] == 0)]["correct_d2"].iloc[0]
+    end = df[(df["arm"] == "never") & (df["since_retraction"] == 48)]["correct_d2"].iloc[0]
+    assert rec["d2 at retraction"].iloc[0] == at and rec["d2 never, end"].iloc[0] == end
     retraction.write_report(df, tmp_path)
     assert "## Does the archive return to what decision 1 alone gives?" in (tmp_path / "retraction.md").read_text()
 

@@ -163,9 +163,12 @@ def summarize(df):
 def recovery(df):
     """Per task and variant: the median correct % against decision 1 of
     the retracted branch when decision 2 is taken back and at the end,
-    the never branch's at the end, their gap at the end (pp), and the first
+    the never branch's at the end, their gap at the end (pp), the first
     generation after which the retracted branch's median is within 5 pp of
-    the never branch's at the same generation (NaN: never within)."""
+    the never branch's at the same generation (NaN: never within), the
+    coverage at the end, and the median correct % of decision 2's
+    conjunction at the retraction and at the end of both branches (what
+    the archive keeps of the decision taken back)."""
     import pandas as pd
 
     s = summarize(df)
@@ -179,16 +182,20 @@ def recovery(df):
                      "retracted, end": r.iloc[-1], "never, end": n.iloc[-1], "gap at end": r.iloc[-1] - n.iloc[-1],
                      "within 5 pp from": float(min(close)) if close else np.nan,
                      "coverage retracted, end": g[g["arm"] == "retracted"]["coverage"].iloc[-1],
-                     "coverage never, end": g[g["arm"] == "never"]["coverage"].iloc[-1]})
+                     "coverage never, end": g[g["arm"] == "never"]["coverage"].iloc[-1],
+                     "d2 at retraction": g[g["arm"] == "retracted"]["correct_d2"].iloc[0],
+                     "d2 retracted, end": g[g["arm"] == "retracted"]["correct_d2"].iloc[-1],
+                     "d2 never, end": g[g["arm"] == "never"]["correct_d2"].iloc[-1]})
     return pd.DataFrame(rows)
 
 
 def figure(summary, tasks):
-    """Per task: correct % against decision 1 and coverage against the
+    """Per task: correct % against decision 1, correct % of decision 2's
+    conjunction (what taking it back releases) and coverage against the
     generations since the retraction, solid the retracted branch, dotted
     the never branch, one colour per variant."""
     plt = report.pyplot()
-    fig, axes = plt.subplots(len(tasks), 2, figsize=(11, 3.6 * len(tasks) + 0.6), squeeze=False)
+    fig, axes = plt.subplots(len(tasks), 3, figsize=(15, 3.6 * len(tasks) + 0.6), squeeze=False)
     cmap = plt.get_cmap("tab10")
     # One colour per variant, the same in every task's panels.
     colours = {v: cmap(c % 10) for c, v in enumerate(dict.fromkeys(summary["variant"]))}
@@ -197,10 +204,10 @@ def figure(summary, tasks):
         for v in dict.fromkeys(t["variant"]):
             for arm, ls in (("retracted", "-"), ("never", ":")):
                 g = t[(t["variant"] == v) & (t["arm"] == arm)]
-                for j, m in enumerate(("correct", "coverage")):
+                for j, m in enumerate(("correct", "correct_d2", "coverage")):
                     axes[i, j].plot(g["since_retraction"], g[m], ls, color=colours[v], lw=2,
                                     label=f"{v}, {'decision 2 taken back' if arm == 'retracted' else 'never made'}")
-        for j, m in enumerate(("correct % (decision 1 alone)", "coverage %")):
+        for j, m in enumerate(("correct % (decision 1 alone)", "correct % (decisions 1 and 2)", "coverage %")):
             ax = axes[i, j]
             ax.set_ylim(0, 100)
             ax.grid(True, alpha=0.3)
@@ -228,14 +235,17 @@ def write_report(df, out) -> list[Path]:
                      f"{int(g['seed'].iloc[0])}, udqd {g['version'].iloc[0]}; {len(g)} rows, "
                      f"{g['seconds'].sum():.0f} s of run time")
     lines = ["| task | variant | runs | correct % at retraction | retracted, end | never, end | gap at end (pp) | "
-             "within 5 pp from generation | coverage % retracted / never, end |", "|---|---|---|---|---|---|---|---|---|"]
+             "within 5 pp from generation | coverage % retracted / never, end | decisions 1 and 2: correct % at "
+             "retraction → end / never, end |", "|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in rec.iterrows():
         within = "not within" if not np.isfinite(r["within 5 pp from"]) else f"{r['within 5 pp from']:.0f}"
         lines.append(f"| {report.TASK_TITLES[r['task']]} | {r['variant']} | {r['runs']} | "
                      f"{report.num(r['at retraction'], 'correct')} | {report.num(r['retracted, end'], 'correct')} | "
                      f"{report.num(r['never, end'], 'correct')} | {r['gap at end']:+.1f} | {within} | "
                      f"{report.num(r['coverage retracted, end'], 'correct')} / "
-                     f"{report.num(r['coverage never, end'], 'correct')} |")
+                     f"{report.num(r['coverage never, end'], 'correct')} | "
+                     f"{report.num(r['d2 at retraction'], 'correct')} → {report.num(r['d2 retracted, end'], 'correct')}"
+                     f" / {report.num(r['d2 never, end'], 'correct')} |")
     detail = ["| task | variant | branch | generations | runs | correct % | incorrect % | drift | coverage % | "
               "correct % of decision 2's conjunction |", "|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in s.iterrows():
