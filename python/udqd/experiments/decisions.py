@@ -193,7 +193,9 @@ def _table(summary, task) -> str:
 
 def figure(summary, tasks):
     """Per task: correct % and incorrect % against the conjunction, and
-    coverage, after each decision, one line per variant."""
+    coverage, after each decision, one line per variant; dashed beside
+    correct %, the conjunction's share when the designer decided (where
+    the runs recorded it), what the continuation started from."""
     plt = report.pyplot()
     fig, axes = plt.subplots(len(tasks), 3, figsize=(13, 3.6 * len(tasks) + 0.8), squeeze=False)
     cmap = plt.get_cmap("tab10")
@@ -205,6 +207,9 @@ def figure(summary, tasks):
             g = t[t["combination"] == combo]
             for j, m in enumerate(("correct", "incorrect", "coverage")):
                 axes[i, j].plot(g["step"], g[m], marker="o", color=colours[combo], lw=2, label=combo)
+            if "selected" in g and g["selected"].notna().any():
+                axes[i, 0].plot(g["step"], g["selected"], "--", marker=".", color=colours[combo], lw=1,
+                                label=f"{combo}: selected when deciding")
         for j, m in enumerate(("correct % (conjunction)", "incorrect % (conjunction)", "coverage %")):
             ax = axes[i, j]
             ax.set_xticks(range(1, STEPS + 1))
