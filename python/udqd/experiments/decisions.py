@@ -31,8 +31,8 @@ import numpy as np
 from .._io import atomic_write_text
 from ..users import ExitSelector
 from . import report
-from .jobs import (BEHAVIOUR_DESCRIPTOR, All, AtMost, Job, measure, median_objective, projection_model, session,
-                   variant_label)
+from .jobs import (BEHAVIOUR_DESCRIPTOR, All, AtMost, Job, labelled_variants, measure, median_objective,
+                   projection_model, session, variant_label)
 from .registry import Experiment
 from .runs import budget, check_replicates, check_task, paper_settings
 from .stats import quantiles
@@ -141,7 +141,7 @@ def summarize(df):
 
     if not len(df):
         return pd.DataFrame()
-    df = df.assign(combination=[variant_label(sp, v) for sp, v in zip(df["space"], df["variant"])])
+    df = df.assign(combination=labelled_variants(df)["variant"])
     order = {variant_label(*c): i for i, c in enumerate(COMBINATIONS)}
     rows = []
     for (task, combo, step), g in df.groupby(["task", "combination", "step"], sort=True):

@@ -174,18 +174,18 @@ def recovery(df):
     s = summarize(df)
     rows = []
     for (task, v), g in s.groupby(["task", "variant"], sort=False):
-        r = g[g["arm"] == "retracted"].set_index("since_retraction")["correct"]
-        n = g[g["arm"] == "never"].set_index("since_retraction")["correct"]
+        back, never = (g[g["arm"] == arm].set_index("since_retraction") for arm in ARMS)
+        r, n = back["correct"], never["correct"]
         both = r.index.intersection(n.index)
         close = [t for t in both if abs(r[t] - n[t]) <= 5.0]
         rows.append({"task": task, "variant": v, "runs": int(g["runs"].max()), "at retraction": r.iloc[0],
                      "retracted, end": r.iloc[-1], "never, end": n.iloc[-1], "gap at end": r.iloc[-1] - n.iloc[-1],
                      "within 5 pp from": float(min(close)) if close else np.nan,
-                     "coverage retracted, end": g[g["arm"] == "retracted"]["coverage"].iloc[-1],
-                     "coverage never, end": g[g["arm"] == "never"]["coverage"].iloc[-1],
-                     "d2 at retraction": g[g["arm"] == "retracted"]["correct_d2"].iloc[0],
-                     "d2 retracted, end": g[g["arm"] == "retracted"]["correct_d2"].iloc[-1],
-                     "d2 never, end": g[g["arm"] == "never"]["correct_d2"].iloc[-1]})
+                     "coverage retracted, end": back["coverage"].iloc[-1],
+                     "coverage never, end": never["coverage"].iloc[-1],
+                     "d2 at retraction": back["correct_d2"].iloc[0],
+                     "d2 retracted, end": back["correct_d2"].iloc[-1],
+                     "d2 never, end": never["correct_d2"].iloc[-1]})
     return pd.DataFrame(rows)
 
 
