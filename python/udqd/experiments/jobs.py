@@ -51,7 +51,7 @@ def model_settings(task: str, label: str) -> dict:
     if space == "genome":
         return dict(variant=variant, space=space, descriptor="arc")
     if task not in BEHAVIOUR_DESCRIPTOR:
-        raise ValueError(f"the behaviour model's descriptors are a maze task's (planning or control), not {task!r}'s")
+        raise ValueError(f"the behaviour model needs a maze task's descriptors (planning or control); {task!r} has none")
     return dict(variant=variant, space=space, descriptor=BEHAVIOUR_DESCRIPTOR[task])
 
 
